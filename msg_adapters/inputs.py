@@ -1,0 +1,170 @@
+"""Input messages -> validated typed samples.
+
+Each function reads only attributes, so an rclpy message and a ``rosbags``
+dataclass of the same type are equally good. A message that cannot be turned
+into a sample raises ``RejectedMessage`` with a short, fixed reason code (for
+counting) and a human detail (for the log).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from msg_adapters.samples import (
+    SpeedSample,
+    SteeringSample,
+    VelocitySample,
+    WheelForceSample,
+    YawRateSample,
+)
+
+
+class RejectedMessage(ValueError):
+    """A message was refused; ``reason`` is a short code such as ``non_finite``."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """Magnitudes beyond which a measurement is physically absurd for a road car.
+
+    Attributes:
+        max_yaw_rate: |r| limit, rad/s.
+        max_speed: |Vx|, |Vy| limit, m/s.
+        max_force: |Fx|, |Fy| limit per tyre, N.
+        max_vertical_force: Fz limit per tyre, N (negative Fz is also refused).
+        max_steer_angle: |road-wheel angle| limit, rad.
+        max_lateral_acceleration: |ay| limit, m/s^2 (only checked when present).
+    """
+
+    max_yaw_rate: float = 3.0
+    max_speed: float = 90.0
+    max_force: float = 3.0e4
+    max_vertical_force: float = 4.0e4
+    max_steer_angle: float = 0.8
+    max_lateral_acceleration: float = 30.0
+
+
+def stamp_nanoseconds(header: Any) -> int:
+    """Header stamp (builtin_interfaces/Time) as integer nanoseconds (exact)."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _check(name: str, value: float, limit: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise RejectedMessage("non_finite", f"{name} is {value}")
+    if abs(value) > limit:
+        raise RejectedMessage("out_of_range", f"|{name}| = {abs(value):.6g} exceeds {limit:.6g}")
+    return value
+
+
+def _stamp(msg: Any) -> int:
+    stamp = stamp_nanoseconds(msg.header)
+    if stamp <= 0:
+        raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
+    return stamp
+
+
+def yaw_rate_from_imu(msg: Any, limits: InputLimits) -> YawRateSample:
+    """sensor_msgs/Imu -> yaw rate r = angular_velocity.z (rad/s) and ay = linear_acceleration.y."""
+    stamp = _stamp(msg)
+    yaw_rate = _check("angular_velocity.z", msg.angular_velocity.z, limits.max_yaw_rate)
+    ay = float(msg.linear_acceleration.y)
+    if math.isfinite(ay) and abs(ay) > limits.max_lateral_acceleration:
+        ay = math.nan
+    return YawRateSample(stamp, yaw_rate, ay if math.isfinite(ay) else math.nan)
+
+
+def speed_from_twist(msg: Any, limits: InputLimits) -> SpeedSample:
+    """geometry_msgs/TwistStamped -> Vx = twist.linear.x, m/s (negative when reversing)."""
+    stamp = _stamp(msg)
+    return SpeedSample(stamp, _check("twist.linear.x", msg.twist.linear.x, limits.max_speed))
+
+
+def wheel_force_from_wrench(msg: Any, wheel: int, limits: InputLimits) -> WheelForceSample:
+    """geometry_msgs/WrenchStamped (wheel frame) -> Fx, Fy, Fz of wheel ``wheel``, N."""
+    stamp = _stamp(msg)
+    force = msg.wrench.force
+    fx = _check("wrench.force.x", force.x, limits.max_force)
+    fy = _check("wrench.force.y", force.y, limits.max_force)
+    fz = _check("wrench.force.z", force.z, limits.max_vertical_force)
+    if fz < 0.0:
+        raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
+    return WheelForceSample(stamp, wheel, fx, fy, fz)
+
+
+def ackermann_angles(
+    steer: float, wheelbase: float, track_front: float
+) -> tuple[float, float, float, float]:
+    """Front road-wheel angles from one mean angle with ideal Ackermann geometry, rad.
+
+    Equation: cot(d_outer) - cot(d_inner) = E/L; with R = L / tan(d) the turn radius of
+    the front-axle centre projected on the rear axle, tan(dL) = L / (R - E/2) and
+    tan(dR) = L / (R + E/2) (positive d = left turn). Rear angles are 0.
+    """
+    if abs(steer) < 1e-9:
+        return (steer, steer, 0.0, 0.0)
+    radius = wheelbase / math.tan(steer)
+    left = math.atan(wheelbase / (radius - 0.5 * track_front))
+    right = math.atan(wheelbase / (radius + 0.5 * track_front))
+    return (left, right, 0.0, 0.0)
+
+
+def steering_from_joint_state(
+    msg: Any,
+    joint_names: Sequence[str],
+    limits: InputLimits,
+) -> SteeringSample:
+    """sensor_msgs/JointState -> road-wheel angles (FL, FR, RL, RR), rad.
+
+    ``joint_names`` gives the joint of each wheel in WHEELS order. A front joint
+    that is absent rejects the message; an absent rear joint (or an empty name)
+    means a rear angle of 0 (no rear steer).
+    """
+    stamp = _stamp(msg)
+    index = {name: i for i, name in enumerate(msg.name)}
+    positions = msg.position
+    angles = []
+    for wheel, joint in enumerate(joint_names):
+        i = index.get(joint) if joint else None
+        if i is None or i >= len(positions):
+            if wheel < 2:
+                raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
+            angles.append(0.0)
+            continue
+        angles.append(_check(f"position of '{joint}'", positions[i], limits.max_steer_angle))
+    return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
+
+
+def steering_from_ackermann_joint(
+    msg: Any,
+    joint: str,
+    wheelbase: float,
+    track_front: float,
+    limits: InputLimits,
+) -> SteeringSample:
+    """sensor_msgs/JointState with one mean front road-wheel angle -> four angles (Ackermann)."""
+    stamp = _stamp(msg)
+    try:
+        i = list(msg.name).index(joint)
+        value = msg.position[i]
+    except (ValueError, IndexError):
+        raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message") from None
+    steer = _check(f"position of '{joint}'", value, limits.max_steer_angle)
+    return SteeringSample(stamp, ackermann_angles(steer, wheelbase, track_front))
+
+
+def velocity_from_twist(msg: Any, limits: InputLimits) -> VelocitySample:
+    """geometry_msgs/TwistStamped of a velocity sensor -> (Vx, Vy) at the CoG, m/s."""
+    stamp = _stamp(msg)
+    vx = _check("twist.linear.x", msg.twist.linear.x, limits.max_speed)
+    vy = _check("twist.linear.y", msg.twist.linear.y, limits.max_speed)
+    return VelocitySample(stamp, vx, vy)

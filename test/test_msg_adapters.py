@@ -1,0 +1,70 @@
+import math
+
+import numpy as np
+import pytest
+from msg_factory import imu, joint_state, twist, wrench
+
+from msg_adapters import inputs
+from msg_adapters.inputs import InputLimits, RejectedMessage
+
+LIMITS = InputLimits()
+
+
+def test_imu_yaw_rate_and_stamp():
+    sample = inputs.yaw_rate_from_imu(imu(1_700_000_000.123456789, 0.25, 3.5), LIMITS)
+    assert sample.yaw_rate == 0.25
+    assert sample.lateral_acceleration == 3.5
+    assert sample.stamp == pytest.approx(1_700_000_000.123456789, abs=1e-6)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_fields_are_rejected_with_a_reason(bad):
+    with pytest.raises(RejectedMessage) as error:
+        inputs.yaw_rate_from_imu(imu(10.0, bad), LIMITS)
+    assert error.value.reason == "non_finite"
+    for make in (lambda: wrench(10.0, bad, 0.0, 4000.0), lambda: wrench(10.0, 0.0, bad, 4000.0)):
+        with pytest.raises(RejectedMessage):
+            inputs.wheel_force_from_wrench(make(), 0, LIMITS)
+    with pytest.raises(RejectedMessage):
+        inputs.speed_from_twist(twist(10.0, bad), LIMITS)
+
+
+def test_absurd_magnitudes_are_rejected():
+    with pytest.raises(RejectedMessage, match="exceeds"):
+        inputs.yaw_rate_from_imu(imu(10.0, 5.0), LIMITS)
+    with pytest.raises(RejectedMessage, match="exceeds"):
+        inputs.wheel_force_from_wrench(wrench(10.0, 0.0, 1e6, 4000.0), 0, LIMITS)
+    with pytest.raises(RejectedMessage, match="negative"):
+        inputs.wheel_force_from_wrench(wrench(10.0, 0.0, 100.0, -10.0), 0, LIMITS)
+    with pytest.raises(RejectedMessage, match="exceeds"):
+        inputs.steering_from_joint_state(joint_state(10.0, [1.2, 0.0, 0.0, 0.0]), _joints(), LIMITS)
+
+
+def test_bad_stamp_is_rejected():
+    with pytest.raises(RejectedMessage) as error:
+        inputs.speed_from_twist(twist(0.0, 20.0), LIMITS)
+    assert error.value.reason == "bad_stamp"
+
+
+def _joints():
+    return ("front_left_steer", "front_right_steer", "rear_left_steer", "rear_right_steer")
+
+
+def test_joint_state_order_by_name_and_absent_rear_joints():
+    msg = joint_state(10.0, [0.02, 0.01], names=["front_right_steer", "front_left_steer"])
+    sample = inputs.steering_from_joint_state(msg, _joints(), LIMITS)
+    assert sample.angles == (0.01, 0.02, 0.0, 0.0)
+    with pytest.raises(RejectedMessage) as error:
+        inputs.steering_from_joint_state(joint_state(10.0, [0.1], ["x"]), _joints(), LIMITS)
+    assert error.value.reason == "missing_joint"
+
+
+def test_ackermann_geometry_matches_the_cotangent_relation():
+    wheelbase, track = 2.78, 1.55
+    left, right, rl, rr = inputs.ackermann_angles(0.05, wheelbase, track)
+    # Inner (left) wheel steers more in a left turn: cot(d_o) - cot(d_i) = E / L.
+    assert left > 0.05 > right > 0
+    assert 1 / math.tan(right) - 1 / math.tan(left) == pytest.approx(track / wheelbase)
+    assert (rl, rr) == (0.0, 0.0)
+    mirrored = inputs.ackermann_angles(-0.05, wheelbase, track)
+    assert np.allclose(mirrored, (-right, -left, 0.0, 0.0))

@@ -1,0 +1,723 @@
+"""The one description of every parameter: name, type, units, range, default, live or not.
+
+From this table the node declares its ROS parameters (with ParameterDescriptor
+ranges), the offline replay reads its YAML, ``build_configuration`` turns a set of
+values into validated typed settings, and ``markdown_table`` writes the README's
+parameter table. A value that fails is refused with a reason naming the parameter.
+
+Matrix parameters (``process_noise``, ``measurement_noise``, ``initial_covariance``)
+take either the diagonal (n values) or the full matrix row-major (n*n values); an
+empty list selects the model's default from SPEC.md.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from msg_adapters.inputs import InputLimits
+from vehicle_state_estimator import settings as core
+from vehicle_state_estimator.signals import WHEELS
+from vehicle_state_estimator.step_assembler import TRIGGER_CHOICES, TimingSettings
+
+Kind = Literal["double", "integer", "bool", "string", "double_array", "string_array"]
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter.
+
+    Attributes:
+        name: dotted ROS parameter name.
+        kind: ROS parameter type.
+        default: default value (a list for array kinds).
+        description: meaning, shown in the descriptor, the YAML and the README.
+        units: SI units, or "" when dimensionless.
+        minimum: smallest allowed value (element-wise for double_array), or None.
+        maximum: largest allowed value, or None.
+        choices: allowed strings for a string parameter, or ().
+        read_only: True when it cannot change after start-up (layout, wiring).
+    """
+
+    name: str
+    kind: Kind
+    default: Any
+    description: str
+    units: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+
+_VEHICLE = core.VehicleParameters()
+_UKF = core.UkfScaling()
+_TIMING = TimingSettings()
+_LIMITS = InputLimits()
+_STEER_JOINTS = [f"{w}_steer" for w in WHEELS]
+
+PARAMETERS: tuple[ParameterSpec, ...] = (
+    # Model and layout (read-only: they fix the state and measurement vectors).
+    ParameterSpec(
+        "model",
+        "string",
+        "four_wheel",
+        "Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, "
+        "Car]) or 'four_wheel' (two-track, 11 states).",
+        choices=("bicycle", "four_wheel"),
+        read_only=True,
+    ),
+    ParameterSpec(
+        "measure_velocity",
+        "bool",
+        False,
+        "Measurement variant that also uses the velocity sensor: bicycle measures "
+        "beta = atan2(vy, vx), four-wheel measures Vy. Needed on steady circles.",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "ukf_backend",
+        "string",
+        "numba",
+        "UKF implementation: 'numba' (compiled, for 1 kHz), 'numpy' (vectorised, "
+        "readable), 'filterpy' (reference, ~40x slower).",
+        choices=("numba", "numpy", "filterpy"),
+        read_only=True,
+    ),
+    # Vehicle.
+    ParameterSpec(
+        "vehicle.mass",
+        "double",
+        _VEHICLE.mass,
+        "Total vehicle mass m.",
+        "kg",
+        minimum=1.0,
+        maximum=1e5,
+    ),
+    ParameterSpec(
+        "vehicle.yaw_inertia",
+        "double",
+        _VEHICLE.yaw_inertia,
+        "Yaw moment of inertia Iz about the CoG.",
+        "kg m^2",
+        minimum=1.0,
+        maximum=1e6,
+    ),
+    ParameterSpec(
+        "vehicle.cog_to_front_axle",
+        "double",
+        _VEHICLE.cog_to_front_axle,
+        "Distance lf from the CoG to the front axle.",
+        "m",
+        minimum=0.01,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "vehicle.cog_to_rear_axle",
+        "double",
+        _VEHICLE.cog_to_rear_axle,
+        "Distance lr from the CoG to the rear axle.",
+        "m",
+        minimum=0.01,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "vehicle.track_front",
+        "double",
+        _VEHICLE.track_front,
+        "Front track width Ef (four-wheel model).",
+        "m",
+        minimum=0.1,
+        maximum=5.0,
+    ),
+    ParameterSpec(
+        "vehicle.track_rear",
+        "double",
+        _VEHICLE.track_rear,
+        "Rear track width Er (four-wheel model).",
+        "m",
+        minimum=0.1,
+        maximum=5.0,
+    ),
+    ParameterSpec(
+        "vehicle.relaxation_length",
+        "double",
+        _VEHICLE.relaxation_length,
+        "Tyre relaxation length sigma of the four-wheel Fy states, tau = sigma/Vx; "
+        "0 = the study's instantaneous tyre.",
+        "m",
+        minimum=0.0,
+        maximum=5.0,
+    ),
+    # UKF.
+    ParameterSpec(
+        "ukf.alpha",
+        "double",
+        _UKF.alpha,
+        "Merwe sigma-point spread alpha.",
+        minimum=1e-6,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "ukf.beta",
+        "double",
+        _UKF.beta,
+        "Merwe prior-distribution parameter beta (2 is optimal for Gaussians).",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "ukf.kappa",
+        "double",
+        _UKF.kappa,
+        "Merwe secondary scaling kappa.",
+        minimum=-10.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "process_noise",
+        "double_array",
+        [],
+        "Process noise Q per nominal sample time, in state order: diagonal (n) or "
+        "full row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default.",
+        "state units^2",
+        minimum=0.0,
+    ),
+    ParameterSpec(
+        "measurement_noise",
+        "double_array",
+        [],
+        "Measurement noise R in measurement order of the variant: diagonal (m) or "
+        "full row-major (m*m). [] = SPEC default.",
+        "measurement units^2",
+        minimum=0.0,
+    ),
+    ParameterSpec(
+        "initial_state",
+        "double_array",
+        [],
+        "Initial state in state order; speed-like states are re-initialised from "
+        "the first measurements. [] = model default.",
+        "state units",
+    ),
+    ParameterSpec(
+        "initial_covariance",
+        "double_array",
+        [],
+        "Initial covariance P0: diagonal (n) or full row-major (n*n). [] = default.",
+        "state units^2",
+        minimum=0.0,
+    ),
+    ParameterSpec(
+        "nominal_sample_time",
+        "double",
+        _TIMING.nominal_sample_time,
+        "Sample time the Q values refer to, and dt of the first step.",
+        "s",
+        minimum=1e-5,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "min_speed",
+        "double",
+        1.0,
+        "Below this longitudinal speed (or reversing) the filter holds.",
+        "m/s",
+        minimum=0.1,
+        maximum=50.0,
+    ),
+    ParameterSpec(
+        "stiffness_min",
+        "double",
+        1.0e3,
+        "Lower clamp of a tyre's cornering stiffness (an axle: twice).",
+        "N/rad",
+        minimum=1.0,
+        maximum=1e7,
+    ),
+    ParameterSpec(
+        "stiffness_max",
+        "double",
+        1.0e6,
+        "Upper clamp of a tyre's cornering stiffness (an axle: twice).",
+        "N/rad",
+        minimum=1.0,
+        maximum=1e8,
+    ),
+    ParameterSpec(
+        "observability_slip_threshold",
+        "double",
+        math.radians(0.2),
+        "Slip angle every axle must exceed for the stiffness to count as observable.",
+        "rad",
+        minimum=0.0,
+        maximum=0.2,
+    ),
+    # Timing of the step assembler.
+    ParameterSpec(
+        "trigger",
+        "string",
+        _TIMING.trigger,
+        "Input whose header stamps define the filter steps.",
+        choices=TRIGGER_CHOICES,
+    ),
+    ParameterSpec(
+        "sensor_timeout",
+        "double",
+        _TIMING.sensor_timeout,
+        "A sample older than this at a step is stale (its rows are dropped).",
+        "s",
+        minimum=1e-4,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "sync_window",
+        "double",
+        _TIMING.sync_window,
+        "Longest wait, in message time, for the other inputs of a step.",
+        "s",
+        minimum=0.0001,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "max_step_dt",
+        "double",
+        _TIMING.max_step_dt,
+        "A stamp gap or backward jump longer than this re-initialises the filter.",
+        "s",
+        minimum=0.001,
+        maximum=60.0,
+    ),
+    # Input validation.
+    ParameterSpec(
+        "limits.max_yaw_rate",
+        "double",
+        _LIMITS.max_yaw_rate,
+        "Yaw-rate magnitude beyond which an IMU message is refused.",
+        "rad/s",
+        minimum=0.01,
+    ),
+    ParameterSpec(
+        "limits.max_speed",
+        "double",
+        _LIMITS.max_speed,
+        "Speed magnitude beyond which a twist message is refused.",
+        "m/s",
+        minimum=0.1,
+    ),
+    ParameterSpec(
+        "limits.max_force",
+        "double",
+        _LIMITS.max_force,
+        "Fx/Fy magnitude beyond which a wheel-force message is refused.",
+        "N",
+        minimum=1.0,
+    ),
+    ParameterSpec(
+        "limits.max_vertical_force",
+        "double",
+        _LIMITS.max_vertical_force,
+        "Fz beyond which a wheel-force message is refused.",
+        "N",
+        minimum=1.0,
+    ),
+    ParameterSpec(
+        "limits.max_steer_angle",
+        "double",
+        _LIMITS.max_steer_angle,
+        "Road-wheel angle magnitude beyond which a steering message is refused.",
+        "rad",
+        minimum=0.01,
+        maximum=1.5,
+    ),
+    # Inputs (read-only: they are the node's wiring).
+    ParameterSpec(
+        "topics.imu", "string", "/imu/data", "sensor_msgs/Imu: yaw rate.", read_only=True
+    ),
+    ParameterSpec(
+        "topics.twist",
+        "string",
+        "/vehicle/twist",
+        "geometry_msgs/TwistStamped: longitudinal speed.",
+        read_only=True,
+    ),
+    *(
+        ParameterSpec(
+            f"topics.wheel_forces.{w}",
+            "string",
+            f"/wheel_forces/{w}",
+            f"geometry_msgs/WrenchStamped: {w.replace('_', ' ')} tyre forces, wheel frame.",
+            read_only=True,
+        )
+        for w in WHEELS
+    ),
+    ParameterSpec(
+        "topics.steering",
+        "string",
+        "/steering/joint_states",
+        "sensor_msgs/JointState: road-wheel angles.",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "topics.velocity_sensor",
+        "string",
+        "/vehicle/velocity_sensor",
+        "geometry_msgs/TwistStamped: CoG velocity (used by measure_velocity only).",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "input_qos",
+        "string",
+        "sensor_data",
+        "QoS of the input subscriptions: 'sensor_data' (best effort, matches "
+        "reliable publishers too) or 'reliable'.",
+        choices=("sensor_data", "reliable"),
+        read_only=True,
+    ),
+    ParameterSpec(
+        "steering.mode",
+        "string",
+        "per_wheel",
+        "'per_wheel': one joint per road wheel; 'ackermann': one mean front angle "
+        "spread over the front wheels with Ackermann geometry.",
+        choices=("per_wheel", "ackermann"),
+        read_only=True,
+    ),
+    ParameterSpec(
+        "steering.joint_names",
+        "string_array",
+        _STEER_JOINTS,
+        "Joint of each road wheel (FL, FR, RL, RR); an absent rear joint means 0.",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "steering.ackermann_joint",
+        "string",
+        "front_steer",
+        "Joint with the mean front road-wheel angle (steering.mode 'ackermann').",
+        read_only=True,
+    ),
+    # Outputs.
+    ParameterSpec("frame_id", "string", "base_link", "frame_id of the ~/twist output."),
+    ParameterSpec(
+        "publish_decimation",
+        "integer",
+        1,
+        "Publish every n-th estimate (1 = every step).",
+        minimum=1,
+        maximum=1000,
+    ),
+    ParameterSpec(
+        "diagnostics_period",
+        "double",
+        1.0,
+        "Period of the /diagnostics message.",
+        "s",
+        minimum=0.05,
+        maximum=60.0,
+    ),
+)
+
+SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+
+
+@dataclass(frozen=True)
+class SteeringInput:
+    """How the steering message maps to road-wheel angles."""
+
+    mode: str
+    joint_names: tuple[str, ...]
+    ackermann_joint: str
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """Every validated setting of one estimator instance (filter, timing, inputs, outputs)."""
+
+    filter: Any  # core.FilterSettings
+    timing: TimingSettings
+    limits: InputLimits
+    steering: SteeringInput
+    topics: dict[str, str]
+    input_qos: str
+    frame_id: str
+    publish_decimation: int
+    diagnostics_period: float
+    values: dict[str, Any] = field(repr=False, default_factory=dict)
+
+
+def defaults() -> dict[str, Any]:
+    """Name -> default value of every parameter."""
+    return {spec.name: _copy(spec.default) for spec in PARAMETERS}
+
+
+def _copy(value: Any) -> Any:
+    return list(value) if isinstance(value, list | tuple) else value
+
+
+def check_value(spec: ParameterSpec, value: Any) -> Any:
+    """Validate one value against its spec; return it normalised (float, list of float ...).
+
+    Raises:
+        ValueError: with a reason naming the parameter.
+    """
+    name = spec.name
+    if spec.kind == "double":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        value = float(value)
+        _check_number(name, value, spec)
+    elif spec.kind == "integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        _check_number(name, float(value), spec)
+    elif spec.kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
+    elif spec.kind == "string":
+        if not isinstance(value, str):
+            raise ValueError(f"{name} must be a string, got {value!r}")
+        if spec.choices and value not in spec.choices:
+            raise ValueError(f"{name} must be one of {list(spec.choices)}, got {value!r}")
+    elif spec.kind == "double_array":
+        if isinstance(value, str) or not isinstance(value, Iterable):
+            raise ValueError(f"{name} must be a list of numbers, got {value!r}")
+        items = list(value)
+        for i, item in enumerate(items):
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise ValueError(f"{name}[{i}] must be a number, got {item!r}")
+            _check_number(f"{name}[{i}]", float(item), spec)
+        value = [float(item) for item in items]
+    elif spec.kind == "string_array":
+        if isinstance(value, str) or not isinstance(value, Iterable):
+            raise ValueError(f"{name} must be a list of strings, got {value!r}")
+        value = [str(item) for item in value]
+    return value
+
+
+def _check_number(name: str, value: float, spec: ParameterSpec) -> None:
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    if spec.minimum is not None and value < spec.minimum:
+        raise ValueError(f"{name} = {value:g} is below its minimum {spec.minimum:g}")
+    if spec.maximum is not None and value > spec.maximum:
+        raise ValueError(f"{name} = {value:g} is above its maximum {spec.maximum:g}")
+
+
+def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
+    """Diagonal (size) or row-major full (size*size) list -> matrix; [] -> None."""
+    if len(values) == 0:
+        return None
+    array = np.asarray(values, dtype=float)
+    if array.size == size:
+        return np.diag(array)
+    if array.size == size * size:
+        matrix = array.reshape(size, size)
+        if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
+            raise ValueError(f"{name} is not symmetric")
+        return matrix
+    raise ValueError(
+        f"{name} has {array.size} values; the model needs {size} (diagonal) or "
+        f"{size * size} (full matrix)"
+    )
+
+
+def build_configuration(values: Mapping[str, Any]) -> Configuration:
+    """Validate a complete set of parameter values and build the typed settings.
+
+    Unknown names and missing names are errors; every value is checked against its
+    spec, then the filter settings are validated as a whole.
+
+    Raises:
+        ValueError: the first problem found, naming the parameter.
+    """
+    unknown = sorted(set(values) - set(SPECS))
+    if unknown:
+        raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    v = defaults()
+    for name, value in values.items():
+        v[name] = check_value(SPECS[name], value)
+
+    model, variant = v["model"], v["measure_velocity"]
+    base = core.default_settings(model, measure_velocity=variant)
+    n = len(core.state_names(model))
+    m = len(core.measurement_names(model, variant))
+    initial_state = base.initial_state
+    if v["initial_state"]:
+        if len(v["initial_state"]) != n:
+            raise ValueError(f"initial_state has {len(v['initial_state'])} values; needs {n}")
+        initial_state = np.asarray(v["initial_state"], dtype=float)
+    q = _matrix("process_noise", v["process_noise"], n)
+    r = _matrix("measurement_noise", v["measurement_noise"], m)
+    p0 = _matrix("initial_covariance", v["initial_covariance"], n)
+    if v["stiffness_min"] >= v["stiffness_max"]:
+        raise ValueError("stiffness_min must be below stiffness_max")
+    if len(v["steering.joint_names"]) != 4:
+        raise ValueError("steering.joint_names needs 4 names (FL, FR, RL, RR)")
+    if v["steering.mode"] == "per_wheel" and not all(v["steering.joint_names"][:2]):
+        raise ValueError("steering.joint_names: the front joints need names")
+
+    filter_settings = core.FilterSettings(
+        model=model,
+        measure_velocity=variant,
+        vehicle=core.VehicleParameters(
+            mass=v["vehicle.mass"],
+            yaw_inertia=v["vehicle.yaw_inertia"],
+            cog_to_front_axle=v["vehicle.cog_to_front_axle"],
+            cog_to_rear_axle=v["vehicle.cog_to_rear_axle"],
+            track_front=v["vehicle.track_front"],
+            track_rear=v["vehicle.track_rear"],
+            relaxation_length=v["vehicle.relaxation_length"],
+        ),
+        ukf=core.UkfScaling(alpha=v["ukf.alpha"], beta=v["ukf.beta"], kappa=v["ukf.kappa"]),
+        process_noise=base.process_noise if q is None else q,
+        measurement_noise=base.measurement_noise if r is None else r,
+        initial_state=initial_state,
+        initial_covariance=base.initial_covariance if p0 is None else p0,
+        min_speed=v["min_speed"],
+        nominal_sample_time=v["nominal_sample_time"],
+        stiffness_min=v["stiffness_min"],
+        stiffness_max=v["stiffness_max"],
+        observability_slip_threshold=v["observability_slip_threshold"],
+        backend=v["ukf_backend"],
+    )
+    timing = TimingSettings(
+        trigger=v["trigger"],
+        sensor_timeout=v["sensor_timeout"],
+        sync_window=v["sync_window"],
+        max_step_dt=v["max_step_dt"],
+        nominal_sample_time=v["nominal_sample_time"],
+    )
+    limits = InputLimits(
+        max_yaw_rate=v["limits.max_yaw_rate"],
+        max_speed=v["limits.max_speed"],
+        max_force=v["limits.max_force"],
+        max_vertical_force=v["limits.max_vertical_force"],
+        max_steer_angle=v["limits.max_steer_angle"],
+    )
+    topics = {
+        "imu": v["topics.imu"],
+        "twist": v["topics.twist"],
+        **{f"wheel_{w}": v[f"topics.wheel_forces.{w}"] for w in WHEELS},
+        "steering": v["topics.steering"],
+        "velocity_sensor": v["topics.velocity_sensor"],
+    }
+    return Configuration(
+        filter=filter_settings,
+        timing=timing,
+        limits=limits,
+        steering=SteeringInput(
+            v["steering.mode"], tuple(v["steering.joint_names"]), v["steering.ackermann_joint"]
+        ),
+        topics=topics,
+        input_qos=v["input_qos"],
+        frame_id=v["frame_id"],
+        publish_decimation=v["publish_decimation"],
+        diagnostics_period=v["diagnostics_period"],
+        values=v,
+    )
+
+
+def read_only_changes(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
+    """Names of read-only parameters whose value differs between ``old`` and ``new``."""
+    return [
+        name
+        for name, spec in SPECS.items()
+        if spec.read_only and name in new and name in old and new[name] != old[name]
+    ]
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested YAML mapping -> dotted names (``{'vehicle': {'mass': 1}}`` -> ``vehicle.mass``)."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, f"{name}."))
+        else:
+            flat[name] = value
+    return flat
+
+
+class _Yaml12FloatLoader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e-13`` as a float, as YAML 1.2 and rcl's parser do."""
+
+
+_Yaml12FloatLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+][0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def load_yaml(path: str | Path, node_name: str = "vehicle_state_estimator") -> dict[str, Any]:
+    """Read the ``ros__parameters`` of ``node_name`` (or of ``/**``) from a ROS 2 YAML file.
+
+    Raises:
+        ValueError: the file has no ``ros__parameters`` section for the node.
+    """
+    with open(path, encoding="utf-8") as stream:
+        document = yaml.load(stream, Loader=_Yaml12FloatLoader) or {}
+    for key in (node_name, f"/{node_name}", "/**"):
+        section = document.get(key)
+        if isinstance(section, Mapping) and "ros__parameters" in section:
+            values = flatten(section["ros__parameters"])
+            values.pop("use_sim_time", None)
+            return values
+    raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``name=value`` (value in YAML syntax) -> (name, value).
+
+    Raises:
+        ValueError: no '=' or unknown name.
+    """
+    name, sep, raw = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ValueError(f"--set expects name=value, got {text!r}")
+    if name not in SPECS:
+        raise ValueError(f"--set: unknown parameter {name!r}")
+    return name, yaml.load(raw, Loader=_Yaml12FloatLoader)
+
+
+def markdown_table() -> str:
+    """The README's parameter table (name, type, default, units, range, live, meaning)."""
+    rows = [
+        "| name | type | default | units | range | live | meaning |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for spec in PARAMETERS:
+        if spec.choices:
+            span = " \\| ".join(spec.choices)
+        elif spec.minimum is not None or spec.maximum is not None:
+            low = "" if spec.minimum is None else f"{spec.minimum:g}"
+            high = "" if spec.maximum is None else f"{spec.maximum:g}"
+            span = f"[{low}, {high}]"
+        else:
+            span = ""
+        default = spec.default if not isinstance(spec.default, float) else f"{spec.default:g}"
+        rows.append(
+            f"| `{spec.name}` | {spec.kind} | `{default}` | {spec.units} | {span} | "
+            f"{'no' if spec.read_only else 'yes'} | {spec.description} |"
+        )
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

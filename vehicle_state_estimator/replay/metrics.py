@@ -1,0 +1,79 @@
+"""Accuracy of a replay against the bag's ground truth.
+
+Each truth sample at time t is compared with the newest estimate stamped at or
+before t (within ``max_age``). Sideslip errors are RMS and max-abs in degrees, with
+the RMS of the truth itself (the score of always answering zero) as their scale.
+Cornering stiffness errors are relative RMS, sqrt(mean(((C_hat - C) / C)^2)), over
+the samples where the truth is defined (the simulator writes NaN where |alpha| is
+too small for a secant stiffness to mean anything).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC, STIFFNESS_TOPICS, TruthCollector
+from vehicle_state_estimator.signals import FloatArray
+
+
+def aligned(
+    est_time: FloatArray, est_value: FloatArray, truth_time: FloatArray, max_age: float = 0.02
+) -> FloatArray:
+    """Estimate at each truth time: newest estimate stamped <= t + 1 us, NaN if none is recent."""
+    if est_time.size == 0:
+        return np.full(truth_time.shape, np.nan)
+    index = np.searchsorted(est_time, truth_time + 1e-6, side="right") - 1
+    valid = index >= 0
+    out = np.full(truth_time.shape, np.nan)
+    out[valid] = est_value[index[valid]]
+    age = np.full(truth_time.shape, np.inf)
+    age[valid] = truth_time[valid] - est_time[index[valid]]
+    out[age > max_age] = np.nan
+    return out
+
+
+def _rms(values: FloatArray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+
+def accuracy(estimates: dict[str, FloatArray], truth: TruthCollector) -> dict[str, Any]:
+    """Sideslip and stiffness accuracy; an empty dict when the bag has no truth."""
+    if not truth.has(SIDESLIP_TOPIC):
+        return {}
+    t_truth, beta_truth = truth.get(SIDESLIP_TOPIC)
+    beta_hat = aligned(estimates["stamp"], estimates["sideslip"], t_truth)
+    ok = np.isfinite(beta_hat) & np.isfinite(beta_truth)
+    error_deg = np.degrees(beta_hat[ok] - beta_truth[ok])
+    truth_deg = np.degrees(beta_truth[ok])
+    report: dict[str, Any] = {
+        "sideslip_rms_deg": _rms(error_deg),
+        "sideslip_max_abs_deg": float(np.max(np.abs(error_deg))) if error_deg.size else math.nan,
+        "sideslip_truth_rms_deg": _rms(truth_deg),
+        "sideslip_truth_max_abs_deg": float(np.max(np.abs(truth_deg))) if truth_deg.size else 0.0,
+        "sideslip_samples": int(ok.sum()),
+    }
+    report["sideslip_rms_ratio"] = (
+        report["sideslip_rms_deg"] / report["sideslip_truth_rms_deg"]
+        if report["sideslip_truth_rms_deg"] > 0
+        else math.nan
+    )
+    stiffness: dict[str, dict[str, float]] = {}
+    for tyre, topic in STIFFNESS_TOPICS.items():
+        key = f"stiffness/{tyre}"
+        if key not in estimates or not truth.has(topic):
+            continue
+        t_c, c_truth = truth.get(topic)
+        c_hat = aligned(estimates["stamp"], estimates[key], t_c)
+        ok = np.isfinite(c_hat) & np.isfinite(c_truth) & (np.abs(c_truth) > 0)
+        relative = (c_hat[ok] - c_truth[ok]) / c_truth[ok]
+        stiffness[tyre] = {
+            "relative_rms": _rms(relative),
+            "relative_mean": float(np.mean(relative)) if relative.size else math.nan,
+            "truth_mean_n_per_rad": float(np.mean(c_truth[ok])) if relative.size else math.nan,
+            "samples": int(ok.sum()),
+        }
+    report["cornering_stiffness"] = stiffness
+    return report

@@ -1,0 +1,137 @@
+"""Replay one bag through the estimation pipeline (the node's code path, without ROS).
+
+Messages are fed to ``EstimationPipeline.ingest`` in bag log-time order, exactly as
+the node receives them from a player; ground truth, when present, is collected
+alongside for the report.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
+from vehicle_state_estimator.replay.bag_source import message_count, read_messages
+from vehicle_state_estimator.replay.estimate_log import EstimateLog
+from vehicle_state_estimator.replay.metrics import accuracy
+from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
+from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.step_assembler import STEERING, VELOCITY_SENSOR
+
+INPUT_TYPES: dict[str, str] = {
+    "imu": "sensor_msgs/msg/Imu",
+    "twist": "geometry_msgs/msg/TwistStamped",
+    STEERING: "sensor_msgs/msg/JointState",
+    VELOCITY_SENSOR: "geometry_msgs/msg/TwistStamped",
+    **{
+        f"wheel_{w}": "geometry_msgs/msg/WrenchStamped"
+        for w in ("front_left", "front_right", "rear_left", "rear_right")
+    },
+}
+
+
+@dataclass
+class ReplayResult:
+    """What one replay produced."""
+
+    bag: Path
+    estimates: dict[str, FloatArray]
+    truth: TruthCollector
+    statistics: PipelineStatistics
+    state_names: tuple[str, ...]
+    wall_s: float
+    duration_s: float
+    steer_time: FloatArray = field(default_factory=lambda: np.zeros(0))
+    steer: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
+    lateral_acceleration_time: FloatArray = field(default_factory=lambda: np.zeros(0))
+    lateral_acceleration: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    def report(self) -> dict[str, Any]:
+        """The REPORT.json entry of this bag."""
+        stats = self.statistics
+        return {
+            "bag": str(self.bag),
+            "steps": stats.steps,
+            "held_steps": int(sum(stats.held.values())),
+            "resets": stats.resets,
+            "rejected_messages": stats.total_rejected(),
+            "duration_s": self.duration_s,
+            "wall_s": self.wall_s,
+            "realtime_factor": self.duration_s / self.wall_s if self.wall_s > 0 else float("nan"),
+            **accuracy(self.estimates, self.truth),
+        }
+
+
+def replay_bag(
+    bag: Path,
+    config: Configuration,
+    progress: Callable[[int], None] | None = None,
+) -> ReplayResult:
+    """Run ``config``'s estimator over ``bag``.
+
+    Args:
+        bag: rosbag2 directory, .mcap or .db3.
+        config: the validated configuration.
+        progress: called with the number of messages handled since the last call.
+
+    Raises:
+        BagError: missing, empty or corrupt bag, or a needed topic is absent.
+    """
+    started = time.perf_counter()
+    pipeline = EstimationPipeline(config)
+    topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
+    required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
+    truth = TruthCollector()
+    log = EstimateLog()
+    steer_time: list[float] = []
+    steer: list[FloatArray] = []
+    first_ns = last_ns = None
+    pending = 0
+    for item in read_messages(bag, required, TRUTH_TOPICS):
+        if first_ns is None:
+            first_ns = item.log_time_ns
+        last_ns = item.log_time_ns
+        name = topic_to_input.get(item.topic)
+        if name is None:
+            truth.add(item.topic, item.log_time_ns, item.message)
+        else:
+            for estimate in pipeline.ingest(name, item.message):
+                log.append(estimate)
+            if name == STEERING:
+                steer_time.append(item.log_time_ns * 1e-9)
+                steer.append(np.asarray(item.message.position[:4], dtype=float))
+        pending += 1
+        if progress is not None and pending >= 5000:
+            progress(pending)
+            pending = 0
+    for estimate in pipeline.flush():
+        log.append(estimate)
+    if progress is not None and pending:
+        progress(pending)
+    wall = time.perf_counter() - started
+    t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
+    return ReplayResult(
+        bag=bag,
+        estimates=log.arrays(),
+        truth=truth,
+        statistics=pipeline.statistics,
+        state_names=pipeline.estimator.state_names,
+        wall_s=wall,
+        duration_s=((last_ns or 0) - (first_ns or 0)) * 1e-9,
+        steer_time=np.asarray(steer_time),
+        steer=np.asarray(steer).reshape(-1, 4) if steer else np.zeros((0, 4)),
+        lateral_acceleration_time=t_ay,
+        lateral_acceleration=ay,
+    )
+
+
+def count_messages(bag: Path, config: Configuration) -> int:
+    """Messages a replay of ``bag`` will read (for the progress bar)."""
+    topics = {config.topics[name] for name in INPUT_TYPES if name in config.topics}
+    return message_count(bag, {t: "" for t in topics | set(TRUTH_TOPICS)})
