@@ -1,5 +1,6 @@
-# BMW 320i of commonroad-vehicle-models (parameters_vehicle2), the car of the sample bags,
-# bicycle UKF. Vehicle values from vehicle_state_estimator.simulation.vehicles.
+# BMW 320i of commonroad-vehicle-models (parameters_vehicle2), the car of the
+# sample bags, bicycle UKF. Vehicle values from
+# vehicle_state_estimator.simulation.vehicles.estimator_parameters.
 # Every parameter: meaning, units, range, default; see README 'Parameters'.
 vehicle_state_estimator:
   ros__parameters:
@@ -69,10 +70,16 @@ vehicle_state_estimator:
     # units^2. Range: [0.0, None]. Default: []. Can be changed live.
     process_noise: [1.0e-12, 1.53e-06, 150000.0, 110000.0]
 
-    # Measurement noise R in measurement order of the variant: diagonal (m) or full
-    # row-major (m*m). [] = SPEC default. Units: measurement units^2. Range: [0.0, None].
-    # Default: []. Can be changed live.
+    # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
+    # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.
+    # Units: measurement units^2. Range: [0.0, None]. Default: []. Can be changed live.
     measurement_noise: [0.001, 6345.8, 6345.8]
+
+    # Variance of the velocity-sensor row of measure_velocity: bicycle beta (rad^2),
+    # four-wheel Vy ((m/s)^2); one value, [] = model default. Kept apart from
+    # measurement_noise so that switching the variant needs no other change. Units: rad^2
+    # or (m/s)^2. Range: [0.0, None]. Default: []. Can be changed live.
+    velocity_measurement_noise: []
 
     # Initial state in state order; speed-like states are re-initialised from the first
     # measurements. [] = model default. Units: state units. Default: []. Can be changed

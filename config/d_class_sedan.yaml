@@ -1,6 +1,6 @@
-# The study's D-class sedan (SPEC.md): m = 1530 kg, Iz = 2315.3 kg m^2, lf = 1.110 m,
-# lr = 1.670 m, E = 1.550 m, sampled at 1 kHz, with the published Q and R of the
-# four-wheel UKF. Load with --ros-args --params-file config/d_class_sedan.yaml.
+# The study's D-class sedan (SPEC.md): m = 1530 kg, Iz = 2315.3 kg m^2,
+# lf = 1.110 m, lr = 1.670 m, E = 1.550 m, 1 kHz, with the published Q and R
+# of the four-wheel UKF. Load with --ros-args --params-file <this file>.
 # Every parameter: meaning, units, range, default; see README 'Parameters'.
 vehicle_state_estimator:
   ros__parameters:
@@ -70,10 +70,16 @@ vehicle_state_estimator:
     # units^2. Range: [0.0, None]. Default: []. Can be changed live.
     process_noise: [5.55e-05, 1.0e-13, 1.53e-05, 0.0001, 0.0001, 0.0001, 0.0001, 85300.0, 85300.0, 85300.0, 85300.0]
 
-    # Measurement noise R in measurement order of the variant: diagonal (m) or full
-    # row-major (m*m). [] = SPEC default. Units: measurement units^2. Range: [0.0, None].
-    # Default: []. Can be changed live.
+    # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
+    # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.
+    # Units: measurement units^2. Range: [0.0, None]. Default: []. Can be changed live.
     measurement_noise: [0.001, 0.001, 6345.8, 6345.8, 6345.8, 6345.8]
+
+    # Variance of the velocity-sensor row of measure_velocity: bicycle beta (rad^2),
+    # four-wheel Vy ((m/s)^2); one value, [] = model default. Kept apart from
+    # measurement_noise so that switching the variant needs no other change. Units: rad^2
+    # or (m/s)^2. Range: [0.0, None]. Default: []. Can be changed live.
+    velocity_measurement_noise: []
 
     # Initial state in state order; speed-like states are re-initialised from the first
     # measurements. [] = model default. Units: state units. Default: []. Can be changed

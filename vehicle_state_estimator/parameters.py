@@ -194,9 +194,20 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "measurement_noise",
         "double_array",
         [],
-        "Measurement noise R in measurement order of the variant: diagonal (m) or "
-        "full row-major (m*m). [] = SPEC default.",
+        "Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel "
+        "[Vx, r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). "
+        "[] = SPEC default.",
         "measurement units^2",
+        minimum=0.0,
+    ),
+    ParameterSpec(
+        "velocity_measurement_noise",
+        "double_array",
+        [],
+        "Variance of the velocity-sensor row of measure_velocity: bicycle beta (rad^2), "
+        "four-wheel Vy ((m/s)^2); one value, [] = model default. Kept apart from "
+        "measurement_noise so that switching the variant needs no other change.",
+        "rad^2 or (m/s)^2",
         minimum=0.0,
     ),
     ParameterSpec(
@@ -529,6 +540,29 @@ def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
     )
 
 
+def _measurement_noise(
+    v: Mapping[str, Any], base: Any, base_names: Sequence[str], names: Sequence[str]
+) -> np.ndarray:
+    """R of the variant: the base R with the velocity row inserted where the model has it."""
+    default = base.measurement_noise
+    given = _matrix("measurement_noise", v["measurement_noise"], len(base_names))
+    velocity = v["velocity_measurement_noise"]
+    if len(velocity) > 1:
+        raise ValueError(f"velocity_measurement_noise takes one value, got {len(velocity)}")
+    if given is None and not velocity:
+        return default
+    base_index = [names.index(name) for name in base_names]
+    r = np.array(default, dtype=float)
+    if given is not None:
+        r[np.ix_(base_index, base_index)] = given
+    extra = [i for i, name in enumerate(names) if name not in base_names]
+    if extra and velocity:
+        r[extra[0], :] = 0.0
+        r[:, extra[0]] = 0.0
+        r[extra[0], extra[0]] = velocity[0]
+    return r
+
+
 def build_configuration(values: Mapping[str, Any]) -> Configuration:
     """Validate a complete set of parameter values and build the typed settings.
 
@@ -548,14 +582,15 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
     model, variant = v["model"], v["measure_velocity"]
     base = core.default_settings(model, measure_velocity=variant)
     n = len(core.state_names(model))
-    m = len(core.measurement_names(model, variant))
+    base_names = core.measurement_names(model, False)
+    names = core.measurement_names(model, variant)
     initial_state = base.initial_state
     if v["initial_state"]:
         if len(v["initial_state"]) != n:
             raise ValueError(f"initial_state has {len(v['initial_state'])} values; needs {n}")
         initial_state = np.asarray(v["initial_state"], dtype=float)
     q = _matrix("process_noise", v["process_noise"], n)
-    r = _matrix("measurement_noise", v["measurement_noise"], m)
+    r = _measurement_noise(v, base, base_names, names)
     p0 = _matrix("initial_covariance", v["initial_covariance"], n)
     if v["stiffness_min"] >= v["stiffness_max"]:
         raise ValueError("stiffness_min must be below stiffness_max")
@@ -578,7 +613,7 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
         ),
         ukf=core.UkfScaling(alpha=v["ukf.alpha"], beta=v["ukf.beta"], kappa=v["ukf.kappa"]),
         process_noise=base.process_noise if q is None else q,
-        measurement_noise=base.measurement_noise if r is None else r,
+        measurement_noise=r,
         initial_state=initial_state,
         initial_covariance=base.initial_covariance if p0 is None else p0,
         min_speed=v["min_speed"],

@@ -13,9 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+from vehicle_state_estimator.replay.cdr_fields import decode
 
 
 class BagError(RuntimeError):
@@ -62,6 +61,9 @@ def read_messages(
 ) -> Iterator[BagMessage]:
     """Decoded messages of the wanted topics, in log-time order.
 
+    Known input and truth types are decoded to just the fields the estimator and
+    the report read (``cdr_fields``); others are fully deserialised.
+
     Args:
         path: the bag.
         required: topic -> expected message type; a missing topic or another type is
@@ -86,10 +88,9 @@ def read_messages(
             if available.get(topic) == msgtype:
                 wanted[topic] = msgtype
         connections = [c for c in reader.connections if c.topic in wanted]
-        deserialize = TYPESTORE.deserialize_cdr
         try:
             for connection, log_time, raw in reader.messages(connections=connections):
-                yield BagMessage(connection.topic, log_time, deserialize(raw, connection.msgtype))
+                yield BagMessage(connection.topic, log_time, decode(raw, connection.msgtype))
         except BagError:
             raise
         except Exception as error:

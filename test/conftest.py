@@ -1,0 +1,18 @@
+"""Shared, module-independent fixtures of the core tests (no rclpy)."""
+
+import numpy as np
+import pytest
+
+from vehicle_state_estimator.models.synthetic import Manoeuvre, generate, sine_steer
+
+CORE_STIFFNESS = {"bicycle": (9.0e4, 1.6e5), "four_wheel": (4.5e4, 4.5e4, 8.0e4, 8.0e4)}
+"""True stiffness of the generated runs, N/rad (30..50 % away from the initial guesses)."""
+
+
+@pytest.fixture(scope="session")
+def core_sine_runs() -> dict[str, Manoeuvre]:
+    """8 s sine steer (2 deg, 0.5 Hz) at 80 km/h per model, SPEC noise, seed 1."""
+    return {
+        m: generate(m, 8000, sine_steer(np.deg2rad(2.0), 0.5), CORE_STIFFNESS[m], seed=1)
+        for m in ("bicycle", "four_wheel")
+    }

@@ -1,0 +1,170 @@
+"""Speed benchmark of one predict + update: numba vs numpy vs filterpy (``vse-benchmark``).
+
+For each model the three backends run side by side in this process on
+identical inputs (a model-generated sine-steer run, SPEC noise), timing the
+backend step only (``UkfBackend.step``: sigma points, f, h, update, health),
+plus the whole ``Estimator.step`` of the numba backend. Reported: microseconds
+per step (median, p99) and filterpy / numba ratio.
+
+Sections: ``SECTIONS`` is a list of (name, callable(steps) -> dict); another
+section (e.g. the node) is added by appending to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from vehicle_state_estimator.estimator import Estimator
+from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
+from vehicle_state_estimator.models.synthetic import generate, sine_steer
+from vehicle_state_estimator.settings import FilterSettings, default_settings
+from vehicle_state_estimator.ukf.backend import make_backend
+
+_STIFFNESS = {"bicycle": (9.0e4, 1.6e5), "four_wheel": (4.5e4, 4.5e4, 8.0e4, 8.0e4)}
+
+
+def _stats(samples_s: list[float]) -> dict[str, float]:
+    us = np.asarray(samples_s) * 1e6
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
+
+
+def _backend_inputs(settings: FilterSettings, steps: int) -> list[tuple]:
+    """Per step (u, p, z, mask) of the generated run, in the model's layout."""
+    spec = get_model(settings.model)
+    man = generate(
+        settings.model,
+        steps,
+        sine_steer(np.deg2rad(2.0), 0.5, 0.0),
+        _STIFFNESS[settings.model],
+        seed=3,
+    )
+    out = []
+    for s in man.signals:
+        p = parameter_vector(settings.vehicle, s.speed)
+        if spec.name == "bicycle":
+            u = np.array([s.steer[0], 0.0, 0.0, 0.0])
+            z = np.array([s.yaw_rate, s.fy[0] + s.fy[1], s.fy[2] + s.fy[3]])
+        else:
+            u = np.concatenate([s.steer, s.fx])
+            z = np.array([s.speed, s.yaw_rate, *s.fy])
+        out.append((u, p, z, np.ones(z.size, dtype=np.bool_)))
+    return out
+
+
+def bench_backends(steps: int) -> dict[str, dict]:
+    """Time ``UkfBackend.step`` of every backend and model on identical inputs."""
+    result: dict[str, dict] = {}
+    for model in ("bicycle", "four_wheel"):
+        base = default_settings(model)
+        inputs = _backend_inputs(base, steps)
+        rows: dict[str, dict] = {}
+        for backend in ("numba", "numpy", "filterpy"):
+            s = default_settings(model, backend=backend)
+            be = make_backend(s)
+            x = np.array(s.initial_state, dtype=float)
+            if model == "four_wheel":
+                x[0] = inputs[0][1][SPEED]
+            P = np.array(s.initial_covariance, dtype=float)
+            Q = np.array(s.process_noise, dtype=float)
+            freeze = np.zeros(x.size, dtype=np.bool_)
+            n = steps if backend != "filterpy" else max(200, steps // 5)
+            times: list[float] = []
+            for u, p, z, mask in inputs[:n]:
+                t0 = time.perf_counter()
+                r = be.step(x, P, u, p, 1e-3, z, mask, Q, freeze)
+                times.append(time.perf_counter() - t0)
+                x, P = r.x, r.P
+            rows[backend] = {**_stats(times), "steps": n}
+        rows["ratio_filterpy_over_numba"] = (
+            rows["filterpy"]["median_us"] / rows["numba"]["median_us"]
+        )
+        rows["ratio_numpy_over_numba"] = rows["numpy"]["median_us"] / rows["numba"]["median_us"]
+        result[model] = rows
+    return result
+
+
+def bench_estimator(steps: int) -> dict[str, dict]:
+    """Time the whole ``Estimator.step`` (numba backend: signal handling + kernel + Estimate)."""
+    result: dict[str, dict] = {}
+    for model in ("bicycle", "four_wheel"):
+        man = generate(
+            model, steps, sine_steer(np.deg2rad(2.0), 0.5, 0.0), _STIFFNESS[model], seed=3
+        )
+        est = Estimator(default_settings(model))
+        times = []
+        for s in man.signals:
+            t0 = time.perf_counter()
+            est.step(s)
+            times.append(time.perf_counter() - t0)
+        result[model] = _stats(times)
+    return result
+
+
+SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
+    ("ukf_step", bench_backends),
+    ("estimator_step", bench_estimator),
+]
+"""Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
+
+
+def run(
+    steps: int = 5000, sections: Sequence[tuple[str, Callable[[int], dict]]] | None = None
+) -> dict[str, dict]:
+    """Run every section and return {section name: its numbers}."""
+    return {name: fn(steps) for name, fn in (sections or SECTIONS)}
+
+
+def _print(results: dict[str, dict]) -> None:
+    ub = results.get("ukf_step", {})
+    for model, rows in ub.items():
+        print(f"[ukf_step] {model}: one predict+update, us per step")
+        for be in ("numba", "numpy", "filterpy"):
+            r = rows[be]
+            print(
+                f"  {be:9s} median {r['median_us']:9.1f}  p99 {r['p99_us']:9.1f}  "
+                f"({r['steps']} steps)"
+            )
+        print(
+            f"  filterpy/numba = {rows['ratio_filterpy_over_numba']:.1f}x, "
+            f"numpy/numba = {rows['ratio_numpy_over_numba']:.1f}x"
+        )
+    for name, data in results.items():
+        if name == "ukf_step":
+            continue
+        for key, val in data.items():
+            if isinstance(val, dict) and "median_us" in val:
+                print(
+                    f"[{name}] {key}: median {val['median_us']:.1f} us, p99 {val['p99_us']:.1f} us"
+                )
+            else:
+                print(f"[{name}] {key}: {val}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry: ``vse-benchmark [--steps N] [--json PATH]``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=5000, help="steps per measurement (default 5000)")
+    ap.add_argument("--json", type=str, default=None, help="also write the numbers to this file")
+    args = ap.parse_args(argv)
+    results = run(max(10, args.steps))
+    _print(results)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(
+                results,
+                fh,
+                indent=2,
+                default=lambda o: None if (isinstance(o, float) and not math.isfinite(o)) else o,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

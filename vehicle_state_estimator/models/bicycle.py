@@ -1,0 +1,110 @@
+"""Bicycle (single-track) model of SPEC.md: state, input, measurements, f and h.
+
+Body frame REP-103 (x forward, y left, z up), SI units, angles in rad.
+
+- state x = [beta, r, Caf, Car]: CoG sideslip (rad), yaw rate (rad/s), front and
+  rear axle cornering stiffness (N/rad, positive).
+- input u = [delta_f, delta_r, Fxf, Fxr]: axle road-wheel steer (rad, positive
+  left) and axle longitudinal force in the wheel frame (N).
+- parameter Vx: the step's measured longitudinal speed (m/s), ``parameters.SPEED``.
+- measurements z = [r, Fyf, Fyr] or, with ``measure_velocity``, [beta, r, Fyf, Fyr];
+  Fy is the axle lateral force in the WHEEL frame (SPEC Decision: h = Ca*alpha).
+
+Slip angles: alpha_f = delta_f - beta - lf*r/Vx, alpha_r = delta_r - beta + lr*r/Vx.
+Process model (Euler, step dt):
+  beta_k = beta + dt*((Fyf cos df + Fxf sin df + Fyr cos dr + Fxr sin dr)/(m Vx) - r)
+  r_k    = r + dt*(lf (Fyf cos df + Fxf sin df) - lr (Fyr cos dr + Fxr sin dr))/Iz
+  Caf_k = Caf, Car_k = Car (random walk).
+Each function exists twice: a vectorised numpy version (readable reference,
+numpy and filterpy backends) and a numba per-point version (the fast backend).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.signals import FloatArray
+
+MODEL_ID = 0
+STATE_NAMES: tuple[str, ...] = ("beta", "r", "c_front", "c_rear")
+STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "N/rad", "N/rad")
+INPUT_NAMES: tuple[str, ...] = ("delta_front", "delta_rear", "fx_front", "fx_rear")
+INPUT_UNITS: tuple[str, ...] = ("rad", "rad", "N", "N")
+MEASUREMENT_NAMES: tuple[str, ...] = ("r", "fy_front", "fy_rear")
+MEASUREMENT_NAMES_VELOCITY: tuple[str, ...] = ("beta", "r", "fy_front", "fy_rear")
+MEASUREMENT_UNITS: dict[str, str] = {"beta": "rad", "r": "rad/s", "fy_front": "N", "fy_rear": "N"}
+ANGLE_STATES: tuple[int, ...] = (0,)
+"""State indices wrapped to (-pi, pi]."""
+STIFFNESS_STATES: tuple[int, ...] = (2, 3)
+STIFFNESS_PER_TYRE: float = 2.0
+"""An axle stiffness state is two tyres: limits per tyre are multiplied by this."""
+N_STATE = 4
+N_INPUT = 4
+
+
+def process(x: FloatArray, u: FloatArray, p: FloatArray, dt: float) -> FloatArray:
+    """Euler step of the process model for one state (n,) or many (N, n) (numpy)."""
+    beta, r, caf, car = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    df, dr, fxf, fxr = u[0], u[1], u[2], u[3]
+    m, iz, lf, lr, vx = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR], p[pv.SPEED]
+    fyf = caf * (df - beta - lf * r / vx)
+    fyr = car * (dr - beta + lr * r / vx)
+    ff = fyf * np.cos(df) + fxf * np.sin(df)
+    fr = fyr * np.cos(dr) + fxr * np.sin(dr)
+    out = np.array(x, dtype=float, copy=True)
+    out[..., 0] = beta + dt * ((ff + fr) / (m * vx) - r)
+    out[..., 1] = r + dt * (lf * ff - lr * fr) / iz
+    return out
+
+
+def measure(x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool) -> FloatArray:
+    """Measurement model h(x) for (n,) or (N, n) states (numpy): [beta,] r, Fyf, Fyr."""
+    beta, r, caf, car = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
+    rows = [r, caf * (u[0] - beta - lf * r / vx), car * (u[1] - beta + lr * r / vx)]
+    if measure_velocity:
+        rows.insert(0, beta)
+    return np.stack(rows, axis=-1)
+
+
+def axle_slip_angles(x: FloatArray, u: FloatArray, p: FloatArray) -> FloatArray:
+    """Slip angles (alpha_f, alpha_r) of one state, rad."""
+    beta, r = x[0], x[1]
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
+    return np.array([u[0] - beta - lf * r / vx, u[1] - beta + lr * r / vx])
+
+
+@numba.njit(cache=True, fastmath=False)
+def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
+    """Numba version of ``process`` for one state, written into ``out``."""
+    beta, r, caf, car = x[0], x[1], x[2], x[3]
+    df, dr = u[0], u[1]
+    m, iz, lf, lr, vx = p[0], p[1], p[2], p[3], p[7]
+    fyf = caf * (df - beta - lf * r / vx)
+    fyr = car * (dr - beta + lr * r / vx)
+    ff = fyf * math.cos(df) + u[2] * math.sin(df)
+    fr = fyr * math.cos(dr) + u[3] * math.sin(dr)
+    out[0] = beta + dt * ((ff + fr) / (m * vx) - r)
+    out[1] = r + dt * (lf * ff - lr * fr) / iz
+    out[2] = caf
+    out[3] = car
+
+
+@numba.njit(cache=True, fastmath=False)
+def measure_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
+) -> None:
+    """Numba version of ``measure`` for one state, written into ``out``."""
+    beta, r = x[0], x[1]
+    lf, lr, vx = p[2], p[3], p[7]
+    k = 0
+    if measure_velocity:
+        out[0] = beta
+        k = 1
+    out[k] = r
+    out[k + 1] = x[2] * (u[0] - beta - lf * r / vx)
+    out[k + 2] = x[3] * (u[1] - beta + lr * r / vx)

@@ -1,0 +1,155 @@
+"""Four-wheel (two-track) model of SPEC.md: state, input, measurements, f and h.
+
+Body frame REP-103 (x forward, y left, z up), SI units, angles in rad. Wheel order
+FL, FR, RL, RR at (lf, +Ef/2), (lf, -Ef/2), (-lr, +Er/2), (-lr, -Er/2).
+
+- state x = [Vx, Vy, r, FyFL, FyFR, FyRL, FyRR, CFL, CFR, CRL, CRR]: CoG velocity
+  (m/s), yaw rate (rad/s), tyre lateral forces in the wheel frame (N), tyre
+  cornering stiffness (N/rad).
+- input u = [dFL, dFR, dRL, dRR, FxFL, FxFR, FxRL, FxRR]: steer (rad), Fx wheel frame (N).
+- measurements z = [Vx, r, Fy x4] or, with ``measure_velocity``, [Vx, Vy, r, Fy x4].
+
+Body-frame force of wheel i: Fbx = Fx cos d - Fy sin d, Fby = Fx sin d + Fy cos d.
+Process model (Euler, step dt, forces from the previous state, steer/Fx current):
+  Vx_k = Vx + dt*(Vy r + sum Fbx / m)
+  Vy_k = Vy + dt*(-Vx r + sum Fby / m)
+  r_k  = r + dt*sum(xi Fby - yi Fbx)/Iz
+  alpha_i = d_i - atan((Vy + xi r)/(Vx - yi r))
+  Fy_k = C alpha (instantaneous tyre, relaxation length 0), or with relaxation
+  length sigma > 0: Fy_k = Fy + min(dt Vx / sigma, 1) (C alpha - Fy)
+  (first-order lag tau dFy/dt + Fy = C alpha, tau = sigma / Vx, Euler factor clipped to 1).
+  C_k = C (random walk).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.signals import WHEELS, FloatArray
+
+MODEL_ID = 1
+STATE_NAMES: tuple[str, ...] = (
+    "vx",
+    "vy",
+    "r",
+    *(f"fy_{w}" for w in WHEELS),
+    *(f"c_{w}" for w in WHEELS),
+)
+STATE_UNITS: tuple[str, ...] = ("m/s", "m/s", "rad/s", *("N",) * 4, *("N/rad",) * 4)
+INPUT_NAMES: tuple[str, ...] = (*(f"delta_{w}" for w in WHEELS), *(f"fx_{w}" for w in WHEELS))
+INPUT_UNITS: tuple[str, ...] = (*("rad",) * 4, *("N",) * 4)
+MEASUREMENT_NAMES: tuple[str, ...] = ("vx", "r", *(f"fy_{w}" for w in WHEELS))
+MEASUREMENT_NAMES_VELOCITY: tuple[str, ...] = ("vx", "vy", "r", *(f"fy_{w}" for w in WHEELS))
+MEASUREMENT_UNITS: dict[str, str] = {
+    "vx": "m/s",
+    "vy": "m/s",
+    "r": "rad/s",
+    **{f"fy_{w}": "N" for w in WHEELS},
+}
+ANGLE_STATES: tuple[int, ...] = ()
+STIFFNESS_STATES: tuple[int, ...] = (7, 8, 9, 10)
+STIFFNESS_PER_TYRE: float = 1.0
+N_STATE = 11
+N_INPUT = 8
+
+
+def wheel_positions(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Wheel positions (xi, yi) relative to the CoG, m, order FL, FR, RL, RR."""
+    lf, lr, ef, er = p[pv.LF], p[pv.LR], p[pv.TRACK_FRONT], p[pv.TRACK_REAR]
+    return np.array([lf, lf, -lr, -lr]), np.array([ef / 2, -ef / 2, er / 2, -er / 2])
+
+
+def process(x: FloatArray, u: FloatArray, p: FloatArray, dt: float) -> FloatArray:
+    """Euler step of the process model for one state (n,) or many (N, n) (numpy)."""
+    xi, yi = wheel_positions(p)
+    m, iz, sigma = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.RELAXATION_LENGTH]
+    vx, vy, r = x[..., 0:1], x[..., 1:2], x[..., 2:3]
+    fy, c = x[..., 3:7], x[..., 7:11]
+    delta, fx = u[0:4], u[4:8]
+    fbx = fx * np.cos(delta) - fy * np.sin(delta)
+    fby = fx * np.sin(delta) + fy * np.cos(delta)
+    alpha = delta - np.arctan((vy + xi * r) / (vx - yi * r))
+    target = c * alpha
+    if sigma > 0.0:
+        gain = np.clip(dt * vx / sigma, 0.0, 1.0)
+        fy_next = fy + gain * (target - fy)
+    else:
+        fy_next = target
+    out = np.array(x, dtype=float, copy=True)
+    out[..., 0] = x[..., 0] + dt * (x[..., 1] * x[..., 2] + fbx.sum(axis=-1) / m)
+    out[..., 1] = x[..., 1] + dt * (-x[..., 0] * x[..., 2] + fby.sum(axis=-1) / m)
+    out[..., 2] = x[..., 2] + dt * (xi * fby - yi * fbx).sum(axis=-1) / iz
+    out[..., 3:7] = fy_next
+    return out
+
+
+def measure(x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool) -> FloatArray:
+    """Measurement model h(x) (numpy): [Vx, (Vy,) r, Fy x4], states read directly."""
+    idx = [0, 1, 2, 3, 4, 5, 6] if measure_velocity else [0, 2, 3, 4, 5, 6]
+    return np.array(x[..., idx], dtype=float)
+
+
+def axle_slip_angles(x: FloatArray, u: FloatArray, p: FloatArray) -> FloatArray:
+    """Axle slip angles (mean of the two wheels of the front, rear axle) of one state, rad."""
+    xi, yi = wheel_positions(p)
+    alpha = u[0:4] - np.arctan((x[1] + xi * x[2]) / (x[0] - yi * x[2]))
+    return np.array([0.5 * (alpha[0] + alpha[1]), 0.5 * (alpha[2] + alpha[3])])
+
+
+@numba.njit(cache=True, fastmath=False)
+def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
+    """Numba version of ``process`` for one state, written into ``out``."""
+    m, iz, lf, lr = p[0], p[1], p[2], p[3]
+    hf, hr, sigma = 0.5 * p[4], 0.5 * p[5], p[6]
+    vx, vy, r = x[0], x[1], x[2]
+    sfx = 0.0
+    sfy = 0.0
+    mz = 0.0
+    gain = 1.0
+    if sigma > 0.0:
+        gain = min(max(dt * vx / sigma, 0.0), 1.0)
+    for i in range(4):
+        if i < 2:
+            xi = lf
+            yi = hf if i == 0 else -hf
+        else:
+            xi = -lr
+            yi = hr if i == 2 else -hr
+        d = u[i]
+        fy = x[3 + i]
+        cd = math.cos(d)
+        sd = math.sin(d)
+        fbx = u[4 + i] * cd - fy * sd
+        fby = u[4 + i] * sd + fy * cd
+        sfx += fbx
+        sfy += fby
+        mz += xi * fby - yi * fbx
+        alpha = d - math.atan((vy + xi * r) / (vx - yi * r))
+        target = x[7 + i] * alpha
+        if sigma > 0.0:
+            out[3 + i] = fy + gain * (target - fy)
+        else:
+            out[3 + i] = target
+        out[7 + i] = x[7 + i]
+    out[0] = vx + dt * (vy * r + sfx / m)
+    out[1] = vy + dt * (-vx * r + sfy / m)
+    out[2] = r + dt * mz / iz
+
+
+@numba.njit(cache=True, fastmath=False)
+def measure_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
+) -> None:
+    """Numba version of ``measure`` for one state, written into ``out``."""
+    out[0] = x[0]
+    k = 1
+    if measure_velocity:
+        out[1] = x[1]
+        k = 2
+    out[k] = x[2]
+    for i in range(4):
+        out[k + 1 + i] = x[3 + i]

@@ -1,0 +1,48 @@
+"""The flat parameter vector the model kernels read (one layout for every model).
+
+The numba kernels cannot take a dataclass, so the vehicle parameters and the
+step's measured speed travel as one float64 vector with the indices below.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from vehicle_state_estimator.signals import FloatArray
+
+if TYPE_CHECKING:
+    from vehicle_state_estimator.settings import VehicleParameters
+
+MASS = 0
+"""m, kg."""
+YAW_INERTIA = 1
+"""Iz, kg m^2."""
+LF = 2
+"""CoG to front axle, m."""
+LR = 3
+"""CoG to rear axle, m."""
+TRACK_FRONT = 4
+"""Ef, m."""
+TRACK_REAR = 5
+"""Er, m."""
+RELAXATION_LENGTH = 6
+"""Tyre relaxation length sigma, m (0: instantaneous tyre)."""
+SPEED = 7
+"""Measured longitudinal speed Vx of this step, m/s (bicycle model parameter)."""
+SIZE = 8
+
+
+def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArray:
+    """Pack the vehicle parameters and the measured speed (m/s) into the kernel layout."""
+    p = np.empty(SIZE)
+    p[MASS] = vehicle.mass
+    p[YAW_INERTIA] = vehicle.yaw_inertia
+    p[LF] = vehicle.cog_to_front_axle
+    p[LR] = vehicle.cog_to_rear_axle
+    p[TRACK_FRONT] = vehicle.track_front
+    p[TRACK_REAR] = vehicle.track_rear
+    p[RELAXATION_LENGTH] = vehicle.relaxation_length
+    p[SPEED] = speed
+    return p

@@ -1,0 +1,305 @@
+"""Typed, validated settings of one estimator (vehicle, model, noise, UKF).
+
+The parameter schema (``parameters.py``) builds these from ROS parameters or a
+YAML file; the estimator takes them as they are. Construction validates the
+whole bundle and raises ``ValueError`` with the reason, so a bad live change can
+be refused while the old settings stay in force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from vehicle_state_estimator.signals import FloatArray
+
+ModelName = Literal["bicycle", "four_wheel"]
+BackendName = Literal["numba", "numpy", "filterpy"]
+
+
+@dataclass(frozen=True)
+class VehicleParameters:
+    """Rigid-body and geometry parameters of the vehicle.
+
+    Attributes:
+        mass: total mass m, kg.
+        yaw_inertia: yaw moment of inertia Iz about the CoG, kg m^2.
+        cog_to_front_axle: lf, m.
+        cog_to_rear_axle: lr, m.
+        track_front: front track width Ef, m.
+        track_rear: rear track width Er, m.
+        relaxation_length: tyre relaxation length sigma, m; the four-wheel
+            model's Fy states follow tau dFy/dt + Fy = C alpha with
+            tau = sigma / Vx. 0 selects the study's instantaneous tyre.
+    """
+
+    mass: float = 1530.0
+    yaw_inertia: float = 2315.3
+    cog_to_front_axle: float = 1.110
+    cog_to_rear_axle: float = 1.670
+    track_front: float = 1.550
+    track_rear: float = 1.550
+    relaxation_length: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "mass",
+            "yaw_inertia",
+            "cog_to_front_axle",
+            "cog_to_rear_axle",
+            "track_front",
+            "track_rear",
+        ):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValueError(f"vehicle.{name} must be finite and > 0, got {value!r}")
+        if not (np.isfinite(self.relaxation_length) and self.relaxation_length >= 0.0):
+            raise ValueError(
+                f"vehicle.relaxation_length must be finite and >= 0, got {self.relaxation_length!r}"
+            )
+
+
+@dataclass(frozen=True)
+class UkfScaling:
+    """Merwe scaled sigma-point parameters (alpha in (0, 1], beta >= 0, kappa >= 3 - n)."""
+
+    alpha: float = 1e-3
+    beta: float = 2.0
+    kappa: float = 0.0
+
+
+_MODEL_NAMES: tuple[str, ...] = ("bicycle", "four_wheel")
+_BACKEND_NAMES: tuple[str, ...] = ("numba", "numpy", "filterpy")
+_SYMMETRY_RTOL = 1e-9
+"""Relative tolerance (of the largest |entry|) for a matrix to count as symmetric."""
+_PSD_RTOL = 1e-12
+"""Eigenvalues down to -tol * largest eigenvalue count as zero (positive semi-definite)."""
+
+
+def _matrix(name: str, value: object, size: int, *, definite: bool) -> FloatArray:
+    """Validate a covariance-like matrix and return a read-only float64 copy."""
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric {size}x{size} matrix: {exc}") from None
+    if a.shape != (size, size):
+        raise ValueError(f"{name} must have shape ({size}, {size}), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (no NaN/inf)")
+    diag = np.diag(a)
+    if np.any(diag < 0.0):
+        bad = int(np.argmin(diag))
+        raise ValueError(f"{name} has a negative variance {diag[bad]!r} at index {bad}")
+    scale = max(float(np.max(np.abs(a))), 1e-300)
+    asym = float(np.max(np.abs(a - a.T)))
+    if asym > _SYMMETRY_RTOL * scale:
+        raise ValueError(f"{name} must be symmetric (max |A - A^T| = {asym:.3g})")
+    a = 0.5 * (a + a.T)
+    # Positive (semi-)definiteness is judged on the correlation-scaled matrix, so
+    # that states of very different units (rad^2 vs (N/rad)^2) do not mask each other.
+    d = np.sqrt(np.where(diag > 0.0, diag, 1.0))
+    eig = np.linalg.eigvalsh(a / np.outer(d, d))
+    if definite:
+        if np.any(diag <= 0.0) or float(eig.min()) <= 1e-12:
+            raise ValueError(
+                f"{name} must be positive definite (min scaled eigenvalue {float(eig.min()):.3g})"
+            )
+    elif float(eig.min()) < -_PSD_RTOL * max(float(eig.max()), 1.0) - 1e-12:
+        raise ValueError(
+            f"{name} must be positive semi-definite (min scaled eigenvalue {float(eig.min()):.3g})"
+        )
+    a.setflags(write=False)
+    return a
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and np.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class FilterSettings:
+    """Everything one estimator needs; validated as a whole on construction.
+
+    Matrices and vectors are stored as read-only float64 copies. Vector orders
+    are ``models.state_names(model)`` and ``models.measurement_names(model,
+    measure_velocity)``.
+
+    Attributes:
+        model: "bicycle" or "four_wheel".
+        measure_velocity: variant; the bicycle also measures beta (rad), the
+            four-wheel model also measures Vy (m/s), from a velocity sensor.
+        vehicle: rigid-body and geometry parameters.
+        ukf: Merwe sigma-point scaling.
+        process_noise: Q, n x n, per-step variances at ``nominal_sample_time``
+            (SPEC values are at T = 1 ms). A step of length dt uses
+            Q * dt / nominal_sample_time, i.e. the same noise density
+            (variance per second) at any sample rate.
+        measurement_noise: R, m x m for the variant's full measurement vector.
+        initial_state: x0, n (the first step overrides the speed-like states
+            from the measurements, see ``Estimator``).
+        initial_covariance: P0, n x n, positive definite.
+        min_speed: below this measured |Vx| (m/s) the filter holds (the models divide by Vx).
+        nominal_sample_time: the sample time Q refers to, s.
+        stiffness_min / stiffness_max: clamp of every cornering stiffness state
+            after each update, per TYRE, N/rad (an axle state uses 2x).
+        observability_slip_threshold: |slip angle| (rad) every axle must exceed
+            for the stiffness to count as observable.
+        freeze_unobservable_stiffness: when an axle's |slip angle| is below the
+            threshold, zero the Kalman-gain rows of that axle's stiffness states
+            (the stiffness keeps its value; only process noise grows its variance).
+        backend: "numba" (fast kernels), "numpy" (readable reference) or
+            "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
+    """
+
+    model: ModelName
+    measure_velocity: bool
+    vehicle: VehicleParameters
+    ukf: UkfScaling
+    process_noise: FloatArray
+    measurement_noise: FloatArray
+    initial_state: FloatArray
+    initial_covariance: FloatArray
+    min_speed: float = 1.0
+    nominal_sample_time: float = 0.001
+    stiffness_min: float = 1.0e3
+    stiffness_max: float = 1.0e6
+    observability_slip_threshold: float = float(np.deg2rad(0.2))
+    freeze_unobservable_stiffness: bool = False
+    backend: BackendName = "numba"
+
+    def __post_init__(self) -> None:
+        from vehicle_state_estimator.models import get_model  # models import settings' users
+
+        if self.model not in _MODEL_NAMES:
+            raise ValueError(f"model must be one of {_MODEL_NAMES}, got {self.model!r}")
+        if self.backend not in _BACKEND_NAMES:
+            raise ValueError(f"backend must be one of {_BACKEND_NAMES}, got {self.backend!r}")
+        if not isinstance(self.measure_velocity, bool | np.bool_):
+            raise ValueError(f"measure_velocity must be a bool, got {self.measure_velocity!r}")
+        if not isinstance(self.freeze_unobservable_stiffness, bool | np.bool_):
+            raise ValueError("freeze_unobservable_stiffness must be a bool")
+        if not isinstance(self.vehicle, VehicleParameters):
+            raise ValueError("vehicle must be a VehicleParameters")
+        if not isinstance(self.ukf, UkfScaling):
+            raise ValueError("ukf must be a UkfScaling")
+        spec = get_model(self.model)
+        n = spec.n_state
+        m = len(spec.measurement_names(bool(self.measure_velocity)))
+        a, b, k = self.ukf.alpha, self.ukf.beta, self.ukf.kappa
+        if not (np.isfinite(a) and 0.0 < a <= 1.0):
+            raise ValueError(f"ukf.alpha must be in (0, 1], got {a!r}")
+        if not (np.isfinite(b) and b >= 0.0):
+            raise ValueError(f"ukf.beta must be finite and >= 0, got {b!r}")
+        if not (np.isfinite(k) and n + k > 0.0):
+            raise ValueError(f"ukf.kappa must be finite with n + kappa > 0 (n = {n}), got {k!r}")
+        for name in ("min_speed", "nominal_sample_time", "stiffness_min", "stiffness_max"):
+            _positive(name, getattr(self, name))
+        if self.stiffness_min >= self.stiffness_max:
+            raise ValueError(
+                f"stiffness_min ({self.stiffness_min}) must be < "
+                f"stiffness_max ({self.stiffness_max})"
+            )
+        thr = self.observability_slip_threshold
+        if not (isinstance(thr, int | float) and np.isfinite(thr) and 0.0 <= thr < np.pi / 2):
+            raise ValueError(f"observability_slip_threshold must be in [0, pi/2) rad, got {thr!r}")
+        q = _matrix("process_noise", self.process_noise, n, definite=False)
+        r = _matrix("measurement_noise", self.measurement_noise, m, definite=False)
+        if np.any(np.diag(r) <= 0.0):
+            raise ValueError("measurement_noise must have positive variances on the diagonal")
+        p0 = _matrix("initial_covariance", self.initial_covariance, n, definite=True)
+        try:
+            x0 = np.array(self.initial_state, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"initial_state must be numeric: {exc}") from None
+        if x0.shape != (n,):
+            raise ValueError(f"initial_state must have length {n} for {self.model}, got {x0.shape}")
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("initial_state must be finite (no NaN/inf)")
+        lo = self.stiffness_min * spec.stiffness_per_tyre
+        hi = self.stiffness_max * spec.stiffness_per_tyre
+        for i in spec.stiffness_states:
+            if not lo <= x0[i] <= hi:
+                raise ValueError(
+                    f"initial_state[{i}] ({spec.state_names[i]}) = {x0[i]!r} is outside the "
+                    f"stiffness limits [{lo}, {hi}] N/rad"
+                )
+        x0.setflags(write=False)
+        object.__setattr__(self, "process_noise", q)
+        object.__setattr__(self, "measurement_noise", r)
+        object.__setattr__(self, "initial_covariance", p0)
+        object.__setattr__(self, "initial_state", x0)
+        object.__setattr__(self, "measure_velocity", bool(self.measure_velocity))
+        object.__setattr__(
+            self, "freeze_unobservable_stiffness", bool(self.freeze_unobservable_stiffness)
+        )
+
+
+# --- published defaults (SPEC.md "Tuning published in the study") -----------------
+
+_FORCE_VAR = 6.3458e3
+"""SPEC force measurement variance, N^2 (sigma about 80 N)."""
+BETA_MEASUREMENT_VARIANCE = 3.0e-6
+"""Velocity variant, bicycle: beta sigma ~0.1 deg = 1.75e-3 rad -> 3e-6 rad^2 (optical sensor)."""
+VY_MEASUREMENT_VARIANCE = 4.0e-4
+"""Velocity variant, four-wheel: Vy sigma 0.02 m/s -> 4e-4 (m/s)^2."""
+DEFAULT_TYRE_STIFFNESS = 6.0e4
+"""Initial guess per tyre, N/rad (~1050 N/deg, a D-class sedan tyre); axle 1.2e5."""
+
+
+def default_settings(
+    model: ModelName, measure_velocity: bool = False, backend: BackendName = "numba"
+) -> FilterSettings:
+    """SPEC's vehicle, Q, R and UKF scaling with this package's x0 and P0.
+
+    P0 (standard deviations): bicycle beta 1 deg, r 0.1 rad/s, axle stiffness
+    6e4 N/rad (50 % of the 1.2e5 guess); four-wheel Vx 1 m/s and Vy 0.5 m/s
+    (Vx is overwritten by the first speed measurement anyway), r 0.1 rad/s,
+    Fy 500 N, tyre stiffness 3e4 N/rad (50 % of the 6e4 guess). Wide enough that
+    the truth of any passenger car (3e4..1.2e5 N/rad per tyre) is within
+    ~2 sigma, small enough that the first updates do not throw the stiffness
+    outside the clamp.
+    """
+    if model == "bicycle":
+        q = np.diag([1e-12, 1.53e-6, 1.5e5, 1.1e5])
+        r_diag = [1e-3, _FORCE_VAR, _FORCE_VAR]
+        if measure_velocity:
+            r_diag = [BETA_MEASUREMENT_VARIANCE, *r_diag]
+        x0 = np.array([0.0, 0.0, 2 * DEFAULT_TYRE_STIFFNESS, 2 * DEFAULT_TYRE_STIFFNESS])
+        p0 = np.diag([np.deg2rad(1.0) ** 2, 0.1**2, 6.0e4**2, 6.0e4**2])
+    elif model == "four_wheel":
+        q = np.diag([5.55e-5, 1e-13, 1.53e-5, *[1e-4] * 4, *[8.53e4] * 4])
+        r_diag = [1e-3, 1e-3, *[_FORCE_VAR] * 4]
+        if measure_velocity:
+            r_diag = [1e-3, VY_MEASUREMENT_VARIANCE, 1e-3, *[_FORCE_VAR] * 4]
+        x0 = np.array([20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[DEFAULT_TYRE_STIFFNESS] * 4])
+        p0 = np.diag([1.0, 0.5**2, 0.1**2, *[500.0**2] * 4, *[3.0e4**2] * 4])
+    else:
+        raise ValueError(f"model must be one of {_MODEL_NAMES}, got {model!r}")
+    return FilterSettings(
+        model=model,
+        measure_velocity=measure_velocity,
+        vehicle=VehicleParameters(),
+        ukf=UkfScaling(),
+        process_noise=q,
+        measurement_noise=np.diag(r_diag),
+        initial_state=x0,
+        initial_covariance=p0,
+        backend=backend,
+    )
+
+
+def state_names(model: ModelName) -> tuple[str, ...]:
+    """State vector names of ``model`` (order of initial_state / process_noise)."""
+    from vehicle_state_estimator.models import state_names as _names
+
+    return _names(model)
+
+
+def measurement_names(model: ModelName, measure_velocity: bool = False) -> tuple[str, ...]:
+    """Measurement vector names of ``model`` and variant (order of measurement_noise)."""
+    from vehicle_state_estimator.models import measurement_names as _names
+
+    return _names(model, measure_velocity)

@@ -1,0 +1,139 @@
+"""``vse-simulate``: run one manoeuvre on the multibody plant and write a bag.
+
+Example::
+
+    vse-simulate --maneuver dlc --speed-kmh 80 --mu 1.0 --vehicle bmw_320i
+        --duration 8 --rate-hz 1000 --seed 1 --output dlc_80kmh.mcap
+
+(one line).
+
+Exit codes: 0 written, 2 bad arguments, 3 the plant diverged (wheel lift / spin;
+the message says which, and no bag is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from vehicle_state_estimator.simulation.bag import write_bag
+from vehicle_state_estimator.simulation.plant import SimulationDivergedError
+from vehicle_state_estimator.simulation.runner import (
+    MANEUVERS,
+    SimulationConfig,
+    SimulationResult,
+    simulate,
+)
+from vehicle_state_estimator.simulation.sensors import measure
+from vehicle_state_estimator.simulation.vehicles import VEHICLE_LOADERS
+
+EXIT_DIVERGED = 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of ``vse-simulate``."""
+    d = SimulationConfig()
+    ap = argparse.ArgumentParser(
+        prog="vse-simulate",
+        description="Simulate a manoeuvre on the commonroad multibody model and write a "
+        "rosbag2 bag (sensors with noise + ground truth, REP-103).",
+    )
+    ap.add_argument("--maneuver", choices=MANEUVERS, default=d.maneuver)
+    ap.add_argument("--speed-kmh", type=float, default=d.speed_kmh, help="target speed, km/h")
+    ap.add_argument("--mu", type=float, default=d.mu, help="tyre friction scale (1 = dry)")
+    ap.add_argument("--vehicle", choices=sorted(VEHICLE_LOADERS), default=d.vehicle)
+    ap.add_argument("--duration", type=float, default=d.duration, help="recorded time, s")
+    ap.add_argument("--rate-hz", type=float, default=d.rate_hz, help="sensor rate, Hz")
+    ap.add_argument(
+        "--truth-rate-hz", type=float, default=d.truth_rate_hz, help="ground-truth rate, Hz"
+    )
+    ap.add_argument("--seed", type=int, default=d.seed, help="noise seed")
+    ap.add_argument("--output", required=True, help="FILE.mcap (mcap) or bag directory (sqlite3)")
+    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    ap.add_argument(
+        "--amplitude-deg",
+        type=float,
+        default=d.amplitude_deg,
+        help="sine/step road-wheel steer amplitude, deg",
+    )
+    ap.add_argument("--frequency-hz", type=float, default=d.frequency_hz, help="sine frequency")
+    ap.add_argument("--cycles", type=float, default=d.cycles, help="sine periods")
+    ap.add_argument("--radius", type=float, default=d.radius, help="circle radius, m")
+    ap.add_argument(
+        "--preview-time", type=float, default=d.preview_time, help="DLC driver preview, s"
+    )
+    ap.add_argument(
+        "--steer-rate-max", type=float, default=d.steer_rate_max, help="steer-rate limit, rad/s"
+    )
+    ap.add_argument("--settle-time", type=float, default=d.settle_time, help="unrecorded settle, s")
+    return ap
+
+
+def config_from_args(args: argparse.Namespace) -> SimulationConfig:
+    """Return the ``SimulationConfig`` of parsed arguments."""
+    return SimulationConfig(
+        maneuver=args.maneuver,
+        speed_kmh=args.speed_kmh,
+        mu=args.mu,
+        vehicle=args.vehicle,
+        duration=args.duration,
+        rate_hz=args.rate_hz,
+        seed=args.seed,
+        truth_rate_hz=args.truth_rate_hz,
+        settle_time=args.settle_time,
+        amplitude_deg=args.amplitude_deg,
+        frequency_hz=args.frequency_hz,
+        cycles=args.cycles,
+        radius=args.radius,
+        preview_time=args.preview_time,
+        steer_rate_max=args.steer_rate_max,
+    )
+
+
+def summary(result: SimulationResult) -> dict[str, float]:
+    """Return peak |ay| (g), peak |beta| (deg), min Fz (N) and the speed range (km/h)."""
+    return {
+        "peak_ay_g": float(np.max(np.abs(result.ay)) / 9.81),
+        "peak_beta_deg": float(math.degrees(np.max(np.abs(result.sideslip)))),
+        "min_fz_n": float(np.min(result.fz)),
+        "min_speed_kmh": float(np.min(result.vx) * 3.6),
+        "max_speed_kmh": float(np.max(result.vx) * 3.6),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    config = config_from_args(args)
+    try:
+        config.validate()
+    except ValueError as err:
+        print(f"vse-simulate: error: {err}", file=sys.stderr)
+        return 2
+    try:
+        result = simulate(config)
+    except SimulationDivergedError as err:
+        print(f"vse-simulate: error: simulation diverged, no bag written: {err}", file=sys.stderr)
+        return EXIT_DIVERGED
+    sensors = measure(result, config.seed)
+    try:
+        path = write_bag(result, sensors, args.output, args.storage)
+    except ValueError as err:
+        print(f"vse-simulate: error: {err}", file=sys.stderr)
+        return 2
+    s = summary(result)
+    print(
+        f"wrote {path}: {config.maneuver} "
+        f"{config.speed_kmh:g} km/h mu {config.mu:g}, {config.duration:g} s, "
+        f"peak ay {s['peak_ay_g']:.3f} g, peak |beta| {s['peak_beta_deg']:.2f} deg, "
+        f"min Fz {s['min_fz_n']:.0f} N"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

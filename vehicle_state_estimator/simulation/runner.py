@@ -1,0 +1,210 @@
+"""Run one manoeuvre on the multibody plant and collect the truth at every sample.
+
+Timeline: ``settle_time`` s of straight driving at the target speed (``init_mb``
+is not an equilibrium; this part is simulated but not returned), then
+``duration`` s of manoeuvre sampled at ``rate_hz``. Sample k is at
+``t_k = k / rate_hz`` (k = 0 .. N-1, ``N = round(duration*rate_hz)``). The inputs
+are computed from the state at t_k and held until t_{k+1}; the plant is stepped
+with RK4 at ``h = 1/(rate_hz*substeps)`` with ``substeps`` so that h <= 1 ms.
+
+Every sample is checked (``MultibodyPlant.check``): wheel lift, spin or a
+non-finite state raise ``SimulationDivergedError`` and nothing is returned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vehicle_state_estimator.simulation.maneuvers import (
+    DoubleLaneChange,
+    DriverView,
+    Maneuver,
+    SineSteer,
+    SpeedController,
+    SteadyCircle,
+    SteeringServo,
+    StepSteer,
+)
+from vehicle_state_estimator.simulation.plant import MultibodyPlant, sae_steer_rate
+from vehicle_state_estimator.simulation.tyres import smoothed_tyre_model
+from vehicle_state_estimator.simulation.vehicles import plant_parameters
+
+MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step")
+MAX_STEP = 1.0e-3
+"""Largest RK4 step, s."""
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Everything that defines a run (and, with the seed, its bag).
+
+    Attributes:
+        maneuver: one of ``MANEUVERS``.
+        speed_kmh: target speed, km/h.
+        mu: tyre friction scale.
+        vehicle: a key of ``vehicles.VEHICLE_LOADERS``.
+        duration: recorded duration, s.
+        rate_hz: sensor sample rate, Hz.
+        seed: noise seed.
+        truth_rate_hz: ground-truth topic rate, Hz (must divide ``rate_hz``).
+        settle_time: unrecorded straight driving before the manoeuvre, s.
+        amplitude_deg: sine / step road-wheel steer amplitude, deg.
+        frequency_hz: sine frequency, Hz.
+        cycles: sine periods.
+        radius: circle radius, m.
+        preview_time: DLC driver preview, s.
+        dlc_offset: DLC side-lane offset, m.
+        steer_rate_max: steering servo and plant steer-rate limit, rad/s.
+        epoch_ns: bag time of sample 0, ns since the Unix epoch.
+    """
+
+    maneuver: str = "sine"
+    speed_kmh: float = 80.0
+    mu: float = 1.0
+    vehicle: str = "bmw_320i"
+    duration: float = 10.0
+    rate_hz: float = 1000.0
+    seed: int = 0
+    truth_rate_hz: float = 100.0
+    settle_time: float = 2.0
+    amplitude_deg: float = 2.5
+    frequency_hz: float = 0.5
+    cycles: float = 3.0
+    radius: float = 100.0
+    preview_time: float = 0.8
+    dlc_offset: float = 3.5
+    steer_rate_max: float = 2.0
+    epoch_ns: int = 1_700_000_000_000_000_000
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` on an inconsistent configuration."""
+        if self.maneuver not in MANEUVERS:
+            raise ValueError(f"unknown manoeuvre {self.maneuver!r}; choose from {MANEUVERS}")
+        if self.speed_kmh < 10.0:
+            raise ValueError("speed must be at least 10 km/h")
+        if self.duration <= 0.0 or self.rate_hz <= 0.0 or self.settle_time < 0.0:
+            raise ValueError("duration and rate must be positive, settle_time >= 0")
+        ratio = self.rate_hz / self.truth_rate_hz
+        if self.truth_rate_hz <= 0.0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError("truth_rate_hz must divide rate_hz")
+
+
+@dataclass
+class SimulationResult:
+    """Truth at every sample of the recorded part, REP-103, SI.
+
+    Per-wheel arrays are (N, 4) in FL FR RL RR order, the rest (N,).
+    Names as in ``plant.WheelTruth`` / ``plant.BodyTruth``; ``t`` in s from sample 0.
+    """
+
+    config: SimulationConfig
+    t: np.ndarray
+    steer: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    fz: np.ndarray
+    alpha: np.ndarray
+    slope: np.ndarray
+    fbx: np.ndarray
+    fby: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    yaw_rate: np.ndarray
+    sideslip: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+    roll_rate: np.ndarray
+    pitch_rate: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    odometer_vx: np.ndarray
+    states: np.ndarray = field(repr=False)
+    path_error: np.ndarray = field(repr=False)
+
+
+def build_maneuver(config: SimulationConfig, wheelbase: float) -> Maneuver:
+    """Return the manoeuvre object of ``config``."""
+    amplitude = math.radians(config.amplitude_deg)
+    if config.maneuver == "sine":
+        return SineSteer(amplitude, config.frequency_hz, cycles=config.cycles)
+    if config.maneuver == "step":
+        return StepSteer(amplitude)
+    if config.maneuver == "dlc":
+        return DoubleLaneChange(wheelbase, config.preview_time, config.dlc_offset)
+    return SteadyCircle(config.radius, wheelbase)
+
+
+_BODY_FIELDS = (
+    "vx", "vy", "yaw_rate", "sideslip", "ax", "ay", "roll", "pitch",
+    "roll_rate", "pitch_rate", "x", "y", "yaw", "odometer_vx",
+)  # fmt: skip
+_WHEEL_FIELDS = ("steer", "fx", "fy", "fz", "alpha", "slope", "fbx", "fby")
+
+
+def simulate(config: SimulationConfig) -> SimulationResult:
+    """Run ``config`` and return its truth.
+
+    Raises:
+        SimulationDivergedError: the plant lifted a wheel, spun or blew up.
+        ValueError: invalid configuration.
+    """
+    config.validate()
+    p = plant_parameters(config.vehicle, config.mu, config.steer_rate_max)
+    plant = MultibodyPlant(p)
+    speed = config.speed_kmh / 3.6
+    maneuver = build_maneuver(config, p.a + p.b)
+    servo = SteeringServo(rate_max=config.steer_rate_max)
+    cruise = SpeedController(speed)
+    dt = 1.0 / config.rate_hz
+    substeps = max(1, math.ceil(dt / MAX_STEP - 1e-9))
+    h = dt / substeps
+    n_settle = round(config.settle_time * config.rate_hz)
+    n_rec = round(config.duration * config.rate_hz)
+
+    wheel_rows: dict[str, list[np.ndarray]] = {k: [] for k in _WHEEL_FIELDS}
+    body_rows: dict[str, list[float]] = {k: [] for k in _BODY_FIELDS}
+    states: list[np.ndarray] = []
+    path_error: list[float] = []
+    x = plant.initial_state(speed)
+    with smoothed_tyre_model():
+        for k in range(-n_settle, n_rec):
+            t = k * dt
+            wheels = plant.wheels(x)
+            body = plant.body(x, wheels)
+            plant.check(x, wheels, body, t)
+            if k >= 0:
+                for name in _WHEEL_FIELDS:
+                    wheel_rows[name].append(getattr(wheels, name))
+                for name in _BODY_FIELDS:
+                    body_rows[name].append(getattr(body, name))
+                states.append(x.copy())
+                path_error.append(
+                    maneuver.path_error(body.x, body.y)
+                    if isinstance(maneuver, DoubleLaneChange)
+                    else float("nan")
+                )
+            view = DriverView(
+                t, dt, body.x, body.y, body.yaw, body.vx, body.yaw_rate, float(wheels.steer[0])
+            )
+            command = maneuver.steer_command(view) if k >= 0 else 0.0
+            steer_rate = servo.rate(command, view.steer)
+            accel = cruise.acceleration(body.vx, dt)
+            u = (sae_steer_rate(steer_rate), accel)
+            for _ in range(substeps):
+                x = plant.step(x, u, h)
+
+    arrays = {name: np.array(rows) for name, rows in wheel_rows.items()}
+    arrays.update({name: np.array(rows) for name, rows in body_rows.items()})
+    return SimulationResult(
+        config=config,
+        t=np.arange(n_rec) * dt,
+        states=np.array(states),
+        path_error=np.array(path_error),
+        **arrays,
+    )

@@ -1,0 +1,119 @@
+"""Vehicles the simulator supports and the rigid-body parameters an estimator needs.
+
+The plant is the commonroad multibody model (``vehiclemodels.vehicle_dynamics_mb``).
+Its parameter sets are ``parameters_vehicle1`` (Ford Escort), ``parameters_vehicle2``
+(BMW 320i) and ``parameters_vehicle3`` (VW Vanagon), as their docstrings and YAML
+headers state.
+
+What the plant uses (read from ``vehicle_dynamics_mb``):
+
+- Longitudinal motion: ``dVx/dt = sumX / m + r*Vy`` with ``m`` the total mass
+  (``m = m_s + m_uf + m_ur``).
+- Yaw: ``dr/dt = (sumN + I_xz_s/I_Phi_s*sumL) / (I_z - I_xz_s^2/I_Phi_s)``; all three
+  vehicles have ``I_xz_s = 0``, so the yaw inertia of the whole car is ``I_z``
+  (the YAML calls it the sprung-mass yaw inertia, but it is the only one in the
+  yaw equation; the unsprung masses have no yaw degree of freedom).
+- Wheel positions: front axle ``a`` ahead of and rear axle ``b`` behind the
+  reference point (the sprung-mass CoG, which is also where ``Vx``, ``Vy`` and the
+  sideslip are defined); tracks ``T_f`` and ``T_r``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from vehiclemodels.parameters_vehicle1 import parameters_vehicle1
+from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+from vehiclemodels.parameters_vehicle3 import parameters_vehicle3
+from vehiclemodels.vehicle_parameters import VehicleParameters
+
+VEHICLE_LOADERS: dict[str, Callable[[], VehicleParameters]] = {
+    "ford_escort": parameters_vehicle1,
+    "bmw_320i": parameters_vehicle2,
+    "vw_vanagon": parameters_vehicle3,
+}
+"""Supported vehicle names -> commonroad parameter-set loader."""
+
+
+@dataclass(frozen=True)
+class EstimatorParameters:
+    """Rigid-body parameters of one vehicle as the plant uses them, SI units.
+
+    Attributes:
+        name: vehicle name (a key of ``VEHICLE_LOADERS``).
+        mass: total mass m (sprung + both unsprung), kg.
+        yaw_inertia: yaw inertia about the CoG, Iz, kg m^2.
+        lf: CoG to front axle, m.
+        lr: CoG to rear axle, m.
+        track_front: front track width, m.
+        track_rear: rear track width, m.
+    """
+
+    name: str
+    mass: float
+    yaw_inertia: float
+    lf: float
+    lr: float
+    track_front: float
+    track_rear: float
+
+
+def plant_parameters(
+    vehicle: str, mu: float = 1.0, steer_rate_max: float | None = None
+) -> VehicleParameters:
+    """Return a fresh commonroad parameter set, friction and steer-rate limit applied.
+
+    The package has no friction parameter; ``mu`` scales the peak coefficients of
+    the Pacejka tyre: ``p_dy1 *= mu`` (lateral) and ``p_dx1 *= mu`` (longitudinal).
+
+    Args:
+        vehicle: a key of ``VEHICLE_LOADERS``.
+        mu: road friction scale, 1.0 = the package's dry-road tyre.
+        steer_rate_max: road-wheel steer-rate limit, rad/s (the package clips at
+            0.4 rad/s); None keeps the package value.
+
+    Returns:
+        A new ``VehicleParameters`` (never shared with another caller).
+
+    Raises:
+        ValueError: unknown vehicle or non-positive mu.
+    """
+    if vehicle not in VEHICLE_LOADERS:
+        raise ValueError(f"unknown vehicle {vehicle!r}; choose from {sorted(VEHICLE_LOADERS)}")
+    if not mu > 0.0:
+        raise ValueError(f"mu must be positive, got {mu}")
+    p = VEHICLE_LOADERS[vehicle]()
+    p.tire.p_dy1 *= mu
+    p.tire.p_dx1 *= mu
+    if steer_rate_max is not None:
+        p.steering.v_max = float(steer_rate_max)
+        p.steering.v_min = -float(steer_rate_max)
+    return p
+
+
+def estimator_parameters(vehicle: str) -> EstimatorParameters:
+    """Return the rigid-body parameters an estimator needs for ``vehicle``.
+
+    Args:
+        vehicle: a key of ``VEHICLE_LOADERS``.
+
+    Returns:
+        mass = ``m``, yaw_inertia = ``I_z``, lf = ``a``, lr = ``b``,
+        track_front = ``T_f``, track_rear = ``T_r`` of the commonroad set.
+    """
+    p = plant_parameters(vehicle)
+    return EstimatorParameters(
+        name=vehicle,
+        mass=float(p.m),
+        yaw_inertia=float(p.I_z),
+        lf=float(p.a),
+        lr=float(p.b),
+        track_front=float(p.T_f),
+        track_rear=float(p.T_r),
+    )
+
+
+def all_estimator_parameters() -> dict[str, EstimatorParameters]:
+    """Return ``estimator_parameters`` of every supported vehicle, keyed by name."""
+    return {name: estimator_parameters(name) for name in VEHICLE_LOADERS}

@@ -1,0 +1,143 @@
+"""What every UKF backend shares: the bound problem constants and the step result.
+
+A backend is stateless apart from the constants of its ``UkfProblem``: the
+estimator owns the state x and covariance P and passes them in at every step,
+so the three backends are interchangeable and a retune is "build a new backend".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from vehicle_state_estimator.models import ModelSpec, get_model
+from vehicle_state_estimator.models.parameters import parameter_vector
+from vehicle_state_estimator.settings import FilterSettings, UkfScaling
+from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf.sigma_points import MerweWeights, merwe_weights
+
+
+class StepResult(NamedTuple):
+    """Outcome of one predict + update.
+
+    Attributes:
+        x: posterior state (the input state when status is FAILED).
+        P: posterior covariance.
+        status: health.OK, health.REPAIRED or health.FAILED (caller resets).
+        nis: normalised innovation squared of the update (NaN if no update).
+        used: number of measurement rows used.
+    """
+
+    x: FloatArray
+    P: FloatArray
+    status: int
+    nis: float
+    used: int
+
+
+@dataclass(frozen=True, eq=False)
+class UkfProblem:
+    """Constants of one filter configuration, in the arrays the kernels want.
+
+    Attributes:
+        spec: the model.
+        model_id, n, m, n_input: model id, state / full measurement / input sizes.
+        measure_velocity: the measurement variant.
+        R: full measurement noise covariance (m x m).
+        weights: Merwe weights and gamma.
+        scaling: the Merwe parameters they come from.
+        angle_x / angle_z: bool masks of wrapped state / measurement entries.
+        lo / hi: clamp of each state (+-inf except the stiffness states), N/rad.
+        fallback_variance: diag(P0), used when repair meets a non-positive variance.
+        params_template: the kernel parameter vector with speed 0.
+    """
+
+    spec: ModelSpec
+    model_id: int
+    n: int
+    m: int
+    n_input: int
+    measure_velocity: bool
+    R: FloatArray
+    weights: MerweWeights
+    scaling: UkfScaling
+    angle_x: np.ndarray
+    angle_z: np.ndarray
+    lo: FloatArray
+    hi: FloatArray
+    fallback_variance: FloatArray
+    params_template: FloatArray
+
+    @classmethod
+    def from_settings(cls, settings: FilterSettings) -> UkfProblem:
+        """Bind the constants of ``settings``."""
+        spec = get_model(settings.model)
+        n = spec.n_state
+        mv = settings.measure_velocity
+        m = len(spec.measurement_names(mv))
+        angle_x = np.zeros(n, dtype=np.bool_)
+        angle_x[list(spec.angle_states)] = True
+        angle_z = np.zeros(m, dtype=np.bool_)
+        angle_z[list(spec.angle_measurements(mv))] = True
+        lo = np.full(n, -np.inf)
+        hi = np.full(n, np.inf)
+        idx = list(spec.stiffness_states)
+        lo[idx] = settings.stiffness_min * spec.stiffness_per_tyre
+        hi[idx] = settings.stiffness_max * spec.stiffness_per_tyre
+        return cls(
+            spec=spec,
+            model_id=spec.model_id,
+            n=n,
+            m=m,
+            n_input=len(spec.input_names),
+            measure_velocity=mv,
+            R=np.array(settings.measurement_noise, dtype=float),
+            weights=merwe_weights(n, settings.ukf),
+            scaling=settings.ukf,
+            angle_x=angle_x,
+            angle_z=angle_z,
+            lo=lo,
+            hi=hi,
+            fallback_variance=np.diag(settings.initial_covariance).copy(),
+            params_template=parameter_vector(settings.vehicle, 0.0),
+        )
+
+
+class UkfBackend(Protocol):
+    """One predict + masked update; never raises for bad numbers (status FAILED instead)."""
+
+    def step(
+        self,
+        x: FloatArray,
+        P: FloatArray,
+        u: FloatArray,
+        p: FloatArray,
+        dt: float,
+        z: FloatArray,
+        mask: np.ndarray,
+        Q: FloatArray,
+        freeze: np.ndarray,
+    ) -> StepResult:
+        """Predict over dt with process noise Q (already scaled), update with z[mask].
+
+        freeze marks states whose Kalman-gain rows are zeroed in this update.
+        """
+        ...
+
+
+def make_backend(settings: FilterSettings) -> UkfBackend:
+    """The backend named by ``settings.backend``, with its constants bound (and JIT warmed)."""
+    problem = UkfProblem.from_settings(settings)
+    if settings.backend == "numba":
+        from vehicle_state_estimator.ukf.numba_ukf import NumbaUkf
+
+        return NumbaUkf(problem)
+    if settings.backend == "numpy":
+        from vehicle_state_estimator.ukf.numpy_ukf import NumpyUkf
+
+        return NumpyUkf(problem)
+    from vehicle_state_estimator.ukf.filterpy_backend import FilterpyUkf
+
+    return FilterpyUkf(problem)
