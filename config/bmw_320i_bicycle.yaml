@@ -68,7 +68,7 @@ vehicle_state_estimator:
     # Process noise Q per nominal sample time, in state order: diagonal (n) or full
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default. Units: state
     # units^2. Range: [0.0, None]. Default: []. Can be changed live.
-    process_noise: [1.0e-12, 1.53e-06, 150000.0, 110000.0]
+    process_noise: [1.0e-12, 1.53e-07, 1500000.0, 1100000.0]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.

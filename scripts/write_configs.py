@@ -15,7 +15,18 @@ from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 # Tuned values per (vehicle, model) on top of the SPEC defaults; see README "Tuning".
-TUNING: dict[tuple[str, str], dict[str, object]] = {}
+# Found by scripts/tune.py on the tuning set (other seeds and speeds than bags/):
+# stiffness random walk x10 (the tyres' stiffness follows the load transfer within
+# a few tenths of a second), yaw-rate process noise x0.1 (the measured forces drive
+# the yaw equation well enough).
+TUNING: dict[tuple[str, str], dict[str, object]] = {
+    ("bmw_320i", "four_wheel"): {
+        "process_noise": [5.55e-5, 1e-13, 1.53e-6, *[1e-4] * 4, *[8.53e5] * 4],
+    },
+    ("bmw_320i", "bicycle"): {
+        "process_noise": [1e-12, 1.53e-7, 1.5e6, 1.1e6],
+    },
+}
 
 HELP = "Every parameter: meaning, units, range, default; see README 'Parameters'."
 

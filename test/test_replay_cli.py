@@ -1,0 +1,141 @@
+"""vse-replay end to end: outputs, report fields, and the errors a user meets."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
+from vehicle_state_estimator.replay.cli import main
+from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
+
+ROOT = Path(__file__).resolve().parents[1]
+BAG = ROOT / "bags/dlc_80kmh.mcap"
+PARAMS = ROOT / "config/bmw_320i.yaml"
+
+
+def test_replay_writes_report_plot_and_output_bag(tmp_path, capsys):
+    out, report, plot = tmp_path / "out.mcap", tmp_path / "report.json", tmp_path / "plot.png"
+    code = main(
+        [
+            str(BAG),
+            "--params",
+            str(PARAMS),
+            "--output",
+            str(out),
+            "--report",
+            str(report),
+            "--plot",
+            str(plot),
+        ]
+    )
+    assert code == 0
+    entry = json.loads(report.read_text())["bags"][0]
+    for key in (
+        "sideslip_rms_deg",
+        "sideslip_max_abs_deg",
+        "sideslip_truth_rms_deg",
+        "steps",
+        "wall_s",
+        "realtime_factor",
+    ):
+        assert key in entry
+    assert set(entry["cornering_stiffness"]) == {
+        "front_left",
+        "front_right",
+        "rear_left",
+        "rear_right",
+    }
+    assert entry["sideslip_max_abs_deg"] >= entry["sideslip_rms_deg"] > 0
+    assert plot.stat().st_size > 10_000 and plot.read_bytes()[:4] == b"\x89PNG"
+    with open(out, "rb") as stream:
+        reader = make_reader(stream)
+        topics = {channel.topic for channel in reader.get_summary().channels.values()}
+        counts = reader.get_summary().statistics.channel_message_counts
+    assert "/vehicle_state_estimator/sideslip_angle" in topics
+    assert "/vehicle_state_estimator/twist" in topics
+    assert "/vehicle_state_estimator/cornering_stiffness/rear_right" in topics
+    assert set(counts.values()) == {entry["steps"]}
+    assert "| dlc_80kmh.mcap | four_wheel |" in capsys.readouterr().out
+
+
+def test_replay_model_override_and_several_bags(tmp_path):
+    bags = [str(BAG), str(ROOT / "bags/sine_80kmh.mcap")]
+    report = tmp_path / "r.json"
+    code = main(
+        [
+            *bags,
+            "--params",
+            str(PARAMS),
+            "--model",
+            "bicycle",
+            "--report",
+            str(report),
+            "--quiet",
+            "--jobs",
+            "2",
+        ]
+    )
+    assert code == 0
+    entries = json.loads(report.read_text())["bags"]
+    assert [Path(e["bag"]).name for e in entries] == ["dlc_80kmh.mcap", "sine_80kmh.mcap"]
+    assert all(set(e["cornering_stiffness"]) == {"front", "rear"} for e in entries)
+
+
+def test_missing_bag_is_a_clear_error(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.mcap"), "--params", str(PARAMS), "--quiet"]) == 2
+    assert "nope.mcap: no such bag" in capsys.readouterr().err
+
+
+def test_corrupt_bag_is_a_clear_error(tmp_path, capsys):
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(BAG.read_bytes()[:5000])
+    assert main([str(broken), "--params", str(PARAMS), "--quiet"]) == 2
+    assert "broken.mcap" in capsys.readouterr().err
+
+
+def test_empty_bag_is_a_clear_error(tmp_path, capsys):
+    empty = tmp_path / "empty.mcap"
+    with BagWriter(empty):
+        pass
+    assert main([str(empty), "--params", str(PARAMS), "--quiet"]) == 2
+    assert "empty.mcap" in capsys.readouterr().err
+
+
+def test_bag_without_a_needed_topic_names_it(tmp_path, capsys):
+    only_truth = tmp_path / "truth_only.mcap"
+    with BagWriter(only_truth) as writer:
+        writer.write(
+            SIDESLIP_TOPIC,
+            1_700_000_000_000_000_000,
+            TYPESTORE.types["std_msgs/msg/Float64"](data=0.0),
+        )
+    assert main([str(only_truth), "--params", str(PARAMS), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "truth_only.mcap" in err and "/imu/data" in err
+
+
+def test_bad_parameter_override_is_refused(capsys):
+    assert main([str(BAG), "--params", str(PARAMS), "--set", "vehicle.mass=-5", "--quiet"]) == 2
+    assert "vehicle.mass" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("storage", ["sqlite3"])
+def test_sqlite3_bag_replays_like_mcap(tmp_path, storage):
+    """The same messages in a rosbag2 sqlite3 directory give the same estimates."""
+    from rosbags.rosbag2 import Reader
+
+    target = tmp_path / "dlc_db3"
+    with Reader(BAG) as reader, BagWriter(target, storage) as writer:
+        for connection, log_time, raw in reader.messages():
+            writer.write(
+                connection.topic, log_time, TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+            )
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main([str(BAG), "--params", str(PARAMS), "--report", str(a), "--quiet"]) == 0
+    assert main([str(target), "--params", str(PARAMS), "--report", str(b), "--quiet"]) == 0
+    ra, rb = (json.loads(p.read_text())["bags"][0] for p in (a, b))
+    assert ra["sideslip_rms_deg"] == rb["sideslip_rms_deg"]
+    shutil.rmtree(target)
