@@ -110,6 +110,11 @@ vehicle_state_estimator:
     # rad. Range: [0.0, 0.2]. Default: 0.003490658503988659. Can be changed live.
     observability_slip_threshold: 0.003490658503988659
 
+    # While an axle's slip angle is below observability_slip_threshold, zero the Kalman
+    # gain of its stiffness states (they keep their value). Off: on the simulated
+    # crossovers it did not reduce the error. Default: false. Can be changed live.
+    freeze_unobservable_stiffness: false
+
     # Input whose header stamps define the filter steps. One of: imu, twist, steering,
     # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:
     # "imu". Can be changed live.

@@ -271,6 +271,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=0.2,
     ),
+    ParameterSpec(
+        "freeze_unobservable_stiffness",
+        "bool",
+        False,
+        "While an axle's slip angle is below observability_slip_threshold, zero the "
+        "Kalman gain of its stiffness states (they keep their value). Off: on the "
+        "simulated crossovers it did not reduce the error.",
+    ),
     # Timing of the step assembler.
     ParameterSpec(
         "trigger",
@@ -621,6 +629,7 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
         stiffness_min=v["stiffness_min"],
         stiffness_max=v["stiffness_max"],
         observability_slip_threshold=v["observability_slip_threshold"],
+        freeze_unobservable_stiffness=v["freeze_unobservable_stiffness"],
         backend=v["ukf_backend"],
     )
     timing = TimingSettings(
