@@ -8,6 +8,7 @@ no wall-clock time and no random ids, so the same messages give the same bytes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -29,29 +30,56 @@ class BagWriter:
     writes a rosbag2 directory ``path`` holding a ``.db3`` (rosbags' writer).
     """
 
-    def __init__(self, path: str | Path, storage: Storage = "mcap") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        storage: Storage = "mcap",
+        *,
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+        library: str = "vehicle_state_estimator",
+        chunk_size: int = 4 * 1024 * 1024,
+    ) -> None:
         """Open ``path`` for writing; it must not exist yet.
+
+        Args:
+            path: the .mcap file, or the rosbag2 directory for sqlite3.
+            storage: "mcap" or "sqlite3".
+            metadata: name -> key/value records stored with the bag (MCAP metadata
+                records; rosbag2 ``custom_data`` for sqlite3, keys prefixed by name).
+            library: the MCAP header's library field.
+            chunk_size: uncompressed MCAP chunk size, bytes.
 
         Raises:
             FileExistsError: ``path`` exists.
+            ValueError: unknown storage.
         """
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists already, not overwriting")
         self.storage = storage
+        self._metadata = {name: dict(values) for name, values in (metadata or {}).items()}
         self._channels: dict[str, Any] = {}
         self._sequence: dict[str, int] = {}
         if storage == "mcap":
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._stream = open(self.path, "wb")  # noqa: SIM115 (closed in close())
-            self._mcap = Writer(self._stream, compression=CompressionType.ZSTD)
-            self._mcap.start(profile="ros2", library="vehicle_state_estimator")
+            self._mcap = Writer(
+                self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD
+            )
+            self._mcap.start(profile="ros2", library=library)
             self._schemas: dict[str, int] = {}
         elif storage == "sqlite3":
             self._rosbag = Rosbag2Writer(self.path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+            for name, values in self._metadata.items():
+                for key, value in values.items():
+                    self._rosbag.set_custom_data(f"{name}.{key}", value)
             self._rosbag.open()
         else:
             raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """Declare ``topic`` now (topics are otherwise declared on their first message)."""
+        self._channel(topic, msgtype)
 
     def _channel(self, topic: str, msgtype: str) -> Any:
         channel = self._channels.get(topic)
@@ -77,8 +105,13 @@ class BagWriter:
     def write(self, topic: str, log_time_ns: int, message: Any) -> None:
         """Serialise ``message`` (a rosbags dataclass) to CDR and write it at ``log_time_ns``."""
         msgtype = message.__msgtype__
+        self.write_serialized(
+            topic, msgtype, log_time_ns, TYPESTORE.serialize_cdr(message, msgtype)
+        )
+
+    def write_serialized(self, topic: str, msgtype: str, log_time_ns: int, data: bytes) -> None:
+        """Write CDR bytes of type ``msgtype`` at ``log_time_ns`` (publish time = log time)."""
         channel = self._channel(topic, msgtype)
-        data = TYPESTORE.serialize_cdr(message, msgtype)
         if self.storage == "mcap":
             self._mcap.add_message(
                 channel_id=channel,
@@ -94,6 +127,8 @@ class BagWriter:
     def close(self) -> None:
         """Finish the file (summary, index)."""
         if self.storage == "mcap":
+            for name, values in self._metadata.items():
+                self._mcap.add_metadata(name, values)
             self._mcap.finish()
             self._stream.close()
         else:

@@ -28,15 +28,12 @@ import shutil
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
-from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as RosbagWriter
 from rosbags.typesys import Stores, get_typestore
 
+from vehicle_state_estimator.bag_writer import BagWriter
 from vehicle_state_estimator.simulation.runner import SimulationResult
 from vehicle_state_estimator.simulation.sensors import SensorData
 from vehicle_state_estimator.simulation.truth import (
@@ -49,6 +46,7 @@ WHEELS: tuple[str, str, str, str] = ("front_left", "front_right", "rear_left", "
 STEER_JOINTS: tuple[str, ...] = tuple(f"{w}_steer" for w in WHEELS)
 BASE_FRAME = "base_link"
 MCAP_CHUNK_SIZE = 4 * 1024 * 1024
+METADATA_NAME = "vse_simulation"
 
 TOPIC_IMU = "/imu/data"
 TOPIC_TWIST = "/vehicle/twist"
@@ -192,55 +190,6 @@ def run_metadata(result: SimulationResult) -> dict[str, str]:
     return meta
 
 
-class _McapSink:
-    def __init__(self, stream: BinaryIO, store: Any, meta: dict[str, str]) -> None:
-        self.writer = McapWriter(
-            stream, chunk_size=MCAP_CHUNK_SIZE, compression=CompressionType.ZSTD
-        )
-        self.writer.start(profile="ros2", library="vehicle_state_estimator.simulation")
-        self.store = store
-        self.schemas: dict[str, int] = {}
-        self.channels: dict[str, int] = {}
-        self.sequence: dict[str, int] = {}
-        self.meta = meta
-
-    def add(self, topic: str, msgtype: str) -> None:
-        if msgtype not in self.schemas:
-            msgdef, _ = self.store.generate_msgdef(msgtype, ros_version=2)
-            self.schemas[msgtype] = self.writer.register_schema(msgtype, "ros2msg", msgdef.encode())
-        self.channels[topic] = self.writer.register_channel(topic, "cdr", self.schemas[msgtype])
-        self.sequence[topic] = 0
-
-    def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
-        self.writer.add_message(
-            self.channels[topic], stamp_ns, data, stamp_ns, sequence=self.sequence[topic]
-        )
-        self.sequence[topic] += 1
-
-    def close(self) -> None:
-        self.writer.add_metadata("vse_simulation", self.meta)
-        self.writer.finish()
-
-
-class _RosbagSink:
-    def __init__(self, path: Path, store: Any, meta: dict[str, str]) -> None:
-        self.writer = RosbagWriter(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
-        for key, value in meta.items():
-            self.writer.set_custom_data(key, value)
-        self.writer.open()
-        self.store = store
-        self.connections: dict[str, Any] = {}
-
-    def add(self, topic: str, msgtype: str) -> None:
-        self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=self.store)
-
-    def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
-        self.writer.write(self.connections[topic], stamp_ns, data)
-
-    def close(self) -> None:
-        self.writer.close()
-
-
 def bag_path(output: str | Path, storage: str) -> Path:
     """Return where ``write_bag`` puts the bag for ``output`` (file for mcap, dir for sqlite3)."""
     path = Path(output)
@@ -290,28 +239,26 @@ def write_bag(
     instant = instantaneous_stiffness(result)
     ratio = round(cfg.rate_hz / cfg.truth_rate_hz)
     n = result.t.size
-    stream: BinaryIO | None = None
+    types = topic_types()
     try:
-        if storage == "mcap":
-            stream = open(tmp, "wb")  # noqa: SIM115
-            sink: _McapSink | _RosbagSink = _McapSink(stream, m.store, meta)
-        else:
-            sink = _RosbagSink(tmp, m.store, meta)
-        for topic, msgtype in topic_types().items():
-            sink.add(topic, msgtype)
-        for k in range(n):
-            stamp_ns = cfg.epoch_ns + round(k * 1e9 / cfg.rate_hz)
-            messages = _sample_messages(
-                m, result, sensors, k, stamp_ns, k % ratio == 0, stiffness, instant
-            )
-            for topic, data in messages:
-                sink.write(topic, stamp_ns, data)
-            if progress is not None and k % 1000 == 0:
-                progress(k / n)
-        sink.close()
-        if stream is not None:
-            stream.close()
-            stream = None
+        with BagWriter(
+            tmp,
+            storage,  # type: ignore[arg-type]
+            metadata={METADATA_NAME: meta},
+            library="vehicle_state_estimator.simulation",
+            chunk_size=MCAP_CHUNK_SIZE,
+        ) as writer:
+            for topic, msgtype in types.items():
+                writer.add_topic(topic, msgtype)
+            for k in range(n):
+                stamp_ns = cfg.epoch_ns + round(k * 1e9 / cfg.rate_hz)
+                messages = _sample_messages(
+                    m, result, sensors, k, stamp_ns, k % ratio == 0, stiffness, instant
+                )
+                for topic, data in messages:
+                    writer.write_serialized(topic, types[topic], stamp_ns, data)
+                if progress is not None and k % 1000 == 0:
+                    progress(k / n)
         if storage == "sqlite3":
             # rosbags names the database after the directory: rename it to the final name.
             (tmp / f"{tmp.name}.db3").rename(tmp / f"{final.name}.db3")
@@ -323,8 +270,6 @@ def write_bag(
                 raise ValueError(f"{final} exists; remove it first")
         os.replace(tmp, final)
     except BaseException:
-        if stream is not None:
-            stream.close()
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
         elif tmp.exists():
