@@ -1,5 +1,5 @@
 # The two entry points of the README. Both create .venv and install everything first.
-.PHONY: venv demo test lint colcon-check benchmark bags
+.PHONY: venv demo test lint benchmark bags accuracy
 
 venv:
 	bash scripts/setup_venv.sh
@@ -23,3 +23,11 @@ benchmark: venv
 # Regenerate bags/ bit-for-bit from their seeds.
 bags: venv
 	.venv/bin/vse-make-sample-bags --output-dir bags
+
+# The README's accuracy tables: every sample bag, both filters, with and without the velocity sensor.
+accuracy: venv
+	mkdir -p out
+	.venv/bin/vse-replay bags/*.mcap --params config/bmw_320i.yaml --report out/accuracy_four_wheel.json --plot out/four_wheel
+	.venv/bin/vse-replay bags/*.mcap --params config/bmw_320i_bicycle.yaml --report out/accuracy_bicycle.json --plot out/bicycle
+	.venv/bin/vse-replay bags/*.mcap --params config/bmw_320i.yaml --set measure_velocity=true --report out/accuracy_four_wheel_velocity.json --plot out/four_wheel_velocity
+	.venv/bin/vse-replay bags/*.mcap --params config/bmw_320i_bicycle.yaml --set measure_velocity=true --report out/accuracy_bicycle_velocity.json --plot out/bicycle_velocity
