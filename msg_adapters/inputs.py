@@ -73,10 +73,19 @@ def _stamp(msg: Any) -> int:
     return stamp
 
 
+_INF = math.inf
+# Per-message fast path of ``_check``: ``a <= limit and a != inf`` (a = |value|) is
+# False exactly when _check would raise (NaN, +-inf, out of range); only then is
+# _check called, to raise with its reason. Keeps the order of the checks.
+
+
 def yaw_rate_from_imu(msg: Any, limits: InputLimits) -> YawRateSample:
     """sensor_msgs/Imu -> yaw rate r = angular_velocity.z (rad/s) and ay = linear_acceleration.y."""
     stamp = _stamp(msg)
-    yaw_rate = _check("angular_velocity.z", msg.angular_velocity.z, limits.max_yaw_rate)
+    yaw_rate = float(msg.angular_velocity.z)
+    a = abs(yaw_rate)
+    if not (a <= limits.max_yaw_rate and a != _INF):
+        _check("angular_velocity.z", yaw_rate, limits.max_yaw_rate)
     ay = float(msg.linear_acceleration.y)
     if math.isfinite(ay) and abs(ay) > limits.max_lateral_acceleration:
         ay = math.nan
@@ -86,16 +95,30 @@ def yaw_rate_from_imu(msg: Any, limits: InputLimits) -> YawRateSample:
 def speed_from_twist(msg: Any, limits: InputLimits) -> SpeedSample:
     """geometry_msgs/TwistStamped -> Vx = twist.linear.x, m/s (negative when reversing)."""
     stamp = _stamp(msg)
-    return SpeedSample(stamp, _check("twist.linear.x", msg.twist.linear.x, limits.max_speed))
+    vx = float(msg.twist.linear.x)
+    a = abs(vx)
+    if not (a <= limits.max_speed and a != _INF):
+        _check("twist.linear.x", vx, limits.max_speed)
+    return SpeedSample(stamp, vx)
 
 
 def wheel_force_from_wrench(msg: Any, wheel: int, limits: InputLimits) -> WheelForceSample:
     """geometry_msgs/WrenchStamped (wheel frame) -> Fx, Fy, Fz of wheel ``wheel``, N."""
     stamp = _stamp(msg)
     force = msg.wrench.force
-    fx = _check("wrench.force.x", force.x, limits.max_force)
-    fy = _check("wrench.force.y", force.y, limits.max_force)
-    fz = _check("wrench.force.z", force.z, limits.max_vertical_force)
+    limit = limits.max_force
+    fx = float(force.x)
+    a = abs(fx)
+    if not (a <= limit and a != _INF):
+        _check("wrench.force.x", fx, limit)
+    fy = float(force.y)
+    a = abs(fy)
+    if not (a <= limit and a != _INF):
+        _check("wrench.force.y", fy, limit)
+    fz = float(force.z)
+    a = abs(fz)
+    if not (a <= limits.max_vertical_force and a != _INF):
+        _check("wrench.force.z", fz, limits.max_vertical_force)
     if fz < 0.0:
         raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
     return WheelForceSample(stamp, wheel, fx, fy, fz)

@@ -6,6 +6,9 @@ backend step only (``UkfBackend.step``: sigma points, f, h, update, health),
 plus the whole ``Estimator.step`` of the numba backend. Reported: microseconds
 per step (median, p99) and filterpy / numba ratio.
 
+Section ``replay``: realtime factor of ``replay_bag`` on bags/dlc_80kmh.mcap (four-wheel
+and bicycle BMW configs) with its break-down per message / step.
+
 Sections: ``SECTIONS`` is a list of (name, callable(steps) -> dict); another
 section (e.g. the node) is added by appending to it.
 """
@@ -17,6 +20,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -107,9 +111,84 @@ def bench_estimator(steps: int) -> dict[str, dict]:
     return result
 
 
+_REPO = Path(__file__).resolve().parents[1]
+REPLAY_BAG = _REPO / "bags" / "dlc_80kmh.mcap"
+REPLAY_CONFIGS = {
+    "four_wheel": _REPO / "config" / "bmw_320i.yaml",
+    "bicycle": _REPO / "config" / "bmw_320i_bicycle.yaml",
+}
+
+
+def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
+    """Realtime factor of ``replay_bag`` on REPLAY_BAG and where the time goes.
+
+    Per model: ``realtime_factor`` (bag duration / wall time, median of ``repeats``
+    runs, decoding included), and the break-down measured phase by phase on the
+    same bag: raw record reading (rosbags), field decoding (``cdr_fields``), input
+    adapters + step assembler (us per input message), ``Estimator.step`` (us per
+    step). ``steps`` is not used (the bag fixes the work).
+    """
+    from rosbags.rosbag2 import Reader
+
+    from vehicle_state_estimator.parameters import build_configuration, load_yaml
+    from vehicle_state_estimator.pipeline import expected_inputs, sample_readers
+    from vehicle_state_estimator.replay.cdr_fields import decode
+    from vehicle_state_estimator.replay.run import INPUT_TYPES, replay_bag
+    from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
+    from vehicle_state_estimator.step_assembler import StepAssembler
+
+    del steps
+    if not REPLAY_BAG.exists():
+        return {"skipped": f"{REPLAY_BAG} not found"}
+    result: dict[str, dict] = {}
+    for model, yaml_path in REPLAY_CONFIGS.items():
+        config = build_configuration(load_yaml(yaml_path))
+        replay_bag(REPLAY_BAG, config)  # warm: kernels, caches, file cache
+        factors = []
+        for _ in range(repeats):
+            factors.append(replay_bag(REPLAY_BAG, config).report()["realtime_factor"])
+        topic_to_input = {config.topics[n]: n for n in expected_inputs(config)}
+        wanted = {**{t: INPUT_TYPES[n] for t, n in topic_to_input.items()}, **TRUTH_TOPICS}
+
+        t0 = time.perf_counter()
+        with Reader(REPLAY_BAG) as reader:
+            conns = [c for c in reader.connections if c.topic in wanted]
+            raws = [(c.topic, c.msgtype, raw) for c, _, raw in reader.messages(connections=conns)]
+        t_read = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        decoded = [(topic, decode(raw, msgtype)) for topic, msgtype, raw in raws]
+        t_decode = time.perf_counter() - t0
+        inputs = [(topic_to_input[t], m) for t, m in decoded if t in topic_to_input]
+        readers = sample_readers(config)
+        assembler = StepAssembler(config.timing, expected_inputs(config))
+        t0 = time.perf_counter()
+        assembled = []
+        for name, message in inputs:
+            assembled.extend(assembler.add(name, readers[name](message)))
+        assembled.extend(assembler.flush())
+        t_assemble = time.perf_counter() - t0
+        estimator = Estimator(config.filter)
+        t0 = time.perf_counter()
+        for step in assembled:
+            estimator.step(step.signals)
+        t_estimate = time.perf_counter() - t0
+        result[model] = {
+            "realtime_factor": float(np.median(factors)),
+            "messages": len(raws),
+            "input_messages": len(inputs),
+            "steps": len(assembled),
+            "read_us_per_msg": t_read / len(raws) * 1e6,
+            "decode_us_per_msg": t_decode / len(raws) * 1e6,
+            "adapters_assembler_us_per_input_msg": t_assemble / len(inputs) * 1e6,
+            "estimator_us_per_step": t_estimate / len(assembled) * 1e6,
+        }
+    return result
+
+
 SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
     ("ukf_step", bench_backends),
     ("estimator_step", bench_estimator),
+    ("replay", bench_replay),
 ]
 """Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
 

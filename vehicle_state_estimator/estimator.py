@@ -45,7 +45,7 @@ from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import Estimate, FilterHealth, FloatArray, VehicleSignals
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import UkfBackend, make_backend
+from vehicle_state_estimator.ukf.backend import UkfBackend, UkfProblem, make_backend
 
 
 def _frozen(a: FloatArray) -> FloatArray:
@@ -71,6 +71,10 @@ class Estimator:
         self._P = np.array(settings.initial_covariance, dtype=float)
         self._initialised = False
         self._last_speed = float("nan")
+        self._keys = self._spec.stiffness_keys
+        self._used_names: dict[int, tuple[str, ...]] = {}
+        self._fused: _FusedStep | None = None
+        self._bind_fused()
 
     # --- public properties
     @property
@@ -106,6 +110,13 @@ class Estimator:
         self._backend = backend
         self._params = _params_of(settings)
         self._settings = settings
+        self._bind_fused()
+
+    def _bind_fused(self) -> None:
+        """Bind the constants of the numba fast path (numba backend only) and warm it."""
+        self._fused = None
+        if self._settings.backend == "numba":
+            self._fused = _FusedStep(self._settings, self._stiff, self._stiff_axle)
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""
@@ -139,18 +150,27 @@ class Estimator:
             return self._hold(s, "steer, fx and fy must each have 4 entries (FL, FR, RL, RR)")
         if not (math.isfinite(dt) and dt > 0.0):
             return self._hold(s, f"dt must be finite and > 0, got {dt!r}")
-        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
+        fused = self._fused
+        if fused is None and not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
             return self._hold(s, "non-finite input (steer or fx)")
         if math.isfinite(speed):
             check = speed
         elif self._bicycle:
-            return self._hold(s, "no finite speed measurement (bicycle model needs Vx)")
+            return self._input_or_speed_hold(
+                s, steer, fx, "no finite speed measurement (bicycle model needs Vx)"
+            )
         elif self._initialised:
             check = float(self._x[0])
         else:
-            return self._hold(s, "no finite speed measurement to initialise Vx")
+            return self._input_or_speed_hold(
+                s, steer, fx, "no finite speed measurement to initialise Vx"
+            )
         if not check >= st.min_speed:
-            return self._hold(s, f"speed {check:.3f} m/s below min_speed {st.min_speed} m/s")
+            return self._input_or_speed_hold(
+                s, steer, fx, f"speed {check:.3f} m/s below min_speed {st.min_speed} m/s"
+            )
+        if fused is not None:
+            return self._fused_step(fused, s, steer, fx, fy, speed, dt)
 
         if self._bicycle:
             u = np.array(
@@ -209,6 +229,118 @@ class Estimator:
         )
         return self._estimate(s, p[pv.SPEED], hl)
 
+    def _input_or_speed_hold(
+        self, s: VehicleSignals, steer: FloatArray, fx: FloatArray, reason: str
+    ) -> Estimate:
+        """A speed hold; the input check comes first (the fast path defers it to the kernel)."""
+        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
+            return self._hold(s, "non-finite input (steer or fx)")
+        return self._hold(s, reason)
+
+    def _fused_step(
+        self,
+        fused: _FusedStep,
+        s: VehicleSignals,
+        steer: FloatArray,
+        fx: FloatArray,
+        fy: FloatArray,
+        speed: float,
+        dt: float,
+    ) -> Estimate:
+        """Numba backend: all the numbers in one kernel call (same results as the generic path)."""
+        st = self._settings
+        out = np.empty(fused.out_size)
+        code, status, used, bits, observable = fused.kernel(
+            fused.model_id,
+            fused.measure_velocity,
+            fused.freeze,
+            self._initialised,
+            steer,
+            fx,
+            fy,
+            speed,
+            float(s.yaw_rate),
+            float(s.sensor_vx),
+            float(s.sensor_vy),
+            dt,
+            dt / st.nominal_sample_time,
+            fused.slip_threshold,
+            self._x,
+            self._P,
+            fused.x0,
+            fused.P0,
+            self._params,
+            fused.Q,
+            fused.R,
+            fused.wm,
+            fused.wc,
+            fused.gamma,
+            fused.angle_x,
+            fused.angle_z,
+            fused.lo,
+            fused.hi,
+            fused.fallback,
+            self._stiff,
+            self._stiff_axle,
+            out,
+        )
+        if code == _HOLD_INPUT:
+            return self._hold(s, "non-finite input (steer or fx)")
+        self._initialised = True
+        if status == health.FAILED:
+            p_speed = speed if math.isfinite(speed) else float(self._x[0])
+            self.reset()
+            self._initialise(speed if math.isfinite(speed) else self._last_speed, s, fy)
+            if math.isfinite(speed):
+                self._last_speed = speed
+            hl = FilterHealth(
+                held=False,
+                hold_reason="",
+                covariance_repaired=False,
+                reset=True,
+                nis=float("nan"),
+                nis_dof=0,
+                measurements_used=(),
+                stiffness_observable=bool(observable),
+            )
+            return self._estimate(s, p_speed, hl)
+        if math.isfinite(speed):
+            self._last_speed = speed
+        names = self._used_names.get(bits)
+        if names is None:
+            names = tuple(n for r, n in enumerate(self._mnames) if bits >> r & 1)
+            self._used_names[bits] = names
+        hl = FilterHealth(
+            held=False,
+            hold_reason="",
+            covariance_repaired=status == health.REPAIRED,
+            reset=False,
+            nis=float(out[2]),
+            nis_dof=used,
+            measurements_used=names,
+            stiffness_observable=observable,
+        )
+        out.flags.writeable = False
+        k = fused.n_stiff
+        head = out[: 3 + 2 * k].tolist()
+        o = 3 + 2 * k
+        n = fused.n
+        keys = self._keys
+        return Estimate(
+            stamp=float(s.stamp),
+            sideslip=head[0],
+            sideslip_variance=head[1],
+            velocity=out[o : o + 3],
+            velocity_covariance=out[o + 3 : o + 12].reshape(3, 3),
+            cornering_stiffness=dict(zip(keys, head[3 : 3 + k], strict=True)),
+            cornering_stiffness_variance=dict(zip(keys, head[3 + k :], strict=True)),
+            state=out[o + 12 : o + 12 + n],
+            covariance=out[o + 12 + n :].reshape(n, n),
+            state_names=self._spec.state_names,
+            health=hl,
+            stamp_ns=s.stamp_ns,
+        )
+
     def _initialise(self, speed: float, s: VehicleSignals, fy: FloatArray) -> None:
         """Initial state with the speed-like states taken from the measurements."""
         x = np.array(self._settings.initial_state, dtype=float)
@@ -265,7 +397,55 @@ class Estimator:
             covariance=_frozen(P),
             state_names=self._spec.state_names,
             health=hl,
+            stamp_ns=s.stamp_ns,
         )
+
+
+_HOLD_INPUT = 1  # numba_ukf.STEP_HOLD_INPUT (imported lazily with the kernel)
+
+
+class _FusedStep:
+    """Constants of ``numba_ukf.estimator_step`` for one settings (the numba fast path)."""
+
+    def __init__(self, settings: FilterSettings, stiff: np.ndarray, stiff_axle: np.ndarray) -> None:
+        from vehicle_state_estimator.ukf import numba_ukf
+
+        assert numba_ukf.STEP_HOLD_INPUT == _HOLD_INPUT
+        pb = UkfProblem.from_settings(settings)
+        self.kernel = numba_ukf.estimator_step
+        self.model_id = pb.model_id
+        self.measure_velocity = bool(pb.measure_velocity)
+        self.freeze = bool(settings.freeze_unobservable_stiffness)
+        self.slip_threshold = float(settings.observability_slip_threshold)
+        self.x0 = np.array(settings.initial_state, dtype=float)
+        self.P0 = np.array(settings.initial_covariance, dtype=float)
+        self.Q = np.ascontiguousarray(settings.process_noise, dtype=float)
+        self.R = np.ascontiguousarray(pb.R, dtype=float)
+        self.wm = pb.weights.wm
+        self.wc = pb.weights.wc
+        self.gamma = float(pb.weights.gamma)
+        self.angle_x = pb.angle_x
+        self.angle_z = pb.angle_z
+        self.lo = pb.lo
+        self.hi = pb.hi
+        self.fallback = pb.fallback_variance
+        self.n = pb.n
+        self.n_stiff = len(stiff)
+        self.out_size = 3 + 2 * self.n_stiff + 12 + pb.n + pb.n * pb.n
+        self._warm_up(stiff, stiff_axle, _params_of(settings))
+
+    def _warm_up(self, stiff: np.ndarray, stiff_axle: np.ndarray, params: FloatArray) -> None:
+        """One call on scratch state so that the kernel is compiled / loaded now."""
+        x = self.x0.copy()
+        P = self.P0.copy()
+        zero4 = np.zeros(4)
+        self.kernel(
+            self.model_id, self.measure_velocity, self.freeze, False,
+            zero4, zero4, zero4, 10.0, 0.0, 10.0, 0.0, 1e-3, 1.0, self.slip_threshold,
+            x, P, self.x0, self.P0, params, self.Q, self.R, self.wm, self.wc, self.gamma,
+            self.angle_x, self.angle_z, self.lo, self.hi, self.fallback, stiff, stiff_axle,
+            np.empty(self.out_size),
+        )  # fmt: skip
 
 
 def _params_of(settings: FilterSettings) -> FloatArray:

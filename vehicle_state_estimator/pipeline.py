@@ -13,7 +13,6 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from functools import partial
 from typing import Any
 
 from msg_adapters import inputs as adapters
@@ -96,29 +95,49 @@ def sample_readers(config: Configuration) -> dict[str, Callable[[Any], Sample]]:
     """Input name -> adapter turning a message of that input into a sample."""
     limits = config.limits
     vehicle = config.filter.vehicle
+    # Closures: cheaper per message than partials with bound keywords.
     if config.steering.mode == "ackermann":
-        steering = partial(
-            adapters.steering_from_ackermann_joint,
-            joint=config.steering.ackermann_joint,
-            wheelbase=vehicle.cog_to_front_axle + vehicle.cog_to_rear_axle,
-            track_front=vehicle.track_front,
-            limits=limits,
-        )
+        joint = config.steering.ackermann_joint
+        wheelbase = vehicle.cog_to_front_axle + vehicle.cog_to_rear_axle
+        track_front = vehicle.track_front
+
+        def steering(message: Any) -> Sample:
+            return adapters.steering_from_ackermann_joint(
+                message, joint, wheelbase, track_front, limits
+            )
     else:
-        steering = partial(
-            adapters.steering_from_joint_state,
-            joint_names=config.steering.joint_names,
-            limits=limits,
-        )
+        joint_names = config.steering.joint_names
+
+        def steering(message: Any) -> Sample:
+            return adapters.steering_from_joint_state(message, joint_names, limits)
+
     readers: dict[str, Callable[[Any], Sample]] = {
-        IMU: partial(adapters.yaw_rate_from_imu, limits=limits),
-        TWIST: partial(adapters.speed_from_twist, limits=limits),
+        IMU: _with_limits(adapters.yaw_rate_from_imu, limits),
+        TWIST: _with_limits(adapters.speed_from_twist, limits),
         STEERING: steering,
-        VELOCITY_SENSOR: partial(adapters.velocity_from_twist, limits=limits),
+        VELOCITY_SENSOR: _with_limits(adapters.velocity_from_twist, limits),
     }
     for wheel, name in enumerate(WHEEL_INPUTS):
-        readers[name] = partial(adapters.wheel_force_from_wrench, wheel=wheel, limits=limits)
+        readers[name] = _wheel_reader(wheel, limits)
     return readers
+
+
+def _with_limits(
+    adapter: Callable[[Any, adapters.InputLimits], Sample], limits: adapters.InputLimits
+) -> Callable[[Any], Sample]:
+    def read(message: Any) -> Sample:
+        return adapter(message, limits)
+
+    return read
+
+
+def _wheel_reader(wheel: int, limits: adapters.InputLimits) -> Callable[[Any], Sample]:
+    adapter = adapters.wheel_force_from_wrench
+
+    def read(message: Any) -> Sample:
+        return adapter(message, wheel, limits)
+
+    return read
 
 
 class EstimationPipeline:
@@ -183,10 +202,11 @@ class EstimationPipeline:
             self._reject(name, "malformed", f"{type(error).__name__}: {error}")
             return []
         stats.accepted += 1
-        stats.last_stamp = sample.stamp
-        if math.isnan(stats.first_stamp):
-            stats.first_stamp = sample.stamp
-        return self._run(steps)
+        stamp = sample.stamp
+        stats.last_stamp = stamp
+        if stats.first_stamp != stats.first_stamp:  # NaN: the first accepted sample
+            stats.first_stamp = stamp
+        return self._run(steps) if steps else steps
 
     def flush(self) -> list[Estimate]:
         """Run every step still waiting for inputs (end of a bag)."""
@@ -195,17 +215,20 @@ class EstimationPipeline:
     def _run(self, steps: list[Any]) -> list[Estimate]:
         estimates = []
         stats = self.statistics
+        step_fn = self._estimator.step
+        perf_counter = time.perf_counter
         for step in steps:
             if step.restarted and stats.steps > 0:
                 self._estimator.reset()
                 stats.resets += 1
             for name in step.stale_inputs:
                 stats.inputs[name].stale_steps += 1
-            started = time.perf_counter()
-            estimate = self._estimator.step(step.signals)
-            if estimate.stamp_ns != step.signals.stamp_ns:
-                estimate = replace(estimate, stamp_ns=step.signals.stamp_ns)
-            stats.step_time_s.append(time.perf_counter() - started)
+            signals = step.signals
+            started = perf_counter()
+            estimate = step_fn(signals)
+            stats.step_time_s.append(perf_counter() - started)
+            if estimate.stamp_ns != signals.stamp_ns:  # the estimator sets it; other stamps
+                estimate = replace(estimate, stamp_ns=signals.stamp_ns)
             stats.steps += 1
             stats.last_stamp = estimate.stamp
             health = estimate.health

@@ -118,7 +118,9 @@ class StepAssembler:
         if unknown:
             raise ValueError(f"unknown inputs {sorted(unknown)}")
         self._timing = timing
+        self._trigger = timing.trigger
         self._expected = tuple(dict.fromkeys((timing.trigger, *expected_inputs)))
+        self._expected_set = frozenset(self._expected)
         self._buffers: dict[str, deque[Sample]] = {name: deque(maxlen=256) for name in ALL_INPUTS}
         self._pending: deque[int] = deque()
         self._last_stamp: dict[str, int] = {}
@@ -126,6 +128,10 @@ class StepAssembler:
         self._newest = -1
         self._ns = _TimingNs(timing)
         self._restart_pending = True
+        # Readiness of the oldest pending step in O(1) per sample: how many expected
+        # inputs have a sample stamped at or after ``_count_stamp`` (None: recount).
+        self._count_stamp: int | None = None
+        self._count = 0
 
     @property
     def timing(self) -> TimingSettings:
@@ -142,8 +148,11 @@ class StepAssembler:
         if timing.trigger != self._timing.trigger:
             self._pending.clear()
         self._timing = timing
+        self._trigger = timing.trigger
         self._ns = _TimingNs(timing)
         self._expected = tuple(dict.fromkeys((timing.trigger, *self._expected[1:])))
+        self._expected_set = frozenset(self._expected)
+        self._count_stamp = None
 
     def last_stamp(self, name: str) -> float | None:
         """Stamp of the newest accepted sample of ``name``, s (None before the first)."""
@@ -159,6 +168,7 @@ class StepAssembler:
         self._last_step_stamp = None
         self._newest = -1
         self._restart_pending = True
+        self._count_stamp = None
 
     def add(self, name: str, sample: Sample) -> list[AssembledStep]:
         """Accept one sample of input ``name`` and return the steps it releases.
@@ -178,9 +188,20 @@ class StepAssembler:
                 )
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
-        if name == self._timing.trigger:
-            self._pending.append(stamp)
-        self._newest = max(self._newest, stamp)
+        pending = self._pending
+        if name == self._trigger:
+            pending.append(stamp)
+        if stamp > self._newest:
+            self._newest = stamp
+        if not pending:
+            return []
+        head = pending[0]
+        if head != self._count_stamp:
+            self._recount(head)
+        elif stamp >= head and (previous is None or previous < head) and name in self._expected_set:
+            self._count += 1
+        if self._count < len(self._expected) and self._newest <= head + self._ns.sync_window:
+            return []
         return self._release()
 
     def flush(self) -> list[AssembledStep]:
@@ -190,14 +211,17 @@ class StepAssembler:
             steps.append(self._make_step(self._pending.popleft()))
         return steps
 
+    def _recount(self, stamp: int) -> None:
+        last = self._last_stamp
+        self._count = sum(1 for name in self._expected if last.get(name, -1) >= stamp)
+        self._count_stamp = stamp
+
     def _ready(self, stamp: int) -> bool:
         if self._newest > stamp + self._ns.sync_window:
             return True
-        for name in self._expected:
-            last = self._last_stamp.get(name)
-            if last is None or last < stamp:
-                return False
-        return True
+        if stamp != self._count_stamp:
+            self._recount(stamp)
+        return self._count == len(self._expected)
 
     def _release(self) -> list[AssembledStep]:
         steps = []
@@ -213,7 +237,8 @@ class StepAssembler:
         if not buffer:
             return None
         sample = buffer[0]
-        if sample.stamp_ns > stamp or sample.stamp_ns < stamp - self._ns.sensor_timeout:
+        sample_stamp = sample.stamp_ns
+        if sample_stamp > stamp or sample_stamp < stamp - self._ns.sensor_timeout:
             return None
         return sample
 
@@ -231,37 +256,49 @@ class StepAssembler:
         self._last_step_stamp = stamp
 
         stale: list[str] = []
-
-        def take(name: str) -> Sample | None:
-            sample = self._latest_at(name, stamp)
-            if sample is None and name in self._expected:
-                stale.append(name)
-            return sample
-
-        imu = take(IMU)
-        twist = take(TWIST)
-        steering = take(STEERING)
-        velocity = take(VELOCITY_SENSOR)
-        forces = np.full((3, 4), np.nan)
+        expected = self._expected_set
+        latest = self._latest_at
+        imu = latest(IMU, stamp)
+        if imu is None and IMU in expected:
+            stale.append(IMU)
+        twist = latest(TWIST, stamp)
+        if twist is None and TWIST in expected:
+            stale.append(TWIST)
+        steering = latest(STEERING, stamp)
+        if steering is None and STEERING in expected:
+            stale.append(STEERING)
+        velocity = latest(VELOCITY_SENSOR, stamp)
+        if velocity is None and VELOCITY_SENSOR in expected:
+            stale.append(VELOCITY_SENSOR)
+        nan = math.nan
+        fx = [nan, nan, nan, nan]
+        fy = [nan, nan, nan, nan]
+        fz = [nan, nan, nan, nan]
         for i, name in enumerate(WHEEL_INPUTS):
-            wheel = take(name)
-            if isinstance(wheel, WheelForceSample):
-                forces[:, i] = (wheel.fx, wheel.fy, wheel.fz)
+            wheel = latest(name, stamp)
+            if wheel is None:
+                if name in expected:
+                    stale.append(name)
+            elif isinstance(wheel, WheelForceSample):
+                fx[i] = wheel.fx
+                fy[i] = wheel.fy
+                fz[i] = wheel.fz
+        is_velocity = isinstance(velocity, VelocitySample)
         signals = VehicleSignals(
             stamp=stamp * 1e-9,
             stamp_ns=stamp,
             dt=dt,
-            speed=twist.vx if isinstance(twist, SpeedSample) else math.nan,
-            yaw_rate=imu.yaw_rate if isinstance(imu, YawRateSample) else math.nan,
+            speed=twist.vx if isinstance(twist, SpeedSample) else nan,
+            yaw_rate=imu.yaw_rate if isinstance(imu, YawRateSample) else nan,
             steer=(
                 np.array(steering.angles)
                 if isinstance(steering, SteeringSample)
                 else np.full(4, np.nan)
             ),
-            fx=forces[0],
-            fy=forces[1],
-            fz=forces[2],
-            sensor_vx=velocity.vx if isinstance(velocity, VelocitySample) else math.nan,
-            sensor_vy=velocity.vy if isinstance(velocity, VelocitySample) else math.nan,
+            fx=np.array(fx),
+            fy=np.array(fy),
+            fz=np.array(fz),
+            sensor_vx=velocity.vx if is_velocity else nan,  # type: ignore[union-attr]
+            sensor_vy=velocity.vy if is_velocity else nan,  # type: ignore[union-attr]
         )
         return AssembledStep(signals, tuple(stale), restarted)

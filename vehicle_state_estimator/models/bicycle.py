@@ -108,3 +108,85 @@ def measure_point(
     out[k] = r
     out[k + 1] = x[2] * (u[0] - beta - lf * r / vx)
     out[k + 2] = x[3] * (u[1] - beta + lr * r / vx)
+
+
+# --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
+# mirrors the estimator's numpy/Python code operation by operation (same rounding).
+@numba.njit(cache=True, fastmath=False)
+def step_inputs(
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    measure_velocity: bool,
+    u: FloatArray,
+    z: FloatArray,
+) -> None:
+    """Axle input u and measurement z (NaN where missing) from per-wheel signals (numba)."""
+    u[0] = 0.5 * (steer[0] + steer[1])
+    u[1] = 0.5 * (steer[2] + steer[3])
+    u[2] = fx[0] + fx[1]
+    u[3] = fx[2] + fx[3]
+    k = 0
+    if measure_velocity:
+        z[0] = math.atan2(sensor_vy, sensor_vx)
+        k = 1
+    z[k] = yaw_rate
+    z[k + 1] = fy[0] + fy[1]
+    z[k + 2] = fy[2] + fy[3]
+
+
+@numba.njit(cache=True, fastmath=False)
+def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
+    """Numba version of ``axle_slip_angles``, written into ``out`` (2,), rad."""
+    beta, r = x[0], x[1]
+    lf, lr, vx = p[2], p[3], p[7]
+    out[0] = u[0] - beta - lf * r / vx
+    out[1] = u[1] - beta + lr * r / vx
+
+
+@numba.njit(cache=True, fastmath=False)
+def init_point(
+    x: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    fy: FloatArray,
+    measure_velocity: bool,
+) -> None:
+    """Overwrite the speed-like states of the initial state ``x`` from the measurements."""
+    if math.isfinite(yaw_rate):
+        x[1] = yaw_rate
+    if measure_velocity:
+        beta = math.atan2(sensor_vy, sensor_vx)
+        if math.isfinite(beta):
+            x[0] = beta
+
+
+@numba.njit(cache=True, fastmath=False)
+def pack_estimate(
+    x: FloatArray, P: FloatArray, speed: float, velocity: FloatArray, vcov: FloatArray
+) -> tuple[float, float]:
+    """Velocity (Vx, Vy, r), its 3x3 covariance and (sideslip, variance) of the posterior.
+
+    Vx is the measured speed (a parameter): d(Vy)/d(beta) = Vx sec^2 beta.
+    """
+    beta, r = x[0], x[1]
+    vx = speed if math.isfinite(speed) else math.nan
+    velocity[0] = vx
+    velocity[1] = vx * math.tan(beta)
+    velocity[2] = r
+    c = math.cos(beta)
+    j10 = vx / (c * c)
+    # J @ P[:2, :2] @ J.T with J = [[0, 0], [j10, 0], [0, 1]], summed as numpy does
+    jr = ((0.0, 0.0), (j10, 0.0), (0.0, 1.0))
+    for i in range(3):
+        a0 = jr[i][0] * P[0, 0] + jr[i][1] * P[1, 0]
+        a1 = jr[i][0] * P[0, 1] + jr[i][1] * P[1, 1]
+        for k in range(3):
+            vcov[i, k] = a0 * jr[k][0] + a1 * jr[k][1]
+    return beta, P[0, 0]

@@ -153,3 +153,95 @@ def measure_point(
     out[k] = x[2]
     for i in range(4):
         out[k + 1 + i] = x[3 + i]
+
+
+# --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
+# mirrors the estimator's numpy/Python code operation by operation (same rounding).
+@numba.njit(cache=True, fastmath=False)
+def step_inputs(
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    measure_velocity: bool,
+    u: FloatArray,
+    z: FloatArray,
+) -> None:
+    """Input u = [steer, Fx] and measurement z (NaN where missing) of one step (numba)."""
+    for i in range(4):
+        u[i] = steer[i]
+        u[4 + i] = fx[i]
+    z[0] = speed
+    k = 1
+    if measure_velocity:
+        z[1] = sensor_vy
+        k = 2
+    z[k] = yaw_rate
+    for i in range(4):
+        z[k + 1 + i] = fy[i]
+
+
+@numba.njit(cache=True, fastmath=False)
+def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
+    """Numba version of ``axle_slip_angles``, written into ``out`` (2,), rad.
+
+    libm atan here, numpy's (possibly SIMD) arctan there: equal to ~1 ulp.
+    """
+    lf, lr = p[2], p[3]
+    hf, hr = p[4] / 2, p[5] / 2
+    a = np.empty(4)
+    for i in range(4):
+        if i < 2:
+            xi = lf
+            yi = hf if i == 0 else -hf
+        else:
+            xi = -lr
+            yi = hr if i == 2 else -hr
+        a[i] = u[i] - math.atan((x[1] + xi * x[2]) / (x[0] - yi * x[2]))
+    out[0] = 0.5 * (a[0] + a[1])
+    out[1] = 0.5 * (a[2] + a[3])
+
+
+@numba.njit(cache=True, fastmath=False)
+def init_point(
+    x: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    fy: FloatArray,
+    measure_velocity: bool,
+) -> None:
+    """Overwrite the speed-like states of the initial state ``x`` from the measurements."""
+    if math.isfinite(yaw_rate):
+        x[2] = yaw_rate
+    if math.isfinite(speed):
+        x[0] = speed
+    x[1] = 0.0
+    for i in range(4):
+        if math.isfinite(fy[i]):
+            x[3 + i] = fy[i]
+
+
+@numba.njit(cache=True, fastmath=False)
+def pack_estimate(
+    x: FloatArray, P: FloatArray, speed: float, velocity: FloatArray, vcov: FloatArray
+) -> tuple[float, float]:
+    """Velocity (Vx, Vy, r), its 3x3 covariance and (sideslip, variance) of the posterior."""
+    vx, vy = x[0], x[1]
+    for i in range(3):
+        velocity[i] = x[i]
+        for k in range(3):
+            vcov[i, k] = P[i, k]
+    den = vx * vx + vy * vy
+    g0 = 0.0
+    g1 = 0.0
+    if den > 0.0:
+        g0 = -vy / den
+        g1 = vx / den
+    t0 = g0 * P[0, 0] + g1 * P[1, 0]
+    t1 = g0 * P[0, 1] + g1 * P[1, 1]
+    return math.atan2(vy, vx), t0 * g0 + t1 * g1

@@ -73,6 +73,16 @@ def read_messages(
     Raises:
         BagError: see above, or a message that cannot be decoded.
     """
+    for topic, log_time, message in iter_messages(path, required, optional):
+        yield BagMessage(topic, log_time, message)
+
+
+def iter_messages(
+    path: Path,
+    required: Mapping[str, str],
+    optional: Mapping[str, str] | None = None,
+) -> Iterator[tuple[str, int, Any]]:
+    """``read_messages`` as plain (topic, log time ns, decoded message) tuples (the replay loop)."""
     reader = open_reader(path)
     try:
         available = {c.topic: c.msgtype for c in reader.connections}
@@ -90,7 +100,7 @@ def read_messages(
         connections = [c for c in reader.connections if c.topic in wanted]
         try:
             for connection, log_time, raw in reader.messages(connections=connections):
-                yield BagMessage(connection.topic, log_time, decode(raw, connection.msgtype))
+                yield connection.topic, log_time, decode(raw, connection.msgtype)
         except BagError:
             raise
         except Exception as error:

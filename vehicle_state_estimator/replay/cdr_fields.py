@@ -29,6 +29,7 @@ _STAMP = struct.Struct("<iI")
 _D = struct.Struct("<d")
 _DD = struct.Struct("<dd")
 _DDD = struct.Struct("<ddd")
+_D6 = struct.Struct("<6d")
 _LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
 
 
@@ -41,50 +42,132 @@ class Fields:
         self.__dict__.update(fields)
 
 
-def _header(raw: bytes) -> tuple[Fields, int]:
-    """(header, offset of the 8-aligned body) from CDR bytes including encapsulation."""
-    sec, nanosec = _STAMP.unpack_from(raw, 4)
+# Slotted stand-ins of the decoded types (a __dict__ per nested level costs ~1 us a message).
+class _Stamp:
+    """builtin_interfaces/Time; also the Header (``header.stamp`` is the object itself)."""
+
+    __slots__ = ("nanosec", "sec")
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+
+    @property
+    def stamp(self) -> _Stamp:
+        """The header's stamp (sec, nanosec)."""
+        return self
+
+
+class _Vector3:
+    """geometry_msgs/Vector3, m/s, rad/s, m/s^2 or N."""
+
+    __slots__ = ("x", "y", "z")
+
+    def __init__(self, x: float, y: float, z: float) -> None:
+        self.x = x
+        self.y = y
+        self.z = z
+
+
+class _Imu:
+    __slots__ = ("angular_velocity", "header", "linear_acceleration")
+
+    def __init__(
+        self, header: _Stamp, angular_velocity: _Vector3, linear_acceleration: _Vector3
+    ) -> None:
+        self.header = header
+        self.angular_velocity = angular_velocity
+        self.linear_acceleration = linear_acceleration
+
+
+class _Twist:
+    __slots__ = ("angular", "linear")
+
+    def __init__(self, linear: _Vector3, angular: _Vector3) -> None:
+        self.linear = linear
+        self.angular = angular
+
+
+class _TwistStamped:
+    __slots__ = ("header", "twist")
+
+    def __init__(self, header: _Stamp, twist: _Twist) -> None:
+        self.header = header
+        self.twist = twist
+
+
+class _Wrench:
+    """geometry_msgs/Wrench with only the force decoded."""
+
+    __slots__ = ("force",)
+
+    def __init__(self, force: _Vector3) -> None:
+        self.force = force
+
+
+class _WrenchStamped:
+    __slots__ = ("header", "wrench")
+
+    def __init__(self, header: _Stamp, wrench: _Wrench) -> None:
+        self.header = header
+        self.wrench = wrench
+
+
+class _JointState:
+    """sensor_msgs/JointState with name and position decoded (velocity, effort are not)."""
+
+    __slots__ = ("header", "name", "position")
+
+    def __init__(self, header: _Stamp, name: list[str], position: tuple[float, ...]) -> None:
+        self.header = header
+        self.name = name
+        self.position = position
+
+
+class _Float64:
+    __slots__ = ("data",)
+
+    def __init__(self, data: float) -> None:
+        self.data = data
+
+
+def _body(raw: bytes) -> int:
+    """Raw offset of the 8-aligned body after the Header."""
     (length,) = _U32.unpack_from(raw, 12)
-    end = 12 + length  # relative to the data start (raw offset - 4)
-    body = (end + 7) & ~7
-    header = Fields(stamp=Fields(sec=sec, nanosec=nanosec))
-    return header, body + 4
+    return ((12 + length + 7) & ~7) + 4  # frame_id ends at 12 + length (data-relative)
 
 
-def _imu(raw: bytes) -> Fields:
-    header, body = _header(raw)
+def _imu(raw: bytes) -> _Imu:
+    body = _body(raw)
     # orientation (4 d) 32 B + orientation_covariance (9 d) 72 B -> angular_velocity.
-    wx, wy, wz = _DDD.unpack_from(raw, body + 104)
-    ax, ay, az = _DDD.unpack_from(raw, body + 104 + 24 + 72)
-    return Fields(
-        header=header,
-        angular_velocity=Fields(x=wx, y=wy, z=wz),
-        linear_acceleration=Fields(x=ax, y=ay, z=az),
+    return _Imu(
+        _Stamp(*_STAMP.unpack_from(raw, 4)),
+        _Vector3(*_DDD.unpack_from(raw, body + 104)),
+        _Vector3(*_DDD.unpack_from(raw, body + 104 + 24 + 72)),
     )
 
 
-def _twist_stamped(raw: bytes) -> Fields:
-    header, body = _header(raw)
-    lx, ly, lz = _DDD.unpack_from(raw, body)
-    rx, ry, rz = _DDD.unpack_from(raw, body + 24)
-    return Fields(
-        header=header,
-        twist=Fields(linear=Fields(x=lx, y=ly, z=lz), angular=Fields(x=rx, y=ry, z=rz)),
+def _twist_stamped(raw: bytes) -> _TwistStamped:
+    body = _body(raw)
+    lx, ly, lz, rx, ry, rz = _D6.unpack_from(raw, body)
+    return _TwistStamped(
+        _Stamp(*_STAMP.unpack_from(raw, 4)),
+        _Twist(_Vector3(lx, ly, lz), _Vector3(rx, ry, rz)),
     )
 
 
-def _wrench_stamped(raw: bytes) -> Fields:
-    header, body = _header(raw)
-    fx, fy, fz = _DDD.unpack_from(raw, body)
-    return Fields(header=header, wrench=Fields(force=Fields(x=fx, y=fy, z=fz)))
+def _wrench_stamped(raw: bytes) -> _WrenchStamped:
+    return _WrenchStamped(
+        _Stamp(*_STAMP.unpack_from(raw, 4)),
+        _Wrench(_Vector3(*_DDD.unpack_from(raw, _body(raw)))),
+    )
 
 
-def _joint_state(raw: bytes) -> Fields:
-    header, _ = _header(raw)
+def _joint_state(raw: bytes) -> _JointState:
     (length,) = _U32.unpack_from(raw, 12)
-    offset = ((12 + length + 3) & ~3) + 4  # sequence<string> count, 4-aligned
-    (count,) = _U32.unpack_from(raw, offset)
-    offset += 4
+    start = ((12 + length + 3) & ~3) + 4  # sequence<string> count, 4-aligned
+    (count,) = _U32.unpack_from(raw, start)
+    offset = start + 4
     names = []
     for _ in range(count):
         offset = ((offset - 4 + 3) & ~3) + 4
@@ -96,14 +179,14 @@ def _joint_state(raw: bytes) -> Fields:
     offset += 4
     offset = ((offset - 4 + 7) & ~7) + 4
     position = struct.unpack_from(f"<{count}d", raw, offset)
-    return Fields(header=header, name=names, position=position)
+    return _JointState(_Stamp(*_STAMP.unpack_from(raw, 4)), names, position)
 
 
-def _float64(raw: bytes) -> Fields:
-    return Fields(data=_D.unpack_from(raw, 4)[0])
+def _float64(raw: bytes) -> _Float64:
+    return _Float64(_D.unpack_from(raw, 4)[0])
 
 
-DECODERS: dict[str, Callable[[bytes], Fields]] = {
+DECODERS: dict[str, Callable[[bytes], Any]] = {
     "sensor_msgs/msg/Imu": _imu,
     "geometry_msgs/msg/TwistStamped": _twist_stamped,
     "geometry_msgs/msg/WrenchStamped": _wrench_stamped,

@@ -2,58 +2,81 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from vehicle_state_estimator.signals import Estimate, FloatArray
 
 
-@dataclass
 class EstimateLog:
-    """Append-only record of estimates; ``arrays()`` converts once at the end."""
+    """Append-only record of estimates; ``arrays()`` converts once at the end.
 
-    stamp: list[float] = field(default_factory=list)
-    sideslip: list[float] = field(default_factory=list)
-    sideslip_variance: list[float] = field(default_factory=list)
-    velocity: list[FloatArray] = field(default_factory=list)
-    velocity_covariance: list[FloatArray] = field(default_factory=list)
-    stiffness: dict[str, list[float]] = field(default_factory=dict)
-    held: list[bool] = field(default_factory=list)
-    nis: list[float] = field(default_factory=list)
-    nis_dof: list[int] = field(default_factory=list)
-    observable: list[bool] = field(default_factory=list)
+    One tuple of Python scalars per estimate (cheap to append, small to keep: the
+    estimates' arrays are not retained).
+    """
+
+    def __init__(self) -> None:
+        self._rows: list[tuple] = []
+        self._velocity: list[list[float]] = []
+        self._velocity_covariance: list[list[list[float]]] = []
+        self._tyres: tuple[str, ...] | None = None
+        self._stiffness: list[tuple[float, ...]] = []
+        self._other_stiffness: dict[str, list[float]] | None = None
 
     def append(self, estimate: Estimate) -> None:
         """Record one estimate."""
-        self.stamp.append(estimate.stamp)
-        self.sideslip.append(estimate.sideslip)
-        self.sideslip_variance.append(estimate.sideslip_variance)
-        self.velocity.append(estimate.velocity)
-        self.velocity_covariance.append(estimate.velocity_covariance)
-        for tyre, value in estimate.cornering_stiffness.items():
-            self.stiffness.setdefault(tyre, []).append(value)
-        self.held.append(estimate.health.held)
-        self.nis.append(estimate.health.nis)
-        self.nis_dof.append(estimate.health.nis_dof)
-        self.observable.append(estimate.health.stiffness_observable)
+        health = estimate.health
+        self._rows.append(
+            (
+                estimate.stamp,
+                estimate.sideslip,
+                estimate.sideslip_variance,
+                health.held,
+                health.nis,
+                health.nis_dof,
+                health.stiffness_observable,
+            )
+        )
+        self._velocity.append(np.asarray(estimate.velocity).tolist())
+        self._velocity_covariance.append(np.asarray(estimate.velocity_covariance).tolist())
+        stiffness = estimate.cornering_stiffness
+        if self._tyres is None:
+            self._tyres = tuple(stiffness)
+        if self._other_stiffness is None and tuple(stiffness) == self._tyres:
+            self._stiffness.append(tuple(stiffness.values()))
+        else:  # tyres changed mid-log (never within one estimator): per-tyre lists
+            self._per_tyre_fallback()
+            for tyre, value in stiffness.items():
+                self._other_stiffness.setdefault(tyre, []).append(value)  # type: ignore[union-attr]
+
+    def _per_tyre_fallback(self) -> None:
+        if self._other_stiffness is None:
+            tyres = self._tyres or ()
+            self._other_stiffness = {
+                tyre: [row[i] for row in self._stiffness] for i, tyre in enumerate(tyres)
+            }
 
     def __len__(self) -> int:
-        return len(self.stamp)
+        return len(self._rows)
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 7
+        stamp, sideslip, variance, held, nis, nis_dof, observable = columns
         out: dict[str, FloatArray] = {
-            "stamp": np.asarray(self.stamp),
-            "sideslip": np.asarray(self.sideslip),
-            "sideslip_variance": np.asarray(self.sideslip_variance),
-            "velocity": np.asarray(self.velocity).reshape(-1, 3),
-            "velocity_covariance": np.asarray(self.velocity_covariance).reshape(-1, 3, 3),
-            "held": np.asarray(self.held, dtype=bool),
-            "nis": np.asarray(self.nis),
-            "nis_dof": np.asarray(self.nis_dof),
-            "observable": np.asarray(self.observable, dtype=bool),
+            "stamp": np.asarray(stamp),
+            "sideslip": np.asarray(sideslip),
+            "sideslip_variance": np.asarray(variance),
+            "velocity": np.asarray(self._velocity).reshape(-1, 3),
+            "velocity_covariance": np.asarray(self._velocity_covariance).reshape(-1, 3, 3),
+            "held": np.asarray(held, dtype=bool),
+            "nis": np.asarray(nis),
+            "nis_dof": np.asarray(nis_dof),
+            "observable": np.asarray(observable, dtype=bool),
         }
-        for tyre, values in self.stiffness.items():
-            out[f"stiffness/{tyre}"] = np.asarray(values)
+        if self._other_stiffness is not None:
+            for tyre, values in self._other_stiffness.items():
+                out[f"stiffness/{tyre}"] = np.asarray(values)
+        elif self._tyres is not None:
+            for tyre, values in zip(self._tyres, zip(*self._stiffness, strict=True), strict=True):
+                out[f"stiffness/{tyre}"] = np.asarray(values)
         return out

@@ -17,7 +17,7 @@ import numpy as np
 
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
-from vehicle_state_estimator.replay.bag_source import message_count, read_messages
+from vehicle_state_estimator.replay.bag_source import iter_messages, message_count
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.metrics import accuracy
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
@@ -93,19 +93,23 @@ def replay_bag(
     steer: list[FloatArray] = []
     first_ns = last_ns = None
     pending = 0
-    for item in read_messages(bag, required, TRUTH_TOPICS):
+    ingest = pipeline.ingest
+    append = log.append
+    for topic, log_ns, message in iter_messages(bag, required, TRUTH_TOPICS):
         if first_ns is None:
-            first_ns = item.log_time_ns
-        last_ns = item.log_time_ns
-        name = topic_to_input.get(item.topic)
+            first_ns = log_ns
+        last_ns = log_ns
+        name = topic_to_input.get(topic)
         if name is None:
-            truth.add(item.topic, item.log_time_ns, item.message)
+            truth.add(topic, log_ns, message)
         else:
-            for estimate in pipeline.ingest(name, item.message):
-                log.append(estimate)
+            estimates = ingest(name, message)
+            if estimates:
+                for estimate in estimates:
+                    append(estimate)
             if name == STEERING:
-                steer_time.append(item.log_time_ns * 1e-9)
-                steer.append(np.asarray(item.message.position[:4], dtype=float))
+                steer_time.append(log_ns * 1e-9)
+                steer.append(np.asarray(message.position[:4], dtype=float))
         pending += 1
         if progress is not None and pending >= 5000:
             progress(pending)

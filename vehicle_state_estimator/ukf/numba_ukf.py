@@ -95,6 +95,37 @@ def ukf_step(
     Returns (x, P, status, nis, rows used); status 0 ok, 1 covariance repaired,
     2 failed (caller resets). Inputs are not modified.
     """
+    return _ukf_core(
+        model_id, x, P, u, p, dt, z, mask, Q, 1.0, R, wm, wc, gamma, angle_x, angle_z,
+        lo, hi, freeze, measure_velocity, fallback,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _ukf_core(
+    model_id: int,
+    x: FloatArray,
+    P: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    dt: float,
+    z: FloatArray,
+    mask: np.ndarray,
+    Q: FloatArray,
+    q_scale: float,
+    R: FloatArray,
+    wm: FloatArray,
+    wc: FloatArray,
+    gamma: float,
+    angle_x: np.ndarray,
+    angle_z: np.ndarray,
+    lo: FloatArray,
+    hi: FloatArray,
+    freeze: np.ndarray,
+    measure_velocity: bool,
+    fallback: FloatArray,
+) -> tuple[FloatArray, FloatArray, int, float, int]:
+    """``ukf_step`` with the process noise Q * q_scale (the per-step scaling)."""
     n = x.shape[0]
     ns = 2 * n + 1
     mfull = z.shape[0]
@@ -124,7 +155,10 @@ def ukf_step(
     for j in range(n):
         if angle_x[j]:
             xp[j] = wrap_angle_scalar(xp[j])
-    Pp = Q.copy()
+    Pp = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            Pp[a, b] = Q[a, b] * q_scale
     dx = np.empty(n)
     for i in range(ns):
         for j in range(n):
@@ -260,6 +294,181 @@ def ukf_step(
     return xn, Pn, status, nis, m
 
 
+@numba.njit(cache=True)
+def _step_inputs(
+    model_id: int,
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    mv: bool,
+    u: FloatArray,
+    z: FloatArray,
+) -> None:
+    if model_id == 0:
+        bicycle.step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+    else:
+        four_wheel.step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+
+
+@numba.njit(cache=True)
+def _slip(model_id: int, x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
+    if model_id == 0:
+        bicycle.slip_point(x, u, p, out)
+    else:
+        four_wheel.slip_point(x, u, p, out)
+
+
+@numba.njit(cache=True)
+def _init(
+    model_id: int,
+    x: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    fy: FloatArray,
+    mv: bool,
+) -> None:
+    if model_id == 0:
+        bicycle.init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
+    else:
+        four_wheel.init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
+
+
+@numba.njit(cache=True)
+def _pack(
+    model_id: int, x: FloatArray, P: FloatArray, speed: float, vel: FloatArray, vcov: FloatArray
+) -> tuple[float, float]:
+    if model_id == 0:
+        return bicycle.pack_estimate(x, P, speed, vel, vcov)
+    return four_wheel.pack_estimate(x, P, speed, vel, vcov)
+
+
+STEP_RAN = 0
+"""``estimator_step`` code: the filter step ran (see the status)."""
+STEP_HOLD_INPUT = 1
+"""``estimator_step`` code: a steer or Fx entry is not finite; nothing was changed."""
+
+
+@numba.njit(cache=True)
+def estimator_step(
+    model_id: int,
+    mv: bool,
+    freeze_unobservable: bool,
+    initialised: bool,
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    dt: float,
+    q_scale: float,
+    slip_threshold: float,
+    x: FloatArray,
+    P: FloatArray,
+    x0: FloatArray,
+    P0: FloatArray,
+    params: FloatArray,
+    Q: FloatArray,
+    R: FloatArray,
+    wm: FloatArray,
+    wc: FloatArray,
+    gamma: float,
+    angle_x: np.ndarray,
+    angle_z: np.ndarray,
+    lo: FloatArray,
+    hi: FloatArray,
+    fallback: FloatArray,
+    stiff: np.ndarray,
+    stiff_axle: np.ndarray,
+    out: FloatArray,
+) -> tuple[int, int, int, int, bool]:
+    """The numeric part of ``Estimator.step`` in one call (the estimator's fast path).
+
+    Checks steer/Fx, builds u, z and the row mask, initialises x/P in place when
+    ``initialised`` is False, sets the speed parameter, computes the axle slip
+    angles, observability and frozen gain rows, runs ``_ukf_core`` with
+    Q * q_scale and, unless it failed, writes the posterior into x and P (in
+    place) and the Estimate numbers into ``out``: [sideslip, its variance, nis,
+    stiffness (k), stiffness variances (k), velocity (3), velocity covariance (9),
+    state (n), covariance (n*n)], k = len(stiff).
+
+    Returns:
+        (code, status, rows used, mask bits (bit r = row r used), observable).
+    """
+    for i in range(4):
+        if not (math.isfinite(steer[i]) and math.isfinite(fx[i])):
+            return STEP_HOLD_INPUT, 0, 0, 0, False
+    n = x.shape[0]
+    mfull = R.shape[0]
+    u = np.empty(8 if model_id == 1 else 4)
+    z = np.empty(mfull)
+    _step_inputs(model_id, steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+    mask = np.empty(mfull, dtype=np.bool_)
+    bits = 0
+    for r in range(mfull):
+        ok = math.isfinite(z[r])
+        mask[r] = ok
+        if ok:
+            bits |= 1 << r
+        else:
+            z[r] = 0.0
+    if not initialised:
+        for j in range(n):
+            x[j] = x0[j]
+            for k in range(n):
+                P[j, k] = P0[j, k]
+        _init(model_id, x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
+    p = params.copy()
+    p[7] = speed if math.isfinite(speed) else x[0]
+    slip = np.empty(2)
+    _slip(model_id, x, u, p, slip)
+    axle_ok = np.empty(2, dtype=np.bool_)
+    for a in range(2):
+        axle_ok[a] = abs(slip[a]) > slip_threshold
+    observable = axle_ok[0] and axle_ok[1]
+    freeze = np.zeros(n, dtype=np.bool_)
+    if freeze_unobservable:
+        for k in range(stiff.shape[0]):
+            freeze[stiff[k]] = not axle_ok[stiff_axle[k]]
+    xn, Pn, status, nis, used = _ukf_core(
+        model_id, x, P, u, p, dt, z, mask, Q, q_scale, R, wm, wc, gamma, angle_x, angle_z,
+        lo, hi, freeze, mv, fallback,
+    )  # fmt: skip
+    if status == health.FAILED:
+        return STEP_RAN, status, used, bits, observable
+    for j in range(n):
+        x[j] = xn[j]
+        for k in range(n):
+            P[j, k] = Pn[j, k]
+    ns = stiff.shape[0]
+    o = 3 + 2 * ns
+    vel = out[o : o + 3]
+    vcov = out[o + 3 : o + 12].reshape((3, 3))
+    sideslip, svar = _pack(model_id, x, P, p[7], vel, vcov)
+    out[0] = sideslip
+    out[1] = svar
+    out[2] = nis
+    for k in range(ns):
+        i = stiff[k]
+        out[3 + k] = x[i]
+        out[3 + ns + k] = P[i, i]
+    o += 12
+    for j in range(n):
+        out[o + j] = x[j]
+    o += n
+    for j in range(n):
+        for k in range(n):
+            out[o + j * n + k] = P[j, k]
+    return STEP_RAN, status, used, bits, observable
+
+
 class NumbaUkf:
     """Backend "numba": ``ukf_step`` with the problem's constant arrays bound."""
 
@@ -327,4 +536,4 @@ class NumbaUkf:
         return StepResult(xn, Pn, status, nis, used)
 
 
-__all__ = ["NumbaUkf", "ukf_step", "health"]
+__all__ = ["NumbaUkf", "estimator_step", "ukf_step", "health"]
