@@ -88,3 +88,10 @@ def test_config_files_build_and_comment_every_parameter(path):
 def test_config_dir_holds_the_supplied_vehicles():
     names = {p.stem for p in CONFIG_DIR.glob("*.yaml")}
     assert {"d_class_sedan", "bmw_320i"} <= names
+
+
+def test_readme_parameter_table_is_generated_from_the_schema():
+    from vehicle_state_estimator.parameters import markdown_table
+
+    readme = (CONFIG_DIR.parent / "README.md").read_text()
+    assert markdown_table() in readme, "run: python scripts/update_readme.py"
