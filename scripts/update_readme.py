@@ -1,6 +1,6 @@
 """Regenerate the README's parameter table from the one parameter table in the code.
 
-    python scripts/update_readme.py     (test_parameters.py checks it is up to date)
+Run ``python scripts/update_readme.py``; test_parameters.py checks it is up to date.
 """
 
 from __future__ import annotations
