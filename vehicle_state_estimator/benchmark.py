@@ -16,6 +16,7 @@ section (e.g. the node) is added by appending to it.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import time
@@ -124,15 +125,14 @@ def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
 
     Per model: ``realtime_factor`` (bag duration / wall time, median of ``repeats``
     runs, decoding included), and the break-down measured phase by phase on the
-    same bag: raw record reading (rosbags), field decoding (``cdr_fields``), input
-    adapters + step assembler (us per input message), ``Estimator.step`` (us per
-    step). ``steps`` is not used (the bag fixes the work).
+    same bag with the garbage collector off as in the replay: reading + decoding
+    (``iter_messages``: the bulk MCAP reader for .mcap), input adapters + step
+    assembler (us per input message), ``Estimator.step`` (us per step).
+    ``steps`` is not used (the bag fixes the work).
     """
-    from rosbags.rosbag2 import Reader
-
     from vehicle_state_estimator.parameters import build_configuration, load_yaml
     from vehicle_state_estimator.pipeline import expected_inputs, sample_readers
-    from vehicle_state_estimator.replay.cdr_fields import decode
+    from vehicle_state_estimator.replay.bag_source import iter_messages
     from vehicle_state_estimator.replay.run import INPUT_TYPES, replay_bag
     from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
     from vehicle_state_estimator.step_assembler import StepAssembler
@@ -150,35 +150,36 @@ def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
         topic_to_input = {config.topics[n]: n for n in expected_inputs(config)}
         wanted = {**{t: INPUT_TYPES[n] for t, n in topic_to_input.items()}, **TRUTH_TOPICS}
 
-        t0 = time.perf_counter()
-        with Reader(REPLAY_BAG) as reader:
-            conns = [c for c in reader.connections if c.topic in wanted]
-            raws = [(c.topic, c.msgtype, raw) for c, _, raw in reader.messages(connections=conns)]
-        t_read = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        decoded = [(topic, decode(raw, msgtype)) for topic, msgtype, raw in raws]
-        t_decode = time.perf_counter() - t0
-        inputs = [(topic_to_input[t], m) for t, m in decoded if t in topic_to_input]
-        readers = sample_readers(config)
-        assembler = StepAssembler(config.timing, expected_inputs(config))
-        t0 = time.perf_counter()
-        assembled = []
-        for name, message in inputs:
-            assembled.extend(assembler.add(name, readers[name](message)))
-        assembled.extend(assembler.flush())
-        t_assemble = time.perf_counter() - t0
-        estimator = Estimator(config.filter)
-        t0 = time.perf_counter()
-        for step in assembled:
-            estimator.step(step.signals)
-        t_estimate = time.perf_counter() - t0
+        gc_was_enabled = gc.isenabled()
+        gc.disable()  # as in replay_bag
+        try:
+            t0 = time.perf_counter()
+            decoded = [(t, m) for t, _, m in iter_messages(REPLAY_BAG, wanted)]
+            t_read = time.perf_counter() - t0
+            raws = decoded
+            inputs = [(topic_to_input[t], m) for t, m in decoded if t in topic_to_input]
+            readers = sample_readers(config)
+            assembler = StepAssembler(config.timing, expected_inputs(config))
+            t0 = time.perf_counter()
+            assembled = []
+            for name, message in inputs:
+                assembled.extend(assembler.add(name, readers[name](message)))
+            assembled.extend(assembler.flush())
+            t_assemble = time.perf_counter() - t0
+            estimator = Estimator(config.filter)
+            t0 = time.perf_counter()
+            for step in assembled:
+                estimator.step(step.signals)
+            t_estimate = time.perf_counter() - t0
+        finally:
+            if gc_was_enabled:
+                gc.enable()
         result[model] = {
             "realtime_factor": float(np.median(factors)),
             "messages": len(raws),
             "input_messages": len(inputs),
             "steps": len(assembled),
-            "read_us_per_msg": t_read / len(raws) * 1e6,
-            "decode_us_per_msg": t_decode / len(raws) * 1e6,
+            "read_decode_us_per_msg": t_read / len(raws) * 1e6,
             "adapters_assembler_us_per_input_msg": t_assemble / len(inputs) * 1e6,
             "estimator_us_per_step": t_estimate / len(assembled) * 1e6,
         }

@@ -1,5 +1,8 @@
 """Read the messages a replay needs from a rosbag2 bag (directory, .mcap or .db3).
 
+Indexed .mcap files are read by ``mcap_reader`` (bulk, ~10x faster; same messages
+in the same order); directories, .db3 and unusual .mcap files by rosbags' Reader.
+
 Only the topics the pipeline and the report need are decoded (decoding is the
 costly part of a replay). Every failure is a ``BagError`` whose message names the
 file and, where it applies, the topic.
@@ -15,6 +18,7 @@ from typing import Any
 from rosbags.rosbag2 import Reader
 
 from vehicle_state_estimator.replay.cdr_fields import decode
+from vehicle_state_estimator.replay.mcap_reader import read_mcap
 
 
 class BagError(RuntimeError):
@@ -98,6 +102,13 @@ def iter_messages(
             if available.get(topic) == msgtype:
                 wanted[topic] = msgtype
         connections = [c for c in reader.connections if c.topic in wanted]
+        try:
+            fast = read_mcap(reader, path, wanted) if path.suffix == ".mcap" else None
+        except Exception as error:
+            raise BagError(f"{path}: corrupt data while reading ({error})") from error
+        if fast is not None:
+            yield from fast
+            return
         try:
             for connection, log_time, raw in reader.messages(connections=connections):
                 yield connection.topic, log_time, decode(raw, connection.msgtype)

@@ -7,6 +7,7 @@ alongside for the report.
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -83,6 +84,23 @@ def replay_bag(
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
     """
+    # The replay allocates millions of short-lived objects and no reference cycles;
+    # the cyclic collector's scans cost ~30 % of a replay (re-enabled on exit).
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _replay(bag, config, progress)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+
+
+def _replay(
+    bag: Path,
+    config: Configuration,
+    progress: Callable[[int], None] | None,
+) -> ReplayResult:
+    """``replay_bag`` with the garbage collector off."""
     started = time.perf_counter()
     pipeline = EstimationPipeline(config)
     topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
@@ -90,7 +108,7 @@ def replay_bag(
     truth = TruthCollector()
     log = EstimateLog()
     steer_time: list[float] = []
-    steer: list[FloatArray] = []
+    steer: list[Any] = []  # position[:4] of each steering message, to an array at the end
     first_ns = last_ns = None
     pending = 0
     ingest = pipeline.ingest
@@ -109,7 +127,7 @@ def replay_bag(
                     append(estimate)
             if name == STEERING:
                 steer_time.append(log_ns * 1e-9)
-                steer.append(np.asarray(message.position[:4], dtype=float))
+                steer.append(message.position[:4])
         pending += 1
         if progress is not None and pending >= 5000:
             progress(pending)
@@ -129,7 +147,7 @@ def replay_bag(
         wall_s=wall,
         duration_s=((last_ns or 0) - (first_ns or 0)) * 1e-9,
         steer_time=np.asarray(steer_time),
-        steer=np.asarray(steer).reshape(-1, 4) if steer else np.zeros((0, 4)),
+        steer=np.asarray(steer, dtype=float).reshape(-1, 4) if steer else np.zeros((0, 4)),
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
     )

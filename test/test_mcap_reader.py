@@ -1,0 +1,158 @@
+"""The fast MCAP reader yields what rosbags' Reader yields, in the same order."""
+
+import math
+from pathlib import Path
+
+import pytest
+from mcap.writer import CompressionType, Writer
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from vehicle_state_estimator.replay import bag_source, cdr_fields, mcap_reader
+
+BAGS = sorted((Path(__file__).resolve().parents[1] / "bags").glob("*.mcap"))
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+FIELDS = {
+    "sensor_msgs/msg/Imu": [
+        "header.stamp.sec",
+        "header.stamp.nanosec",
+        "angular_velocity.z",
+        "linear_acceleration.y",
+    ],
+    "geometry_msgs/msg/TwistStamped": [
+        "header.stamp.sec",
+        "header.stamp.nanosec",
+        *(f"twist.linear.{a}" for a in "xyz"),
+        *(f"twist.angular.{a}" for a in "xyz"),
+    ],
+    "geometry_msgs/msg/WrenchStamped": [
+        "header.stamp.sec",
+        "header.stamp.nanosec",
+        *(f"wrench.force.{a}" for a in "xyz"),
+    ],
+    "sensor_msgs/msg/JointState": ["header.stamp.sec", "header.stamp.nanosec", "name", "position"],
+    "std_msgs/msg/Float64": ["data"],
+}
+
+
+def _get(obj, path):
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _same(a, b):
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return list(a) == list(b) if isinstance(a, (list, tuple)) else a == b
+
+
+def _reference(path):
+    with Reader(path) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        return types, [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+def _fast_raw(path, types):
+    reader = bag_source.open_reader(path)
+    try:
+        return mcap_reader.read_mcap_raw(reader, path, types)
+    finally:
+        reader.close()
+
+
+def _check(path):
+    types, ref = _reference(path)
+    raw = _fast_raw(path, types)
+    assert raw is not None, "the fast path must handle this file"
+    assert raw == ref
+    decoded = list(bag_source.iter_messages(path, types))
+    assert [(t, n) for t, n, _ in decoded] == [(t, n) for t, n, _ in ref]
+    for (topic, _, message), (_, _, data) in zip(decoded, ref, strict=True):
+        expected = cdr_fields.decode(data, types[topic])
+        for path_ in FIELDS[types[topic]]:
+            assert _same(_get(message, path_), _get(expected, path_)), (topic, path_)
+
+
+@pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.stem)
+def test_sample_bags_match_rosbags(bag):
+    _check(bag)
+
+
+def _wrench(sec, nanosec, frame, fx):
+    msg = TYPESTORE.types["geometry_msgs/msg/WrenchStamped"](
+        header=TYPESTORE.types["std_msgs/msg/Header"](
+            stamp=TYPESTORE.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+            frame_id=frame,
+        ),
+        wrench=TYPESTORE.types["geometry_msgs/msg/Wrench"](
+            force=TYPESTORE.types["geometry_msgs/msg/Vector3"](x=fx, y=2.0 * fx, z=3.0),
+            torque=TYPESTORE.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+        ),
+    )
+    return bytes(TYPESTORE.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+
+
+def _float64(value):
+    msg = TYPESTORE.types["std_msgs/msg/Float64"](data=value)
+    return bytes(TYPESTORE.serialize_cdr(msg, "std_msgs/msg/Float64"))
+
+
+def _write_bag(path, compression):
+    """Several small chunks, log times out of order within and across chunks, ties."""
+    with path.open("wb") as stream:
+        writer = Writer(stream, chunk_size=600, compression=compression)
+        writer.start(profile="ros2", library="test")
+        schemas = {
+            name: writer.register_schema(name=name, encoding="ros2msg", data=b"")
+            for name in ("geometry_msgs/msg/WrenchStamped", "std_msgs/msg/Float64")
+        }
+        channels = {
+            "/a": writer.register_channel("/a", "cdr", schemas["geometry_msgs/msg/WrenchStamped"]),
+            "/b": writer.register_channel("/b", "cdr", schemas["geometry_msgs/msg/WrenchStamped"]),
+            "/c": writer.register_channel("/c", "cdr", schemas["std_msgs/msg/Float64"]),
+        }
+        base = 1_700_000_000_000_000_000
+        for k in range(120):
+            t = base + ((k * 37) % 50) * 1_000_000  # out of order, many equal log times
+            frame = "wheel" if k % 17 else "other_frame"  # a layout change: per-message path
+            writer.add_message(channels["/a"], t, _wrench(1 + k, k, frame, float(k)), t)
+            writer.add_message(channels["/b"], t, _wrench(1 + k, 2 * k, "wheel", -float(k)), t)
+            value = math.nan if k % 11 == 0 else 0.5 * k
+            writer.add_message(channels["/c"], t + (k % 3), _float64(value), t)
+        writer.finish()
+
+
+@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.NONE])
+def test_many_chunks_out_of_order(tmp_path, compression):
+    path = tmp_path / "chunks.mcap"
+    _write_bag(path, compression)
+    with Reader(path) as reader:
+        assert len(reader.storage.chunks) > 5
+    _check(path)
+
+
+def test_truncated_file_raises_bag_error_naming_it(tmp_path):
+    data = BAGS[0].read_bytes()
+    path = tmp_path / "truncated.mcap"
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(bag_source.BagError, match="truncated.mcap"):
+        list(bag_source.iter_messages(path, {"/imu/data": "sensor_msgs/msg/Imu"}))
+
+
+def test_corrupt_chunk_raises_bag_error_naming_it(tmp_path):
+    source = tmp_path / "chunks.mcap"
+    _write_bag(source, CompressionType.NONE)
+    data = bytearray(source.read_bytes())
+    with Reader(source) as reader:
+        chunk = reader.storage.chunks[0]
+    # Zero the CRC (so the corruption is not caught there) and break the first record length.
+    base = chunk.chunk_start_offset + 9
+    data[base + 24 : base + 28] = b"\0\0\0\0"
+    first = base + 40 + len(chunk.compression)
+    data[first + 1 : first + 9] = (10**9).to_bytes(8, "little")
+    path = tmp_path / "corrupt.mcap"
+    path.write_bytes(bytes(data))
+    with pytest.raises(bag_source.BagError, match="corrupt.mcap"):
+        list(bag_source.iter_messages(path, {"/a": "geometry_msgs/msg/WrenchStamped"}))

@@ -1,0 +1,212 @@
+"""Fast message reading of indexed .mcap files (the replay's hot path).
+
+rosbags' reader costs ~2 us a message in Python (a BytesIO and a tuple per record,
+then a heap merge), about as much as the estimator itself at 1 kHz. This reader
+keeps rosbags for everything that is not per message (opening the file, the
+summary: channels, chunk indexes, statistics) and replaces the per-message loop:
+
+1. the chunks rosbags would read are decompressed and CRC-checked with rosbags'
+   own ``decompress`` and concatenated into one uint8 buffer;
+2. a numba scan of the records of each chunk yields (channel id, log time, data
+   offset, length) of the wanted Message records;
+3. the messages are ordered exactly as rosbags' ``heapq.merge`` of per-chunk
+   sorted streams orders them: by log time, then chunk start offset, then record
+   order within the chunk (a stable sort of the chunks concatenated in file order);
+4. each topic is decoded in bulk (``cdr_fields.decode_many``).
+
+Files this does not handle the same way rosbags does (no chunk index, chunks
+without message indexes) are read by rosbags' reader instead; ``read_mcap``
+returns None for them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+from rosbags.rosbag2.storage_mcap import McapReader, decompress
+
+from vehicle_state_estimator.replay.cdr_fields import decode_many
+
+_OP_MESSAGE = 0x05
+_MESSAGE_HEADER = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
+
+
+@numba.njit(
+    numba.int64(
+        numba.types.Array(numba.uint8, 1, "C", readonly=True),
+        numba.int64,
+        numba.int64,
+        numba.uint64,
+        numba.uint64,
+        numba.boolean[::1],
+        numba.int64[::1],
+        numba.uint64[::1],
+        numba.int64[::1],
+        numba.int64[::1],
+        numba.int64,
+    ),
+    cache=True,
+    nogil=True,
+)
+def _scan_chunk(
+    buf: np.ndarray,
+    begin: int,
+    end: int,
+    t_min: int,
+    t_max: int,
+    wanted: np.ndarray,
+    channel: np.ndarray,
+    log_time: np.ndarray,
+    start: np.ndarray,
+    length: np.ndarray,
+    count: int,
+) -> int:
+    """Append the wanted Message records of ``buf[begin:end]`` to the output arrays.
+
+    Keeps messages of a ``wanted`` channel with t_min <= log_time <= t_max (the
+    chunk's index range, as rosbags filters). Returns the new count, or -1 - offset
+    of the first record that is truncated or too short for a Message header.
+    """
+    pos = begin
+    while pos < end:
+        if end - pos < 9:
+            return -1 - pos
+        op = buf[pos]
+        size = np.uint64(0)
+        for k in range(8):
+            size |= np.uint64(buf[pos + 1 + k]) << np.uint64(8 * k)
+        record = pos + 9
+        if size > np.uint64(end - record):
+            return -1 - pos
+        n = np.int64(size)
+        if op == _OP_MESSAGE:
+            if n < _MESSAGE_HEADER:
+                return -1 - pos
+            ch = np.int64(buf[record]) | (np.int64(buf[record + 1]) << 8)
+            t = np.uint64(0)
+            for k in range(8):
+                t |= np.uint64(buf[record + 6 + k]) << np.uint64(8 * k)
+            if wanted[ch] and t_min <= t and t <= t_max:
+                channel[count] = ch
+                log_time[count] = t
+                start[count] = record + _MESSAGE_HEADER
+                length[count] = n - _MESSAGE_HEADER
+                count += 1
+        pos = record + n
+    return count
+
+
+class McapFormatError(ValueError):
+    """The chunk data of an .mcap file is truncated or corrupt (``offset`` in the chunk)."""
+
+
+def _scan(
+    reader: Any, path: Path, wanted: Mapping[str, str]
+) -> tuple[np.ndarray, list[Any], np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(buffer, connections, channel, log time, start, length) of the wanted messages, ordered.
+
+    None when the reader is not a single indexed .mcap file handled identically.
+    """
+    storage = getattr(reader, "storage", None)
+    if not isinstance(storage, McapReader) or not storage.chunks:
+        return None
+    if any(not chunk.message_index_offsets for chunk in storage.chunks):
+        return None
+    connections = [c for c in reader.connections if c.topic in wanted]
+    ids = {c.id for c in connections}
+    if not ids or max(ids) > 0xFFFF:
+        return None
+    # rosbags reads only chunks whose message index lists a wanted channel.
+    chunks = sorted(
+        (c for c in storage.chunks if any(c.channel_count.get(i, 0) for i in ids)),
+        key=lambda c: c.chunk_start_offset,
+    )
+    data = path.read_bytes()
+    parts = []
+    for chunk in chunks:
+        base = chunk.chunk_start_offset + 9  # opcode u8 + record length u64
+        crc = int.from_bytes(data[base + 24 : base + 28], "little")
+        begin = base + 40 + len(chunk.compression)
+        compressed = data[begin : begin + chunk.compressed_size]
+        if len(compressed) != chunk.compressed_size:
+            raise McapFormatError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
+        parts.append(decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
+    buf = np.frombuffer(b"".join(parts), dtype=np.uint8)
+    wanted_mask = np.zeros(0x10000, dtype=np.bool_)
+    wanted_mask[list(ids)] = True
+    capacity = sum(len(p) // (9 + _MESSAGE_HEADER) + 1 for p in parts)
+    channel = np.empty(capacity, dtype=np.int64)
+    log_time = np.empty(capacity, dtype=np.uint64)
+    start = np.empty(capacity, dtype=np.int64)
+    length = np.empty(capacity, dtype=np.int64)
+    count = 0
+    offset = 0
+    for chunk, part in zip(chunks, parts, strict=True):
+        result = _scan_chunk(
+            buf, offset, offset + len(part),
+            np.uint64(chunk.message_start_time), np.uint64(chunk.message_end_time),
+            wanted_mask, channel, log_time, start, length, count,
+        )  # fmt: skip
+        if result < 0:
+            raise McapFormatError(
+                f"corrupt record at byte {-1 - result - offset} of the chunk at file offset "
+                f"{chunk.chunk_start_offset}"
+            )
+        count = result
+        offset += len(part)
+    # heapq.merge of per-chunk streams sorted by log time, ties by chunk offset (file
+    # order here) then record order: a stable sort of the file-ordered concatenation.
+    order = np.argsort(log_time[:count], kind="stable")
+    return buf, connections, channel[order], log_time[order], start[order], length[order]
+
+
+def read_mcap(
+    reader: Any, path: Path, wanted: Mapping[str, str]
+) -> list[tuple[str, int, Any]] | None:
+    """All messages of the ``wanted`` topics of an opened rosbags reader, decoded, in order.
+
+    Args:
+        reader: an opened ``rosbags.rosbag2.Reader``.
+        path: its file (read once more as a whole; bags are a few MB to a few 100 MB).
+        wanted: topic -> message type to read.
+
+    Returns:
+        (topic, log time ns, decoded message) in rosbags' order, or None when the
+        reader is not a single indexed .mcap file this reader handles identically.
+
+    Raises:
+        McapFormatError: a truncated or corrupt chunk (rosbags' ReaderError passes through).
+    """
+    scanned = _scan(reader, path, wanted)
+    if scanned is None:
+        return None
+    buf, connections, channel, log_time, start, length = scanned
+    count = len(channel)
+    messages = np.empty(count, dtype=object)
+    topics = np.empty(count, dtype=object)
+    for connection in connections:
+        where = np.flatnonzero(channel == connection.id)
+        messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
+        topics[where] = connection.topic
+    return list(zip(topics.tolist(), log_time.tolist(), messages.tolist(), strict=True))
+
+
+def read_mcap_raw(
+    reader: Any, path: Path, wanted: Mapping[str, str]
+) -> list[tuple[str, int, bytes]] | None:
+    """``read_mcap`` with the undecoded CDR bytes (for tests and tools)."""
+    scanned = _scan(reader, path, wanted)
+    if scanned is None:
+        return None
+    buf, connections, channel, log_time, start, length = scanned
+    topic_of = {c.id: c.topic for c in connections}
+    return [
+        (topic_of[c], t, buf[s : s + n].tobytes())
+        for c, t, s, n in zip(
+            channel.tolist(), log_time.tolist(), start.tolist(), length.tolist(), strict=True
+        )
+    ]
