@@ -1,0 +1,269 @@
+"""The ``vehicle_state_estimator`` node: live topics -> EstimationPipeline -> output topics.
+
+Wiring only (the estimation is in ``pipeline.py``, the same path as the offline replay)::
+
+    /imu/data, /vehicle/twist,            ┌──────────────────────┐   ~/sideslip_angle
+    /steering/joint_states,        ──────>│  EstimationPipeline  │──>~/cornering_stiffness/<tyre>
+    /wheel_forces/<wheel> (x4),           │ (dt from the stamps) │   ~/twist
+    [/vehicle/velocity_sensor]            └──────────────────────┘
+                                             │ statistics
+    timer (ROS clock, diagnostics_period) ───┴──────────────────────> /diagnostics
+    ~/reset (std_srvs/Trigger) ──> pipeline.reset()
+    parameter set ──> validate as a whole (refuse with a reason) ──> pipeline.reconfigure()
+
+Run: ``ros2 run vehicle_state_estimator vehicle_state_estimator --ros-args --params-file
+config/bmw_320i.yaml`` (add ``-p use_sim_time:=true`` for bag playback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from collections import deque
+from collections.abc import Sequence
+from functools import partial
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+from std_srvs.srv import Trigger
+
+from msg_adapters.outputs import diagnostic_array_message
+from vehicle_state_estimator import ros_parameters
+from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
+from vehicle_state_estimator.parameters import (
+    SPECS,
+    Configuration,
+    build_configuration,
+    read_only_changes,
+)
+from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.ros_outputs import EstimatePublishers, KeyedThrottle
+from vehicle_state_estimator.ros_types import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
+from vehicle_state_estimator.signals import Estimate
+
+NODE_NAME = "vehicle_state_estimator"
+
+
+class VehicleStateEstimatorNode(Node):
+    """Subscribes to the inputs, runs the pipeline, publishes estimates and diagnostics."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """Declare the parameters, build the pipeline and create every ROS interface.
+
+        Args:
+            node_kwargs: passed to ``rclpy.node.Node`` (context, parameter_overrides, ...).
+
+        Raises:
+            ValueError: the parameters (e.g. from --params-file) are invalid as a whole.
+        """
+        super().__init__(NODE_NAME, **node_kwargs)
+        ros_parameters.declare_all(self)
+        self._config: Configuration = build_configuration(ros_parameters.current_values(self))
+        self._lock = threading.Lock()
+        self._throttle = KeyedThrottle(period_s=1.0)
+        self.warnings: deque[str] = deque(maxlen=200)
+        """Recent warning lines, newest last (also logged, throttled per reason)."""
+
+        config = self._config
+        self._pipeline = EstimationPipeline(config, on_reject=self._on_reject)
+        self._outputs = EstimatePublishers(
+            self, config.filter.model, config.frame_id, config.publish_decimation
+        )
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
+        qos = input_qos(config.input_qos)
+        self._inputs = [
+            self.create_subscription(
+                INPUT_TYPES[name], config.topics[name], partial(self._on_input, name), qos
+            )
+            for name in self._pipeline.inputs()
+        ]
+        self._diagnostics_timer = self.create_timer(
+            config.diagnostics_period, self._publish_diagnostics
+        )
+        self._reset_service = self.create_service(Trigger, "~/reset", self._on_reset)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f"started: model {config.filter.model}"
+            f"{' + velocity sensor' if config.filter.measure_velocity else ''}, "
+            f"backend {config.filter.backend}, inputs "
+            + ", ".join(config.topics[name] for name in self._pipeline.inputs())
+        )
+
+    # ------------------------------------------------------------------ accessors (tests, tools)
+    @property
+    def pipeline(self) -> EstimationPipeline:
+        """The estimation pipeline (read its ``statistics``; feed it only via the topics)."""
+        return self._pipeline
+
+    @property
+    def outputs(self) -> EstimatePublishers:
+        """The output publishers and their counters."""
+        return self._outputs
+
+    @property
+    def config(self) -> Configuration:
+        """The configuration in force."""
+        return self._config
+
+    # ------------------------------------------------------------------ data path
+    def _on_input(self, name: str, msg: Any) -> None:
+        with self._lock:
+            for estimate in self._pipeline.ingest(name, msg):
+                self._report_health(estimate)
+                if not self._outputs.publish(estimate):
+                    self._warn("non_finite_output", "estimate with a NaN/Inf field not published")
+
+    def _report_health(self, estimate: Estimate) -> None:
+        health = estimate.health
+        if health.held:
+            self._warn(f"held.{health.hold_reason}", f"filter holding: {health.hold_reason}")
+        if health.reset:
+            self._warn("filter_reset", "filter re-initialised itself (numerical health)")
+        if health.covariance_repaired:
+            self._warn("covariance_repaired", "covariance lost positive definiteness: repaired")
+
+    def _on_reject(self, name: str, reason: str, detail: str) -> None:
+        self._warn(f"reject.{name}.{reason}", f"{name} message rejected ({reason}): {detail}")
+
+    def _warn(self, key: str, text: str) -> None:
+        """Log ``text`` at most once a second per ``key`` (counting is the pipeline's job)."""
+        if self._throttle.allow(key):
+            suppressed = self._throttle.suppressed.pop(key, 0)
+            line = f"{text} (+{suppressed} more)" if suppressed else text
+            self.warnings.append(line)
+            self.get_logger().warning(line)
+
+    # ------------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        with self._lock:
+            config = self._config
+            statuses = diagnostic_statuses(
+                self._pipeline.statistics,
+                now,
+                self._pipeline.inputs(),
+                config.topics,
+                config.timing.sensor_timeout,
+            )
+            skipped = self._outputs.statistics.skipped_non_finite
+            statuses.append(
+                (
+                    WARN if skipped else OK,
+                    f"{NODE_NAME}: outputs",
+                    f"{skipped} non-finite estimate(s) not published" if skipped else "ok",
+                    NODE_NAME,
+                    self._outputs.status_values(),
+                )
+            )
+        for level, name, message, _, _ in statuses:
+            if level != OK:
+                self._warn(f"diagnostics.{name}", f"{name}: {message}")
+        self._diagnostics.publish(diagnostic_array_message(OUTPUT_TYPES, now, statuses))
+
+    # ------------------------------------------------------------------ reset service
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            self._pipeline.reset()
+        self.get_logger().info("filter reset by ~/reset")
+        response.success = True
+        response.message = "filter re-initialised"
+        return response
+
+    # ------------------------------------------------------------------ parameters
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Accept a change only if the merged set of values is valid as a whole."""
+        if not any(p.name in SPECS for p in parameters):
+            return SetParametersResult(successful=True)
+        merged = ros_parameters.merged_values(ros_parameters.current_values(self), parameters)
+        frozen = read_only_changes(self._config.values, merged)
+        if frozen:
+            return SetParametersResult(
+                successful=False, reason=f"read-only parameter(s): {', '.join(frozen)}"
+            )
+        try:
+            build_configuration(merged)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        """Put an accepted change in force; the next filter step uses it."""
+        if not any(p.name in SPECS for p in parameters):
+            return
+        config = build_configuration(ros_parameters.current_values(self))
+        with self._lock:
+            self._pipeline.reconfigure(config)
+            self._outputs.frame_id = config.frame_id
+            self._outputs.decimation = config.publish_decimation
+            if config.diagnostics_period != self._config.diagnostics_period:
+                self.destroy_timer(self._diagnostics_timer)
+                self._diagnostics_timer = self.create_timer(
+                    config.diagnostics_period, self._publish_diagnostics
+                )
+            self._config = config
+        self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
+
+
+EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
+"""--executor choices: rclpy.experimental.EventsExecutor (default, fastest) or the classic one."""
+
+
+def spin(executor: Executor, context: Context | None = None) -> None:
+    """Run ``executor`` until ``context`` shuts down.
+
+    ``EventsExecutor.spin()`` of the Jazzy PyPI rclpy (7.1.x) never returns to Python:
+    its timers do not fire and SIGINT/SIGTERM are ignored. ``spin_until_future_complete``
+    with a timeout works with every executor, so spin in slices of it.
+    """
+    context = context or rclpy.get_default_context()
+    never = Future()
+    while context.ok():
+        executor.spin_until_future_complete(never, timeout_sec=0.5)
+
+
+def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
+    """Command-line options that are not ROS arguments."""
+    parser = argparse.ArgumentParser(prog=NODE_NAME, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--executor", choices=sorted(EXECUTORS), default="events", help="rclpy executor"
+    )
+    return parser.parse_args(list(argv)[1:])
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node until Ctrl-C or shutdown; 1 when the parameters are invalid."""
+    argv = list(sys.argv if args is None else args)
+    options = parse_arguments(remove_ros_args(argv))
+    rclpy.init(args=argv)
+    try:
+        node = VehicleStateEstimatorNode()
+    except (ValueError, ParameterException) as error:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters: {error}")
+        rclpy.try_shutdown()
+        return 1
+    executor = EXECUTORS[options.executor]()
+    try:
+        executor.add_node(node)
+        spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

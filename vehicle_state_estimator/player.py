@@ -1,0 +1,389 @@
+"""``vse-play``: publish a bag's messages on their topics, at recorded timing, with /clock.
+
+    vse-play bags/sine_80.mcap                      # recorded timing, /clock at 100 Hz
+    vse-play bags/sine_80 --rate 0.5 --topics /imu/data /vehicle/twist
+    vse-play bags/sine_80.db3 --max-speed           # as fast as reliable readers keep up
+
+A bag is a rosbag2 directory, a single ``.mcap`` or a single ``.db3`` file, read with
+``rosbags``. The recorded CDR bytes are published as they are (rclpy publishes
+serialized messages given as ``bytes``), so nothing is deserialised on the way and a
+subscriber receives exactly what was recorded. Timing follows the bag's log time
+(receive time of the recording); /clock (rosgraph_msgs/Clock) carries that log time,
+so a node with ``use_sim_time`` runs on bag time.
+
+``BagPlayer`` is the reusable part: give it a node and a ``sleep`` function (the
+default sleeps; an in-process test passes one that spins its executor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.duration import Duration
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.utilities import remove_ros_args
+from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
+
+PUBLISH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""QoS of the replayed topics: reliable (matches reliable and best-effort readers), deep."""
+
+MAX_SPEED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""--max-speed: reliable and KEEP_ALL, so nothing is overwritten before a reliable reader has
+it; pair it with a reliable KEEP_ALL subscription (the node's ``input_qos: reliable``)."""
+
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+"""QoS of /clock (rclpy's and rclcpp's time sources subscribe best effort: this matches)."""
+
+YIELD_BATCH = 8
+"""--max-speed: call ``sleep(0)`` every this many messages (lets an in-process executor spin)."""
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One recorded message.
+
+    Attributes:
+        topic: topic name.
+        msgtype: ROS type name, e.g. ``sensor_msgs/msg/Imu``.
+        log_time_ns: recording (log) time, ns since the epoch.
+        data: the serialized CDR bytes, encapsulation header included.
+    """
+
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    data: bytes
+
+
+def bag_topics(path: str | Path) -> dict[str, str]:
+    """Topic -> message type of every connection of the bag at ``path``."""
+    with Reader(Path(path)) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
+def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+    """The bag's messages in log-time order, optionally only those of ``topics``.
+
+    Raises:
+        FileNotFoundError: no bag at ``path``.
+        ValueError: a connection is not CDR-encoded.
+    """
+    wanted = None if topics is None else set(topics)
+    with Reader(Path(path)) as reader:
+        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        for c in connections:
+            encoding = getattr(c.ext, "serialization_format", "cdr")
+            if encoding != "cdr":
+                raise ValueError(f"{c.topic}: message encoding {encoding!r} is not CDR")
+        if not connections:
+            return
+        for connection, timestamp, raw in reader.messages(connections=connections):
+            yield BagMessage(connection.topic, connection.msgtype, int(timestamp), bytes(raw))
+
+
+def message_class(msgtype: str) -> type:
+    """Rclpy message class of a ROS type name (``pkg/msg/Name`` or ``pkg/Name``).
+
+    Raises:
+        ValueError: the type's Python package is not installed.
+    """
+    parts = msgtype.split("/")
+    package, name = parts[0], parts[-1]
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f"message type {msgtype!r} is not available: {error}") from None
+
+
+def to_rclpy(message: BagMessage) -> Any:
+    """A recorded message as an rclpy message object (for in-process consumers)."""
+    return deserialize_message(message.data, message_class(message.msgtype))
+
+
+def time_from_ns(stamp_ns: int) -> Time:
+    """Ns since the epoch -> builtin_interfaces/Time."""
+    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+
+
+def executor_sleep(executor: Executor) -> Callable[[float], None]:
+    """A ``sleep`` for ``BagPlayer.play`` that spins ``executor`` instead of sleeping.
+
+    With it, the player and its subscribers (e.g. the estimator node) share one thread:
+    a positive wait spins until the deadline; ``sleep(0)`` (every ``YIELD_BATCH``
+    messages at --max-speed) handles up to ``YIELD_BATCH`` ready callbacks, so the
+    subscribers see the topics in bag order.
+    """
+
+    def sleep(seconds: float) -> None:
+        if seconds <= 0.0:
+            for _ in range(YIELD_BATCH):
+                executor.spin_once(timeout_sec=0.001)
+            return
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0.0:
+            executor.spin_once(timeout_sec=left)
+
+    return sleep
+
+
+@dataclass
+class PlaybackResult:
+    """What a playback did.
+
+    Attributes:
+        published: messages published, per topic.
+        clock_messages: /clock messages published.
+        first_log_time_ns: log time of the first message, ns (0 when the bag was empty).
+        last_log_time_ns: log time of the last message, ns.
+        wall_time_s: duration of the playback, s.
+    """
+
+    published: dict[str, int] = field(default_factory=dict)
+    clock_messages: int = 0
+    first_log_time_ns: int = 0
+    last_log_time_ns: int = 0
+    wall_time_s: float = 0.0
+
+    @property
+    def total(self) -> int:
+        """All messages published (without /clock)."""
+        return sum(self.published.values())
+
+
+class BagPlayer:
+    """Publishes one bag through the publishers of ``node``."""
+
+    def __init__(
+        self,
+        node: Node,
+        path: str | Path,
+        topics: Iterable[str] | None = None,
+        rate: float = 1.0,
+        max_speed: bool = False,
+        clock_hz: float = 100.0,
+        duration_s: float | None = None,
+    ) -> None:
+        """Open the bag and create one publisher per topic (and /clock).
+
+        Args:
+            node: node that owns the publishers.
+            path: rosbag2 directory, .mcap or .db3 file.
+            topics: only these topics (None: all).
+            rate: playback speed factor (2 = twice as fast as recorded), > 0.
+            max_speed: ignore the recorded timing; publish as fast as possible with reliable
+                KEEP_ALL publishers (the DDS reliability protocol delivers everything to
+                reliable readers) and wait at the end until every reader acknowledged.
+            clock_hz: /clock publication rate in bag time, Hz; 0 disables /clock.
+            duration_s: play only the first ``duration_s`` seconds of bag time (None: all).
+
+        Raises:
+            ValueError: bad rate, unknown topic or unavailable message type.
+        """
+        if not rate > 0.0:
+            raise ValueError(f"rate must be > 0, got {rate}")
+        self.path = Path(path)
+        available = bag_topics(self.path)
+        selected = dict(available) if topics is None else {}
+        for topic in topics or ():
+            if topic not in available:
+                raise ValueError(f"topic {topic!r} is not in {self.path} ({sorted(available)})")
+            selected[topic] = available[topic]
+        self.topics = selected
+        self.rate = rate
+        self.max_speed = max_speed
+        self.duration_ns = None if duration_s is None else round(duration_s * 1e9)
+        self.clock_period_ns = round(1e9 / clock_hz) if clock_hz > 0 else 0
+        self._node = node
+        self._publishers = {
+            topic: node.create_publisher(
+                message_class(msgtype), topic, MAX_SPEED_QOS if max_speed else PUBLISH_QOS
+            )
+            for topic, msgtype in selected.items()
+        }
+        self._clock = node.create_publisher(Clock, "/clock", CLOCK_QOS) if clock_hz > 0 else None
+
+    def subscriber_counts(self) -> dict[str, int]:
+        """Topic -> number of matched subscriptions."""
+        return {t: p.get_subscription_count() for t, p in self._publishers.items()}
+
+    def wait_for_subscribers(
+        self,
+        topics: Iterable[str] | None = None,
+        timeout_s: float = 5.0,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> bool:
+        """Wait until every one of ``topics`` (default: all) has a subscriber; False on timeout."""
+        names = list(self._publishers if topics is None else topics)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if all(self._publishers[t].get_subscription_count() > 0 for t in names):
+                return True
+            sleep(0.01)
+        return False
+
+    def destroy(self) -> None:
+        """Destroy the publishers."""
+        for publisher in self._publishers.values():
+            self._node.destroy_publisher(publisher)
+        if self._clock is not None:
+            self._node.destroy_publisher(self._clock)
+
+    def _publish_clock(self, stamp_ns: int, result: PlaybackResult) -> None:
+        if self._clock is not None:
+            self._clock.publish(Clock(clock=time_from_ns(stamp_ns)))
+            result.clock_messages += 1
+
+    def play(
+        self,
+        sleep: Callable[[float], None] = time.sleep,
+        ok: Callable[[], bool] = lambda: True,
+    ) -> PlaybackResult:
+        """Publish the whole bag; return what was published.
+
+        Args:
+            sleep: called with the wall time to wait before the next message, s (and
+                with 0 between ``--max-speed`` batches). Pass a function that spins an
+                executor to play in the same thread as the subscribers.
+            ok: polled before every message; playback stops when it returns False.
+        """
+        result = PlaybackResult(published={topic: 0 for topic in self._publishers})
+        started = time.monotonic()
+        first = None
+        last_clock = None
+        since_yield = 0
+        for message in read_messages(self.path, self._publishers):
+            if not ok():
+                break
+            stamp = message.log_time_ns
+            if first is None:
+                first = stamp
+                result.first_log_time_ns = stamp
+                started = time.monotonic()
+            if self.duration_ns is not None and stamp - first > self.duration_ns:
+                break
+            if not self.max_speed:
+                due = started + (stamp - first) * 1e-9 / self.rate
+                wait = due - time.monotonic()
+                if wait > 2e-4:
+                    sleep(wait)
+            if self.clock_period_ns and (
+                last_clock is None or stamp - last_clock >= self.clock_period_ns
+            ):
+                self._publish_clock(stamp, result)
+                last_clock = stamp
+            self._publishers[message.topic].publish(message.data)
+            result.published[message.topic] += 1
+            result.last_log_time_ns = stamp
+            since_yield += 1
+            if self.max_speed and since_yield >= YIELD_BATCH:
+                since_yield = 0
+                sleep(0.0)
+        self._wait_acked(sleep)
+        if first is not None and last_clock != result.last_log_time_ns:
+            self._publish_clock(result.last_log_time_ns, result)
+        result.wall_time_s = time.monotonic() - started
+        return result
+
+    def _wait_acked(self, sleep: Callable[[float], None], timeout_s: float = 30.0) -> bool:
+        """Wait until every reliable reader acknowledged everything sent; False on timeout."""
+        end = time.monotonic() + timeout_s
+        for publisher in self._publishers.values():
+            while not publisher.wait_for_all_acked(Duration(nanoseconds=0)):
+                if time.monotonic() > end:
+                    return False
+                sleep(0.002)
+        return True
+
+
+def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
+    """Command-line options (ROS arguments removed)."""
+    parser = argparse.ArgumentParser(prog="vse-play", description=__doc__.splitlines()[0])
+    parser.add_argument("bag", type=Path, help="rosbag2 directory, .mcap or .db3 file")
+    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    parser.add_argument(
+        "--max-speed",
+        action="store_true",
+        help="ignore the recorded timing; as fast as reliable subscribers acknowledge",
+    )
+    parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    parser.add_argument(
+        "--clock-hz", type=float, default=100.0, help="/clock rate in bag time, Hz (0: off)"
+    )
+    parser.add_argument(
+        "--wait-subscribers",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="wait up to S seconds for a subscriber on every topic before playing",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, help="play only the first DURATION s of the bag"
+    )
+    parser.add_argument("--loop", action="store_true", help="play again and again")
+    return parser.parse_args(list(argv)[1:])
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Play a bag; 0 on success, 1 on a bad bag or option."""
+    argv = list(sys.argv if args is None else args)
+    options = parse_arguments(remove_ros_args(argv))
+    rclpy.init(args=argv)
+    node = rclpy.create_node("vse_player")
+    logger = node.get_logger()
+    try:
+        player = BagPlayer(
+            node,
+            options.bag,
+            topics=options.topics,
+            rate=options.rate,
+            max_speed=options.max_speed,
+            clock_hz=options.clock_hz,
+            duration_s=options.duration,
+        )
+        if not player.wait_for_subscribers(timeout_s=options.wait_subscribers):
+            missing = [t for t, n in player.subscriber_counts().items() if n == 0]
+            logger.info(f"no subscriber yet on {', '.join(missing)}; playing anyway")
+        while True:
+            result = player.play(ok=rclpy.ok)
+            logger.info(
+                f"played {result.total} messages on {len(result.published)} topics in "
+                f"{result.wall_time_s:.2f} s ({result.clock_messages} /clock)"
+            )
+            if not options.loop or not rclpy.ok():
+                break
+    except (FileNotFoundError, ValueError) as error:
+        logger.error(str(error))
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""Estimate -> the node's output topics, never publishing a non-finite value.
+
+Topics, in the node's namespace:
+
+* ``~/sideslip_angle`` std_msgs/Float64, rad.
+* ``~/cornering_stiffness/<tyre>`` std_msgs/Float64, N/rad; tyres are the keys of
+  ``Estimate.cornering_stiffness`` (``WHEELS`` for four_wheel, ``AXLES`` for bicycle).
+* ``~/twist`` geometry_msgs/TwistWithCovarianceStamped: (Vx, Vy, r) in m/s, m/s,
+  rad/s with their covariance, stamped with the estimate's time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from geometry_msgs.msg import TwistWithCovarianceStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64
+
+from msg_adapters.outputs import float64_message, twist_with_covariance_message
+from vehicle_state_estimator.ros_types import OUTPUT_QOS, OUTPUT_TYPES
+from vehicle_state_estimator.signals import AXLES, WHEELS, Estimate
+
+
+def tyre_names(model: str) -> tuple[str, ...]:
+    """Tyres whose stiffness ``model`` estimates (keys of ``Estimate.cornering_stiffness``)."""
+    return AXLES if model == "bicycle" else WHEELS
+
+
+def is_finite(estimate: Estimate) -> bool:
+    """True when every published field of ``estimate`` is finite (no NaN, no Inf)."""
+    return (
+        math.isfinite(estimate.sideslip)
+        and math.isfinite(estimate.stamp)
+        and bool(np.all(np.isfinite(estimate.velocity)))
+        and bool(np.all(np.isfinite(estimate.velocity_covariance)))
+        and all(math.isfinite(v) for v in estimate.cornering_stiffness.values())
+    )
+
+
+@dataclass
+class OutputStatistics:
+    """Counters of the output side (for the diagnostics).
+
+    Attributes:
+        estimates: estimates handed to ``publish``.
+        published: estimates published.
+        skipped_non_finite: estimates not published because a field was NaN or Inf.
+        last_publish_wall: time.monotonic() of the last publication, s (NaN before).
+    """
+
+    estimates: int = 0
+    published: int = 0
+    skipped_non_finite: int = 0
+    last_publish_wall: float = math.nan
+
+
+class EstimatePublishers:
+    """The node's estimate publishers, with decimation and the non-finite guard."""
+
+    def __init__(self, node: Node, model: str, frame_id: str, decimation: int) -> None:
+        """Create the publishers of ``model`` on ``node``.
+
+        Args:
+            node: the owning node (topics are in its private namespace).
+            model: 'bicycle' or 'four_wheel' (selects the stiffness topics).
+            frame_id: frame of the ``~/twist`` output.
+            decimation: publish every n-th estimate (>= 1).
+        """
+        self.frame_id = frame_id
+        self.decimation = decimation
+        self.statistics = OutputStatistics()
+        self._sideslip = node.create_publisher(Float64, "~/sideslip_angle", OUTPUT_QOS)
+        self._twist = node.create_publisher(TwistWithCovarianceStamped, "~/twist", OUTPUT_QOS)
+        self._stiffness = {
+            tyre: node.create_publisher(Float64, f"~/cornering_stiffness/{tyre}", OUTPUT_QOS)
+            for tyre in tyre_names(model)
+        }
+
+    @property
+    def tyres(self) -> tuple[str, ...]:
+        """Tyres with a ``~/cornering_stiffness/<tyre>`` publisher."""
+        return tuple(self._stiffness)
+
+    def publish(self, estimate: Estimate) -> bool:
+        """Publish every ``decimation``-th estimate; False when one was skipped as non-finite."""
+        stats = self.statistics
+        stats.estimates += 1
+        if (stats.estimates - 1) % self.decimation:
+            return True
+        if not is_finite(estimate):
+            stats.skipped_non_finite += 1
+            return False
+        self._twist.publish(
+            twist_with_covariance_message(
+                OUTPUT_TYPES,
+                estimate.stamp,
+                self.frame_id,
+                estimate.velocity,
+                estimate.velocity_covariance,
+            )
+        )
+        self._sideslip.publish(float64_message(OUTPUT_TYPES, estimate.sideslip))
+        for tyre, value in estimate.cornering_stiffness.items():
+            publisher = self._stiffness.get(tyre)
+            if publisher is not None:
+                publisher.publish(float64_message(OUTPUT_TYPES, value))
+        stats.published += 1
+        stats.last_publish_wall = time.monotonic()
+        return True
+
+    def status_values(self) -> dict[str, str]:
+        """Key/values of the diagnostics' output status."""
+        stats = self.statistics
+        return {
+            "estimates": str(stats.estimates),
+            "published": str(stats.published),
+            "skipped_non_finite": str(stats.skipped_non_finite),
+            "publish_decimation": str(self.decimation),
+            "frame_id": self.frame_id,
+        }
+
+
+class KeyedThrottle:
+    """Rate-limits log lines per key (rclpy's throttle is per call site, not per reason)."""
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        """Allow one line per key every ``period_s`` seconds (wall clock)."""
+        self._period = period_s
+        self._last: dict[str, float] = {}
+        self.suppressed: dict[str, int] = {}
+
+    def allow(self, key: str) -> bool:
+        """True when a line for ``key`` may be logged now."""
+        now = time.monotonic()
+        last = self._last.get(key)
+        if last is not None and now - last < self._period:
+            self.suppressed[key] = self.suppressed.get(key, 0) + 1
+            return False
+        self._last[key] = now
+        return True

@@ -1,0 +1,131 @@
+"""parameters.PARAMETERS -> declared ROS parameters (with descriptors) and back to plain values.
+
+The table in ``parameters.py`` is the only list of parameters; this module only
+translates it: each ``ParameterSpec`` becomes a ``ParameterDescriptor`` (description
+with units, floating-point / integer range, read-only flag, allowed choices in
+``additional_constraints``), and the node's current ``rclpy.parameter.Parameter``
+values become the plain ``name -> value`` mapping ``build_configuration`` validates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from vehicle_state_estimator.parameters import PARAMETERS, SPECS, ParameterSpec
+
+ROS_TYPES: dict[str, Parameter.Type] = {
+    "double": Parameter.Type.DOUBLE,
+    "integer": Parameter.Type.INTEGER,
+    "bool": Parameter.Type.BOOL,
+    "string": Parameter.Type.STRING,
+    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    "string_array": Parameter.Type.STRING_ARRAY,
+}
+"""ParameterSpec.kind -> ROS parameter type."""
+
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """The ROS descriptor of one parameter (type, description with units, range, read-only)."""
+    units = f" [{spec.units}]" if spec.units else ""
+    constraints = []
+    if spec.choices:
+        constraints.append("one of: " + ", ".join(spec.choices))
+    if spec.kind == "double_array" and (spec.minimum is not None or spec.maximum is not None):
+        low = "-inf" if spec.minimum is None else f"{spec.minimum:g}"
+        high = "inf" if spec.maximum is None else f"{spec.maximum:g}"
+        constraints.append(f"every element in [{low}, {high}]")
+    result = ParameterDescriptor(
+        name=spec.name,
+        type=ROS_TYPES[spec.kind].value,
+        description=spec.description + units,
+        additional_constraints="; ".join(constraints),
+        read_only=spec.read_only,
+    )
+    if spec.kind == "double" and (spec.minimum is not None or spec.maximum is not None):
+        result.floating_point_range = [
+            FloatingPointRange(
+                from_value=-math.inf if spec.minimum is None else float(spec.minimum),
+                to_value=math.inf if spec.maximum is None else float(spec.maximum),
+                step=0.0,
+            )
+        ]
+    elif spec.kind == "integer" and (spec.minimum is not None or spec.maximum is not None):
+        result.integer_range = [
+            IntegerRange(
+                from_value=_INT64_MIN if spec.minimum is None else int(spec.minimum),
+                to_value=_INT64_MAX if spec.maximum is None else int(spec.maximum),
+                step=1,
+            )
+        ]
+    return result
+
+
+def _coerce(spec: ParameterSpec, value: Any) -> Any:
+    """An integer given for a double (``mass: 1530`` in a YAML) becomes a float; else unchanged."""
+    if spec.kind == "double" and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if spec.kind == "double_array" and isinstance(value, list | tuple):
+        if all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            return [float(v) for v in value]
+    return value
+
+
+def declare_all(node: Node) -> None:
+    """Declare every parameter of ``PARAMETERS`` on ``node`` (overrides from --params-file apply).
+
+    An override of the wrong numeric kind (an integer for a double) is converted, as a
+    YAML author means it; any other type mismatch or out-of-range override raises the
+    rclpy exception (the node cannot start with it).
+    """
+    # rclpy keeps the --params-file / parameter_overrides values in this private attribute;
+    # without it (another rclpy version) the overrides are used as they are.
+    overrides: dict[str, Parameter] = getattr(node, "_parameter_overrides", {})
+    for spec in PARAMETERS:
+        if spec.name in overrides:
+            value = _coerce(spec, overrides[spec.name].value)
+            if value is not overrides[spec.name].value:
+                overrides[spec.name] = Parameter(spec.name, value=value)
+        if isinstance(spec.default, list) and not spec.default:
+            # [] cannot tell rclpy its type: declare by type, then set the empty default.
+            declared = node.declare_parameter(spec.name, ROS_TYPES[spec.kind], descriptor(spec))
+            if declared.type_ == Parameter.Type.NOT_SET:
+                node.set_parameters([Parameter(spec.name, ROS_TYPES[spec.kind], [])])
+        else:
+            node.declare_parameter(spec.name, spec.default, descriptor(spec))
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as plain Python (arrays -> list)."""
+    if isinstance(value, str | bytes):
+        return value
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, list | tuple):
+        return list(value)
+    return value
+
+
+def current_values(node: Node) -> dict[str, Any]:
+    """``name -> value`` of every parameter of the table, as the node holds them now."""
+    return {spec.name: plain(node.get_parameter(spec.name).value) for spec in PARAMETERS}
+
+
+def merged_values(current: Mapping[str, Any], changes: Iterable[Parameter]) -> dict[str, Any]:
+    """``current`` with the table parameters among ``changes`` applied (others ignored)."""
+    merged = dict(current)
+    for parameter in changes:
+        if parameter.name in SPECS:
+            merged[parameter.name] = plain(parameter.value)
+    return merged
