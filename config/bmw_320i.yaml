@@ -124,8 +124,10 @@ vehicle_state_estimator:
     # [0.0001, 10.0]. Default: 0.05. Can be changed live.
     sensor_timeout: 0.05
 
-    # Longest wait, in message time, for the other inputs of a step. Units: s. Range:
-    # [0.0001, 1.0]. Default: 0.005. Can be changed live.
+    # Longest wait, in message time, for the other inputs of a step. Raise it (e.g. to 2 s)
+    # when a player publishes faster than real time and the topics arrive out of step by
+    # more than the live default. Units: s. Range: [0.0001, 10.0]. Default: 0.005. Can be
+    # changed live.
     sync_window: 0.005
 
     # A stamp gap or backward jump longer than this re-initialises the filter. Units: s.

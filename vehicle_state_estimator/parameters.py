@@ -300,10 +300,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "sync_window",
         "double",
         _TIMING.sync_window,
-        "Longest wait, in message time, for the other inputs of a step.",
+        "Longest wait, in message time, for the other inputs of a step. Raise it (e.g. "
+        "to 2 s) when a player publishes faster than real time and the topics arrive "
+        "out of step by more than the live default.",
         "s",
         minimum=0.0001,
-        maximum=1.0,
+        maximum=10.0,
     ),
     ParameterSpec(
         "max_step_dt",
