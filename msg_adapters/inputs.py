@@ -141,6 +141,11 @@ def ackermann_angles(
     return (left, right, 0.0, 0.0)
 
 
+_JOINT_INDEX: dict[tuple[tuple[str, ...], tuple[str, ...]], tuple[int | None, ...]] = {}
+"""(message joint names, wanted joints) -> index of each wanted joint (None: absent)."""
+_JOINT_INDEX_SIZE = 64
+
+
 def steering_from_joint_state(
     msg: Any,
     joint_names: Sequence[str],
@@ -153,17 +158,30 @@ def steering_from_joint_state(
     means a rear angle of 0 (no rear steer).
     """
     stamp = _stamp(msg)
-    index = {name: i for i, name in enumerate(msg.name)}
+    names = tuple(msg.name)
+    key = (names, tuple(joint_names))
+    lookup = _JOINT_INDEX.get(key)
+    if lookup is None:
+        index = {name: i for i, name in enumerate(names)}
+        lookup = tuple(index.get(joint) if joint else None for joint in joint_names)
+        if len(_JOINT_INDEX) >= _JOINT_INDEX_SIZE:
+            _JOINT_INDEX.clear()
+        _JOINT_INDEX[key] = lookup
     positions = msg.position
+    limit = limits.max_steer_angle
     angles = []
     for wheel, joint in enumerate(joint_names):
-        i = index.get(joint) if joint else None
+        i = lookup[wheel]
         if i is None or i >= len(positions):
             if wheel < 2:
                 raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
             angles.append(0.0)
             continue
-        angles.append(_check(f"position of '{joint}'", positions[i], limits.max_steer_angle))
+        value = float(positions[i])
+        a = abs(value)
+        if not (a <= limit and a != _INF):
+            _check(f"position of '{joint}'", value, limit)
+        angles.append(value)
     return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
 
 

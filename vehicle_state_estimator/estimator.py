@@ -43,7 +43,13 @@ import numpy as np
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.settings import FilterSettings
-from vehicle_state_estimator.signals import Estimate, FilterHealth, FloatArray, VehicleSignals
+from vehicle_state_estimator.signals import (
+    Estimate,
+    FilterHealth,
+    FloatArray,
+    VehicleSignals,
+)
+from vehicle_state_estimator.signals import record_from_fields as _record
 from vehicle_state_estimator.ukf import health
 from vehicle_state_estimator.ukf.backend import UkfBackend, UkfProblem, make_backend
 
@@ -116,12 +122,22 @@ class Estimator:
         """Bind the constants of the numba fast path (numba backend only) and warm it."""
         self._fused = None
         if self._settings.backend == "numba":
-            self._fused = _FusedStep(self._settings, self._stiff, self._stiff_axle)
+            fused = _FusedStep(self._settings, self._stiff, self._stiff_axle)
+            fused.x[:] = self._x
+            fused.P[:] = self._P
+            self._fused = fused
+            self._x, self._P = fused.x, fused.P
+
+    def _set_state(self, x: FloatArray, P: FloatArray) -> None:
+        """Make (x, P) the filter state (the fast path copies it into its memory when it runs)."""
+        self._x, self._P = x, P
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""
-        self._x = np.array(self._settings.initial_state, dtype=float)
-        self._P = np.array(self._settings.initial_covariance, dtype=float)
+        self._set_state(
+            np.array(self._settings.initial_state, dtype=float),
+            np.array(self._settings.initial_covariance, dtype=float),
+        )
         self._initialised = False
 
     # --- the step
@@ -248,13 +264,18 @@ class Estimator:
         dt: float,
     ) -> Estimate:
         """Numba backend: all the numbers in one kernel call (same results as the generic path)."""
-        st = self._settings
+        if self._x is not fused.x or self._P is not fused.P:  # state rebound since: take it in
+            fused.x[:] = self._x
+            fused.P[:] = self._P
+            self._x, self._P = fused.x, fused.P
         out = np.empty(fused.out_size)
         code, status, used, bits, observable = fused.kernel(
             fused.model_id,
             fused.measure_velocity,
             fused.freeze,
             self._initialised,
+            fused.npar,
+            fused.n_stiff,
             steer,
             fx,
             fy,
@@ -263,25 +284,11 @@ class Estimator:
             float(s.sensor_vx),
             float(s.sensor_vy),
             dt,
-            dt / st.nominal_sample_time,
+            dt / self._settings.nominal_sample_time,
             fused.slip_threshold,
-            self._x,
-            self._P,
-            fused.x0,
-            fused.P0,
-            self._params,
-            fused.Q,
-            fused.R,
-            fused.wm,
-            fused.wc,
             fused.gamma,
-            fused.angle_x,
-            fused.angle_z,
-            fused.lo,
-            fused.hi,
-            fused.fallback,
-            self._stiff,
-            self._stiff_axle,
+            fused.consts,
+            fused.mem,
             out,
         )
         if code == _HOLD_INPUT:
@@ -310,15 +317,20 @@ class Estimator:
         if names is None:
             names = tuple(n for r, n in enumerate(self._mnames) if bits >> r & 1)
             self._used_names[bits] = names
-        hl = FilterHealth(
-            held=False,
-            hold_reason="",
-            covariance_repaired=status == health.REPAIRED,
-            reset=False,
-            nis=float(out[2]),
-            nis_dof=used,
-            measurements_used=names,
-            stiffness_observable=observable,
+        # The records are built field by field like their __init__ would (same values,
+        # all fields set), without the per-field object.__setattr__ of a frozen dataclass.
+        hl = _record(
+            FilterHealth,
+            {
+                "held": False,
+                "hold_reason": "",
+                "covariance_repaired": status == health.REPAIRED,
+                "reset": False,
+                "nis": float(out[2]),
+                "nis_dof": used,
+                "measurements_used": names,
+                "stiffness_observable": observable,
+            },
         )
         out.flags.writeable = False
         k = fused.n_stiff
@@ -326,19 +338,22 @@ class Estimator:
         o = 3 + 2 * k
         n = fused.n
         keys = self._keys
-        return Estimate(
-            stamp=float(s.stamp),
-            sideslip=head[0],
-            sideslip_variance=head[1],
-            velocity=out[o : o + 3],
-            velocity_covariance=out[o + 3 : o + 12].reshape(3, 3),
-            cornering_stiffness=dict(zip(keys, head[3 : 3 + k], strict=True)),
-            cornering_stiffness_variance=dict(zip(keys, head[3 + k :], strict=True)),
-            state=out[o + 12 : o + 12 + n],
-            covariance=out[o + 12 + n :].reshape(n, n),
-            state_names=self._spec.state_names,
-            health=hl,
-            stamp_ns=s.stamp_ns,
+        return _record(
+            Estimate,
+            {
+                "stamp": float(s.stamp),
+                "sideslip": head[0],
+                "sideslip_variance": head[1],
+                "velocity": out[o : o + 3],
+                "velocity_covariance": out[o + 3 : o + 12].reshape(3, 3),
+                "cornering_stiffness": dict(zip(keys, head[3 : 3 + k], strict=True)),
+                "cornering_stiffness_variance": dict(zip(keys, head[3 + k :], strict=True)),
+                "state": out[o + 12 : o + 12 + n],
+                "covariance": out[o + 12 + n :].reshape(n, n),
+                "state_names": self._spec.state_names,
+                "health": hl,
+                "stamp_ns": s.stamp_ns,
+            },
         )
 
     def _initialise(self, speed: float, s: VehicleSignals, fy: FloatArray) -> None:
@@ -356,8 +371,7 @@ class Estimator:
                 x[0] = speed
             x[1] = 0.0
             x[3:7] = np.where(np.isfinite(fy), fy, x[3:7])
-        self._x = x
-        self._P = np.array(self._settings.initial_covariance, dtype=float)
+        self._set_state(x, np.array(self._settings.initial_covariance, dtype=float))
         self._initialised = True
 
     def _hold(self, s: VehicleSignals, reason: str) -> Estimate:
@@ -405,7 +419,12 @@ _HOLD_INPUT = 1  # numba_ukf.STEP_HOLD_INPUT (imported lazily with the kernel)
 
 
 class _FusedStep:
-    """Constants of ``numba_ukf.estimator_step`` for one settings (the numba fast path)."""
+    """Constants and memory of ``numba_ukf.estimator_step`` for one settings (numba fast path).
+
+    ``consts`` packs every constant array in one float64 vector and ``mem`` holds
+    the filter state (x, P: ``x`` and ``P`` are views of it) and the kernel's
+    scratch, so that a step passes six arrays instead of two dozen.
+    """
 
     def __init__(self, settings: FilterSettings, stiff: np.ndarray, stiff_axle: np.ndarray) -> None:
         from vehicle_state_estimator.ukf import numba_ukf
@@ -413,38 +432,49 @@ class _FusedStep:
         assert numba_ukf.STEP_HOLD_INPUT == _HOLD_INPUT
         pb = UkfProblem.from_settings(settings)
         self.kernel = numba_ukf.estimator_step
-        self.model_id = pb.model_id
+        self.model_id = int(pb.model_id)
         self.measure_velocity = bool(pb.measure_velocity)
         self.freeze = bool(settings.freeze_unobservable_stiffness)
         self.slip_threshold = float(settings.observability_slip_threshold)
-        self.x0 = np.array(settings.initial_state, dtype=float)
-        self.P0 = np.array(settings.initial_covariance, dtype=float)
-        self.Q = np.ascontiguousarray(settings.process_noise, dtype=float)
-        self.R = np.ascontiguousarray(pb.R, dtype=float)
-        self.wm = pb.weights.wm
-        self.wc = pb.weights.wc
         self.gamma = float(pb.weights.gamma)
-        self.angle_x = pb.angle_x
-        self.angle_z = pb.angle_z
-        self.lo = pb.lo
-        self.hi = pb.hi
-        self.fallback = pb.fallback_variance
-        self.n = pb.n
+        n = pb.n
+        params = _params_of(settings)
+        self.npar = int(params.shape[0])
+        self.n = n
         self.n_stiff = len(stiff)
-        self.out_size = 3 + 2 * self.n_stiff + 12 + pb.n + pb.n * pb.n
-        self._warm_up(stiff, stiff_axle, _params_of(settings))
+        parts = [
+            np.array(settings.initial_state, dtype=float),
+            np.array(settings.initial_covariance, dtype=float),
+            params,
+            np.ascontiguousarray(settings.process_noise, dtype=float),
+            np.ascontiguousarray(pb.R, dtype=float),
+            pb.weights.wm,
+            pb.weights.wc,
+            pb.angle_x,
+            pb.angle_z,
+            pb.lo,
+            pb.hi,
+            pb.fallback_variance,
+            stiff,
+            stiff_axle,
+        ]
+        mfull = int(np.asarray(pb.R).shape[0])
+        n_consts, n_mem = numba_ukf.fused_layout(n, mfull, self.npar, self.n_stiff)
+        self.consts = np.concatenate([np.asarray(a, dtype=float).ravel() for a in parts])
+        assert self.consts.shape[0] == n_consts
+        self.mem = np.zeros(n_mem)
+        self.x = self.mem[:n]
+        self.P = self.mem[n : n + n * n].reshape(n, n)
+        self.out_size = 3 + 2 * self.n_stiff + 12 + n + n * n
+        self._warm_up()
 
-    def _warm_up(self, stiff: np.ndarray, stiff_axle: np.ndarray, params: FloatArray) -> None:
+    def _warm_up(self) -> None:
         """One call on scratch state so that the kernel is compiled / loaded now."""
-        x = self.x0.copy()
-        P = self.P0.copy()
         zero4 = np.zeros(4)
         self.kernel(
-            self.model_id, self.measure_velocity, self.freeze, False,
+            self.model_id, self.measure_velocity, self.freeze, False, self.npar, self.n_stiff,
             zero4, zero4, zero4, 10.0, 0.0, 10.0, 0.0, 1e-3, 1.0, self.slip_threshold,
-            x, P, self.x0, self.P0, params, self.Q, self.R, self.wm, self.wc, self.gamma,
-            self.angle_x, self.angle_z, self.lo, self.hi, self.fallback, stiff, stiff_axle,
-            np.empty(self.out_size),
+            self.gamma, self.consts, self.mem.copy(), np.empty(self.out_size),
         )  # fmt: skip
 
 

@@ -8,6 +8,7 @@ assembler (which knows about topics, timing and staleness) and the estimator
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -120,3 +121,26 @@ class Estimate:
     state_names: tuple[str, ...]
     health: FilterHealth
     stamp_ns: int = -1
+
+
+_R = TypeVar("_R")
+_new_object = object.__new__
+_object_setattr = object.__setattr__
+
+
+def record_from_fields(cls: type[_R], fields: dict[str, Any]) -> _R:
+    """Fast construction of one of the records above (hot paths of the package).
+
+    Equivalent to ``cls(**fields)`` when ``fields`` names every field (defaults
+    included) with a value of the declared kind: the instance's ``__dict__`` is
+    ``fields`` itself (do not reuse the dict). ~3x cheaper than the generated
+    __init__ of a frozen dataclass, which pays one object.__setattr__ per field.
+    The records stay frozen (assignment raises FrozenInstanceError).
+    """
+    obj = _new_object(cls)
+    _object_setattr(obj, "__dict__", fields)
+    return obj
+
+
+for _cls in (VehicleSignals, FilterHealth, Estimate):  # what record_from_fields relies on
+    assert "__slots__" not in vars(_cls) and not hasattr(_cls, "__post_init__"), _cls

@@ -37,7 +37,7 @@ from msg_adapters.samples import (
     WheelForceSample,
     YawRateSample,
 )
-from vehicle_state_estimator.signals import WHEELS, VehicleSignals
+from vehicle_state_estimator.signals import WHEELS, VehicleSignals, record_from_fields
 
 IMU = "imu"
 TWIST = "twist"
@@ -284,21 +284,29 @@ class StepAssembler:
                 fy[i] = wheel.fy
                 fz[i] = wheel.fz
         is_velocity = isinstance(velocity, VelocitySample)
-        signals = VehicleSignals(
-            stamp=stamp * 1e-9,
-            stamp_ns=stamp,
-            dt=dt,
-            speed=twist.vx if isinstance(twist, SpeedSample) else nan,
-            yaw_rate=imu.yaw_rate if isinstance(imu, YawRateSample) else nan,
-            steer=(
-                np.array(steering.angles)
-                if isinstance(steering, SteeringSample)
-                else np.full(4, np.nan)
-            ),
-            fx=np.array(fx),
-            fy=np.array(fy),
-            fz=np.array(fz),
-            sensor_vx=velocity.vx if is_velocity else nan,  # type: ignore[union-attr]
-            sensor_vy=velocity.vy if is_velocity else nan,  # type: ignore[union-attr]
+        # All fields given, so the fast constructor is exactly VehicleSignals(**fields).
+        forces = np.array((fx, fy, fz))  # one allocation; fx, fy, fz are its (contiguous) rows
+        signals = record_from_fields(
+            VehicleSignals,
+            {
+                "stamp": stamp * 1e-9,
+                "dt": dt,
+                "speed": twist.vx if isinstance(twist, SpeedSample) else nan,
+                "yaw_rate": imu.yaw_rate if isinstance(imu, YawRateSample) else nan,
+                "steer": (
+                    np.array(steering.angles)
+                    if isinstance(steering, SteeringSample)
+                    else np.full(4, np.nan)
+                ),
+                "fx": forces[0],
+                "fy": forces[1],
+                "fz": forces[2],
+                "sensor_vx": velocity.vx if is_velocity else nan,  # type: ignore[union-attr]
+                "sensor_vy": velocity.vy if is_velocity else nan,  # type: ignore[union-attr]
+                "stamp_ns": stamp,
+            },
         )
-        return AssembledStep(signals, tuple(stale), restarted)
+        return record_from_fields(
+            AssembledStep,
+            {"signals": signals, "stale_inputs": tuple(stale), "restarted": restarted},
+        )

@@ -102,6 +102,14 @@ def ukf_step(
 
 
 @numba.njit(cache=True)
+def work_size(n: int, mfull: int) -> int:
+    """Length of the float64 work buffer of ``ukf_core_ws`` for n states and mfull rows."""
+    ns = 2 * n + 1
+    mm = 2 * mfull * mfull + 3 * n * mfull + 6 * mfull
+    return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
+
+
+@numba.njit(cache=True)
 def _ukf_core(
     model_id: int,
     x: FloatArray,
@@ -125,19 +133,132 @@ def _ukf_core(
     measure_velocity: bool,
     fallback: FloatArray,
 ) -> tuple[FloatArray, FloatArray, int, float, int]:
-    """``ukf_step`` with the process noise Q * q_scale (the per-step scaling)."""
+    """``ukf_step`` with the process noise Q * q_scale (the per-step scaling); fresh outputs."""
+    n = x.shape[0]
+    mfull = z.shape[0]
+    work = np.empty(work_size(n, mfull))
+    idx = np.empty(mfull)
+    m = 0
+    for r in range(mfull):
+        if mask[r]:
+            idx[m] = r
+            m += 1
+    fz = np.empty(n)
+    for j in range(n):
+        fz[j] = 1.0 if freeze[j] else 0.0
+    ax = np.empty(n)
+    for j in range(n):
+        ax[j] = 1.0 if angle_x[j] else 0.0
+    az = np.empty(mfull)
+    for r in range(mfull):
+        az[r] = 1.0 if angle_z[r] else 0.0
+    xn = np.empty(n)
+    Pn = np.empty((n, n))
+    status, nis, used, which = ukf_core_ws(
+        model_id, x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, ax, az,
+        lo, hi, fz, measure_velocity, fallback, work, xn, Pn,
+    )  # fmt: skip
+    if status == 2:
+        return x.copy(), which.copy(), 2, np.nan, 0
+    return xn, Pn, status, nis, used
+
+
+@numba.njit(cache=True)
+def ukf_core_ws(
+    model_id: int,
+    x: FloatArray,
+    P: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    dt: float,
+    z: FloatArray,
+    idx: FloatArray,
+    m: int,
+    Q: FloatArray,
+    q_scale: float,
+    R: FloatArray,
+    wm: FloatArray,
+    wc: FloatArray,
+    gamma: float,
+    angle_x: FloatArray,
+    angle_z: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    freeze: FloatArray,
+    measure_velocity: bool,
+    fallback: FloatArray,
+    work: FloatArray,
+    xn: FloatArray,
+    Pn: FloatArray,
+) -> tuple[int, float, int, FloatArray]:
+    """One predict + masked update into xn, Pn with no allocation on the usual path.
+
+    The rows used are ``idx[:m]`` (row numbers as floats, increasing); the flags
+    ``angle_x``, ``angle_z``, ``freeze`` are 0.0 / 1.0. ``work`` is scratch of
+    ``work_size(n, len(z))``. Same arithmetic, in the same order, as the original
+    allocating version (bit-identical results).
+
+    Returns:
+        (status, nis, rows used, covariance of the failing stage); status 0 ok,
+        1 covariance repaired, 2 failed (xn, Pn then undefined).
+    """
     n = x.shape[0]
     ns = 2 * n + 1
     mfull = z.shape[0]
+    nn = n * n
+    o = 0
+    L = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pc = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pp = work[o : o + nn].reshape((n, n))
+    o += nn
+    T1 = work[o : o + nn].reshape((n, n))
+    o += nn
+    T2 = work[o : o + nn].reshape((n, n))
+    o += nn
+    T3 = work[o : o + nn].reshape((n, n))
+    o += nn
+    X = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    Xf = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    xp = work[o : o + n]
+    o += n
+    dx = work[o : o + n]
+    o += n
+    Zfull = work[o : o + mfull]
+    o += mfull
+    Z = work[o : o + ns * m].reshape((ns, m))
+    o += ns * mfull
+    zp = work[o : o + m]
+    o += mfull
+    S = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Ls = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Pxz = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    K = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    KS = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    dz = work[o : o + m]
+    o += mfull
+    tmp = work[o : o + m]
+    o += mfull
+    y = work[o : o + m]
+    o += mfull
     status = 0
-    L = np.zeros((n, n))
-    Pc, st = _sqrt_or_repair(P.copy(), fallback, L)
+    for a in range(n):
+        for b in range(n):
+            Pc[a, b] = P[a, b]
+            L[a, b] = 0.0
+    Pc, st = _sqrt_or_repair(Pc, fallback, L)
     status = max(status, st)
     if st == 2:
-        return x.copy(), Pc, 2, np.nan, 0
+        return 2, np.nan, 0, Pc
     # --- predict: sigma points through f
-    X = np.empty((ns, n))
-    Xf = np.empty((ns, n))
     for i in range(ns):
         for j in range(n):
             X[i, j] = x[j]
@@ -148,22 +269,21 @@ def _ukf_core(
             X[1 + n + k, j] -= d
     for i in range(ns):
         _process(model_id, X[i], u, p, dt, Xf[i])
-    xp = np.zeros(n)
+    for j in range(n):
+        xp[j] = 0.0
     for i in range(ns):
         for j in range(n):
             xp[j] += wm[i] * Xf[i, j]
     for j in range(n):
-        if angle_x[j]:
+        if angle_x[j] != 0.0:
             xp[j] = wrap_angle_scalar(xp[j])
-    Pp = np.empty((n, n))
     for a in range(n):
         for b in range(n):
             Pp[a, b] = Q[a, b] * q_scale
-    dx = np.empty(n)
     for i in range(ns):
         for j in range(n):
             dx[j] = Xf[i, j] - xp[j]
-            if angle_x[j]:
+            if angle_x[j] != 0.0:
                 dx[j] = wrap_angle_scalar(dx[j])
         w = wc[i]
         for a in range(n):
@@ -173,22 +293,12 @@ def _ukf_core(
     Pp, st = _sqrt_or_repair(Pp, fallback, L)
     status = max(status, st)
     if st == 2:
-        return x.copy(), Pp, 2, np.nan, 0
+        return 2, np.nan, 0, Pp
     # --- update: fresh sigma points of the prior through h, masked rows only
-    m = 0
-    for r in range(mfull):
-        if mask[r]:
-            m += 1
-    xn = xp.copy()
-    Pn = Pp
+    for j in range(n):
+        xn[j] = xp[j]
     nis = np.nan
     if m > 0:
-        idx = np.empty(m, dtype=np.int64)
-        k = 0
-        for r in range(mfull):
-            if mask[r]:
-                idx[k] = r
-                k += 1
         for i in range(ns):
             for j in range(n):
                 X[i, j] = xp[j]
@@ -197,30 +307,31 @@ def _ukf_core(
                 d = gamma * L[j, c]
                 X[1 + c, j] += d
                 X[1 + n + c, j] -= d
-        Zfull = np.empty(mfull)
-        Z = np.empty((ns, m))
         for i in range(ns):
             _measure(model_id, X[i], u, p, measure_velocity, Zfull)
             for c in range(m):
-                Z[i, c] = Zfull[idx[c]]
-        zp = np.zeros(m)
+                Z[i, c] = Zfull[int(idx[c])]
+        for c in range(m):
+            zp[c] = 0.0
         for i in range(ns):
             for c in range(m):
                 zp[c] += wm[i] * Z[i, c]
-        S = np.empty((m, m))
         for a in range(m):
+            ra = int(idx[a])
             for b in range(m):
-                S[a, b] = R[idx[a], idx[b]]
-        Pxz = np.zeros((n, m))
-        dz = np.empty(m)
+                S[a, b] = R[ra, int(idx[b])]
+                Ls[a, b] = 0.0
+        for j in range(n):
+            for a in range(m):
+                Pxz[j, a] = 0.0
         for i in range(ns):
             for c in range(m):
                 dz[c] = Z[i, c] - zp[c]
-                if angle_z[idx[c]]:
+                if angle_z[int(idx[c])] != 0.0:
                     dz[c] = wrap_angle_scalar(dz[c])
             for j in range(n):
                 dx[j] = X[i, j] - xp[j]
-                if angle_x[j]:
+                if angle_x[j] != 0.0:
                     dx[j] = wrap_angle_scalar(dx[j])
             w = wc[i]
             for a in range(m):
@@ -229,12 +340,9 @@ def _ukf_core(
                     S[a, b] += wa * dz[b]
                 for j in range(n):
                     Pxz[j, a] += w * dx[j] * dz[a]
-        Ls = np.zeros((m, m))
         if not cholesky_into(S, Ls):
-            return x.copy(), Pp, 2, np.nan, 0
+            return 2, np.nan, 0, Pp
         # K = Pxz S^-1: solve Ls Ls^T K^T = Pxz^T row by row of Pxz
-        K = np.empty((n, m))
-        tmp = np.empty(m)
         for j in range(n):
             for a in range(m):
                 t = Pxz[j, a]
@@ -246,10 +354,9 @@ def _ukf_core(
                 for b in range(a + 1, m):
                     t -= Ls[b, a] * K[j, b]
                 K[j, a] = t / Ls[a, a]
-        y = np.empty(m)
         for c in range(m):
-            y[c] = z[idx[c]] - zp[c]
-            if angle_z[idx[c]]:
+            y[c] = z[int(idx[c])] - zp[c]
+            if angle_z[int(idx[c])] != 0.0:
                 y[c] = wrap_angle_scalar(y[c])
         # nis = |Ls^-1 y|^2
         nis = 0.0
@@ -261,7 +368,7 @@ def _ukf_core(
             nis += tmp[a] * tmp[a]
         any_frozen = False
         for j in range(n):
-            if freeze[j]:
+            if freeze[j] != 0.0:
                 any_frozen = True
                 for a in range(m):
                     K[j, a] = 0.0
@@ -270,13 +377,25 @@ def _ukf_core(
             for a in range(m):
                 t += K[j, a] * y[a]
             xn[j] = xp[j] + t
-        KS = K @ S
-        Pn = Pp - KS @ K.T
+        np.dot(K, S, KS)
+        np.dot(KS, K.T, T3)
         if any_frozen:
             # general (any gain) form: P - K Pxz^T - Pxz K^T + K S K^T
-            Pn = Pp - K @ Pxz.T - Pxz @ K.T + KS @ K.T
+            np.dot(K, Pxz.T, T1)
+            np.dot(Pxz, K.T, T2)
+            for a in range(n):
+                for b in range(n):
+                    Pn[a, b] = Pp[a, b] - T1[a, b] - T2[a, b] + T3[a, b]
+        else:
+            for a in range(n):
+                for b in range(n):
+                    Pn[a, b] = Pp[a, b] - T3[a, b]
+    else:
+        for a in range(n):
+            for b in range(n):
+                Pn[a, b] = Pp[a, b]
     for j in range(n):
-        if angle_x[j]:
+        if angle_x[j] != 0.0:
             xn[j] = wrap_angle_scalar(xn[j])
         if xn[j] < lo[j]:
             xn[j] = lo[j]
@@ -284,14 +403,14 @@ def _ukf_core(
             xn[j] = hi[j]
     for a in range(n):
         if not math.isfinite(xn[a]):
-            return x.copy(), Pn, 2, np.nan, 0
+            return 2, np.nan, 0, Pn
         for b in range(a, n):
             v = 0.5 * (Pn[a, b] + Pn[b, a])
             if not math.isfinite(v):
-                return x.copy(), Pn, 2, np.nan, 0
+                return 2, np.nan, 0, Pn
             Pn[a, b] = v
             Pn[b, a] = v
-    return xn, Pn, status, nis, m
+    return status, nis, m, Pn
 
 
 @numba.njit(cache=True)
@@ -355,11 +474,28 @@ STEP_HOLD_INPUT = 1
 
 
 @numba.njit(cache=True)
+def fused_layout(n: int, mfull: int, npar: int, nstiff: int) -> tuple[int, int]:
+    """(len of ``consts``, len of ``mem``) of ``estimator_step`` for these sizes.
+
+    consts = [x0 (n), P0 (n*n), params (npar), Q (n*n), R (mfull^2), wm (2n+1),
+    wc (2n+1), angle_x (n), angle_z (mfull), lo (n), hi (n), fallback (n),
+    stiff (nstiff), stiff_axle (nstiff)] (flags and indices as floats);
+    mem = [x (n), P (n*n), then scratch].
+    """
+    ns = 2 * n + 1
+    nc = 2 * n * n + npar + mfull * mfull + 2 * ns + 5 * n + mfull + 2 * nstiff
+    nm = 2 * n + 2 * n * n + 8 + 2 * mfull + npar + 2 + n + work_size(n, mfull)
+    return nc, nm
+
+
+@numba.njit(cache=True)
 def estimator_step(
     model_id: int,
     mv: bool,
     freeze_unobservable: bool,
     initialised: bool,
+    npar: int,
+    nstiff: int,
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
@@ -370,34 +506,23 @@ def estimator_step(
     dt: float,
     q_scale: float,
     slip_threshold: float,
-    x: FloatArray,
-    P: FloatArray,
-    x0: FloatArray,
-    P0: FloatArray,
-    params: FloatArray,
-    Q: FloatArray,
-    R: FloatArray,
-    wm: FloatArray,
-    wc: FloatArray,
     gamma: float,
-    angle_x: np.ndarray,
-    angle_z: np.ndarray,
-    lo: FloatArray,
-    hi: FloatArray,
-    fallback: FloatArray,
-    stiff: np.ndarray,
-    stiff_axle: np.ndarray,
+    consts: FloatArray,
+    mem: FloatArray,
     out: FloatArray,
 ) -> tuple[int, int, int, int, bool]:
     """The numeric part of ``Estimator.step`` in one call (the estimator's fast path).
 
+    ``consts`` holds the constant arrays and ``mem`` the filter state x, P followed
+    by scratch (layout: ``fused_layout``); few array arguments keep the call cheap.
+
     Checks steer/Fx, builds u, z and the row mask, initialises x/P in place when
     ``initialised`` is False, sets the speed parameter, computes the axle slip
-    angles, observability and frozen gain rows, runs ``_ukf_core`` with
+    angles, observability and frozen gain rows, runs the UKF core with
     Q * q_scale and, unless it failed, writes the posterior into x and P (in
     place) and the Estimate numbers into ``out``: [sideslip, its variance, nis,
     stiffness (k), stiffness variances (k), velocity (3), velocity covariance (9),
-    state (n), covariance (n*n)], k = len(stiff).
+    state (n), covariance (n*n)], k = nstiff.
 
     Returns:
         (code, status, rows used, mask bits (bit r = row r used), observable).
@@ -405,18 +530,68 @@ def estimator_step(
     for i in range(4):
         if not (math.isfinite(steer[i]) and math.isfinite(fx[i])):
             return STEP_HOLD_INPUT, 0, 0, 0, False
-    n = x.shape[0]
-    mfull = R.shape[0]
-    u = np.empty(8 if model_id == 1 else 4)
-    z = np.empty(mfull)
+    n = 4 if model_id == 0 else 11
+    ns = 2 * n + 1
+    nn = n * n
+    mfull = 1 + (1 if mv else 0) + (2 if model_id == 0 else 5)
+    o = 0
+    x0 = consts[o : o + n]
+    o += n
+    P0 = consts[o : o + nn].reshape((n, n))
+    o += nn
+    params = consts[o : o + npar]
+    o += npar
+    Q = consts[o : o + nn].reshape((n, n))
+    o += nn
+    R = consts[o : o + mfull * mfull].reshape((mfull, mfull))
+    o += mfull * mfull
+    wm = consts[o : o + ns]
+    o += ns
+    wc = consts[o : o + ns]
+    o += ns
+    angle_x = consts[o : o + n]
+    o += n
+    angle_z = consts[o : o + mfull]
+    o += mfull
+    lo = consts[o : o + n]
+    o += n
+    hi = consts[o : o + n]
+    o += n
+    fallback = consts[o : o + n]
+    o += n
+    stiff = consts[o : o + nstiff]
+    o += nstiff
+    stiff_axle = consts[o : o + nstiff]
+    o = 0
+    x = mem[o : o + n]
+    o += n
+    P = mem[o : o + nn].reshape((n, n))
+    o += nn
+    xn = mem[o : o + n]
+    o += n
+    Pn = mem[o : o + nn].reshape((n, n))
+    o += nn
+    u = mem[o : o + (8 if model_id == 1 else 4)]
+    o += 8
+    z = mem[o : o + mfull]
+    o += mfull
+    idx = mem[o : o + mfull]
+    o += mfull
+    p = mem[o : o + npar]
+    o += npar
+    slip = mem[o : o + 2]
+    o += 2
+    freeze = mem[o : o + n]
+    o += n
+    work = mem[o:]
     _step_inputs(model_id, steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
-    mask = np.empty(mfull, dtype=np.bool_)
     bits = 0
+    m = 0
     for r in range(mfull):
-        ok = math.isfinite(z[r])
-        mask[r] = ok
-        if ok:
+        if math.isfinite(z[r]):
             bits |= 1 << r
+            idx[m] = r
+            m += 1
         else:
             z[r] = 0.0
     if not initialised:
@@ -425,40 +600,40 @@ def estimator_step(
             for k in range(n):
                 P[j, k] = P0[j, k]
         _init(model_id, x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
-    p = params.copy()
+    for j in range(npar):
+        p[j] = params[j]
     p[7] = speed if math.isfinite(speed) else x[0]
-    slip = np.empty(2)
     _slip(model_id, x, u, p, slip)
-    axle_ok = np.empty(2, dtype=np.bool_)
-    for a in range(2):
-        axle_ok[a] = abs(slip[a]) > slip_threshold
-    observable = axle_ok[0] and axle_ok[1]
-    freeze = np.zeros(n, dtype=np.bool_)
+    ok0 = abs(slip[0]) > slip_threshold
+    ok1 = abs(slip[1]) > slip_threshold
+    observable = ok0 and ok1
+    for j in range(n):
+        freeze[j] = 0.0
     if freeze_unobservable:
-        for k in range(stiff.shape[0]):
-            freeze[stiff[k]] = not axle_ok[stiff_axle[k]]
-    xn, Pn, status, nis, used = _ukf_core(
-        model_id, x, P, u, p, dt, z, mask, Q, q_scale, R, wm, wc, gamma, angle_x, angle_z,
-        lo, hi, freeze, mv, fallback,
+        for k in range(nstiff):
+            ok = ok0 if int(stiff_axle[k]) == 0 else ok1
+            freeze[int(stiff[k])] = 0.0 if ok else 1.0
+    status, nis, used, _ = ukf_core_ws(
+        model_id, x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, angle_x, angle_z,
+        lo, hi, freeze, mv, fallback, work, xn, Pn,
     )  # fmt: skip
     if status == health.FAILED:
-        return STEP_RAN, status, used, bits, observable
+        return STEP_RAN, status, 0, bits, observable
     for j in range(n):
         x[j] = xn[j]
         for k in range(n):
             P[j, k] = Pn[j, k]
-    ns = stiff.shape[0]
-    o = 3 + 2 * ns
+    o = 3 + 2 * nstiff
     vel = out[o : o + 3]
     vcov = out[o + 3 : o + 12].reshape((3, 3))
     sideslip, svar = _pack(model_id, x, P, p[7], vel, vcov)
     out[0] = sideslip
     out[1] = svar
     out[2] = nis
-    for k in range(ns):
-        i = stiff[k]
+    for k in range(nstiff):
+        i = int(stiff[k])
         out[3 + k] = x[i]
-        out[3 + ns + k] = P[i, i]
+        out[3 + nstiff + k] = P[i, i]
     o += 12
     for j in range(n):
         out[o + j] = x[j]
@@ -536,4 +711,4 @@ class NumbaUkf:
         return StepResult(xn, Pn, status, nis, used)
 
 
-__all__ = ["NumbaUkf", "estimator_step", "ukf_step", "health"]
+__all__ = ["NumbaUkf", "estimator_step", "fused_layout", "ukf_step", "health", "work_size"]
