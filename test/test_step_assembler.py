@@ -117,3 +117,14 @@ def test_slower_input_uses_its_newest_sample_before_the_step():
     assert len(steps) == 10
     assert steps[3].signals.steer[0] == pytest.approx(0.0)
     assert steps[7].signals.steer[0] == pytest.approx(0.05)
+
+
+def test_topics_far_out_of_step_are_waited_for_within_the_sync_window():
+    """A player at maximum speed: the trigger runs 1000 samples ahead of the rest."""
+    n = 1000
+    groups = [samples_at(T0 + MS * k, k) for k in range(n)]
+    order = [g[0] for g in groups] + [item for g in groups for item in g[1:]]
+    steps = run(order, TimingSettings(sync_window=5.0))
+    assert len(steps) == n
+    assert all(s.stale_inputs == () for s in steps)
+    assert [s.signals.fy[2] for s in steps] == [100.0 * k + 2 for k in range(n)]

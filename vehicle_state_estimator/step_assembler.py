@@ -84,6 +84,13 @@ class AssembledStep:
     restarted: bool
 
 
+BUFFER_SAMPLES = 20_000
+"""Samples kept per input while they wait for their steps: an input may run ahead of the
+trigger by this many samples (20 s at 1 kHz, e.g. a player at maximum speed with a
+wide ``sync_window``) before its oldest samples are dropped. Consumed samples are
+pruned at every step, so in steady state a buffer holds one or two."""
+
+
 class _TimingNs:
     """The durations of TimingSettings in integer nanoseconds (exact stamp arithmetic)."""
 
@@ -121,7 +128,9 @@ class StepAssembler:
         self._trigger = timing.trigger
         self._expected = tuple(dict.fromkeys((timing.trigger, *expected_inputs)))
         self._expected_set = frozenset(self._expected)
-        self._buffers: dict[str, deque[Sample]] = {name: deque(maxlen=256) for name in ALL_INPUTS}
+        self._buffers: dict[str, deque[Sample]] = {
+            name: deque(maxlen=BUFFER_SAMPLES) for name in ALL_INPUTS
+        }
         self._pending: deque[int] = deque()
         self._last_stamp: dict[str, int] = {}
         self._last_step_stamp: int | None = None
