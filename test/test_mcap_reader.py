@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
+from decoded_fields import FIELDS, get_path, same_value
 from mcap.writer import CompressionType, Writer
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
@@ -12,40 +13,6 @@ from vehicle_state_estimator.replay import bag_source, cdr_fields, mcap_reader
 
 BAGS = sorted((Path(__file__).resolve().parents[1] / "bags").glob("*.mcap"))
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-
-FIELDS = {
-    "sensor_msgs/msg/Imu": [
-        "header.stamp.sec",
-        "header.stamp.nanosec",
-        "angular_velocity.z",
-        "linear_acceleration.y",
-    ],
-    "geometry_msgs/msg/TwistStamped": [
-        "header.stamp.sec",
-        "header.stamp.nanosec",
-        *(f"twist.linear.{a}" for a in "xyz"),
-        *(f"twist.angular.{a}" for a in "xyz"),
-    ],
-    "geometry_msgs/msg/WrenchStamped": [
-        "header.stamp.sec",
-        "header.stamp.nanosec",
-        *(f"wrench.force.{a}" for a in "xyz"),
-    ],
-    "sensor_msgs/msg/JointState": ["header.stamp.sec", "header.stamp.nanosec", "name", "position"],
-    "std_msgs/msg/Float64": ["data"],
-}
-
-
-def _get(obj, path):
-    for part in path.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _same(a, b):
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return list(a) == list(b) if isinstance(a, (list, tuple)) else a == b
 
 
 def _reference(path):
@@ -72,7 +39,7 @@ def _check(path):
     for (topic, _, message), (_, _, data) in zip(decoded, ref, strict=True):
         expected = cdr_fields.decode(data, types[topic])
         for path_ in FIELDS[types[topic]]:
-            assert _same(_get(message, path_), _get(expected, path_)), (topic, path_)
+            assert same_value(get_path(message, path_), get_path(expected, path_)), (topic, path_)
 
 
 @pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.stem)
