@@ -67,7 +67,8 @@ def _check(name: str, value: float, limit: float) -> float:
 
 
 def _stamp(msg: Any) -> int:
-    stamp = stamp_nanoseconds(msg.header)
+    t = msg.header.stamp  # stamp_nanoseconds inlined (one call less per message)
+    stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
     if stamp <= 0:
         raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
     return stamp

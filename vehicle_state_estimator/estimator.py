@@ -37,6 +37,7 @@ Behaviour worth knowing (all reported in ``FilterHealth``):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -269,13 +270,14 @@ class Estimator:
             fused.P[:] = self._P
             self._x, self._P = fused.x, fused.P
         out = np.empty(fused.out_size)
+        model_id, mv, freeze, npar, n_stiff = fused.head
         code, status, used, bits, observable = fused.kernel(
-            fused.model_id,
-            fused.measure_velocity,
-            fused.freeze,
+            model_id,
+            mv,
+            freeze,
             self._initialised,
-            fused.npar,
-            fused.n_stiff,
+            npar,
+            n_stiff,
             steer,
             fx,
             fy,
@@ -284,7 +286,7 @@ class Estimator:
             float(s.sensor_vx),
             float(s.sensor_vy),
             dt,
-            dt / self._settings.nominal_sample_time,
+            dt / fused.nominal_sample_time,
             fused.slip_threshold,
             fused.gamma,
             fused.consts,
@@ -332,12 +334,11 @@ class Estimator:
                 "stiffness_observable": observable,
             },
         )
-        out.flags.writeable = False
-        k = fused.n_stiff
-        head = out[: 3 + 2 * k].tolist()
-        o = 3 + 2 * k
+        out.setflags(write=False)  # the views below inherit it
+        o = fused.head_size
+        head = out[:o].tolist()
+        stiffness, stiffness_variance = fused.stiffness_dicts(head)
         n = fused.n
-        keys = self._keys
         return _record(
             Estimate,
             {
@@ -345,11 +346,11 @@ class Estimator:
                 "sideslip": head[0],
                 "sideslip_variance": head[1],
                 "velocity": out[o : o + 3],
-                "velocity_covariance": out[o + 3 : o + 12].reshape(3, 3),
-                "cornering_stiffness": dict(zip(keys, head[3 : 3 + k], strict=True)),
-                "cornering_stiffness_variance": dict(zip(keys, head[3 + k :], strict=True)),
+                "velocity_covariance": out[o + 3 : o + 12].reshape(_SHAPE_3X3),
+                "cornering_stiffness": stiffness,
+                "cornering_stiffness_variance": stiffness_variance,
                 "state": out[o + 12 : o + 12 + n],
-                "covariance": out[o + 12 + n :].reshape(n, n),
+                "covariance": out[o + 12 + n :].reshape(fused.shape_nxn),
                 "state_names": self._spec.state_names,
                 "health": hl,
                 "stamp_ns": s.stamp_ns,
@@ -416,6 +417,39 @@ class Estimator:
 
 
 _HOLD_INPUT = 1  # numba_ukf.STEP_HOLD_INPUT (imported lazily with the kernel)
+_SHAPE_3X3 = (3, 3)
+
+StiffnessDicts = Callable[[list[float]], tuple[dict[str, float], dict[str, float]]]
+
+
+def _stiffness_dicts(keys: tuple[str, ...]) -> StiffnessDicts:
+    """Build ``head -> (stiffness, variance)``: dicts of ``keys`` from head[3:3+k], head[3+k:].
+
+    Dict displays for the two and four tyres of the models: ~4x cheaper than
+    dict(zip(...)) per step.
+    """
+    if len(keys) == 2:
+        a, b = keys
+
+        def two(h: list[float]) -> tuple[dict[str, float], dict[str, float]]:
+            return {a: h[3], b: h[4]}, {a: h[5], b: h[6]}
+
+        return two
+    if len(keys) == 4:
+        a, b, c, d = keys
+
+        def four(h: list[float]) -> tuple[dict[str, float], dict[str, float]]:
+            return {a: h[3], b: h[4], c: h[5], d: h[6]}, {a: h[7], b: h[8], c: h[9], d: h[10]}
+
+        return four
+    k = len(keys)
+
+    def general(h: list[float]) -> tuple[dict[str, float], dict[str, float]]:
+        return dict(zip(keys, h[3 : 3 + k], strict=True)), dict(
+            zip(keys, h[3 + k : 3 + 2 * k], strict=True)
+        )
+
+    return general
 
 
 class _FusedStep:
@@ -465,7 +499,12 @@ class _FusedStep:
         self.mem = np.zeros(n_mem)
         self.x = self.mem[:n]
         self.P = self.mem[n : n + n * n].reshape(n, n)
-        self.out_size = 3 + 2 * self.n_stiff + 12 + n + n * n
+        self.head_size = 3 + 2 * self.n_stiff
+        self.out_size = self.head_size + 12 + n + n * n
+        self.shape_nxn = (n, n)
+        self.nominal_sample_time = float(settings.nominal_sample_time)
+        self.head = (self.model_id, self.measure_velocity, self.freeze, self.npar, self.n_stiff)
+        self.stiffness_dicts = _stiffness_dicts(get_model(settings.model).stiffness_keys)
         self._warm_up()
 
     def _warm_up(self) -> None:

@@ -217,6 +217,7 @@ class EstimationPipeline:
         stats = self.statistics
         step_fn = self._estimator.step
         perf_counter = time.perf_counter
+        record_time = stats.step_time_s.append
         for step in steps:
             if step.restarted and stats.steps > 0:
                 self._estimator.reset()
@@ -226,7 +227,7 @@ class EstimationPipeline:
             signals = step.signals
             started = perf_counter()
             estimate = step_fn(signals)
-            stats.step_time_s.append(perf_counter() - started)
+            record_time(perf_counter() - started)
             if estimate.stamp_ns != signals.stamp_ns:  # the estimator sets it; other stamps
                 estimate = replace(estimate, stamp_ns=signals.stamp_ns)
             stats.steps += 1

@@ -95,6 +95,30 @@ def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: F
 
 
 @numba.njit(cache=True, fastmath=False)
+def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
+    """``process_point`` for every row of X (sigma points, (N, 4)) into the rows of ``out``.
+
+    The steer cos/sin are the same for every point, so they are computed once; the
+    arithmetic per point is that of ``process_point``.
+    """
+    df, dr = u[0], u[1]
+    m, iz, lf, lr, vx = p[0], p[1], p[2], p[3], p[7]
+    cf, sf = math.cos(df), math.sin(df)
+    cr, sr = math.cos(dr), math.sin(dr)
+    mvx = m * vx
+    for k in range(X.shape[0]):
+        beta, r, caf, car = X[k, 0], X[k, 1], X[k, 2], X[k, 3]
+        fyf = caf * (df - beta - lf * r / vx)
+        fyr = car * (dr - beta + lr * r / vx)
+        ff = fyf * cf + u[2] * sf
+        fr = fyr * cr + u[3] * sr
+        out[k, 0] = beta + dt * ((ff + fr) / mvx - r)
+        out[k, 1] = r + dt * (lf * ff - lr * fr) / iz
+        out[k, 2] = caf
+        out[k, 3] = car
+
+
+@numba.njit(cache=True, fastmath=False)
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:

@@ -141,6 +141,55 @@ def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: F
 
 
 @numba.njit(cache=True, fastmath=False)
+def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
+    """``process_point`` for every row of X (sigma points, (N, 11)) into the rows of ``out``.
+
+    The steer cos/sin and the wheel positions are the same for every point, so they
+    are computed once; the arithmetic per point is that of ``process_point``.
+    """
+    m, iz, lf, lr = p[0], p[1], p[2], p[3]
+    hf, hr, sigma = 0.5 * p[4], 0.5 * p[5], p[6]
+    xs = (lf, lf, -lr, -lr)
+    ys = (hf, -hf, hr, -hr)
+    cd = np.empty(4)
+    sd = np.empty(4)
+    for i in range(4):
+        cd[i] = math.cos(u[i])
+        sd[i] = math.sin(u[i])
+    relax = sigma > 0.0
+    for k in range(X.shape[0]):
+        x = X[k]
+        o = out[k]
+        vx, vy, r = x[0], x[1], x[2]
+        sfx = 0.0
+        sfy = 0.0
+        mz = 0.0
+        gain = 1.0
+        if relax:
+            gain = min(max(dt * vx / sigma, 0.0), 1.0)
+        for i in range(4):
+            xi = xs[i]
+            yi = ys[i]
+            fy = x[3 + i]
+            fxi = u[4 + i]
+            fbx = fxi * cd[i] - fy * sd[i]
+            fby = fxi * sd[i] + fy * cd[i]
+            sfx += fbx
+            sfy += fby
+            mz += xi * fby - yi * fbx
+            alpha = u[i] - math.atan((vy + xi * r) / (vx - yi * r))
+            target = x[7 + i] * alpha
+            if relax:
+                o[3 + i] = fy + gain * (target - fy)
+            else:
+                o[3 + i] = target
+            o[7 + i] = x[7 + i]
+        o[0] = vx + dt * (vy * r + sfx / m)
+        o[1] = vy + dt * (-vx * r + sfy / m)
+        o[2] = r + dt * mz / iz
+
+
+@numba.njit(cache=True, fastmath=False)
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
@@ -192,17 +241,13 @@ def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> 
     """
     lf, lr = p[2], p[3]
     hf, hr = p[4] / 2, p[5] / 2
-    a = np.empty(4)
-    for i in range(4):
-        if i < 2:
-            xi = lf
-            yi = hf if i == 0 else -hf
-        else:
-            xi = -lr
-            yi = hr if i == 2 else -hr
-        a[i] = u[i] - math.atan((x[1] + xi * x[2]) / (x[0] - yi * x[2]))
-    out[0] = 0.5 * (a[0] + a[1])
-    out[1] = 0.5 * (a[2] + a[3])
+    vx, vy, r = x[0], x[1], x[2]
+    a0 = u[0] - math.atan((vy + lf * r) / (vx - hf * r))
+    a1 = u[1] - math.atan((vy + lf * r) / (vx + hf * r))
+    a2 = u[2] - math.atan((vy - lr * r) / (vx - hr * r))
+    a3 = u[3] - math.atan((vy - lr * r) / (vx + hr * r))
+    out[0] = 0.5 * (a0 + a1)
+    out[1] = 0.5 * (a2 + a3)
 
 
 @numba.njit(cache=True, fastmath=False)

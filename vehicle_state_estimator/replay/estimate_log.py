@@ -6,6 +6,8 @@ import numpy as np
 
 from vehicle_state_estimator.signals import Estimate, FloatArray
 
+_ndarray = np.ndarray
+
 
 class EstimateLog:
     """Append-only record of estimates; ``arrays()`` converts once at the end.
@@ -36,8 +38,14 @@ class EstimateLog:
                 health.stiffness_observable,
             )
         )
-        self._velocity.append(np.asarray(estimate.velocity).tolist())
-        self._velocity_covariance.append(np.asarray(estimate.velocity_covariance).tolist())
+        velocity = estimate.velocity
+        covariance = estimate.velocity_covariance
+        if type(velocity) is not _ndarray:  # the estimator's are arrays; spare the asarray
+            velocity = np.asarray(velocity)
+        if type(covariance) is not _ndarray:
+            covariance = np.asarray(covariance)
+        self._velocity.append(velocity.tolist())
+        self._velocity_covariance.append(covariance.tolist())
         stiffness = estimate.cornering_stiffness
         if self._tyres is None:
             self._tyres = tuple(stiffness)

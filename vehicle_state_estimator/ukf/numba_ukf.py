@@ -1,7 +1,8 @@
 """The fast backend: one predict + update of the UKF as a single numba kernel.
 
 Same maths as ``numpy_ukf`` (see there for the equations). The kernel dispatches
-on the model id to the models' numba ``process_point`` / ``measure_point``.
+on the model id to the models' numba ``process_points`` (all sigma points at once)
+and ``measure_point``.
 
 Caching caveat: numba's on-disk cache (cache=True) is keyed on THIS file's
 timestamp only; after editing a model's numba functions, delete the
@@ -34,6 +35,16 @@ def _process(
         bicycle.process_point(x, u, p, dt, out)
     else:
         four_wheel.process_point(x, u, p, dt, out)
+
+
+@numba.njit(cache=True)
+def _process_all(
+    model_id: int, X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
+) -> None:
+    if model_id == 0:
+        bicycle.process_points(X, u, p, dt, out)
+    else:
+        four_wheel.process_points(X, u, p, dt, out)
 
 
 @numba.njit(cache=True)
@@ -267,24 +278,36 @@ def ukf_core_ws(
             d = gamma * L[j, k]
             X[1 + k, j] += d
             X[1 + n + k, j] -= d
-    for i in range(ns):
-        _process(model_id, X[i], u, p, dt, Xf[i])
+    # The wraps are behind loop-invariant flags: a per-entry test alone lets LLVM
+    # if-convert the loop and evaluate the fmod of every entry (models without angles).
+    wrap_x = False
+    for j in range(n):
+        if angle_x[j] != 0.0:
+            wrap_x = True
+    wrap_z = False
+    for c in range(m):
+        if angle_z[int(idx[c])] != 0.0:
+            wrap_z = True
+    _process_all(model_id, X, u, p, dt, Xf)
     for j in range(n):
         xp[j] = 0.0
     for i in range(ns):
         for j in range(n):
             xp[j] += wm[i] * Xf[i, j]
-    for j in range(n):
-        if angle_x[j] != 0.0:
-            xp[j] = wrap_angle_scalar(xp[j])
+    if wrap_x:
+        for j in range(n):
+            if angle_x[j] != 0.0:
+                xp[j] = wrap_angle_scalar(xp[j])
     for a in range(n):
         for b in range(n):
             Pp[a, b] = Q[a, b] * q_scale
     for i in range(ns):
         for j in range(n):
             dx[j] = Xf[i, j] - xp[j]
-            if angle_x[j] != 0.0:
-                dx[j] = wrap_angle_scalar(dx[j])
+        if wrap_x:
+            for j in range(n):
+                if angle_x[j] != 0.0:
+                    dx[j] = wrap_angle_scalar(dx[j])
         w = wc[i]
         for a in range(n):
             wa = w * dx[a]
@@ -327,19 +350,25 @@ def ukf_core_ws(
         for i in range(ns):
             for c in range(m):
                 dz[c] = Z[i, c] - zp[c]
-                if angle_z[int(idx[c])] != 0.0:
-                    dz[c] = wrap_angle_scalar(dz[c])
+            if wrap_z:
+                for c in range(m):
+                    if angle_z[int(idx[c])] != 0.0:
+                        dz[c] = wrap_angle_scalar(dz[c])
             for j in range(n):
                 dx[j] = X[i, j] - xp[j]
-                if angle_x[j] != 0.0:
-                    dx[j] = wrap_angle_scalar(dx[j])
+            if wrap_x:
+                for j in range(n):
+                    if angle_x[j] != 0.0:
+                        dx[j] = wrap_angle_scalar(dx[j])
             w = wc[i]
             for a in range(m):
                 wa = w * dz[a]
                 for b in range(m):
                     S[a, b] += wa * dz[b]
-                for j in range(n):
-                    Pxz[j, a] += w * dx[j] * dz[a]
+            for j in range(n):
+                wx = w * dx[j]
+                for a in range(m):
+                    Pxz[j, a] += wx * dz[a]
         if not cholesky_into(S, Ls):
             return 2, np.nan, 0, Pp
         # K = Pxz S^-1: solve Ls Ls^T K^T = Pxz^T row by row of Pxz
@@ -356,7 +385,7 @@ def ukf_core_ws(
                 K[j, a] = t / Ls[a, a]
         for c in range(m):
             y[c] = z[int(idx[c])] - zp[c]
-            if angle_z[int(idx[c])] != 0.0:
+            if wrap_z and angle_z[int(idx[c])] != 0.0:
                 y[c] = wrap_angle_scalar(y[c])
         # nis = |Ls^-1 y|^2
         nis = 0.0
@@ -395,7 +424,7 @@ def ukf_core_ws(
             for b in range(n):
                 Pn[a, b] = Pp[a, b]
     for j in range(n):
-        if angle_x[j] != 0.0:
+        if wrap_x and angle_x[j] != 0.0:
             xn[j] = wrap_angle_scalar(xn[j])
         if xn[j] < lo[j]:
             xn[j] = lo[j]
