@@ -19,6 +19,7 @@ import argparse
 import gc
 import json
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -186,10 +187,31 @@ def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
     return result
 
 
+def bench_node(steps: int) -> dict[str, dict]:
+    """The live node at 1 kHz on seven topics, EventsExecutor vs the default executor.
+
+    Separate processes for node, publisher and recorder (``benchmark_node``); ``steps``
+    is not used: each executor runs for 5 s of 1 kHz input.
+    """
+    from vehicle_state_estimator.benchmark_node import compare
+
+    results = compare(rate_hz=1000.0, duration_s=5.0)
+    keys = (
+        "sent",
+        "received",
+        "dropped",
+        "latency_ms",
+        "node_cpu_share",
+        "filter_step_time_us_p50",
+    )
+    return {name: {key: r[key] for key in keys} for name, r in results.items()}
+
+
 SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
     ("ukf_step", bench_backends),
     ("estimator_step", bench_estimator),
     ("replay", bench_replay),
+    ("node", bench_node),
 ]
 """Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
 
@@ -228,14 +250,25 @@ def _print(results: dict[str, dict]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Console entry: ``vse-benchmark [--steps N] [--json PATH]``."""
+    """Console entry: ``vse-benchmark [--steps N] [--json PATH] [--sections a,b]``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000, help="steps per measurement (default 5000)")
     ap.add_argument("--json", type=str, default=None, help="also write the numbers to this file")
+    names = [name for name, _ in SECTIONS]
+    ap.add_argument(
+        "--sections",
+        default=",".join(names),
+        help=f"comma-separated subset of {','.join(names)} (default: all)",
+    )
     args = ap.parse_args(argv)
-    results = run(max(10, args.steps))
+    wanted = args.sections.split(",")
+    unknown = sorted(set(wanted) - set(names))
+    if unknown:
+        ap.error(f"unknown section(s): {', '.join(unknown)}")
+    results = run(max(10, args.steps), [(n, fn) for n, fn in SECTIONS if n in wanted])
     _print(results)
     if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(
                 results,
