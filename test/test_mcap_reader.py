@@ -123,3 +123,41 @@ def test_corrupt_chunk_raises_bag_error_naming_it(tmp_path):
     path.write_bytes(bytes(data))
     with pytest.raises(bag_source.BagError, match="corrupt.mcap"):
         list(bag_source.iter_messages(path, {"/a": "geometry_msgs/msg/WrenchStamped"}))
+
+
+def test_read_contents_fast_path_equals_the_generic_path(tmp_path):
+    """.mcap (bulk reader, truth as arrays) and the same bag as sqlite3 (rosbags) agree."""
+    import numpy as np
+
+    from vehicle_state_estimator.bag_writer import BagWriter
+    from vehicle_state_estimator.replay.run import INPUT_TYPES
+    from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
+
+    source = next(p for p in BAGS if p.name == "dlc_80kmh.mcap")
+    copy = tmp_path / "copy"
+    with Reader(source) as reader, BagWriter(copy, "sqlite3") as writer:
+        for connection, log_time, raw in reader.messages():
+            writer.write_serialized(connection.topic, connection.msgtype, log_time, raw)
+    required = {
+        "/imu/data": INPUT_TYPES["imu"],
+        "/vehicle/twist": INPUT_TYPES["twist"],
+        "/steering/joint_states": INPUT_TYPES["steering"],
+        **{
+            f"/wheel_forces/{wheel}": INPUT_TYPES["wheel_front_left"]
+            for wheel in ("front_left", "front_right", "rear_left", "rear_right")
+        },
+    }
+    fast = bag_source.read_contents(source, required, TRUTH_TOPICS)
+    slow = bag_source.read_contents(copy, required, TRUTH_TOPICS)
+    assert (fast.first_log_ns, fast.last_log_ns) == (slow.first_log_ns, slow.last_log_ns)
+    assert list(fast.log_times) == list(slow.log_times)
+    for topic, times in slow.log_times.items():
+        assert np.array_equal(fast.log_times[topic], times), topic
+    assert set(fast.values) == set(slow.values) == set(TRUTH_TOPICS)
+    for topic, values in slow.values.items():
+        assert np.array_equal(fast.values[topic], values, equal_nan=True), topic
+    assert [t for t, _ in fast.messages] == [t for t, _ in slow.messages]
+    assert len(fast.messages) == 7 * 7000
+    for (topic, a), (_, b) in zip(fast.messages[::997], slow.messages[::997], strict=True):
+        for path_ in FIELDS[required[topic]]:
+            assert same_value(get_path(a, path_), get_path(b, path_)), (topic, path_)

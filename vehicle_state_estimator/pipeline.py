@@ -202,7 +202,7 @@ class EstimationPipeline:
             self._reject(name, "malformed", f"{type(error).__name__}: {error}")
             return []
         stats.accepted += 1
-        stamp = sample.stamp
+        stamp = sample.stamp_ns * 1e-9  # ``sample.stamp`` without the property call
         stats.last_stamp = stamp
         if stats.first_stamp != stats.first_stamp:  # NaN: the first accepted sample
             stats.first_stamp = stamp

@@ -84,6 +84,9 @@ class AssembledStep:
     restarted: bool
 
 
+_STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
+"""Inputs in the order a step reads them (and lists them as stale)."""
+
 BUFFER_SAMPLES = 20_000
 """Samples kept per input while they wait for their steps: an input may run ahead of the
 trigger by this many samples (20 s at 1 kHz, e.g. a player at maximum speed with a
@@ -266,29 +269,27 @@ class StepAssembler:
 
         stale: list[str] = []
         expected = self._expected_set
-        latest = self._latest_at
-        imu = latest(IMU, stamp)
-        if imu is None and IMU in expected:
-            stale.append(IMU)
-        twist = latest(TWIST, stamp)
-        if twist is None and TWIST in expected:
-            stale.append(TWIST)
-        steering = latest(STEERING, stamp)
-        if steering is None and STEERING in expected:
-            stale.append(STEERING)
-        velocity = latest(VELOCITY_SENSOR, stamp)
-        if velocity is None and VELOCITY_SENSOR in expected:
-            stale.append(VELOCITY_SENSOR)
+        buffers = self._buffers
+        oldest = stamp - self._ns.sensor_timeout
+        picked: list[Sample | None] = []
+        # ``_latest_at`` of each input, inlined (eight calls per step).
+        for name in _STEP_ORDER:
+            buffer = buffers[name]
+            while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
+                buffer.popleft()
+            sample = buffer[0] if buffer else None
+            if sample is not None and not (oldest <= sample.stamp_ns <= stamp):
+                sample = None
+            if sample is None and name in expected:
+                stale.append(name)
+            picked.append(sample)
+        imu, twist, steering, velocity = picked[:4]
         nan = math.nan
         fx = [nan, nan, nan, nan]
         fy = [nan, nan, nan, nan]
         fz = [nan, nan, nan, nan]
-        for i, name in enumerate(WHEEL_INPUTS):
-            wheel = latest(name, stamp)
-            if wheel is None:
-                if name in expected:
-                    stale.append(name)
-            elif isinstance(wheel, WheelForceSample):
+        for i, wheel in enumerate(picked[4:]):
+            if isinstance(wheel, WheelForceSample):
                 fx[i] = wheel.fx
                 fy[i] = wheel.fy
                 fz[i] = wheel.fz

@@ -10,15 +10,16 @@ file and, where it applies, the topic.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from collections.abc import Collection, Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.rosbag2 import Reader
 
-from vehicle_state_estimator.replay.cdr_fields import decode
-from vehicle_state_estimator.replay.mcap_reader import read_mcap
+from vehicle_state_estimator.replay.cdr_fields import decode, message_values
+from vehicle_state_estimator.replay.mcap_reader import read_mcap, read_mcap_split
 
 
 class BagError(RuntimeError):
@@ -81,6 +82,102 @@ def read_messages(
         yield BagMessage(topic, log_time, message)
 
 
+@dataclass
+class BagContents:
+    """What a replay reads from a bag, with some topics as arrays (``read_contents``).
+
+    Attributes:
+        messages: (topic, decoded message) of the message topics, in log-time order.
+        log_times: every topic read (in order of its first message) -> its log times
+            in order, int64 ns.
+        values: each value topic -> (n, fields) float64 array of its
+            ``cdr_fields.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
+        first_log_ns: log time of the first message read, ns (None: nothing read).
+        last_log_ns: log time of the last message read, ns (None: nothing read).
+    """
+
+    messages: list[tuple[str, Any]] = field(default_factory=list)
+    log_times: dict[str, np.ndarray] = field(default_factory=dict)
+    values: dict[str, np.ndarray] = field(default_factory=dict)
+    first_log_ns: int | None = None
+    last_log_ns: int | None = None
+
+
+def read_contents(
+    path: Path,
+    required: Mapping[str, str],
+    optional: Mapping[str, str] | None = None,
+) -> BagContents:
+    """The messages of ``iter_messages``, the ``optional`` topics as arrays of values.
+
+    Each ``optional`` topic (a ``cdr_fields.VALUE_FIELDS`` type, not in ``required``)
+    is returned in ``values`` instead of ``messages``; the values and log times are
+    those ``iter_messages`` yields, bit for bit.
+
+    Raises:
+        BagError: as ``iter_messages``.
+    """
+    as_values = {topic for topic in (optional or {}) if topic not in required}
+    fast = _checked_read(path, required, optional, as_values)
+    if fast is not None:
+        messages, log_times, values, first, last = fast
+        return BagContents(messages, log_times, values, first, last)
+    contents = BagContents()
+    times: dict[str, list[int]] = {}
+    rows: dict[str, list[tuple[float, ...]]] = {}
+    types = {**(optional or {}), **required}
+    messages = contents.messages
+    for topic, log_time, message in iter_messages(path, required, optional):
+        if contents.first_log_ns is None:
+            contents.first_log_ns = log_time
+        contents.last_log_ns = log_time
+        times.setdefault(topic, []).append(log_time)
+        if topic in as_values:
+            rows.setdefault(topic, []).append(message_values(message, types[topic]))
+        else:
+            messages.append((topic, message))
+    contents.log_times = {t: np.asarray(v, dtype=np.int64) for t, v in times.items()}
+    contents.values = {t: np.asarray(v, dtype=np.float64) for t, v in rows.items()}
+    return contents
+
+
+def _checked_read(
+    path: Path,
+    required: Mapping[str, str],
+    optional: Mapping[str, str] | None,
+    as_values: Collection[str],
+) -> Any:
+    """``read_mcap_split`` of an .mcap after the checks of ``iter_messages`` (None: fall back)."""
+    if path.suffix != ".mcap":
+        return None
+    reader = open_reader(path)
+    try:
+        wanted = _wanted(path, reader, required, optional)
+        try:
+            return read_mcap_split(reader, path, wanted, as_values)
+        except Exception as error:
+            raise BagError(f"{path}: corrupt data while reading ({error})") from error
+    finally:
+        reader.close()
+
+
+def _wanted(
+    path: Path, reader: Reader, required: Mapping[str, str], optional: Mapping[str, str] | None
+) -> dict[str, str]:
+    """Topic -> type to read: all ``required`` (checked) and the ``optional`` present."""
+    available = {c.topic: c.msgtype for c in reader.connections}
+    for topic, msgtype in required.items():
+        if topic not in available:
+            raise BagError(f"{path}: topic {topic} ({msgtype}) is not in the bag")
+        if available[topic] != msgtype:
+            raise BagError(f"{path}: topic {topic} has type {available[topic]}, expected {msgtype}")
+    wanted = dict(required)
+    for topic, msgtype in (optional or {}).items():
+        if available.get(topic) == msgtype:
+            wanted[topic] = msgtype
+    return wanted
+
+
 def iter_messages(
     path: Path,
     required: Mapping[str, str],
@@ -89,18 +186,7 @@ def iter_messages(
     """``read_messages`` as plain (topic, log time ns, decoded message) tuples (the replay loop)."""
     reader = open_reader(path)
     try:
-        available = {c.topic: c.msgtype for c in reader.connections}
-        for topic, msgtype in required.items():
-            if topic not in available:
-                raise BagError(f"{path}: topic {topic} ({msgtype}) is not in the bag")
-            if available[topic] != msgtype:
-                raise BagError(
-                    f"{path}: topic {topic} has type {available[topic]}, expected {msgtype}"
-                )
-        wanted = dict(required)
-        for topic, msgtype in (optional or {}).items():
-            if available.get(topic) == msgtype:
-                wanted[topic] = msgtype
+        wanted = _wanted(path, reader, required, optional)
         connections = [c for c in reader.connections if c.topic in wanted]
         try:
             fast = read_mcap(reader, path, wanted) if path.suffix == ".mcap" else None

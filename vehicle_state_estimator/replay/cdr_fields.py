@@ -402,22 +402,10 @@ def decode_many(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtyp
         start = int(starts[i])
         return decode(buf[start : start + int(lengths[i])].tobytes(), msgtype)
 
-    first = buf[int(starts[0]) : int(starts[0]) + int(lengths[0])].tobytes()
-    layout = _layout(first, msgtype) if msgtype in DECODERS else None
-    if layout is None:
+    template = _template(buf, starts, lengths, msgtype)
+    if template is None:
         return [one(i) for i in range(count)]
-    end, offsets, extra = layout
-    needed = max(offsets, default=end - 8) + 8
-    ok = lengths >= needed
-    fast = np.flatnonzero(ok)
-    s = starts[fast]
-    head = buf[s[:, None] + np.arange(4)]
-    ok_fast = (head == np.frombuffer(first[:4], dtype=np.uint8)).all(axis=1)
-    if end > 12:
-        region = buf[s[:, None] + np.arange(12, end)]
-        ok_fast &= (region == np.frombuffer(first[12:end], dtype=np.uint8)).all(axis=1)
-    ok[fast[~ok_fast]] = False
-    fast = fast[ok_fast]
+    fast, ok, offsets, extra = template
     s = starts[fast]
     values = _gather(buf, s, offsets, _F8).tolist()
     if msgtype == "std_msgs/msg/Float64":
@@ -434,4 +422,84 @@ def decode_many(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtyp
         out[i] = message
     for i in np.flatnonzero(~ok).tolist():
         out[i] = one(i)
+    return out
+
+
+def _template(
+    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str
+) -> tuple[np.ndarray, np.ndarray, list[int], Any] | None:
+    """(indices matching the first message's layout, their mask, double offsets, extra).
+
+    None when the type has no fast layout (every message is then decoded alone).
+    """
+    first = buf[int(starts[0]) : int(starts[0]) + int(lengths[0])].tobytes()
+    layout = _layout(first, msgtype) if msgtype in DECODERS else None
+    if layout is None:
+        return None
+    end, offsets, extra = layout
+    needed = max(offsets, default=end - 8) + 8
+    ok = lengths >= needed
+    fast = np.flatnonzero(ok)
+    s = starts[fast]
+    head = buf[s[:, None] + np.arange(4)]
+    ok_fast = (head == np.frombuffer(first[:4], dtype=np.uint8)).all(axis=1)
+    if end > 12:
+        region = buf[s[:, None] + np.arange(12, end)]
+        ok_fast &= (region == np.frombuffer(first[12:end], dtype=np.uint8)).all(axis=1)
+    ok[fast[~ok_fast]] = False
+    return fast[ok_fast], ok, offsets, extra
+
+
+VALUE_FIELDS: dict[str, tuple[str, ...]] = {
+    "std_msgs/msg/Float64": ("data",),
+    "geometry_msgs/msg/TwistStamped": (
+        "twist.linear.x",
+        "twist.linear.y",
+        "twist.linear.z",
+        "twist.angular.x",
+        "twist.angular.y",
+        "twist.angular.z",
+    ),
+}
+"""Types ``decode_values`` reads, and the attribute path of each column it returns."""
+
+
+def message_values(message: Any, msgtype: str) -> tuple[float, ...]:
+    """The ``VALUE_FIELDS`` of one decoded message, as floats (one row of ``decode_values``)."""
+    row = []
+    for path in VALUE_FIELDS[msgtype]:
+        value = message
+        for part in path.split("."):
+            value = getattr(value, part)
+        row.append(float(value))
+    return tuple(row)
+
+
+def decode_values(
+    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str
+) -> np.ndarray:
+    """The ``VALUE_FIELDS`` of many messages of one type as an (n, fields) float64 array.
+
+    Same numbers bit for bit as ``message_values(decode(raw, msgtype), msgtype)`` per
+    message, without building message objects (ground-truth topics of a replay).
+
+    Raises:
+        KeyError: ``msgtype`` is not in ``VALUE_FIELDS``.
+    """
+    width = len(VALUE_FIELDS[msgtype])
+    count = len(starts)
+    out = np.empty((count, width), dtype=np.float64)
+    if count == 0:
+        return out
+    template = _template(buf, starts, lengths, msgtype)
+    if template is None:
+        fast, ok = np.zeros(0, dtype=np.int64), np.zeros(count, dtype=bool)
+    else:
+        fast, ok, offsets, _ = template
+        # The layouts list the doubles in VALUE_FIELDS order (Float64: data; Twist: 6).
+        out[fast] = _gather(buf, starts[fast], offsets, _F8)
+    for i in np.flatnonzero(~ok).tolist():
+        start = int(starts[i])
+        raw = buf[start : start + int(lengths[i])].tobytes()
+        out[i] = message_values(decode(raw, msgtype), msgtype)
     return out

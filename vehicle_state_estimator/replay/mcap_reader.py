@@ -21,7 +21,7 @@ returns None for them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ import numba
 import numpy as np
 from rosbags.rosbag2.storage_mcap import McapReader, decompress
 
-from vehicle_state_estimator.replay.cdr_fields import decode_many
+from vehicle_state_estimator.replay.cdr_fields import decode_many, decode_values
 
 _OP_MESSAGE = 0x05
 _MESSAGE_HEADER = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
@@ -193,6 +193,76 @@ def read_mcap(
         messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
         topics[where] = connection.topic
     return list(zip(topics.tolist(), log_time.tolist(), messages.tolist(), strict=True))
+
+
+def read_mcap_split(
+    reader: Any, path: Path, wanted: Mapping[str, str], as_values: Collection[str]
+) -> (
+    tuple[
+        list[tuple[str, Any]], dict[str, np.ndarray], dict[str, np.ndarray], int | None, int | None
+    ]
+    | None
+):
+    """``read_mcap`` with the ``as_values`` topics as arrays instead of message objects.
+
+    Args:
+        reader: an opened ``rosbags.rosbag2.Reader``.
+        path: its file.
+        wanted: topic -> message type to read.
+        as_values: topics (of a ``cdr_fields.VALUE_FIELDS`` type) returned as values.
+
+    Returns:
+        (messages, log_times, values, first log time ns, last log time ns), or None as
+        for ``read_mcap``: ``messages`` are (topic, decoded message) of the other topics
+        in rosbags' order; ``log_times`` maps every topic read, in order of its first
+        message, to its log times (int64 ns, in order); ``values`` maps each
+        ``as_values`` topic to its (n, fields) float64 ``decode_values`` array.
+    """
+    scanned = _scan(reader, path, wanted)
+    if scanned is None:
+        return None
+    buf, connections, channel, log_time, start, length = scanned
+    count = len(channel)
+    log_ns = log_time.astype(np.int64)  # < 2**63: same values, signed arithmetic
+    topic_ids: dict[str, list[int]] = {}
+    for connection in connections:
+        topic_ids.setdefault(connection.topic, []).append(connection.id)
+    where_of = {t: np.flatnonzero(np.isin(channel, ids)) for t, ids in topic_ids.items()}
+    log_times = {
+        t: log_ns[where]
+        for t, where in sorted(
+            where_of.items(), key=lambda item: item[1][0] if item[1].size else count
+        )
+    }
+    values: dict[str, np.ndarray] = {}
+    value_topics = {t for t in where_of if t in as_values}
+    for topic in value_topics:
+        where = where_of[topic]
+        parts = []
+        for connection in connections:
+            if connection.topic == topic:
+                mask = channel[where] == connection.id
+                part = decode_values(
+                    buf, start[where[mask]], length[where[mask]], connection.msgtype
+                )
+                parts.append((mask, part))
+        rows = np.empty((len(where), parts[0][1].shape[1]), dtype=np.float64)
+        for mask, part in parts:
+            rows[mask] = part
+        values[topic] = rows
+    keep = np.flatnonzero(~np.isin(channel, [i for t in value_topics for i in topic_ids[t]]))
+    messages = np.empty(count, dtype=object)
+    topics = np.empty(count, dtype=object)
+    for connection in connections:
+        if connection.topic in value_topics:
+            continue
+        where = np.flatnonzero(channel == connection.id)
+        messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
+        topics[where] = connection.topic
+    ordered = list(zip(topics[keep].tolist(), messages[keep].tolist(), strict=True))
+    first = int(log_ns[0]) if count else None
+    last = int(log_ns[-1]) if count else None
+    return ordered, log_times, values, first, last
 
 
 def read_mcap_raw(

@@ -18,7 +18,7 @@ import numpy as np
 
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
-from vehicle_state_estimator.replay.bag_source import iter_messages, message_count
+from vehicle_state_estimator.replay.bag_source import message_count, read_contents
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.metrics import accuracy
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
@@ -105,37 +105,43 @@ def _replay(
     pipeline = EstimationPipeline(config)
     topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
     required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
+    contents = read_contents(bag, required, TRUTH_TOPICS)
     truth = TruthCollector()
+    for topic, log_times in contents.log_times.items():  # order of first message, as add()
+        if topic in contents.values:
+            truth.add_arrays(topic, log_times, contents.values[topic])
+    if progress is not None:
+        progress(sum(len(values) for values in contents.values.values()))
     log = EstimateLog()
-    steer_time: list[float] = []
-    steer: list[Any] = []  # position[:4] of each steering message, to an array at the end
-    first_ns = last_ns = None
-    pending = 0
     ingest = pipeline.ingest
     append = log.append
-    for topic, log_ns, message in iter_messages(bag, required, TRUTH_TOPICS):
-        if first_ns is None:
-            first_ns = log_ns
-        last_ns = log_ns
-        name = topic_to_input.get(topic)
-        if name is None:
-            truth.add(topic, log_ns, message)
-        else:
+    inputs = [(topic_to_input[topic], message) for topic, message in contents.messages]
+    if progress is None:
+        for name, message in inputs:
             estimates = ingest(name, message)
             if estimates:
                 for estimate in estimates:
                     append(estimate)
-            if name == STEERING:
-                steer_time.append(log_ns * 1e-9)
-                steer.append(message.position[:4])
-        pending += 1
-        if progress is not None and pending >= 5000:
+    else:
+        pending = 0
+        for name, message in inputs:
+            estimates = ingest(name, message)
+            if estimates:
+                for estimate in estimates:
+                    append(estimate)
+            pending += 1
+            if pending >= 5000:
+                progress(pending)
+                pending = 0
+        if pending:
             progress(pending)
-            pending = 0
     for estimate in pipeline.flush():
-        log.append(estimate)
-    if progress is not None and pending:
-        progress(pending)
+        append(estimate)
+    steer_topic = config.topics[STEERING]
+    # position[:4] of each steering message (accepted or not), in log order
+    steer = [message.position[:4] for topic, message in contents.messages if topic == steer_topic]
+    steer_ns = contents.log_times.get(steer_topic, np.zeros(0, dtype=np.int64))
+    first_ns, last_ns = contents.first_log_ns, contents.last_log_ns
     wall = time.perf_counter() - started
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
     return ReplayResult(
@@ -146,7 +152,7 @@ def _replay(
         state_names=pipeline.estimator.state_names,
         wall_s=wall,
         duration_s=((last_ns or 0) - (first_ns or 0)) * 1e-9,
-        steer_time=np.asarray(steer_time),
+        steer_time=steer_ns * 1e-9,
         steer=np.asarray(steer, dtype=float).reshape(-1, 4) if steer else np.zeros((0, 4)),
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,

@@ -30,10 +30,10 @@ TRUTH_TOPICS: dict[str, str] = {
 
 @dataclass
 class TruthSeries:
-    """Time series of one truth quantity: log times (s) and values."""
+    """Time series of one truth quantity: log times (s) and values (lists or arrays)."""
 
-    time: list[float] = field(default_factory=list)
-    value: list[float] = field(default_factory=list)
+    time: list[float] | FloatArray = field(default_factory=list)
+    value: list[float] | FloatArray = field(default_factory=list)
 
     def arrays(self) -> tuple[FloatArray, FloatArray]:
         """(time s, value) as arrays."""
@@ -59,6 +59,27 @@ class TruthCollector:
                 self._append(f"{topic}/{suffix}", t, value)
         else:
             self._append(topic, t, message.data)  # type: ignore[attr-defined]
+
+    def add_arrays(self, topic: str, log_time_ns: np.ndarray, values: np.ndarray) -> None:
+        """Record all messages of one truth topic at once (replaces what ``add`` collected).
+
+        Args:
+            topic: a ``TRUTH_TOPICS`` topic.
+            log_time_ns: log times, int64 ns.
+            values: (n, fields) ``cdr_fields.decode_values`` rows (Float64: data; the
+                twist: linear x, y, z, angular x, y, z).
+        """
+        if len(log_time_ns) == 0:
+            return
+        t = np.asarray(log_time_ns, dtype=np.int64) * 1e-9  # as add: float(ns) * 1e-9
+        values = np.asarray(values, dtype=float)
+        if topic == TWIST_TOPIC:
+            for suffix, column in (("vx", 0), ("vy", 1), ("yaw_rate", 5)):
+                self.series[f"{topic}/{suffix}"] = TruthSeries(
+                    t, np.ascontiguousarray(values[:, column])
+                )
+        else:
+            self.series[topic] = TruthSeries(t, np.ascontiguousarray(values[:, 0]))
 
     def _append(self, key: str, t: float, value: float) -> None:
         entry = self.series.setdefault(key, TruthSeries())
