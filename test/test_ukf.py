@@ -163,3 +163,49 @@ def test_backend_repairs_broken_covariance(backend):
         x, P, np.zeros(8), params, 1e-3, z, np.ones(6, bool), s.process_noise, np.zeros(11, bool)
     )
     assert r.status == health.FAILED
+
+
+@pytest.mark.parametrize("mv", [False, True])
+@pytest.mark.parametrize("scaling", [UkfScaling(), UkfScaling(1.0, 2.0, 0.0)])
+def test_linear_measurement_shortcut_equals_sigma_point_moments(mv, scaling):
+    """Four-wheel h picks states: zp = xp[sel], S = Pp[sel, sel] + R, Pxz = Pp[:, sel].
+
+    The numba kernel uses these instead of sigma points through h; here they are
+    checked against the kernel's own sigma-point moments (round-off only: with the
+    published alpha = 1e-3 the sigma-point sums lose ~6 digits).
+    """
+    from vehicle_state_estimator.models import bicycle, four_wheel
+    from vehicle_state_estimator.ukf import numba_ukf
+
+    st = dataclasses.replace(default_settings("four_wheel", measure_velocity=mv), ukf=scaling)
+    pb = UkfProblem.from_settings(st)
+    n, m = pb.n, pb.m
+    sel = np.empty(m)
+    assert four_wheel.measurement_states(mv, sel)
+    assert not bicycle.measurement_states(mv, np.empty(m))
+    np.testing.assert_array_equal(
+        four_wheel.measure(np.arange(n, dtype=float), np.zeros(8), np.zeros(8), mv), sel
+    )
+    rng = np.random.default_rng(7)
+    sd = np.array([20.0, 0.5, 0.2, *(3e2,) * 4, *(5e3,) * 4])
+    a = rng.normal(size=(n, n))
+    Pp = (a @ a.T + n * np.eye(n)) * np.outer(sd, sd) / n
+    xp = np.array([25.0, 0.3, 0.1, 800.0, -700.0, 1200.0, -900.0, 6e4, 6e4, 9e4, 9e4])
+    L = np.linalg.cholesky(Pp)
+    p = np.array(pb.params_template, dtype=float)
+    p[7] = xp[0]
+    ns = 2 * n + 1
+    S = np.array(pb.R, dtype=float)
+    Pxz = np.empty((n, m))
+    zp = np.empty(m)
+    numba_ukf._sigma_update_moments(  # noqa: SLF001 - the kernel's sigma-point branch
+        pb.model_id, xp, L, np.zeros(8), p, pb.weights.gamma, pb.weights.wm, pb.weights.wc,
+        np.arange(m, dtype=float), m, np.zeros(n), np.zeros(m), False, False, mv,
+        np.empty((ns, n)), np.empty(m), np.empty((ns, m)), zp, np.empty(n), np.empty(m), S, Pxz,
+    )  # fmt: skip
+    isel = sel.astype(int)
+    rtol = 1e-5 if scaling.alpha < 0.01 else 1e-12
+    scale = np.sqrt(np.outer(np.diag(Pp), np.diag(Pp)))
+    assert np.max(np.abs(zp - xp[isel]) / sd[isel]) < rtol
+    assert np.max(np.abs(S - (Pp[np.ix_(isel, isel)] + pb.R)) / scale[np.ix_(isel, isel)]) < rtol
+    assert np.max(np.abs(Pxz - Pp[:, isel]) / scale[:, isel]) < rtol

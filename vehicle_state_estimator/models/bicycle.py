@@ -134,6 +134,12 @@ def measure_point(
     out[k + 2] = x[3] * (u[1] - beta + lr * r / vx)
 
 
+@numba.njit(cache=True, fastmath=False)
+def measurement_states(measure_velocity: bool, out: FloatArray) -> bool:
+    """False: h is not a selection of states (Fy = C alpha is bilinear); ``out`` untouched."""
+    return False
+
+
 # --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
 # mirrors the estimator's numpy/Python code operation by operation (same rounding).
 @numba.njit(cache=True, fastmath=False)

@@ -204,6 +204,23 @@ def measure_point(
         out[k + 1 + i] = x[3 + i]
 
 
+@numba.njit(cache=True, fastmath=False)
+def measurement_states(measure_velocity: bool, out: FloatArray) -> bool:
+    """State index (as float) of each row of ``measure``, into ``out``; returns True.
+
+    h(x) = x[out]: the measurement picks state entries, so it is linear in the state
+    (the UKF update may then use the prior covariance directly, see ``numba_ukf``).
+    """
+    out[0] = 0.0
+    k = 1
+    if measure_velocity:
+        out[1] = 1.0
+        k = 2
+    for i in range(5):
+        out[k + i] = 2.0 + i
+    return True
+
+
 # --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
 # mirrors the estimator's numpy/Python code operation by operation (same rounding).
 @numba.njit(cache=True, fastmath=False)

@@ -4,6 +4,28 @@ Same maths as ``numpy_ukf`` (see there for the equations). The kernel dispatches
 on the model id to the models' numba ``process_points`` (all sigma points at once)
 and ``measure_point``.
 
+Algebraic shortcuts (each equal to the textbook UKF in exact arithmetic; only the
+round-off differs. The alpha = 1e-3 weights already cost the sigma-point sums ~6
+digits and the filter carries round-off forward, so over a bag the results agree
+with the plain sigma-point form to ~1e-8 of each quantity's range, not bit for bit
+— as any reordering of a sum does; test_filterpy_agreement bounds the difference):
+
+- Predicted covariance: Pp = Q + sum_i wc_i dx_i dx_i^T is symmetric; only its
+  lower triangle is accumulated and then mirrored.
+- Linear measurement (``measurement_states`` of the model returns True, here the
+  four-wheel model whose h(x) = x[sel] picks state entries; no angle wraps): the
+  update sigma points are X_0 = xp, X_k = xp +- gamma L_k (L L^T = Pp), so with
+  sum wm_i = 1, wc_i = wm_i = 1 / (2 gamma^2) for i > 0 and dz_i = dx_i[sel]:
+  zp = xp[sel], sum_i wc_i dx_i dx_i^T = sum_k 2 gamma^2 L_k L_k^T / (2 gamma^2)
+  = Pp, hence
+  S = Pp[sel, sel] + R and Pxz = Pp[:, sel] exactly; the sigma points through h
+  are skipped. The bicycle h (Fy = C alpha, bilinear in the state) keeps them.
+- Posterior covariance with the optimal gain K = Pxz S^-1, S = Ls Ls^T:
+  P - K S K^T = P - Pxz S^-1 Pxz^T = P - W^T W with W = Ls^-1 Pxz^T (the forward
+  substitution of the gain solve), symmetric by construction (lower triangle,
+  mirrored). With frozen gain rows the general form
+  P - K Pxz^T - Pxz K^T + K S K^T is kept, K S K^T as (K Ls)(K Ls)^T.
+
 Caching caveat: numba's on-disk cache (cache=True) is keyed on THIS file's
 timestamp only; after editing a model's numba functions, delete the
 ``__pycache__/*.nbi|*.nbc`` files of this package (or touch this file).
@@ -76,6 +98,90 @@ def _sqrt_or_repair(p: FloatArray, fallback: FloatArray, l: FloatArray) -> tuple
     if cholesky_into(p, l):
         return p, 1
     return p, 2
+
+
+@numba.njit(cache=True)
+def _linear_h(model_id: int, mv: bool, sel: FloatArray) -> bool:
+    """True if the model's h picks state entries; then sel[r] = state index of row r."""
+    if model_id == 0:
+        return bicycle.measurement_states(mv, sel)
+    return four_wheel.measurement_states(mv, sel)
+
+
+@numba.njit(cache=True)
+def _sigma_update_moments(
+    model_id: int,
+    xp: FloatArray,
+    L: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    gamma: float,
+    wm: FloatArray,
+    wc: FloatArray,
+    idx: FloatArray,
+    m: int,
+    angle_x: FloatArray,
+    angle_z: FloatArray,
+    wrap_x: bool,
+    wrap_z: bool,
+    mv: bool,
+    X: FloatArray,
+    Zfull: FloatArray,
+    Z: FloatArray,
+    zp: FloatArray,
+    dx: FloatArray,
+    dz: FloatArray,
+    S: FloatArray,
+    Pxz: FloatArray,
+) -> None:
+    """Fresh sigma points of the prior (xp, L L^T) through h: zp, S += Pzz, Pxz (rows idx[:m]).
+
+    S must hold R[idx, idx] on entry.
+    """
+    n = xp.shape[0]
+    ns = 2 * n + 1
+    for i in range(ns):
+        for j in range(n):
+            X[i, j] = xp[j]
+    for c in range(n):
+        for j in range(n):
+            d = gamma * L[j, c]
+            X[1 + c, j] += d
+            X[1 + n + c, j] -= d
+    for i in range(ns):
+        _measure(model_id, X[i], u, p, mv, Zfull)
+        for c in range(m):
+            Z[i, c] = Zfull[int(idx[c])]
+    for c in range(m):
+        zp[c] = 0.0
+    for i in range(ns):
+        for c in range(m):
+            zp[c] += wm[i] * Z[i, c]
+    for j in range(n):
+        for a in range(m):
+            Pxz[j, a] = 0.0
+    for i in range(ns):
+        for c in range(m):
+            dz[c] = Z[i, c] - zp[c]
+        if wrap_z:
+            for c in range(m):
+                if angle_z[int(idx[c])] != 0.0:
+                    dz[c] = wrap_angle_scalar(dz[c])
+        for j in range(n):
+            dx[j] = X[i, j] - xp[j]
+        if wrap_x:
+            for j in range(n):
+                if angle_x[j] != 0.0:
+                    dx[j] = wrap_angle_scalar(dx[j])
+        w = wc[i]
+        for a in range(m):
+            wa = w * dz[a]
+            for b in range(m):
+                S[a, b] += wa * dz[b]
+        for j in range(n):
+            wx = w * dx[j]
+            for a in range(m):
+                Pxz[j, a] += wx * dz[a]
 
 
 @numba.njit(cache=True)
@@ -206,8 +312,8 @@ def ukf_core_ws(
 
     The rows used are ``idx[:m]`` (row numbers as floats, increasing); the flags
     ``angle_x``, ``angle_z``, ``freeze`` are 0.0 / 1.0. ``work`` is scratch of
-    ``work_size(n, len(z))``. Same arithmetic, in the same order, as the original
-    allocating version (bit-identical results).
+    ``work_size(n, len(z))``. Same maths as ``numpy_ukf`` with the shortcuts of the
+    module docstring (equal to round-off).
 
     Returns:
         (status, nis, rows used, covariance of the failing stage); status 0 ok,
@@ -226,10 +332,7 @@ def ukf_core_ws(
     o += nn
     T1 = work[o : o + nn].reshape((n, n))
     o += nn
-    T2 = work[o : o + nn].reshape((n, n))
-    o += nn
-    T3 = work[o : o + nn].reshape((n, n))
-    o += nn
+    o += 2 * nn  # spare (work_size kept)
     X = work[o : o + ns * n].reshape((ns, n))
     o += ns * n
     Xf = work[o : o + ns * n].reshape((ns, n))
@@ -298,9 +401,11 @@ def ukf_core_ws(
         for j in range(n):
             if angle_x[j] != 0.0:
                 xp[j] = wrap_angle_scalar(xp[j])
+    # Pp = Q + sum wc_i dx_i dx_i^T is symmetric: accumulate the lower triangle only
+    # and mirror it (the symmetrisation of _sqrt_or_repair is then exact).
     for a in range(n):
-        for b in range(n):
-            Pp[a, b] = Q[a, b] * q_scale
+        for b in range(a + 1):
+            Pp[a, b] = 0.5 * (Q[a, b] + Q[b, a]) * q_scale
     for i in range(ns):
         for j in range(n):
             dx[j] = Xf[i, j] - xp[j]
@@ -311,8 +416,11 @@ def ukf_core_ws(
         w = wc[i]
         for a in range(n):
             wa = w * dx[a]
-            for b in range(n):
+            for b in range(a + 1):
                 Pp[a, b] += wa * dx[b]
+    for a in range(n):
+        for b in range(a):
+            Pp[b, a] = Pp[a, b]
     Pp, st = _sqrt_or_repair(Pp, fallback, L)
     status = max(status, st)
     if st == 2:
@@ -322,64 +430,40 @@ def ukf_core_ws(
         xn[j] = xp[j]
     nis = np.nan
     if m > 0:
-        for i in range(ns):
-            for j in range(n):
-                X[i, j] = xp[j]
-        for c in range(n):
-            for j in range(n):
-                d = gamma * L[j, c]
-                X[1 + c, j] += d
-                X[1 + n + c, j] -= d
-        for i in range(ns):
-            _measure(model_id, X[i], u, p, measure_velocity, Zfull)
-            for c in range(m):
-                Z[i, c] = Zfull[int(idx[c])]
-        for c in range(m):
-            zp[c] = 0.0
-        for i in range(ns):
-            for c in range(m):
-                zp[c] += wm[i] * Z[i, c]
         for a in range(m):
             ra = int(idx[a])
             for b in range(m):
                 S[a, b] = R[ra, int(idx[b])]
                 Ls[a, b] = 0.0
-        for j in range(n):
+        # Zfull doubles as the row -> state index table of a linear h
+        if not wrap_x and not wrap_z and _linear_h(model_id, measure_velocity, Zfull):
+            # h(x) = x[sel]: the unscented transform of a selection is exact,
+            # zp = xp[sel], S = Pp[sel, sel] + R, Pxz = Pp[:, sel] (module docstring)
             for a in range(m):
-                Pxz[j, a] = 0.0
-        for i in range(ns):
-            for c in range(m):
-                dz[c] = Z[i, c] - zp[c]
-            if wrap_z:
-                for c in range(m):
-                    if angle_z[int(idx[c])] != 0.0:
-                        dz[c] = wrap_angle_scalar(dz[c])
-            for j in range(n):
-                dx[j] = X[i, j] - xp[j]
-            if wrap_x:
-                for j in range(n):
-                    if angle_x[j] != 0.0:
-                        dx[j] = wrap_angle_scalar(dx[j])
-            w = wc[i]
-            for a in range(m):
-                wa = w * dz[a]
+                sa = int(Zfull[int(idx[a])])
+                zp[a] = xp[sa]
                 for b in range(m):
-                    S[a, b] += wa * dz[b]
-            for j in range(n):
-                wx = w * dx[j]
-                for a in range(m):
-                    Pxz[j, a] += wx * dz[a]
+                    S[a, b] += Pp[sa, int(Zfull[int(idx[b])])]
+                for j in range(n):
+                    Pxz[j, a] = Pp[j, sa]
+        else:
+            _sigma_update_moments(
+                model_id, xp, L, u, p, gamma, wm, wc, idx, m, angle_x, angle_z, wrap_x,
+                wrap_z, measure_velocity, X, Zfull, Z, zp, dx, dz, S, Pxz,
+            )  # fmt: skip
         if not cholesky_into(S, Ls):
             return 2, np.nan, 0, Pp
-        # K = Pxz S^-1: solve Ls Ls^T K^T = Pxz^T row by row of Pxz
+        # K = Pxz S^-1 = W^T Ls^-1 with W^T = Pxz Ls^-T: per row j of Pxz a forward
+        # substitution (row j of W^T, kept in KS) and a backward one (row j of K)
+        W = KS
         for j in range(n):
             for a in range(m):
                 t = Pxz[j, a]
                 for b in range(a):
-                    t -= Ls[a, b] * tmp[b]
-                tmp[a] = t / Ls[a, a]
+                    t -= Ls[a, b] * W[j, b]
+                W[j, a] = t / Ls[a, a]
             for a in range(m - 1, -1, -1):
-                t = tmp[a]
+                t = W[j, a]
                 for b in range(a + 1, m):
                     t -= Ls[b, a] * K[j, b]
                 K[j, a] = t / Ls[a, a]
@@ -406,19 +490,32 @@ def ukf_core_ws(
             for a in range(m):
                 t += K[j, a] * y[a]
             xn[j] = xp[j] + t
-        np.dot(K, S, KS)
-        np.dot(KS, K.T, T3)
         if any_frozen:
-            # general (any gain) form: P - K Pxz^T - Pxz K^T + K S K^T
-            np.dot(K, Pxz.T, T1)
-            np.dot(Pxz, K.T, T2)
+            # general (any gain) form: P - K Pxz^T - Pxz K^T + K S K^T, S = Ls Ls^T
+            # as (K Ls)(K Ls)^T; lower triangle, mirrored
+            KL = T1
+            for j in range(n):
+                for c in range(m):
+                    t = 0.0
+                    for a in range(c, m):
+                        t += K[j, a] * Ls[a, c]
+                    KL[j, c] = t
             for a in range(n):
-                for b in range(n):
-                    Pn[a, b] = Pp[a, b] - T1[a, b] - T2[a, b] + T3[a, b]
+                for b in range(a + 1):
+                    t = Pp[a, b]
+                    for c in range(m):
+                        t += KL[a, c] * KL[b, c] - K[a, c] * Pxz[b, c] - Pxz[a, c] * K[b, c]
+                    Pn[a, b] = t
+                    Pn[b, a] = t
         else:
+            # optimal gain: P - K S K^T = P - Pxz S^-1 Pxz^T = P - W^T W
             for a in range(n):
-                for b in range(n):
-                    Pn[a, b] = Pp[a, b] - T3[a, b]
+                for b in range(a + 1):
+                    t = Pp[a, b]
+                    for c in range(m):
+                        t -= W[a, c] * W[b, c]
+                    Pn[a, b] = t
+                    Pn[b, a] = t
     else:
         for a in range(n):
             for b in range(n):
