@@ -40,8 +40,12 @@ def test_replay_writes_report_plot_and_output_bag(tmp_path, capsys):
         "steps",
         "wall_s",
         "realtime_factor",
+        "setup_s",
+        "processing_realtime_factor",
     ):
         assert key in entry
+    assert 0 < entry["setup_s"] < entry["wall_s"]
+    assert entry["processing_realtime_factor"] > entry["realtime_factor"] > 0
     assert set(entry["cornering_stiffness"]) == {
         "front_left",
         "front_right",

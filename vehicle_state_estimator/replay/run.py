@@ -47,6 +47,7 @@ class ReplayResult:
     statistics: PipelineStatistics
     state_names: tuple[str, ...]
     wall_s: float
+    setup_s: float
     duration_s: float
     steer_time: FloatArray = field(default_factory=lambda: np.zeros(0))
     steer: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
@@ -64,7 +65,13 @@ class ReplayResult:
             "rejected_messages": stats.total_rejected(),
             "duration_s": self.duration_s,
             "wall_s": self.wall_s,
+            "setup_s": self.setup_s,
             "realtime_factor": self.duration_s / self.wall_s if self.wall_s > 0 else float("nan"),
+            "processing_realtime_factor": (
+                self.duration_s / (self.wall_s - self.setup_s)
+                if self.wall_s > self.setup_s
+                else float("nan")
+            ),
             **accuracy(self.estimates, self.truth),
         }
 
@@ -103,6 +110,7 @@ def _replay(
     """``replay_bag`` with the garbage collector off."""
     started = time.perf_counter()
     pipeline = EstimationPipeline(config)
+    setup = time.perf_counter() - started
     topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
     required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
     contents = read_contents(bag, required, TRUTH_TOPICS)
@@ -151,6 +159,7 @@ def _replay(
         statistics=pipeline.statistics,
         state_names=pipeline.estimator.state_names,
         wall_s=wall,
+        setup_s=setup,
         duration_s=((last_ns or 0) - (first_ns or 0)) * 1e-9,
         steer_time=steer_ns * 1e-9,
         steer=np.asarray(steer, dtype=float).reshape(-1, 4) if steer else np.zeros((0, 4)),
