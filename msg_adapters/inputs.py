@@ -9,9 +9,9 @@ counting) and a human detail (for the log).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 from msg_adapters.samples import (
     SpeedSample,
@@ -66,11 +66,15 @@ def _check(name: str, value: float, limit: float) -> float:
     return value
 
 
+def _bad_stamp(stamp: int) -> NoReturn:
+    raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
+
+
 def _stamp(msg: Any) -> int:
     t = msg.header.stamp  # stamp_nanoseconds inlined (one call less per message)
     stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
     if stamp <= 0:
-        raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
+        _bad_stamp(stamp)
     return stamp
 
 
@@ -80,49 +84,97 @@ _INF = math.inf
 # _check called, to raise with its reason. Keeps the order of the checks.
 
 
+def yaw_rate_reader(limits: InputLimits) -> Callable[[Any], YawRateSample]:
+    """``yaw_rate_from_imu`` with ``limits`` bound (the per-message form)."""
+    max_yaw_rate = limits.max_yaw_rate
+    max_ay = limits.max_lateral_acceleration
+    isfinite = math.isfinite
+    nan = math.nan
+
+    def read(msg: Any) -> YawRateSample:
+        t = msg.header.stamp  # _stamp inlined (one call less per message)
+        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+        if stamp <= 0:
+            _bad_stamp(stamp)
+        yaw_rate = float(msg.angular_velocity.z)
+        a = abs(yaw_rate)
+        if not (a <= max_yaw_rate and a != _INF):
+            _check("angular_velocity.z", yaw_rate, max_yaw_rate)
+        ay = float(msg.linear_acceleration.y)
+        if isfinite(ay):
+            if abs(ay) > max_ay:
+                ay = nan
+        else:
+            ay = nan
+        return YawRateSample(stamp, yaw_rate, ay)
+
+    return read
+
+
 def yaw_rate_from_imu(msg: Any, limits: InputLimits) -> YawRateSample:
-    """sensor_msgs/Imu -> yaw rate r = angular_velocity.z (rad/s) and ay = linear_acceleration.y."""
-    stamp = _stamp(msg)
-    yaw_rate = float(msg.angular_velocity.z)
-    a = abs(yaw_rate)
-    if not (a <= limits.max_yaw_rate and a != _INF):
-        _check("angular_velocity.z", yaw_rate, limits.max_yaw_rate)
-    ay = float(msg.linear_acceleration.y)
-    if math.isfinite(ay) and abs(ay) > limits.max_lateral_acceleration:
-        ay = math.nan
-    return YawRateSample(stamp, yaw_rate, ay if math.isfinite(ay) else math.nan)
+    """sensor_msgs/Imu -> yaw rate r = angular_velocity.z (rad/s) and ay = linear_acceleration.y.
+
+    An ay that is not finite or beyond ``max_lateral_acceleration`` becomes NaN.
+    """
+    return yaw_rate_reader(limits)(msg)
+
+
+def speed_reader(limits: InputLimits) -> Callable[[Any], SpeedSample]:
+    """``speed_from_twist`` with ``limits`` bound (the per-message form)."""
+    max_speed = limits.max_speed
+
+    def read(msg: Any) -> SpeedSample:
+        t = msg.header.stamp
+        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+        if stamp <= 0:
+            _bad_stamp(stamp)
+        vx = float(msg.twist.linear.x)
+        a = abs(vx)
+        if not (a <= max_speed and a != _INF):
+            _check("twist.linear.x", vx, max_speed)
+        return SpeedSample(stamp, vx)
+
+    return read
 
 
 def speed_from_twist(msg: Any, limits: InputLimits) -> SpeedSample:
     """geometry_msgs/TwistStamped -> Vx = twist.linear.x, m/s (negative when reversing)."""
-    stamp = _stamp(msg)
-    vx = float(msg.twist.linear.x)
-    a = abs(vx)
-    if not (a <= limits.max_speed and a != _INF):
-        _check("twist.linear.x", vx, limits.max_speed)
-    return SpeedSample(stamp, vx)
+    return speed_reader(limits)(msg)
+
+
+def wheel_force_reader(wheel: int, limits: InputLimits) -> Callable[[Any], WheelForceSample]:
+    """``wheel_force_from_wrench`` with ``wheel`` and ``limits`` bound (the per-message form)."""
+    limit = limits.max_force
+    max_vertical = limits.max_vertical_force
+
+    def read(msg: Any) -> WheelForceSample:
+        t = msg.header.stamp
+        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+        if stamp <= 0:
+            _bad_stamp(stamp)
+        force = msg.wrench.force
+        fx = float(force.x)
+        a = abs(fx)
+        if not (a <= limit and a != _INF):
+            _check("wrench.force.x", fx, limit)
+        fy = float(force.y)
+        a = abs(fy)
+        if not (a <= limit and a != _INF):
+            _check("wrench.force.y", fy, limit)
+        fz = float(force.z)
+        a = abs(fz)
+        if not (a <= max_vertical and a != _INF):
+            _check("wrench.force.z", fz, max_vertical)
+        if fz < 0.0:
+            raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
+        return WheelForceSample(stamp, wheel, fx, fy, fz)
+
+    return read
 
 
 def wheel_force_from_wrench(msg: Any, wheel: int, limits: InputLimits) -> WheelForceSample:
     """geometry_msgs/WrenchStamped (wheel frame) -> Fx, Fy, Fz of wheel ``wheel``, N."""
-    stamp = _stamp(msg)
-    force = msg.wrench.force
-    limit = limits.max_force
-    fx = float(force.x)
-    a = abs(fx)
-    if not (a <= limit and a != _INF):
-        _check("wrench.force.x", fx, limit)
-    fy = float(force.y)
-    a = abs(fy)
-    if not (a <= limit and a != _INF):
-        _check("wrench.force.y", fy, limit)
-    fz = float(force.z)
-    a = abs(fz)
-    if not (a <= limits.max_vertical_force and a != _INF):
-        _check("wrench.force.z", fz, limits.max_vertical_force)
-    if fz < 0.0:
-        raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
-    return WheelForceSample(stamp, wheel, fx, fy, fz)
+    return wheel_force_reader(wheel, limits)(msg)
 
 
 def ackermann_angles(
@@ -147,6 +199,47 @@ _JOINT_INDEX: dict[tuple[tuple[str, ...], tuple[str, ...]], tuple[int | None, ..
 _JOINT_INDEX_SIZE = 64
 
 
+def joint_steering_reader(
+    joint_names: Sequence[str], limits: InputLimits
+) -> Callable[[Any], SteeringSample]:
+    """``steering_from_joint_state`` with its joints and limits bound (per-message form)."""
+    joints = tuple(joint_names)
+    limit = limits.max_steer_angle
+    cache = _JOINT_INDEX
+
+    def read(msg: Any) -> SteeringSample:
+        t = msg.header.stamp
+        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+        if stamp <= 0:
+            _bad_stamp(stamp)
+        names = tuple(msg.name)
+        key = (names, joints)
+        lookup = cache.get(key)
+        if lookup is None:
+            index = {name: i for i, name in enumerate(names)}
+            lookup = tuple(index.get(joint) if joint else None for joint in joints)
+            if len(cache) >= _JOINT_INDEX_SIZE:
+                cache.clear()
+            cache[key] = lookup
+        positions = msg.position
+        angles = []
+        for wheel, joint in enumerate(joints):
+            i = lookup[wheel]
+            if i is None or i >= len(positions):
+                if wheel < 2:
+                    raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
+                angles.append(0.0)
+                continue
+            value = float(positions[i])
+            a = abs(value)
+            if not (a <= limit and a != _INF):
+                _check(f"position of '{joint}'", value, limit)
+            angles.append(value)
+        return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
+
+    return read
+
+
 def steering_from_joint_state(
     msg: Any,
     joint_names: Sequence[str],
@@ -158,32 +251,7 @@ def steering_from_joint_state(
     that is absent rejects the message; an absent rear joint (or an empty name)
     means a rear angle of 0 (no rear steer).
     """
-    stamp = _stamp(msg)
-    names = tuple(msg.name)
-    key = (names, tuple(joint_names))
-    lookup = _JOINT_INDEX.get(key)
-    if lookup is None:
-        index = {name: i for i, name in enumerate(names)}
-        lookup = tuple(index.get(joint) if joint else None for joint in joint_names)
-        if len(_JOINT_INDEX) >= _JOINT_INDEX_SIZE:
-            _JOINT_INDEX.clear()
-        _JOINT_INDEX[key] = lookup
-    positions = msg.position
-    limit = limits.max_steer_angle
-    angles = []
-    for wheel, joint in enumerate(joint_names):
-        i = lookup[wheel]
-        if i is None or i >= len(positions):
-            if wheel < 2:
-                raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
-            angles.append(0.0)
-            continue
-        value = float(positions[i])
-        a = abs(value)
-        if not (a <= limit and a != _INF):
-            _check(f"position of '{joint}'", value, limit)
-        angles.append(value)
-    return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
+    return joint_steering_reader(joint_names, limits)(msg)
 
 
 def steering_from_ackermann_joint(
@@ -204,9 +272,20 @@ def steering_from_ackermann_joint(
     return SteeringSample(stamp, ackermann_angles(steer, wheelbase, track_front))
 
 
+def velocity_reader(limits: InputLimits) -> Callable[[Any], VelocitySample]:
+    """``velocity_from_twist`` with ``limits`` bound (the per-message form)."""
+    max_speed = limits.max_speed
+
+    def read(msg: Any) -> VelocitySample:
+        stamp = _stamp(msg)
+        linear = msg.twist.linear
+        vx = _check("twist.linear.x", linear.x, max_speed)
+        vy = _check("twist.linear.y", linear.y, max_speed)
+        return VelocitySample(stamp, vx, vy)
+
+    return read
+
+
 def velocity_from_twist(msg: Any, limits: InputLimits) -> VelocitySample:
     """geometry_msgs/TwistStamped of a velocity sensor -> (Vx, Vy) at the CoG, m/s."""
-    stamp = _stamp(msg)
-    vx = _check("twist.linear.x", msg.twist.linear.x, limits.max_speed)
-    vy = _check("twist.linear.y", msg.twist.linear.y, limits.max_speed)
-    return VelocitySample(stamp, vx, vy)
+    return velocity_reader(limits)(msg)

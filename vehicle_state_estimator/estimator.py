@@ -158,9 +158,16 @@ class Estimator:
 
     def _step(self, s: VehicleSignals) -> Estimate:
         st = self._settings
-        steer = np.asarray(s.steer, dtype=float)
-        fx = np.asarray(s.fx, dtype=float)
-        fy = np.asarray(s.fy, dtype=float)
+        # np.asarray(a, dtype=float), skipped for the float64 arrays the assembler builds
+        steer = s.steer
+        if type(steer) is not _ndarray or steer.dtype is not _FLOAT64:
+            steer = np.asarray(steer, dtype=float)
+        fx = s.fx
+        if type(fx) is not _ndarray or fx.dtype is not _FLOAT64:
+            fx = np.asarray(fx, dtype=float)
+        fy = s.fy
+        if type(fy) is not _ndarray or fy.dtype is not _FLOAT64:
+            fy = np.asarray(fy, dtype=float)
         speed = float(s.speed)
         dt = float(s.dt)
         if steer.shape != (4,) or fx.shape != (4,) or fy.shape != (4,):
@@ -270,14 +277,8 @@ class Estimator:
             fused.P[:] = self._P
             self._x, self._P = fused.x, fused.P
         out = np.empty(fused.out_size)
-        model_id, mv, freeze, npar, n_stiff = fused.head
         code, status, used, bits, observable = fused.kernel(
-            model_id,
-            mv,
-            freeze,
             self._initialised,
-            npar,
-            n_stiff,
             steer,
             fx,
             fy,
@@ -286,9 +287,6 @@ class Estimator:
             float(s.sensor_vx),
             float(s.sensor_vy),
             dt,
-            dt / fused.nominal_sample_time,
-            fused.slip_threshold,
-            fused.gamma,
             fused.consts,
             fused.mem,
             out,
@@ -416,6 +414,8 @@ class Estimator:
         )
 
 
+_ndarray = np.ndarray
+_FLOAT64 = np.dtype(np.float64)
 _HOLD_INPUT = 1  # numba_ukf.STEP_HOLD_INPUT (imported lazily with the kernel)
 _SHAPE_3X3 = (3, 3)
 
@@ -491,6 +491,19 @@ class _FusedStep:
             pb.fallback_variance,
             stiff,
             stiff_axle,
+            np.array(  # numba_ukf.FUSED_SCALARS, in the kernel's order
+                [
+                    self.model_id,
+                    self.measure_velocity,
+                    self.freeze,
+                    self.npar,
+                    self.n_stiff,
+                    self.slip_threshold,
+                    self.gamma,
+                    float(settings.nominal_sample_time),
+                ],
+                dtype=float,
+            ),
         ]
         mfull = int(np.asarray(pb.R).shape[0])
         n_consts, n_mem = numba_ukf.fused_layout(n, mfull, self.npar, self.n_stiff)
@@ -503,7 +516,6 @@ class _FusedStep:
         self.out_size = self.head_size + 12 + n + n * n
         self.shape_nxn = (n, n)
         self.nominal_sample_time = float(settings.nominal_sample_time)
-        self.head = (self.model_id, self.measure_velocity, self.freeze, self.npar, self.n_stiff)
         self.stiffness_dicts = _stiffness_dicts(get_model(settings.model).stiffness_keys)
         self._warm_up()
 
@@ -511,9 +523,8 @@ class _FusedStep:
         """One call on scratch state so that the kernel is compiled / loaded now."""
         zero4 = np.zeros(4)
         self.kernel(
-            self.model_id, self.measure_velocity, self.freeze, False, self.npar, self.n_stiff,
-            zero4, zero4, zero4, 10.0, 0.0, 10.0, 0.0, 1e-3, 1.0, self.slip_threshold,
-            self.gamma, self.consts, self.mem.copy(), np.empty(self.out_size),
+            False, zero4, zero4, zero4, 10.0, 0.0, 10.0, 0.0, 1e-3,
+            self.consts, self.mem.copy(), np.empty(self.out_size),
         )  # fmt: skip
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter, deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -43,8 +43,30 @@ class InputStatistics:
     accepted: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
     stale_steps: int = 0
-    last_stamp: float = math.nan
-    first_stamp: float = math.nan
+    last_stamp_ns: int | None = None
+    """Stamp of the newest accepted sample, integer ns (None before the first)."""
+    first_stamp_ns: int | None = None
+    """Stamp of the first accepted sample, integer ns (None before the first)."""
+
+    @property
+    def last_stamp(self) -> float:
+        """Stamp of the newest accepted sample, s (NaN before the first)."""
+        stamp = self.last_stamp_ns
+        return math.nan if stamp is None else stamp * 1e-9
+
+    @last_stamp.setter
+    def last_stamp(self, seconds: float) -> None:
+        self.last_stamp_ns = None if math.isnan(seconds) else round(seconds * 1e9)
+
+    @property
+    def first_stamp(self) -> float:
+        """Stamp of the first accepted sample, s (NaN before the first)."""
+        stamp = self.first_stamp_ns
+        return math.nan if stamp is None else stamp * 1e-9
+
+    @first_stamp.setter
+    def first_stamp(self, seconds: float) -> None:
+        self.first_stamp_ns = None if math.isnan(seconds) else round(seconds * 1e9)
 
     def rate_hz(self) -> float:
         """Mean rate of accepted samples over their stamps, Hz (NaN before two samples)."""
@@ -95,7 +117,7 @@ def sample_readers(config: Configuration) -> dict[str, Callable[[Any], Sample]]:
     """Input name -> adapter turning a message of that input into a sample."""
     limits = config.limits
     vehicle = config.filter.vehicle
-    # Closures: cheaper per message than partials with bound keywords.
+    # Readers with their constants bound: one Python call per message.
     if config.steering.mode == "ackermann":
         joint = config.steering.ackermann_joint
         wheelbase = vehicle.cog_to_front_axle + vehicle.cog_to_rear_axle
@@ -106,38 +128,17 @@ def sample_readers(config: Configuration) -> dict[str, Callable[[Any], Sample]]:
                 message, joint, wheelbase, track_front, limits
             )
     else:
-        joint_names = config.steering.joint_names
-
-        def steering(message: Any) -> Sample:
-            return adapters.steering_from_joint_state(message, joint_names, limits)
+        steering = adapters.joint_steering_reader(config.steering.joint_names, limits)
 
     readers: dict[str, Callable[[Any], Sample]] = {
-        IMU: _with_limits(adapters.yaw_rate_from_imu, limits),
-        TWIST: _with_limits(adapters.speed_from_twist, limits),
+        IMU: adapters.yaw_rate_reader(limits),
+        TWIST: adapters.speed_reader(limits),
         STEERING: steering,
-        VELOCITY_SENSOR: _with_limits(adapters.velocity_from_twist, limits),
+        VELOCITY_SENSOR: adapters.velocity_reader(limits),
     }
     for wheel, name in enumerate(WHEEL_INPUTS):
-        readers[name] = _wheel_reader(wheel, limits)
+        readers[name] = adapters.wheel_force_reader(wheel, limits)
     return readers
-
-
-def _with_limits(
-    adapter: Callable[[Any, adapters.InputLimits], Sample], limits: adapters.InputLimits
-) -> Callable[[Any], Sample]:
-    def read(message: Any) -> Sample:
-        return adapter(message, limits)
-
-    return read
-
-
-def _wheel_reader(wheel: int, limits: adapters.InputLimits) -> Callable[[Any], Sample]:
-    adapter = adapters.wheel_force_from_wrench
-
-    def read(message: Any) -> Sample:
-        return adapter(message, wheel, limits)
-
-    return read
 
 
 class EstimationPipeline:
@@ -202,22 +203,63 @@ class EstimationPipeline:
             self._reject(name, "malformed", f"{type(error).__name__}: {error}")
             return []
         stats.accepted += 1
-        stamp = sample.stamp_ns * 1e-9  # ``sample.stamp`` without the property call
-        stats.last_stamp = stamp
-        if stats.first_stamp != stats.first_stamp:  # NaN: the first accepted sample
-            stats.first_stamp = stamp
+        stats.last_stamp_ns = stamp = sample.stamp_ns
+        if stats.first_stamp_ns is None:
+            stats.first_stamp_ns = stamp
         return self._run(steps) if steps else steps
+
+    def ingest_many(self, items: Iterable[tuple[str, Any]]) -> list[Estimate]:
+        """Feed ``(input name, message)`` pairs in order; return the estimates they release.
+
+        Exactly ``ingest`` applied to each pair in turn (same adapters, same assembler,
+        same statistics after every message, same rejections and callbacks), with the
+        per-message lookups done once per call: for a batch at hand, such as a bag.
+        An unknown input name raises ``KeyError`` as in ``ingest`` (the estimates of
+        the pairs before it are then not returned).
+        """
+        estimates: list[Estimate] = []
+        inputs = self.statistics.inputs
+        readers = self._readers
+        add = self._assembler.add
+        run = self._run
+        rejections = (adapters.RejectedMessage, StampRejected)
+        malformed = (AttributeError, TypeError, IndexError)
+        for name, message in items:
+            stats = inputs[name]
+            stats.received += 1
+            try:
+                sample = readers[name](message)
+                steps = add(name, sample)
+            except rejections as error:
+                self._reject(name, error.reason, error.detail)
+                readers = self._readers  # the callback may have reconfigured
+                continue
+            except malformed as error:
+                self._reject(name, "malformed", f"{type(error).__name__}: {error}")
+                readers = self._readers
+                continue
+            stats.accepted += 1
+            stats.last_stamp_ns = stamp = sample.stamp_ns
+            if stats.first_stamp_ns is None:
+                stats.first_stamp_ns = stamp
+            if steps:
+                run(steps, estimates)
+        return estimates
 
     def flush(self) -> list[Estimate]:
         """Run every step still waiting for inputs (end of a bag)."""
         return self._run(self._assembler.flush())
 
-    def _run(self, steps: list[Any]) -> list[Estimate]:
-        estimates = []
+    def _run(self, steps: list[Any], estimates: list[Estimate] | None = None) -> list[Estimate]:
+        """Run ``steps``; their estimates are appended to ``estimates`` (default: a new list)."""
+        if estimates is None:
+            estimates = []
         stats = self.statistics
         step_fn = self._estimator.step
         perf_counter = time.perf_counter
         record_time = stats.step_time_s.append
+        isfinite = math.isfinite
+        append = estimates.append
         for step in steps:
             if step.restarted and stats.steps > 0:
                 self._estimator.reset()
@@ -239,9 +281,11 @@ class EstimationPipeline:
                 stats.covariance_repairs += 1
             if health.reset:
                 stats.resets += 1
-            if health.nis_dof > 0 and math.isfinite(health.nis):
+            if health.nis_dof > 0 and isfinite(health.nis):
                 stats.nis.append((health.nis, health.nis_dof))
-            stats.last_observable = health.stiffness_observable
-            stats.observable_steps += int(health.stiffness_observable)
-            estimates.append(estimate)
+            observable = health.stiffness_observable
+            stats.last_observable = observable
+            if observable:
+                stats.observable_steps += 1
+            append(estimate)
         return estimates

@@ -144,6 +144,17 @@ class StepAssembler:
         # inputs have a sample stamped at or after ``_count_stamp`` (None: recount).
         self._count_stamp: int | None = None
         self._count = 0
+        self._derive()
+
+    def _derive(self) -> None:
+        """Cache what the per-sample path reads of the timing and the expected inputs."""
+        self._n_expected = len(self._expected)
+        self._sync_window_ns = self._ns.sync_window
+        expected = self._expected_set
+        # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
+        self._step_inputs = tuple(
+            (name, self._buffers[name], name in expected) for name in _STEP_ORDER
+        )
 
     @property
     def timing(self) -> TimingSettings:
@@ -165,6 +176,7 @@ class StepAssembler:
         self._expected = tuple(dict.fromkeys((timing.trigger, *self._expected[1:])))
         self._expected_set = frozenset(self._expected)
         self._count_stamp = None
+        self._derive()
 
     def last_stamp(self, name: str) -> float | None:
         """Stamp of the newest accepted sample of ``name``, s (None before the first)."""
@@ -212,7 +224,7 @@ class StepAssembler:
             self._recount(head)
         elif stamp >= head and (previous is None or previous < head) and name in self._expected_set:
             self._count += 1
-        if self._count < len(self._expected) and self._newest <= head + self._ns.sync_window:
+        if self._count < self._n_expected and self._newest <= head + self._sync_window_ns:
             return []
         return self._release()
 
@@ -224,16 +236,20 @@ class StepAssembler:
         return steps
 
     def _recount(self, stamp: int) -> None:
-        last = self._last_stamp
-        self._count = sum(1 for name in self._expected if last.get(name, -1) >= stamp)
+        get = self._last_stamp.get
+        count = 0
+        for name in self._expected:
+            if get(name, -1) >= stamp:
+                count += 1
+        self._count = count
         self._count_stamp = stamp
 
     def _ready(self, stamp: int) -> bool:
-        if self._newest > stamp + self._ns.sync_window:
+        if self._newest > stamp + self._sync_window_ns:
             return True
         if stamp != self._count_stamp:
             self._recount(stamp)
-        return self._count == len(self._expected)
+        return self._count == self._n_expected
 
     def _release(self) -> list[AssembledStep]:
         steps = []
@@ -268,34 +284,48 @@ class StepAssembler:
         self._last_step_stamp = stamp
 
         stale: list[str] = []
-        expected = self._expected_set
-        buffers = self._buffers
         oldest = stamp - self._ns.sensor_timeout
         picked: list[Sample | None] = []
+        append = picked.append
         # ``_latest_at`` of each input, inlined (eight calls per step).
-        for name in _STEP_ORDER:
-            buffer = buffers[name]
+        for name, buffer, expected in self._step_inputs:
             while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
                 buffer.popleft()
-            sample = buffer[0] if buffer else None
-            if sample is not None and not (oldest <= sample.stamp_ns <= stamp):
-                sample = None
-            if sample is None and name in expected:
+            if buffer:
+                sample = buffer[0]
+                if oldest <= sample.stamp_ns <= stamp:
+                    append(sample)
+                    continue
+            if expected:
                 stale.append(name)
-            picked.append(sample)
-        imu, twist, steering, velocity = picked[:4]
+            append(None)
+        imu, twist, steering, velocity, w0, w1, w2, w3 = picked
         nan = math.nan
-        fx = [nan, nan, nan, nan]
-        fy = [nan, nan, nan, nan]
-        fz = [nan, nan, nan, nan]
-        for i, wheel in enumerate(picked[4:]):
-            if isinstance(wheel, WheelForceSample):
-                fx[i] = wheel.fx
-                fy[i] = wheel.fy
-                fz[i] = wheel.fz
+        if (
+            type(w0) is WheelForceSample
+            and type(w1) is WheelForceSample
+            and type(w2) is WheelForceSample
+            and type(w3) is WheelForceSample
+        ):  # the common case: every wheel fresh
+            forces = np.array(
+                [
+                    w0.fx, w1.fx, w2.fx, w3.fx,
+                    w0.fy, w1.fy, w2.fy, w3.fy,
+                    w0.fz, w1.fz, w2.fz, w3.fz,
+                ],
+                dtype=float,
+            )  # fmt: skip
+        else:
+            values = [nan] * 12  # fx (4), fy (4), fz (4)
+            for i, wheel in enumerate(picked[4:]):
+                if isinstance(wheel, WheelForceSample):
+                    values[i] = wheel.fx
+                    values[4 + i] = wheel.fy
+                    values[8 + i] = wheel.fz
+            forces = np.array(values, dtype=float)
         is_velocity = isinstance(velocity, VelocitySample)
         # All fields given, so the fast constructor is exactly VehicleSignals(**fields).
-        forces = np.array((fx, fy, fz))  # one allocation; fx, fy, fz are its (contiguous) rows
+        # ``forces``: one allocation; fx, fy, fz are (contiguous) slices of it.
         signals = record_from_fields(
             VehicleSignals,
             {
@@ -308,9 +338,9 @@ class StepAssembler:
                     if isinstance(steering, SteeringSample)
                     else np.full(4, np.nan)
                 ),
-                "fx": forces[0],
-                "fy": forces[1],
-                "fz": forces[2],
+                "fx": forces[0:4],
+                "fy": forces[4:8],
+                "fz": forces[8:12],
                 "sensor_vx": velocity.vx if is_velocity else nan,  # type: ignore[union-attr]
                 "sensor_vy": velocity.vy if is_velocity else nan,  # type: ignore[union-attr]
                 "stamp_ns": stamp,

@@ -7,19 +7,22 @@ import numpy as np
 from vehicle_state_estimator.signals import Estimate, FloatArray
 
 _ndarray = np.ndarray
+_SHAPE_3 = (3,)
+_SHAPE_3X3 = (3, 3)
 
 
 class EstimateLog:
     """Append-only record of estimates; ``arrays()`` converts once at the end.
 
-    One tuple of Python scalars per estimate (cheap to append, small to keep: the
-    estimates' arrays are not retained).
+    One tuple of Python scalars per estimate, and the velocity and its covariance
+    as Python floats on two flat lists (cheap to append, small to keep: the
+    estimates' arrays are not retained; flat lists convert ~10x faster than nested).
     """
 
     def __init__(self) -> None:
         self._rows: list[tuple] = []
-        self._velocity: list[list[float]] = []
-        self._velocity_covariance: list[list[list[float]]] = []
+        self._velocity: list[float] = []  # 3 per estimate
+        self._velocity_covariance: list[float] = []  # 9 per estimate, row-major
         self._tyres: tuple[str, ...] | None = None
         self._stiffness: list[tuple[float, ...]] = []
         self._other_stiffness: dict[str, list[float]] | None = None
@@ -44,8 +47,12 @@ class EstimateLog:
             velocity = np.asarray(velocity)
         if type(covariance) is not _ndarray:
             covariance = np.asarray(covariance)
-        self._velocity.append(velocity.tolist())
-        self._velocity_covariance.append(covariance.tolist())
+        if velocity.shape != _SHAPE_3 or covariance.shape != _SHAPE_3X3:
+            raise ValueError(
+                f"velocity {velocity.shape} / covariance {covariance.shape}: expected (3,), (3, 3)"
+            )
+        self._velocity += velocity.tolist()
+        self._velocity_covariance += covariance.ravel().tolist()
         stiffness = estimate.cornering_stiffness
         if self._tyres is None:
             self._tyres = tuple(stiffness)
@@ -74,8 +81,10 @@ class EstimateLog:
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
             "sideslip_variance": np.asarray(variance),
-            "velocity": np.asarray(self._velocity).reshape(-1, 3),
-            "velocity_covariance": np.asarray(self._velocity_covariance).reshape(-1, 3, 3),
+            "velocity": np.asarray(self._velocity, dtype=float).reshape(-1, 3),
+            "velocity_covariance": np.asarray(self._velocity_covariance, dtype=float).reshape(
+                -1, 3, 3
+            ),
             "held": np.asarray(held, dtype=bool),
             "nis": np.asarray(nis),
             "nis_dof": np.asarray(nis_dof),

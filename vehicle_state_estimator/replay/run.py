@@ -1,8 +1,8 @@
 """Replay one bag through the estimation pipeline (the node's code path, without ROS).
 
-Messages are fed to ``EstimationPipeline.ingest`` in bag log-time order, exactly as
-the node receives them from a player; ground truth, when present, is collected
-alongside for the report.
+Messages are fed to ``EstimationPipeline.ingest_many`` (``ingest`` message by
+message) in bag log-time order, exactly as the node receives them from a player;
+ground truth, when present, is collected alongside for the report.
 """
 
 from __future__ import annotations
@@ -35,6 +35,9 @@ INPUT_TYPES: dict[str, str] = {
         for w in ("front_left", "front_right", "rear_left", "rear_right")
     },
 }
+
+_BATCH = 5000
+"""Input messages per ``EstimationPipeline.ingest_many`` call (and per progress report)."""
 
 
 @dataclass
@@ -121,28 +124,16 @@ def _replay(
     if progress is not None:
         progress(sum(len(values) for values in contents.values.values()))
     log = EstimateLog()
-    ingest = pipeline.ingest
     append = log.append
     inputs = [(topic_to_input[topic], message) for topic, message in contents.messages]
-    if progress is None:
-        for name, message in inputs:
-            estimates = ingest(name, message)
-            if estimates:
-                for estimate in estimates:
-                    append(estimate)
-    else:
-        pending = 0
-        for name, message in inputs:
-            estimates = ingest(name, message)
-            if estimates:
-                for estimate in estimates:
-                    append(estimate)
-            pending += 1
-            if pending >= 5000:
-                progress(pending)
-                pending = 0
-        if pending:
-            progress(pending)
+    ingest_many = pipeline.ingest_many
+    # Batches bound the estimates held at once; the progress is reported per batch.
+    for start in range(0, len(inputs), _BATCH):
+        batch = inputs[start : start + _BATCH]
+        for estimate in ingest_many(batch):
+            append(estimate)
+        if progress is not None:
+            progress(len(batch))
     for estimate in pipeline.flush():
         append(estimate)
     steer_topic = config.topics[STEERING]

@@ -599,29 +599,30 @@ STEP_HOLD_INPUT = 1
 """``estimator_step`` code: a steer or Fx entry is not finite; nothing was changed."""
 
 
+FUSED_SCALARS = 8
+"""Scalars at the end of ``estimator_step``'s ``consts`` (see ``fused_layout``)."""
+
+
 @numba.njit(cache=True)
 def fused_layout(n: int, mfull: int, npar: int, nstiff: int) -> tuple[int, int]:
     """(len of ``consts``, len of ``mem``) of ``estimator_step`` for these sizes.
 
     consts = [x0 (n), P0 (n*n), params (npar), Q (n*n), R (mfull^2), wm (2n+1),
     wc (2n+1), angle_x (n), angle_z (mfull), lo (n), hi (n), fallback (n),
-    stiff (nstiff), stiff_axle (nstiff)] (flags and indices as floats);
+    stiff (nstiff), stiff_axle (nstiff), then the ``FUSED_SCALARS`` scalars: model_id,
+    measure_velocity, freeze_unobservable, npar, nstiff, slip_threshold, gamma,
+    nominal_sample_time] (flags and indices as floats);
     mem = [x (n), P (n*n), then scratch].
     """
     ns = 2 * n + 1
-    nc = 2 * n * n + npar + mfull * mfull + 2 * ns + 5 * n + mfull + 2 * nstiff
+    nc = 2 * n * n + npar + mfull * mfull + 2 * ns + 5 * n + mfull + 2 * nstiff + FUSED_SCALARS
     nm = 2 * n + 2 * n * n + 8 + 2 * mfull + npar + 2 + n + work_size(n, mfull)
     return nc, nm
 
 
 @numba.njit(cache=True)
 def estimator_step(
-    model_id: int,
-    mv: bool,
-    freeze_unobservable: bool,
     initialised: bool,
-    npar: int,
-    nstiff: int,
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
@@ -630,17 +631,16 @@ def estimator_step(
     sensor_vx: float,
     sensor_vy: float,
     dt: float,
-    q_scale: float,
-    slip_threshold: float,
-    gamma: float,
     consts: FloatArray,
     mem: FloatArray,
     out: FloatArray,
 ) -> tuple[int, int, int, int, bool]:
     """The numeric part of ``Estimator.step`` in one call (the estimator's fast path).
 
-    ``consts`` holds the constant arrays and ``mem`` the filter state x, P followed
-    by scratch (layout: ``fused_layout``); few array arguments keep the call cheap.
+    ``consts`` holds the constant arrays and scalars (model id, variant flags,
+    sizes, slip threshold, UKF gamma, nominal sample time) and ``mem`` the filter
+    state x, P followed by scratch (layout: ``fused_layout``); few arguments keep
+    the call cheap (the dispatcher's cost grows with their number).
 
     Checks steer/Fx, builds u, z and the row mask, initialises x/P in place when
     ``initialised`` is False, sets the speed parameter, computes the axle slip
@@ -648,11 +648,20 @@ def estimator_step(
     Q * q_scale and, unless it failed, writes the posterior into x and P (in
     place) and the Estimate numbers into ``out``: [sideslip, its variance, nis,
     stiffness (k), stiffness variances (k), velocity (3), velocity covariance (9),
-    state (n), covariance (n*n)], k = nstiff.
+    state (n), covariance (n*n)], k = nstiff. Q is scaled by dt / nominal_sample_time.
 
     Returns:
         (code, status, rows used, mask bits (bit r = row r used), observable).
     """
+    t = consts.shape[0] - FUSED_SCALARS
+    model_id = int(consts[t])
+    mv = consts[t + 1] != 0.0
+    freeze_unobservable = consts[t + 2] != 0.0
+    npar = int(consts[t + 3])
+    nstiff = int(consts[t + 4])
+    slip_threshold = consts[t + 5]
+    gamma = consts[t + 6]
+    q_scale = dt / consts[t + 7]
     for i in range(4):
         if not (math.isfinite(steer[i]) and math.isfinite(fx[i])):
             return STEP_HOLD_INPUT, 0, 0, 0, False
