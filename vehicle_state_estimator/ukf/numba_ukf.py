@@ -50,16 +50,6 @@ from vehicle_state_estimator.ukf.health import (
 
 
 @numba.njit(cache=True)
-def _process(
-    model_id: int, x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
-) -> None:
-    if model_id == 0:
-        bicycle.process_point(x, u, p, dt, out)
-    else:
-        four_wheel.process_point(x, u, p, dt, out)
-
-
-@numba.njit(cache=True)
 def _process_all(
     model_id: int, X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
 ) -> None:
