@@ -175,40 +175,6 @@ def _sigma_update_moments(
 
 
 @numba.njit(cache=True)
-def ukf_step(
-    model_id: int,
-    x: FloatArray,
-    P: FloatArray,
-    u: FloatArray,
-    p: FloatArray,
-    dt: float,
-    z: FloatArray,
-    mask: np.ndarray,
-    Q: FloatArray,
-    R: FloatArray,
-    wm: FloatArray,
-    wc: FloatArray,
-    gamma: float,
-    angle_x: np.ndarray,
-    angle_z: np.ndarray,
-    lo: FloatArray,
-    hi: FloatArray,
-    freeze: np.ndarray,
-    measure_velocity: bool,
-    fallback: FloatArray,
-) -> tuple[FloatArray, FloatArray, int, float, int]:
-    """Predict with step dt and update with the rows of z where mask is True.
-
-    Returns (x, P, status, nis, rows used); status 0 ok, 1 covariance repaired,
-    2 failed (caller resets). Inputs are not modified.
-    """
-    return _ukf_core(
-        model_id, x, P, u, p, dt, z, mask, Q, 1.0, R, wm, wc, gamma, angle_x, angle_z,
-        lo, hi, freeze, measure_velocity, fallback,
-    )  # fmt: skip
-
-
-@numba.njit(cache=True)
 def work_size(n: int, mfull: int) -> int:
     """Length of the float64 work buffer of ``ukf_core_ws`` for n states and mfull rows."""
     ns = 2 * n + 1
@@ -217,7 +183,7 @@ def work_size(n: int, mfull: int) -> int:
 
 
 @numba.njit(cache=True)
-def _ukf_core(
+def ukf_step(
     model_id: int,
     x: FloatArray,
     P: FloatArray,
@@ -240,7 +206,11 @@ def _ukf_core(
     measure_velocity: bool,
     fallback: FloatArray,
 ) -> tuple[FloatArray, FloatArray, int, float, int]:
-    """``ukf_step`` with the process noise Q * q_scale (the per-step scaling); fresh outputs."""
+    """Predict over dt with process noise Q * q_scale, update with the rows of z in mask.
+
+    Returns (x, P, status, nis, rows used) in fresh arrays; status 0 ok, 1 covariance
+    repaired, 2 failed (caller resets). Inputs are not modified.
+    """
     n = x.shape[0]
     mfull = z.shape[0]
     work = np.empty(work_size(n, mfull))
@@ -821,6 +791,7 @@ class NumbaUkf:
             z,
             mask,
             Q,
+            1.0,
             pb.R,
             pb.weights.wm,
             pb.weights.wc,
