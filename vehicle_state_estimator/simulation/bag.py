@@ -34,8 +34,8 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from vehicle_state_estimator.bag_writer import BagWriter
-from vehicle_state_estimator.simulation.runner import SimulationResult
-from vehicle_state_estimator.simulation.sensors import SensorData
+from vehicle_state_estimator.simulation.runner import SimulationConfig, SimulationResult
+from vehicle_state_estimator.simulation.sensors import NoiseModel, SensorData
 from vehicle_state_estimator.simulation.truth import (
     TYRES,
     instantaneous_stiffness,
@@ -183,9 +183,21 @@ def _sample_messages(
     return out
 
 
-def run_metadata(result: SimulationResult) -> dict[str, str]:
-    """Return the run configuration as strings (stored in the bag)."""
-    meta = {k: str(v) for k, v in asdict(result.config).items()}
+_LATER_FIELDS = ("ramp_start", "ramp_rate", "ramp_final_kmh", "load_degression")
+"""Configuration fields stored only when they differ from the default (so that the
+bags written before they existed regenerate bit for bit)."""
+
+
+def run_metadata(result: SimulationResult, noise: NoiseModel | None = None) -> dict[str, str]:
+    """Return the run configuration (and a non-default noise model) as strings."""
+    default = SimulationConfig()
+    meta = {
+        k: str(v)
+        for k, v in asdict(result.config).items()
+        if k not in _LATER_FIELDS or v != getattr(default, k)
+    }
+    if noise is not None and noise != NoiseModel():
+        meta.update({f"noise_{k}": str(v) for k, v in asdict(noise).items()})
     meta["generator"] = "vehicle_state_estimator.simulation"
     return meta
 
@@ -234,7 +246,7 @@ def write_bag(
         tmp.unlink()
     cfg = result.config
     m = _Messages(sensors.noise.gyro, sensors.noise.accelerometer)
-    meta = run_metadata(result)
+    meta = run_metadata(result, sensors.noise)
     stiffness = secant_stiffness(result)
     instant = instantaneous_stiffness(result)
     ratio = round(cfg.rate_hz / cfg.truth_rate_hz)

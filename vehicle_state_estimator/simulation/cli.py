@@ -28,7 +28,7 @@ from vehicle_state_estimator.simulation.runner import (
     SimulationResult,
     simulate,
 )
-from vehicle_state_estimator.simulation.sensors import measure
+from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 from vehicle_state_estimator.simulation.vehicles import VEHICLE_LOADERS
 
 EXIT_DIVERGED = 3
@@ -70,6 +70,34 @@ def build_parser() -> argparse.ArgumentParser:
         "--steer-rate-max", type=float, default=d.steer_rate_max, help="steer-rate limit, rad/s"
     )
     ap.add_argument("--settle-time", type=float, default=d.settle_time, help="unrecorded settle, s")
+    ap.add_argument(
+        "--ramp-start",
+        type=float,
+        default=d.ramp_start,
+        help="speed ramp start, s (brake_turn: the steer is held from here)",
+    )
+    ap.add_argument(
+        "--ramp-rate",
+        type=float,
+        default=d.ramp_rate,
+        help="speed ramp, m/s^2 (negative brakes; brake_turn needs one; 0 = none)",
+    )
+    ap.add_argument(
+        "--ramp-final-kmh", type=float, default=d.ramp_final_kmh, help="speed at ramp end, km/h"
+    )
+    ap.add_argument(
+        "--load-degression",
+        type=float,
+        default=d.load_degression,
+        help="plant tyre stiffness per load falls by this per nominal load (0 = proportional)",
+    )
+    ap.add_argument(
+        "--noise",
+        choices=sorted(NOISE_PRESETS),
+        default="spec",
+        help="sensor noise preset: spec (the SPEC R), force10x_bias (force noise x10, "
+        "+300 N on the front-left Fy)",
+    )
     return ap
 
 
@@ -91,6 +119,10 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         radius=args.radius,
         preview_time=args.preview_time,
         steer_rate_max=args.steer_rate_max,
+        ramp_start=args.ramp_start,
+        ramp_rate=args.ramp_rate,
+        ramp_final_kmh=args.ramp_final_kmh,
+        load_degression=args.load_degression,
     )
 
 
@@ -119,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SimulationDivergedError as err:
         print(f"vse-simulate: error: simulation diverged, no bag written: {err}", file=sys.stderr)
         return EXIT_DIVERGED
-    sensors = measure(result, config.seed)
+    sensors = measure(result, config.seed, NOISE_PRESETS[args.noise])
     try:
         path = write_bag(result, sensors, args.output, args.storage)
     except ValueError as err:

@@ -208,25 +208,74 @@ class SteeringServo:
 
 
 @dataclass
+class SteerHold:
+    """Wraps a manoeuvre and holds its steer command fixed from ``hold_time`` on.
+
+    Brake in a turn (ISO 7975 style): the driver keeps the wheel where it was when
+    braking began. Before ``hold_time`` the wrapped manoeuvre steers.
+
+    Attributes:
+        inner: the manoeuvre before the hold.
+        hold_time: s.
+    """
+
+    inner: Maneuver
+    hold_time: float
+    _held: float | None = field(default=None, init=False)
+
+    def steer_command(self, view: DriverView) -> float:
+        """See class docstring."""
+        if view.t < self.hold_time:
+            return self.inner.steer_command(view)
+        if self._held is None:
+            self._held = view.steer
+        return self._held
+
+
+@dataclass
 class SpeedController:
-    """PI speed controller: ``a = kp (v_ref - vx) + ki int(v_ref - vx)``, clipped.
+    """PI speed controller: ``a = a_ff + kp (v_ref - vx) + ki int(v_ref - vx)``, clipped.
+
+    Without a ramp ``v_ref`` = ``target`` and ``a_ff`` = 0. With a ramp
+    (``ramp_rate`` != 0, m/s^2) the reference leaves ``target`` at ``ramp_start`` and
+    moves at ``ramp_rate`` until it reaches ``ramp_final`` (``a_ff`` = ``ramp_rate``
+    meanwhile): negative for braking in a turn, positive for a speed sweep towards
+    the friction limit on a circle.
 
     Attributes:
         target: v_ref, m/s.
         kp: 1/s.
         ki: 1/s^2.
         a_max: acceleration limit, m/s^2.
+        ramp_start: s (time since the start of the recording).
+        ramp_rate: m/s^2 (0 = no ramp).
+        ramp_final: m/s, where the ramp stops.
     """
 
     target: float
     kp: float = 2.0
     ki: float = 0.5
     a_max: float = 5.0
+    ramp_start: float = math.inf
+    ramp_rate: float = 0.0
+    ramp_final: float = 0.0
     _integral: float = field(default=0.0, init=False)
 
-    def acceleration(self, vx: float, dt: float) -> float:
-        """Return the commanded longitudinal acceleration, m/s^2."""
-        err = self.target - vx
+    def reference(self, t: float) -> tuple[float, float]:
+        """Return (v_ref in m/s, feed-forward acceleration in m/s^2) at time ``t``."""
+        if self.ramp_rate == 0.0 or t < self.ramp_start:
+            return self.target, 0.0
+        v = self.target + self.ramp_rate * (t - self.ramp_start)
+        if (self.ramp_rate < 0.0 and v <= self.ramp_final) or (
+            self.ramp_rate > 0.0 and v >= self.ramp_final
+        ):
+            return self.ramp_final, 0.0
+        return v, self.ramp_rate
+
+    def acceleration(self, vx: float, dt: float, t: float = -math.inf) -> float:
+        """Return the commanded longitudinal acceleration, m/s^2 (``t``: recording time, s)."""
+        v_ref, a_ff = self.reference(t)
+        err = v_ref - vx
         self._integral += err * dt
-        a = self.kp * err + self.ki * self._integral
+        a = a_ff + self.kp * err + self.ki * self._integral
         return min(max(a, -self.a_max), self.a_max)

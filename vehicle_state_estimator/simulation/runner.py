@@ -25,6 +25,7 @@ from vehicle_state_estimator.simulation.maneuvers import (
     SineSteer,
     SpeedController,
     SteadyCircle,
+    SteerHold,
     SteeringServo,
     StepSteer,
 )
@@ -32,7 +33,7 @@ from vehicle_state_estimator.simulation.plant import MultibodyPlant, sae_steer_r
 from vehicle_state_estimator.simulation.tyres import smoothed_tyre_model
 from vehicle_state_estimator.simulation.vehicles import plant_parameters
 
-MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step")
+MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step", "brake_turn")
 MAX_STEP = 1.0e-3
 """Largest RK4 step, s."""
 
@@ -59,6 +60,17 @@ class SimulationConfig:
         dlc_offset: DLC side-lane offset, m.
         steer_rate_max: steering servo and plant steer-rate limit, rad/s.
         epoch_ns: bag time of sample 0, ns since the Unix epoch.
+        ramp_start: start of the speed ramp, s (``brake_turn``: also where the steer
+            is frozen).
+        ramp_rate: speed ramp, m/s^2 (negative = braking; 0 = constant speed).
+        ramp_final_kmh: speed where the ramp ends, km/h.
+        load_degression: plant tyre load degression d (0 = stiffness proportional to
+            Fz; see ``tyres``).
+
+    ``brake_turn`` = the steady-circle driver until ``ramp_start``, then the steer
+    held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
+    A speed sweep on a circle towards the friction limit is ``circle`` with
+    ``ramp_rate`` > 0.
     """
 
     maneuver: str = "sine"
@@ -78,6 +90,10 @@ class SimulationConfig:
     dlc_offset: float = 3.5
     steer_rate_max: float = 2.0
     epoch_ns: int = 1_700_000_000_000_000_000
+    ramp_start: float = 6.0
+    ramp_rate: float = 0.0
+    ramp_final_kmh: float = 0.0
+    load_degression: float = 0.0
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -90,6 +106,12 @@ class SimulationConfig:
         ratio = self.rate_hz / self.truth_rate_hz
         if self.truth_rate_hz <= 0.0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError("truth_rate_hz must divide rate_hz")
+        if self.maneuver == "brake_turn" and not self.ramp_rate < 0.0:
+            raise ValueError("brake_turn needs a negative ramp_rate (deceleration), m/s^2")
+        if self.ramp_rate != 0.0 and not 10.0 <= self.ramp_final_kmh:
+            raise ValueError("a speed ramp needs ramp_final_kmh >= 10")
+        if not 0.0 <= self.load_degression < 1.0:
+            raise ValueError("load_degression must be in [0, 1)")
 
 
 @dataclass
@@ -137,6 +159,8 @@ def build_maneuver(config: SimulationConfig, wheelbase: float) -> Maneuver:
         return StepSteer(amplitude)
     if config.maneuver == "dlc":
         return DoubleLaneChange(wheelbase, config.preview_time, config.dlc_offset)
+    if config.maneuver == "brake_turn":
+        return SteerHold(SteadyCircle(config.radius, wheelbase), config.ramp_start)
     return SteadyCircle(config.radius, wheelbase)
 
 
@@ -155,12 +179,17 @@ def simulate(config: SimulationConfig) -> SimulationResult:
         ValueError: invalid configuration.
     """
     config.validate()
-    p = plant_parameters(config.vehicle, config.mu, config.steer_rate_max)
+    p = plant_parameters(config.vehicle, config.mu, config.steer_rate_max, config.load_degression)
     plant = MultibodyPlant(p)
     speed = config.speed_kmh / 3.6
     maneuver = build_maneuver(config, p.a + p.b)
     servo = SteeringServo(rate_max=config.steer_rate_max)
-    cruise = SpeedController(speed)
+    cruise = SpeedController(
+        speed,
+        ramp_start=config.ramp_start,
+        ramp_rate=config.ramp_rate,
+        ramp_final=config.ramp_final_kmh / 3.6,
+    )
     dt = 1.0 / config.rate_hz
     substeps = max(1, math.ceil(dt / MAX_STEP - 1e-9))
     h = dt / substeps
@@ -194,7 +223,7 @@ def simulate(config: SimulationConfig) -> SimulationResult:
             )
             command = maneuver.steer_command(view) if k >= 0 else 0.0
             steer_rate = servo.rate(command, view.steer)
-            accel = cruise.acceleration(body.vx, dt)
+            accel = cruise.acceleration(body.vx, dt, t)
             u = (sae_steer_rate(steer_rate), accel)
             for _ in range(substeps):
                 x = plant.step(x, u, h)

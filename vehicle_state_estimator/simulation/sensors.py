@@ -24,6 +24,11 @@ What each sensor measures:
 - wheel forces: the tyre forces in the wheel frame (load-sensing bearings);
 - velocity sensor: true Vx, Vy at the sprung-mass CoG.
 
+Presets (``NOISE_PRESETS``, ``vse-simulate --noise``): ``spec`` = the table above;
+``force10x_bias`` = wheel-force noise 10x the SPEC sigma (796.6 N on Fx, Fy, Fz)
+and a constant +300 N on the front-left Fy (a mis-calibrated bearing), the rest as
+``spec``.
+
 The noise is drawn from ``numpy.random.default_rng(seed)`` in a fixed order, so
 the same seed and run give identical measurements.
 """
@@ -49,6 +54,15 @@ class NoiseModel:
     velocity_sensor: float = 0.02
     steer: float = 1.0e-4
     accelerometer: float = 0.05
+    fy_bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    """Constant offset added to each wheel's Fy (FL FR RL RR), N."""
+
+
+NOISE_PRESETS: dict[str, NoiseModel] = {
+    "spec": NoiseModel(),
+    "force10x_bias": NoiseModel(force=10.0 * math.sqrt(6.3458e3), fy_bias=(300.0, 0.0, 0.0, 0.0)),
+}
+"""Named noise models (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +115,7 @@ def measure(result: SimulationResult, seed: int, noise: NoiseModel | None = None
         linear_acceleration=specific_force(result) + rng.normal(0.0, noise.accelerometer, (n, 3)),
         odometer_vx=result.odometer_vx + rng.normal(0.0, noise.odometer_vx, n),
         fx=result.fx + rng.normal(0.0, noise.force, (n, 4)),
-        fy=result.fy + rng.normal(0.0, noise.force, (n, 4)),
+        fy=result.fy + rng.normal(0.0, noise.force, (n, 4)) + np.asarray(noise.fy_bias),
         fz=result.fz + rng.normal(0.0, noise.force, (n, 4)),
         steer=result.steer + rng.normal(0.0, noise.steer, (n, 4)),
         velocity=np.stack([result.vx, result.vy], axis=1)

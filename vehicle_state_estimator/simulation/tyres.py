@@ -6,6 +6,15 @@ p_vy3*|gamma|)``. When the camber gamma crosses zero the sign jumps and Fy chatt
 by about 100 N. ``formula_lateral_smooth`` is the same formula with ``sign(gamma)``
 replaced by ``tanh(gamma / 1e-3)`` (gamma in rad); nothing else changes.
 
+Optional load degression (a plant variant whose cornering stiffness is *not*
+proportional to Fz, so that a test plant does not share a load-proportional
+estimator's assumption): when the tyre parameters carry ``vse_load_degression``
+= d > 0 and ``vse_nominal_load`` = Fz0 (N), the slip stiffness becomes
+``K_y = p_ky1 Fz (1 - d (Fz/Fz0 - 1))`` (floored at 0.2 p_ky1 Fz), i.e. the
+stiffness per newton of load falls by d per nominal load added. d = 0 (the
+default, attribute absent) is the package's tyre exactly. See
+``vehicles.plant_parameters(load_degression=...)``.
+
 ``smoothed_tyre_model()`` makes ``vehicle_dynamics_mb`` use it for the duration of a
 ``with`` block by swapping the module reference it calls through (site-packages is
 never edited). All other tyre functions are the package's own.
@@ -37,7 +46,9 @@ def formula_lateral_smooth(alpha: float, gamma: float, F_z: float, p: Any) -> li
     """Pure-slip lateral magic formula of the package with a smooth camber sign.
 
     Fy = D sin(C atan(B a - E (B a - atan(B a)))) + S_vy, a = alpha + S_hy,
-    D = p_dy1 (1 - p_dy3 gamma^2) Fz, B = p_ky1 Fz / (C D).
+    D = p_dy1 (1 - p_dy3 gamma^2) Fz, B = K_y / (C D), K_y = p_ky1 Fz ``load_factor``
+    (``load_factor`` = 1 unless the parameters carry a load degression, see the
+    module docstring).
 
     Args:
         alpha: slip angle, rad (plant frame).
@@ -56,7 +67,7 @@ def formula_lateral_smooth(alpha: float, gamma: float, F_z: float, p: Any) -> li
     C_y = p.p_cy1
     D_y = mu_y * F_z
     E_y = p.p_ey1
-    K_y = F_z * p.p_ky1
+    K_y = F_z * p.p_ky1 * load_factor(F_z, p)
     B_y = K_y / (C_y * D_y)
     F_y = (
         D_y
@@ -66,6 +77,20 @@ def formula_lateral_smooth(alpha: float, gamma: float, F_z: float, p: Any) -> li
         + S_vy
     )
     return [F_y, mu_y]
+
+
+def load_factor(F_z: float, p: Any) -> float:
+    """Return ``max(1 - d (Fz/Fz0 - 1), 0.2)`` of a degressive tyre, 1.0 for the package's.
+
+    Args:
+        F_z: vertical load, N.
+        p: the tyre parameters; ``vse_load_degression`` (d, -) and ``vse_nominal_load``
+            (Fz0, N) are read when present.
+    """
+    d = getattr(p, "vse_load_degression", 0.0)
+    if d == 0.0:
+        return 1.0
+    return max(1.0 - d * (F_z / p.vse_nominal_load - 1.0), 0.2)
 
 
 SMOOTH_TYRE_MODEL = types.SimpleNamespace(

@@ -59,31 +59,48 @@ class EstimatorParameters:
     track_rear: float
 
 
+def static_wheel_load(p: VehicleParameters) -> float:
+    """Mean static wheel load m g / 4 of a parameter set, N."""
+    return float(p.m) * 9.81 / 4.0
+
+
 def plant_parameters(
-    vehicle: str, mu: float = 1.0, steer_rate_max: float | None = None
+    vehicle: str,
+    mu: float = 1.0,
+    steer_rate_max: float | None = None,
+    load_degression: float = 0.0,
 ) -> VehicleParameters:
     """Return a fresh commonroad parameter set, friction and steer-rate limit applied.
 
     The package has no friction parameter; ``mu`` scales the peak coefficients of
     the Pacejka tyre: ``p_dy1 *= mu`` (lateral) and ``p_dx1 *= mu`` (longitudinal).
+    ``load_degression`` = d > 0 makes the lateral slip stiffness degressive in the
+    load, ``K_y = p_ky1 Fz (1 - d (Fz/Fz0 - 1))`` with Fz0 = ``static_wheel_load``
+    (see ``tyres``); 0 keeps the package's tyre (stiffness proportional to Fz).
 
     Args:
         vehicle: a key of ``VEHICLE_LOADERS``.
         mu: road friction scale, 1.0 = the package's dry-road tyre.
         steer_rate_max: road-wheel steer-rate limit, rad/s (the package clips at
             0.4 rad/s); None keeps the package value.
+        load_degression: d, - (0 = the package's tyre).
 
     Returns:
         A new ``VehicleParameters`` (never shared with another caller).
 
     Raises:
-        ValueError: unknown vehicle or non-positive mu.
+        ValueError: unknown vehicle, non-positive mu or load_degression outside [0, 1).
     """
     if vehicle not in VEHICLE_LOADERS:
         raise ValueError(f"unknown vehicle {vehicle!r}; choose from {sorted(VEHICLE_LOADERS)}")
     if not mu > 0.0:
         raise ValueError(f"mu must be positive, got {mu}")
+    if not 0.0 <= load_degression < 1.0:
+        raise ValueError(f"load_degression must be in [0, 1), got {load_degression}")
     p = VEHICLE_LOADERS[vehicle]()
+    if load_degression > 0.0:
+        p.tire.vse_load_degression = float(load_degression)
+        p.tire.vse_nominal_load = static_wheel_load(p)
     p.tire.p_dy1 *= mu
     p.tire.p_dx1 *= mu
     if steer_rate_max is not None:
