@@ -146,7 +146,7 @@ def test_nan_fy_row_dropped_equals_reduced_filter():
         5,
         1e-3,
         hx=lambda x: x[rows],
-        fx=lambda x, dt: four_wheel.process(x, u, p, dt),
+        fx=lambda x, dt: four_wheel.MODEL.process(x, u, p, dt),
         points=pts,
     )
     ukf.x, ukf.P, ukf.Q = x0, P0, np.array(s.process_noise)

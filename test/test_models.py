@@ -35,25 +35,27 @@ def _bicycle_by_hand(beta, r, caf, car, df, dr, fxf, fxr, vx):
     return [beta_k, r_k, caf, car], [r, fyf, fyr]
 
 
-def test_bicycle_euler_step_numpy_and_numba():
+def test_bicycle_euler_step():
     x = np.array([0.01, 0.1, 1.0e5, 1.2e5])
     u = np.array([0.03, -0.005, 200.0, 100.0])
     p = parameter_vector(VehicleParameters(), 20.0)
     want_x, want_z = _bicycle_by_hand(*x, *u, 20.0)
     # hand numbers for the front slip: 0.03 - 0.01 - 1.11*0.1/20 = 0.01445 rad
     assert want_z[1] == pytest.approx(1.0e5 * 0.01445, rel=1e-12)
-    np.testing.assert_allclose(bicycle.process(x, u, p, DT), want_x, rtol=1e-13)
-    np.testing.assert_allclose(bicycle.measure(x, u, p, False), want_z, rtol=1e-13)
-    np.testing.assert_allclose(bicycle.measure(x, u, p, True), [0.01, *want_z], rtol=1e-13)
+    np.testing.assert_allclose(bicycle.MODEL.process(x, u, p, DT), want_x, rtol=1e-13)
+    np.testing.assert_allclose(bicycle.MODEL.measure(x, u, p, False), want_z, rtol=1e-13)
+    np.testing.assert_allclose(bicycle.MODEL.measure(x, u, p, True), [0.01, *want_z], rtol=1e-13)
     out = np.empty(4)
-    bicycle.process_point(x, u, p, DT, out)
+    bicycle.process_points(x[None, :], u, p, DT, out[None, :])
     np.testing.assert_allclose(out, want_x, rtol=1e-13)
     zo = np.empty(4)
     bicycle.measure_point(x, u, p, True, zo)
     np.testing.assert_allclose(zo, [0.01, *want_z], rtol=1e-13)
     # vectorised over sigma points = row by row
     X = np.vstack([x, x * 1.01])
-    np.testing.assert_allclose(bicycle.process(X, u, p, DT)[1], bicycle.process(x * 1.01, u, p, DT))
+    np.testing.assert_allclose(
+        bicycle.MODEL.process(X, u, p, DT)[1], bicycle.MODEL.process(x * 1.01, u, p, DT)
+    )
 
 
 def _four_wheel_by_hand(x, u, ef, er, sigma):
@@ -92,13 +94,15 @@ def test_four_wheel_euler_step(ef, er, sigma):
     veh = VehicleParameters(track_front=ef, track_rear=er, relaxation_length=sigma)
     p = parameter_vector(veh, 0.0)
     want = _four_wheel_by_hand(x, u, ef, er, sigma)
-    np.testing.assert_allclose(four_wheel.process(x, u, p, DT), want, rtol=1e-13)
+    np.testing.assert_allclose(four_wheel.MODEL.process(x, u, p, DT), want, rtol=1e-13)
     out = np.empty(11)
-    four_wheel.process_point(x, u, p, DT, out)
+    four_wheel.process_points(x[None, :], u, p, DT, out[None, :])
     np.testing.assert_allclose(out, want, rtol=1e-13)
-    np.testing.assert_allclose(four_wheel.process(np.vstack([x, x]), u, p, DT)[1], want, rtol=1e-13)
+    np.testing.assert_allclose(
+        four_wheel.MODEL.process(np.vstack([x, x]), u, p, DT)[1], want, rtol=1e-13
+    )
     # measurement: states read directly
-    np.testing.assert_array_equal(four_wheel.measure(x, u, p, False), x[[0, 2, 3, 4, 5, 6]])
+    np.testing.assert_array_equal(four_wheel.MODEL.measure(x, u, p, False), x[[0, 2, 3, 4, 5, 6]])
     zo = np.empty(7)
     four_wheel.measure_point(x, u, p, True, zo)
     np.testing.assert_array_equal(zo, x[:7])
@@ -111,20 +115,20 @@ def test_four_wheel_hand_number_fl_slip():
     u = np.array([0.05, 0.05, 0, 0, 0, 0, 0, 0])
     p = parameter_vector(VehicleParameters(), 0.0)
     fl = 6e4 * (0.05 - math.atan(0.722 / 19.845))
-    assert four_wheel.process(x, u, p, DT)[3] == pytest.approx(fl, rel=1e-12)
+    assert four_wheel.MODEL.process(x, u, p, DT)[3] == pytest.approx(fl, rel=1e-12)
     assert fl == pytest.approx(818.04, abs=0.05)  # atan(0.036382) = 0.036366
 
 
 def test_relaxation_lags_and_clips():
     x = np.array([20.0, 0.0, 0.0, 0, 0, 0, 0, 6e4, 6e4, 6e4, 6e4])
     u = np.array([0.01, 0.01, 0, 0, 0, 0, 0, 0])
-    inst = four_wheel.process(x, u, parameter_vector(VehicleParameters(), 0.0), DT)[3]
-    lag = four_wheel.process(
+    inst = four_wheel.MODEL.process(x, u, parameter_vector(VehicleParameters(), 0.0), DT)[3]
+    lag = four_wheel.MODEL.process(
         x, u, parameter_vector(VehicleParameters(relaxation_length=0.5), 0.0), DT
     )[3]
     # tau = 0.5/20 = 0.025 s, factor dt/tau = 0.04
     assert lag == pytest.approx(0.04 * inst, rel=1e-12)
-    tiny = four_wheel.process(
+    tiny = four_wheel.MODEL.process(
         x, u, parameter_vector(VehicleParameters(relaxation_length=1e-6), 0.0), DT
     )[3]
     assert tiny == pytest.approx(inst, rel=1e-12)  # factor clipped to 1
@@ -132,5 +136,7 @@ def test_relaxation_lags_and_clips():
 
 def test_axle_slip_angles():
     p = parameter_vector(VehicleParameters(), 20.0)
-    a = bicycle.axle_slip_angles(np.array([0.01, 0.1, 1e5, 1e5]), np.array([0.03, 0, 0, 0]), p)
+    a = bicycle.MODEL.axle_slip_angles(
+        np.array([0.01, 0.1, 1e5, 1e5]), np.array([0.03, 0, 0, 0]), p
+    )
     np.testing.assert_allclose(a, [0.03 - 0.01 - LF * 0.1 / 20, -0.01 + LR * 0.1 / 20])

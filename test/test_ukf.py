@@ -4,11 +4,15 @@ import dataclasses
 
 import numpy as np
 import pytest
+import toy_model
 
-from vehicle_state_estimator.models import MODELS
+from vehicle_state_estimator.models.parameters import SPEED
 from vehicle_state_estimator.settings import UkfScaling, default_settings
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import UkfProblem, make_backend
+from vehicle_state_estimator.ukf.backend import UkfProblem
+from vehicle_state_estimator.ukf.backends import make_backend
+from vehicle_state_estimator.ukf.filterpy_backend import FilterpyUkf
+from vehicle_state_estimator.ukf.numba_ukf import NumbaUkf
 from vehicle_state_estimator.ukf.numpy_ukf import NumpyUkf
 from vehicle_state_estimator.ukf.sigma_points import merwe_weights, sigma_points
 
@@ -38,32 +42,26 @@ def test_weights_and_points_reproduce_gaussian(n, scaling):
     np.testing.assert_allclose(cov, P, rtol=1e-6 if scaling.alpha < 0.01 else 1e-12, atol=1e-9)
 
 
-# --- linear model through the UKF core vs a textbook Kalman filter -----------------
-A = np.array([[1.0, 0.01, 0, 0], [-0.02, 0.99, 0.001, 0], [0, 0, 1, 0], [0, 0, 0.003, 1]])
-B = np.array([[0.0, 0.1], [0.05, 0], [0, 0], [0.01, 0.02]])
-H = np.array([[1.0, 0, 0, 0], [0, 1, 0, 0.5], [0.2, 0, 1, 0]])
+# --- linear model (test/toy_model.py) through the UKF core vs a textbook Kalman filter
+A, B, H = toy_model.A, toy_model.B, toy_model.H
+BACKEND_CLASSES = {"numpy": NumpyUkf, "numba": NumbaUkf, "filterpy": FilterpyUkf}
 
 
 def _linear_problem(scaling):
-    spec = dataclasses.replace(
-        MODELS["bicycle"],
-        process=lambda x, u, p, dt: x @ A.T + B @ u[:2],
-        measure=lambda x, u, p, mv: x @ H.T,
-        angle_states=(),
-    )
-    s = dataclasses.replace(default_settings("bicycle"), ukf=scaling)
+    s = dataclasses.replace(default_settings(toy_model.NAME), ukf=scaling)
     pb = UkfProblem.from_settings(s)
     R = np.diag([0.04, 0.09, 0.01])
     n = 4
     return dataclasses.replace(
-        pb, spec=spec, R=R, angle_x=np.zeros(n, bool), lo=np.full(n, -np.inf), hi=np.full(n, np.inf)
+        pb, R=R, angle_x=np.zeros(n, bool), lo=np.full(n, -np.inf), hi=np.full(n, np.inf)
     )
 
 
+@pytest.mark.parametrize("backend", sorted(BACKEND_CLASSES))
 @pytest.mark.parametrize("scaling", [UkfScaling(), UkfScaling(1.0, 2.0, 0.0)])
-def test_linear_case_equals_textbook_kalman_filter(scaling):
+def test_linear_case_equals_textbook_kalman_filter(scaling, backend):
     pb = _linear_problem(scaling)
-    ukf = NumpyUkf(pb)
+    ukf = BACKEND_CLASSES[backend](pb)
     rng = np.random.default_rng(5)
     Q = np.diag([1e-4, 2e-4, 1e-5, 3e-4])
     x = np.array([1.0, -0.5, 0.2, 0.0])
@@ -86,6 +84,7 @@ def test_linear_case_equals_textbook_kalman_filter(scaling):
         assert r.used == mask.sum()
     np.testing.assert_allclose(x, xk, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(P, Pk, rtol=1e-9, atol=1e-10)
+    assert r.log_det == pytest.approx(np.linalg.slogdet(S)[1], rel=1e-6)
 
 
 def test_frozen_rows_keep_state_and_use_general_covariance():
@@ -175,16 +174,17 @@ def test_linear_measurement_shortcut_equals_sigma_point_moments(mv, scaling):
     published alpha = 1e-3 the sigma-point sums lose ~6 digits).
     """
     from vehicle_state_estimator.models import bicycle, four_wheel
-    from vehicle_state_estimator.ukf import numba_ukf
+    from vehicle_state_estimator.ukf.kernel import make_kernel
 
     st = dataclasses.replace(default_settings("four_wheel", measure_velocity=mv), ukf=scaling)
     pb = UkfProblem.from_settings(st)
     n, m = pb.n, pb.m
-    sel = np.empty(m)
-    assert four_wheel.measurement_states(mv, sel)
-    assert not bicycle.measurement_states(mv, np.empty(m))
+    sel = np.array(four_wheel.MODEL.measured_states(mv), dtype=float)
+    assert pb.linear_h
+    np.testing.assert_array_equal(pb.h_sel, sel)
+    assert bicycle.MODEL.measured_states(mv) is None
     np.testing.assert_array_equal(
-        four_wheel.measure(np.arange(n, dtype=float), np.zeros(8), np.zeros(8), mv), sel
+        four_wheel.MODEL.measure(np.arange(n, dtype=float), np.zeros(8), np.zeros(8), mv), sel
     )
     rng = np.random.default_rng(7)
     sd = np.array([20.0, 0.5, 0.2, *(3e2,) * 4, *(5e3,) * 4])
@@ -193,13 +193,13 @@ def test_linear_measurement_shortcut_equals_sigma_point_moments(mv, scaling):
     xp = np.array([25.0, 0.3, 0.1, 800.0, -700.0, 1200.0, -900.0, 6e4, 6e4, 9e4, 9e4])
     L = np.linalg.cholesky(Pp)
     p = np.array(pb.params_template, dtype=float)
-    p[7] = xp[0]
+    p[SPEED] = xp[0]
     ns = 2 * n + 1
     S = np.array(pb.R, dtype=float)
     Pxz = np.empty((n, m))
     zp = np.empty(m)
-    numba_ukf._sigma_update_moments(  # noqa: SLF001 - the kernel's sigma-point branch
-        pb.model_id, xp, L, np.zeros(8), p, pb.weights.gamma, pb.weights.wm, pb.weights.wc,
+    make_kernel(four_wheel.MODEL).sigma_update_moments(  # the kernel's sigma-point branch
+        xp, L, np.zeros(8), p, pb.weights.gamma, pb.weights.wm, pb.weights.wc,
         np.arange(m, dtype=float), m, np.zeros(n), np.zeros(m), False, False, mv,
         np.empty((ns, n)), np.empty(m), np.empty((ns, m)), zp, np.empty(n), np.empty(m), S, Pxz,
     )  # fmt: skip

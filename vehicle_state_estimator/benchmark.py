@@ -31,8 +31,10 @@ from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
 from vehicle_state_estimator.models.synthetic import generate, sine_steer
 from vehicle_state_estimator.settings import FilterSettings, default_settings
-from vehicle_state_estimator.ukf.backend import make_backend
+from vehicle_state_estimator.ukf.backends import make_backend
 
+MODELS = ("bicycle", "four_wheel")
+"""The models the backend and estimator sections time (registry names)."""
 _STIFFNESS = {"bicycle": (9.0e4, 1.6e5), "four_wheel": (4.5e4, 4.5e4, 8.0e4, 8.0e4)}
 
 
@@ -52,14 +54,14 @@ def _backend_inputs(settings: FilterSettings, steps: int) -> list[tuple]:
         seed=3,
     )
     out = []
+    m = len(spec.measurement_names(False))
     for s in man.signals:
         p = parameter_vector(settings.vehicle, s.speed)
-        if spec.name == "bicycle":
-            u = np.array([s.steer[0], 0.0, 0.0, 0.0])
-            z = np.array([s.yaw_rate, s.fy[0] + s.fy[1], s.fy[2] + s.fy[3]])
-        else:
-            u = np.concatenate([s.steer, s.fx])
-            z = np.array([s.speed, s.yaw_rate, *s.fy])
+        u = np.empty(spec.n_input)
+        z = np.empty(m)
+        spec.step_inputs(
+            s.steer, s.fx, s.fy, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy, False, u, z
+        )
         out.append((u, p, z, np.ones(z.size, dtype=np.bool_)))
     return out
 
@@ -67,7 +69,7 @@ def _backend_inputs(settings: FilterSettings, steps: int) -> list[tuple]:
 def bench_backends(steps: int) -> dict[str, dict]:
     """Time ``UkfBackend.step`` of every backend and model on identical inputs."""
     result: dict[str, dict] = {}
-    for model in ("bicycle", "four_wheel"):
+    for model in MODELS:
         base = default_settings(model)
         inputs = _backend_inputs(base, steps)
         rows: dict[str, dict] = {}
@@ -75,8 +77,9 @@ def bench_backends(steps: int) -> dict[str, dict]:
             s = default_settings(model, backend=backend)
             be = make_backend(s)
             x = np.array(s.initial_state, dtype=float)
-            if model == "four_wheel":
-                x[0] = inputs[0][1][SPEED]
+            speed_state = get_model(model).speed_state
+            if speed_state >= 0:
+                x[speed_state] = inputs[0][1][SPEED]
             P = np.array(s.initial_covariance, dtype=float)
             Q = np.array(s.process_noise, dtype=float)
             freeze = np.zeros(x.size, dtype=np.bool_)
@@ -99,7 +102,7 @@ def bench_backends(steps: int) -> dict[str, dict]:
 def bench_estimator(steps: int) -> dict[str, dict]:
     """Time the whole ``Estimator.step`` (numba backend: signal handling + kernel + Estimate)."""
     result: dict[str, dict] = {}
-    for model in ("bicycle", "four_wheel"):
+    for model in MODELS:
         man = generate(
             model, steps, sine_steer(np.deg2rad(2.0), 0.5, 0.0), _STIFFNESS[model], seed=3
         )

@@ -9,14 +9,19 @@ be refused while the old settings stay in force.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
+from vehicle_state_estimator.models import get_model, model_names
+from vehicle_state_estimator.models import parameters as _pv
 from vehicle_state_estimator.signals import FloatArray
 
-ModelName = Literal["bicycle", "four_wheel"]
-BackendName = Literal["numba", "numpy", "filterpy"]
+ModelName = str
+"""A registered model name (``models.model_names()``)."""
+BackendName = str
+"""One of ``BACKEND_NAMES``."""
+BACKEND_NAMES: tuple[str, ...] = ("numba", "numpy", "filterpy")
+"""The UKF backends: compiled kernels, readable numpy reference, filterpy reference."""
 
 
 @dataclass(frozen=True)
@@ -70,8 +75,6 @@ class UkfScaling:
     kappa: float = 0.0
 
 
-_MODEL_NAMES: tuple[str, ...] = ("bicycle", "four_wheel")
-_BACKEND_NAMES: tuple[str, ...] = ("numba", "numpy", "filterpy")
 _SYMMETRY_RTOL = 1e-9
 """Relative tolerance (of the largest |entry|) for a matrix to count as symmetric."""
 _PSD_RTOL = 1e-12
@@ -171,12 +174,10 @@ class FilterSettings:
     backend: BackendName = "numba"
 
     def __post_init__(self) -> None:
-        from vehicle_state_estimator.models import get_model  # models import settings' users
-
-        if self.model not in _MODEL_NAMES:
-            raise ValueError(f"model must be one of {_MODEL_NAMES}, got {self.model!r}")
-        if self.backend not in _BACKEND_NAMES:
-            raise ValueError(f"backend must be one of {_BACKEND_NAMES}, got {self.backend!r}")
+        if self.model not in model_names():
+            raise ValueError(f"model must be one of {model_names()}, got {self.model!r}")
+        if self.backend not in BACKEND_NAMES:
+            raise ValueError(f"backend must be one of {BACKEND_NAMES}, got {self.backend!r}")
         if not isinstance(self.measure_velocity, bool | np.bool_):
             raise ValueError(f"measure_velocity must be a bool, got {self.measure_velocity!r}")
         if not isinstance(self.freeze_unobservable_stiffness, bool | np.bool_):
@@ -239,67 +240,38 @@ class FilterSettings:
 
 # --- published defaults (SPEC.md "Tuning published in the study") -----------------
 
-_FORCE_VAR = 6.3458e3
-"""SPEC force measurement variance, N^2 (sigma about 80 N)."""
-BETA_MEASUREMENT_VARIANCE = 3.0e-6
-"""Velocity variant, bicycle: beta sigma ~0.1 deg = 1.75e-3 rad -> 3e-6 rad^2 (optical sensor)."""
-VY_MEASUREMENT_VARIANCE = 4.0e-4
-"""Velocity variant, four-wheel: Vy sigma 0.02 m/s -> 4e-4 (m/s)^2."""
-DEFAULT_TYRE_STIFFNESS = 6.0e4
-"""Initial guess per tyre, N/rad (~1050 N/deg, a D-class sedan tyre); axle 1.2e5."""
+BETA_MEASUREMENT_VARIANCE = _pv.BETA_MEASUREMENT_VARIANCE
+VY_MEASUREMENT_VARIANCE = _pv.VY_MEASUREMENT_VARIANCE
+DEFAULT_TYRE_STIFFNESS = _pv.DEFAULT_TYRE_STIFFNESS
 
 
 def default_settings(
     model: ModelName, measure_velocity: bool = False, backend: BackendName = "numba"
 ) -> FilterSettings:
-    """SPEC's vehicle, Q, R and UKF scaling with this package's x0 and P0.
+    """SPEC's vehicle and UKF scaling with the model's published Q, R, x0 and P0.
 
-    P0 (standard deviations): bicycle beta 1 deg, r 0.1 rad/s, axle stiffness
-    6e4 N/rad (50 % of the 1.2e5 guess); four-wheel Vx 1 m/s and Vy 0.5 m/s
-    (Vx is overwritten by the first speed measurement anyway), r 0.1 rad/s,
-    Fy 500 N, tyre stiffness 3e4 N/rad (50 % of the 6e4 guess). Wide enough that
-    the truth of any passenger car (3e4..1.2e5 N/rad per tyre) is within
-    ~2 sigma, small enough that the first updates do not throw the stiffness
-    outside the clamp.
+    The model module declares its defaults (diagonals of Q, R, P0 and x0; see
+    ``models.bicycle`` / ``models.four_wheel`` for the reasoning behind P0).
     """
-    if model == "bicycle":
-        q = np.diag([1e-12, 1.53e-6, 1.5e5, 1.1e5])
-        r_diag = [1e-3, _FORCE_VAR, _FORCE_VAR]
-        if measure_velocity:
-            r_diag = [BETA_MEASUREMENT_VARIANCE, *r_diag]
-        x0 = np.array([0.0, 0.0, 2 * DEFAULT_TYRE_STIFFNESS, 2 * DEFAULT_TYRE_STIFFNESS])
-        p0 = np.diag([np.deg2rad(1.0) ** 2, 0.1**2, 6.0e4**2, 6.0e4**2])
-    elif model == "four_wheel":
-        q = np.diag([5.55e-5, 1e-13, 1.53e-5, *[1e-4] * 4, *[8.53e4] * 4])
-        r_diag = [1e-3, 1e-3, *[_FORCE_VAR] * 4]
-        if measure_velocity:
-            r_diag = [1e-3, VY_MEASUREMENT_VARIANCE, 1e-3, *[_FORCE_VAR] * 4]
-        x0 = np.array([20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[DEFAULT_TYRE_STIFFNESS] * 4])
-        p0 = np.diag([1.0, 0.5**2, 0.1**2, *[500.0**2] * 4, *[3.0e4**2] * 4])
-    else:
-        raise ValueError(f"model must be one of {_MODEL_NAMES}, got {model!r}")
+    spec = get_model(model)
     return FilterSettings(
         model=model,
         measure_velocity=measure_velocity,
         vehicle=VehicleParameters(),
         ukf=UkfScaling(),
-        process_noise=q,
-        measurement_noise=np.diag(r_diag),
-        initial_state=x0,
-        initial_covariance=p0,
+        process_noise=np.diag(spec.default_process_noise),
+        measurement_noise=np.diag(spec.default_measurement_noise(measure_velocity)),
+        initial_state=np.array(spec.default_initial_state),
+        initial_covariance=np.diag(spec.default_initial_covariance),
         backend=backend,
     )
 
 
 def state_names(model: ModelName) -> tuple[str, ...]:
     """State vector names of ``model`` (order of initial_state / process_noise)."""
-    from vehicle_state_estimator.models import state_names as _names
-
-    return _names(model)
+    return get_model(model).state_names
 
 
 def measurement_names(model: ModelName, measure_velocity: bool = False) -> tuple[str, ...]:
     """Measurement vector names of ``model`` and variant (order of measurement_noise)."""
-    from vehicle_state_estimator.models import measurement_names as _names
-
-    return _names(model, measure_velocity)
+    return get_model(model).measurement_names(measure_velocity)

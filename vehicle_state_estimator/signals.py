@@ -77,6 +77,10 @@ class FilterHealth:
         stiffness_observable: True when the lateral excitation is enough for
             the cornering stiffness to be identified (|slip angle| of every
             axle above the estimator's threshold).
+        innovation_log_det: log det S of this step's update (S the innovation
+            covariance of the rows used; NaN when no update ran).
+        gated_rows: measurement rows refused by an innovation gate (() if none).
+        excitation: stiffness excitation level in [0, 1] (NaN: not computed).
     """
 
     held: bool = False
@@ -87,6 +91,9 @@ class FilterHealth:
     nis_dof: int = 0
     measurements_used: tuple[str, ...] = ()
     stiffness_observable: bool = False
+    innovation_log_det: float = float("nan")
+    gated_rows: tuple[str, ...] = ()
+    excitation: float = float("nan")
 
 
 @dataclass(frozen=True)

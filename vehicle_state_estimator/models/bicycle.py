@@ -5,18 +5,20 @@ Body frame REP-103 (x forward, y left, z up), SI units, angles in rad.
 - state x = [beta, r, Caf, Car]: CoG sideslip (rad), yaw rate (rad/s), front and
   rear axle cornering stiffness (N/rad, positive).
 - input u = [delta_f, delta_r, Fxf, Fxr]: axle road-wheel steer (rad, positive
-  left) and axle longitudinal force in the wheel frame (N).
+  left; mean of the two wheels) and axle longitudinal force in the wheel frame
+  (N; left + right).
 - parameter Vx: the step's measured longitudinal speed (m/s), ``parameters.SPEED``.
-- measurements z = [r, Fyf, Fyr] or, with ``measure_velocity``, [beta, r, Fyf, Fyr];
-  Fy is the axle lateral force in the WHEEL frame (SPEC Decision: h = Ca*alpha).
+- measurements z = [r, Fyf, Fyr] or, with ``measure_velocity``, [beta, r, Fyf, Fyr]
+  with beta = atan2(sensor_vy, sensor_vx); Fy is the axle lateral force in the WHEEL
+  frame (left + right; SPEC Decision: h = Ca*alpha).
 
 Slip angles: alpha_f = delta_f - beta - lf*r/Vx, alpha_r = delta_r - beta + lr*r/Vx.
 Process model (Euler, step dt):
   beta_k = beta + dt*((Fyf cos df + Fxf sin df + Fyr cos dr + Fxr sin dr)/(m Vx) - r)
   r_k    = r + dt*(lf (Fyf cos df + Fxf sin df) - lr (Fyr cos dr + Fxr sin dr))/Iz
   Caf_k = Caf, Car_k = Car (random walk).
-Each function exists twice: a vectorised numpy version (readable reference,
-numpy and filterpy backends) and a numba per-point version (the fast backend).
+Initialisation: r from the yaw rate and, in the velocity variant, beta from the sensor.
+Published velocity: (Vx, Vx tan beta, r), Vx the measured speed (no variance here).
 """
 
 from __future__ import annotations
@@ -27,9 +29,20 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.models import parameters as pv
-from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.models.base import ModelSpec
+from vehicle_state_estimator.signals import AXLES, FloatArray
 
-MODEL_ID = 0
+# state indices
+BETA = 0
+R = 1
+C_FRONT = 2
+C_REAR = 3
+# input indices
+DELTA_FRONT = 0
+DELTA_REAR = 1
+FX_FRONT = 2
+FX_REAR = 3
+
 STATE_NAMES: tuple[str, ...] = ("beta", "r", "c_front", "c_rear")
 STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "N/rad", "N/rad")
 INPUT_NAMES: tuple[str, ...] = ("delta_front", "delta_rear", "fx_front", "fx_rear")
@@ -37,111 +50,47 @@ INPUT_UNITS: tuple[str, ...] = ("rad", "rad", "N", "N")
 MEASUREMENT_NAMES: tuple[str, ...] = ("r", "fy_front", "fy_rear")
 MEASUREMENT_NAMES_VELOCITY: tuple[str, ...] = ("beta", "r", "fy_front", "fy_rear")
 MEASUREMENT_UNITS: dict[str, str] = {"beta": "rad", "r": "rad/s", "fy_front": "N", "fy_rear": "N"}
-ANGLE_STATES: tuple[int, ...] = (0,)
-"""State indices wrapped to (-pi, pi]."""
-STIFFNESS_STATES: tuple[int, ...] = (2, 3)
-STIFFNESS_PER_TYRE: float = 2.0
-"""An axle stiffness state is two tyres: limits per tyre are multiplied by this."""
-N_STATE = 4
-N_INPUT = 4
-
-
-def process(x: FloatArray, u: FloatArray, p: FloatArray, dt: float) -> FloatArray:
-    """Euler step of the process model for one state (n,) or many (N, n) (numpy)."""
-    beta, r, caf, car = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    df, dr, fxf, fxr = u[0], u[1], u[2], u[3]
-    m, iz, lf, lr, vx = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR], p[pv.SPEED]
-    fyf = caf * (df - beta - lf * r / vx)
-    fyr = car * (dr - beta + lr * r / vx)
-    ff = fyf * np.cos(df) + fxf * np.sin(df)
-    fr = fyr * np.cos(dr) + fxr * np.sin(dr)
-    out = np.array(x, dtype=float, copy=True)
-    out[..., 0] = beta + dt * ((ff + fr) / (m * vx) - r)
-    out[..., 1] = r + dt * (lf * ff - lr * fr) / iz
-    return out
-
-
-def measure(x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool) -> FloatArray:
-    """Measurement model h(x) for (n,) or (N, n) states (numpy): [beta,] r, Fyf, Fyr."""
-    beta, r, caf, car = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
-    rows = [r, caf * (u[0] - beta - lf * r / vx), car * (u[1] - beta + lr * r / vx)]
-    if measure_velocity:
-        rows.insert(0, beta)
-    return np.stack(rows, axis=-1)
-
-
-def axle_slip_angles(x: FloatArray, u: FloatArray, p: FloatArray) -> FloatArray:
-    """Slip angles (alpha_f, alpha_r) of one state, rad."""
-    beta, r = x[0], x[1]
-    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
-    return np.array([u[0] - beta - lf * r / vx, u[1] - beta + lr * r / vx])
-
-
-@numba.njit(cache=True, fastmath=False)
-def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """Numba version of ``process`` for one state, written into ``out``."""
-    beta, r, caf, car = x[0], x[1], x[2], x[3]
-    df, dr = u[0], u[1]
-    m, iz, lf, lr, vx = p[0], p[1], p[2], p[3], p[7]
-    fyf = caf * (df - beta - lf * r / vx)
-    fyr = car * (dr - beta + lr * r / vx)
-    ff = fyf * math.cos(df) + u[2] * math.sin(df)
-    fr = fyr * math.cos(dr) + u[3] * math.sin(dr)
-    out[0] = beta + dt * ((ff + fr) / (m * vx) - r)
-    out[1] = r + dt * (lf * ff - lr * fr) / iz
-    out[2] = caf
-    out[3] = car
 
 
 @numba.njit(cache=True, fastmath=False)
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """``process_point`` for every row of X (sigma points, (N, 4)) into the rows of ``out``.
+    """F for every row of X (sigma points, (N, 4)) into the rows of ``out``.
 
-    The steer cos/sin are the same for every point, so they are computed once; the
-    arithmetic per point is that of ``process_point``.
+    The steer cos/sin are the same for every point, so they are computed once.
     """
-    df, dr = u[0], u[1]
-    m, iz, lf, lr, vx = p[0], p[1], p[2], p[3], p[7]
+    df, dr = u[DELTA_FRONT], u[DELTA_REAR]
+    m, iz, lf, lr, vx = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR], p[pv.SPEED]
     cf, sf = math.cos(df), math.sin(df)
     cr, sr = math.cos(dr), math.sin(dr)
     mvx = m * vx
     for k in range(X.shape[0]):
-        beta, r, caf, car = X[k, 0], X[k, 1], X[k, 2], X[k, 3]
+        beta, r, caf, car = X[k, BETA], X[k, R], X[k, C_FRONT], X[k, C_REAR]
         fyf = caf * (df - beta - lf * r / vx)
         fyr = car * (dr - beta + lr * r / vx)
-        ff = fyf * cf + u[2] * sf
-        fr = fyr * cr + u[3] * sr
-        out[k, 0] = beta + dt * ((ff + fr) / mvx - r)
-        out[k, 1] = r + dt * (lf * ff - lr * fr) / iz
-        out[k, 2] = caf
-        out[k, 3] = car
+        ff = fyf * cf + u[FX_FRONT] * sf
+        fr = fyr * cr + u[FX_REAR] * sr
+        out[k, BETA] = beta + dt * ((ff + fr) / mvx - r)
+        out[k, R] = r + dt * (lf * ff - lr * fr) / iz
+        out[k, C_FRONT] = caf
+        out[k, C_REAR] = car
 
 
 @numba.njit(cache=True, fastmath=False)
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
-    """Numba version of ``measure`` for one state, written into ``out``."""
-    beta, r = x[0], x[1]
-    lf, lr, vx = p[2], p[3], p[7]
+    """H of one state into ``out``: [beta,] r, Caf alpha_f, Car alpha_r."""
+    beta, r = x[BETA], x[R]
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
     k = 0
     if measure_velocity:
         out[0] = beta
         k = 1
     out[k] = r
-    out[k + 1] = x[2] * (u[0] - beta - lf * r / vx)
-    out[k + 2] = x[3] * (u[1] - beta + lr * r / vx)
+    out[k + 1] = x[C_FRONT] * (u[DELTA_FRONT] - beta - lf * r / vx)
+    out[k + 2] = x[C_REAR] * (u[DELTA_REAR] - beta + lr * r / vx)
 
 
-@numba.njit(cache=True, fastmath=False)
-def measurement_states(measure_velocity: bool, out: FloatArray) -> bool:
-    """False: h is not a selection of states (Fy = C alpha is bilinear); ``out`` untouched."""
-    return False
-
-
-# --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
-# mirrors the estimator's numpy/Python code operation by operation (same rounding).
 @numba.njit(cache=True, fastmath=False)
 def step_inputs(
     steer: FloatArray,
@@ -155,11 +104,11 @@ def step_inputs(
     u: FloatArray,
     z: FloatArray,
 ) -> None:
-    """Axle input u and measurement z (NaN where missing) from per-wheel signals (numba)."""
-    u[0] = 0.5 * (steer[0] + steer[1])
-    u[1] = 0.5 * (steer[2] + steer[3])
-    u[2] = fx[0] + fx[1]
-    u[3] = fx[2] + fx[3]
+    """Axle input u and measurement z (NaN where missing) from per-wheel signals."""
+    u[DELTA_FRONT] = 0.5 * (steer[0] + steer[1])
+    u[DELTA_REAR] = 0.5 * (steer[2] + steer[3])
+    u[FX_FRONT] = fx[0] + fx[1]
+    u[FX_REAR] = fx[2] + fx[3]
     k = 0
     if measure_velocity:
         z[0] = math.atan2(sensor_vy, sensor_vx)
@@ -171,11 +120,11 @@ def step_inputs(
 
 @numba.njit(cache=True, fastmath=False)
 def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
-    """Numba version of ``axle_slip_angles``, written into ``out`` (2,), rad."""
-    beta, r = x[0], x[1]
-    lf, lr, vx = p[2], p[3], p[7]
-    out[0] = u[0] - beta - lf * r / vx
-    out[1] = u[1] - beta + lr * r / vx
+    """Slip angles (alpha_f, alpha_r) of one state into ``out`` (2,), rad."""
+    beta, r = x[BETA], x[R]
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
+    out[0] = u[DELTA_FRONT] - beta - lf * r / vx
+    out[1] = u[DELTA_REAR] - beta + lr * r / vx
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -188,13 +137,13 @@ def init_point(
     fy: FloatArray,
     measure_velocity: bool,
 ) -> None:
-    """Overwrite the speed-like states of the initial state ``x`` from the measurements."""
+    """Overwrite r (and beta in the velocity variant) of the initial state where finite."""
     if math.isfinite(yaw_rate):
-        x[1] = yaw_rate
+        x[R] = yaw_rate
     if measure_velocity:
         beta = math.atan2(sensor_vy, sensor_vx)
         if math.isfinite(beta):
-            x[0] = beta
+            x[BETA] = beta
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -205,18 +154,56 @@ def pack_estimate(
 
     Vx is the measured speed (a parameter): d(Vy)/d(beta) = Vx sec^2 beta.
     """
-    beta, r = x[0], x[1]
+    beta, r = x[BETA], x[R]
     vx = speed if math.isfinite(speed) else math.nan
     velocity[0] = vx
     velocity[1] = vx * math.tan(beta)
     velocity[2] = r
     c = math.cos(beta)
     j10 = vx / (c * c)
-    # J @ P[:2, :2] @ J.T with J = [[0, 0], [j10, 0], [0, 1]], summed as numpy does
+    # J @ P[:2, :2] @ J.T with J = [[0, 0], [j10, 0], [0, 1]] (state order beta, r)
     jr = ((0.0, 0.0), (j10, 0.0), (0.0, 1.0))
     for i in range(3):
-        a0 = jr[i][0] * P[0, 0] + jr[i][1] * P[1, 0]
-        a1 = jr[i][0] * P[0, 1] + jr[i][1] * P[1, 1]
+        a0 = jr[i][0] * P[BETA, BETA] + jr[i][1] * P[R, BETA]
+        a1 = jr[i][0] * P[BETA, R] + jr[i][1] * P[R, R]
         for k in range(3):
             vcov[i, k] = a0 * jr[k][0] + a1 * jr[k][1]
-    return beta, P[0, 0]
+    return beta, P[BETA, BETA]
+
+
+def _measurement_noise(measure_velocity: bool) -> tuple[float, ...]:
+    force = pv.FORCE_MEASUREMENT_VARIANCE
+    base = (1e-3, force, force)
+    return (pv.BETA_MEASUREMENT_VARIANCE, *base) if measure_velocity else base
+
+
+MODEL = ModelSpec(
+    name="bicycle",
+    state_names=STATE_NAMES,
+    state_units=STATE_UNITS,
+    input_names=INPUT_NAMES,
+    input_units=INPUT_UNITS,
+    measurement_names_base=MEASUREMENT_NAMES,
+    measurement_names_velocity=MEASUREMENT_NAMES_VELOCITY,
+    measurement_units=MEASUREMENT_UNITS,
+    angle_states=(BETA,),
+    angle_measurements_velocity=(0,),
+    stiffness_states=(C_FRONT, C_REAR),
+    stiffness_keys=AXLES,
+    axle_of_stiffness=(0, 1),
+    stiffness_per_tyre=2.0,
+    speed_state=-1,
+    measured_states_base=None,
+    measured_states_velocity=None,
+    process_points=process_points,
+    measure_point=measure_point,
+    step_inputs=step_inputs,
+    init_point=init_point,
+    slip_point=slip_point,
+    pack_estimate=pack_estimate,
+    default_process_noise=(1e-12, 1.53e-6, 1.5e5, 1.1e5),
+    default_measurement_noise=_measurement_noise,
+    default_initial_state=(0.0, 0.0, 2 * pv.DEFAULT_TYRE_STIFFNESS, 2 * pv.DEFAULT_TYRE_STIFFNESS),
+    # beta 1 deg, r 0.1 rad/s, axle stiffness 6e4 N/rad (50 % of the 1.2e5 guess)
+    default_initial_covariance=(float(np.deg2rad(1.0) ** 2), 0.1**2, 6.0e4**2, 6.0e4**2),
+)

@@ -7,7 +7,8 @@ FL, FR, RL, RR at (lf, +Ef/2), (lf, -Ef/2), (-lr, +Er/2), (-lr, -Er/2).
   (m/s), yaw rate (rad/s), tyre lateral forces in the wheel frame (N), tyre
   cornering stiffness (N/rad).
 - input u = [dFL, dFR, dRL, dRR, FxFL, FxFR, FxRL, FxRR]: steer (rad), Fx wheel frame (N).
-- measurements z = [Vx, r, Fy x4] or, with ``measure_velocity``, [Vx, Vy, r, Fy x4].
+- measurements z = [Vx, r, Fy x4] or, with ``measure_velocity``, [Vx, Vy, r, Fy x4]
+  (Vx the odometer speed, Vy the velocity sensor's): h(x) picks state entries.
 
 Body-frame force of wheel i: Fbx = Fx cos d - Fy sin d, Fby = Fx sin d + Fy cos d.
 Process model (Euler, step dt, forces from the previous state, steer/Fx current):
@@ -19,6 +20,8 @@ Process model (Euler, step dt, forces from the previous state, steer/Fx current)
   length sigma > 0: Fy_k = Fy + min(dt Vx / sigma, 1) (C alpha - Fy)
   (first-order lag tau dFy/dt + Fy = C alpha, tau = sigma / Vx, Euler factor clipped to 1).
   C_k = C (random walk).
+Initialisation: Vx from the speed, Vy = 0, r from the yaw rate, Fy from the
+measured forces (each where finite).
 """
 
 from __future__ import annotations
@@ -29,9 +32,19 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.base import ModelSpec
 from vehicle_state_estimator.signals import WHEELS, FloatArray
 
-MODEL_ID = 1
+# state indices (FY + i, C + i for wheel i of WHEELS)
+VX = 0
+VY = 1
+R = 2
+FY = 3
+C = 7
+# input indices (DELTA + i, FX + i)
+DELTA = 0
+FX = 4
+
 STATE_NAMES: tuple[str, ...] = (
     "vx",
     "vy",
@@ -50,117 +63,29 @@ MEASUREMENT_UNITS: dict[str, str] = {
     "r": "rad/s",
     **{f"fy_{w}": "N" for w in WHEELS},
 }
-ANGLE_STATES: tuple[int, ...] = ()
-STIFFNESS_STATES: tuple[int, ...] = (7, 8, 9, 10)
-STIFFNESS_PER_TYRE: float = 1.0
-N_STATE = 11
-N_INPUT = 8
-
-
-def wheel_positions(p: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Wheel positions (xi, yi) relative to the CoG, m, order FL, FR, RL, RR."""
-    lf, lr, ef, er = p[pv.LF], p[pv.LR], p[pv.TRACK_FRONT], p[pv.TRACK_REAR]
-    return np.array([lf, lf, -lr, -lr]), np.array([ef / 2, -ef / 2, er / 2, -er / 2])
-
-
-def process(x: FloatArray, u: FloatArray, p: FloatArray, dt: float) -> FloatArray:
-    """Euler step of the process model for one state (n,) or many (N, n) (numpy)."""
-    xi, yi = wheel_positions(p)
-    m, iz, sigma = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.RELAXATION_LENGTH]
-    vx, vy, r = x[..., 0:1], x[..., 1:2], x[..., 2:3]
-    fy, c = x[..., 3:7], x[..., 7:11]
-    delta, fx = u[0:4], u[4:8]
-    fbx = fx * np.cos(delta) - fy * np.sin(delta)
-    fby = fx * np.sin(delta) + fy * np.cos(delta)
-    alpha = delta - np.arctan((vy + xi * r) / (vx - yi * r))
-    target = c * alpha
-    if sigma > 0.0:
-        gain = np.clip(dt * vx / sigma, 0.0, 1.0)
-        fy_next = fy + gain * (target - fy)
-    else:
-        fy_next = target
-    out = np.array(x, dtype=float, copy=True)
-    out[..., 0] = x[..., 0] + dt * (x[..., 1] * x[..., 2] + fbx.sum(axis=-1) / m)
-    out[..., 1] = x[..., 1] + dt * (-x[..., 0] * x[..., 2] + fby.sum(axis=-1) / m)
-    out[..., 2] = x[..., 2] + dt * (xi * fby - yi * fbx).sum(axis=-1) / iz
-    out[..., 3:7] = fy_next
-    return out
-
-
-def measure(x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool) -> FloatArray:
-    """Measurement model h(x) (numpy): [Vx, (Vy,) r, Fy x4], states read directly."""
-    idx = [0, 1, 2, 3, 4, 5, 6] if measure_velocity else [0, 2, 3, 4, 5, 6]
-    return np.array(x[..., idx], dtype=float)
-
-
-def axle_slip_angles(x: FloatArray, u: FloatArray, p: FloatArray) -> FloatArray:
-    """Axle slip angles (mean of the two wheels of the front, rear axle) of one state, rad."""
-    xi, yi = wheel_positions(p)
-    alpha = u[0:4] - np.arctan((x[1] + xi * x[2]) / (x[0] - yi * x[2]))
-    return np.array([0.5 * (alpha[0] + alpha[1]), 0.5 * (alpha[2] + alpha[3])])
-
-
-@numba.njit(cache=True, fastmath=False)
-def process_point(x: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """Numba version of ``process`` for one state, written into ``out``."""
-    m, iz, lf, lr = p[0], p[1], p[2], p[3]
-    hf, hr, sigma = 0.5 * p[4], 0.5 * p[5], p[6]
-    vx, vy, r = x[0], x[1], x[2]
-    sfx = 0.0
-    sfy = 0.0
-    mz = 0.0
-    gain = 1.0
-    if sigma > 0.0:
-        gain = min(max(dt * vx / sigma, 0.0), 1.0)
-    for i in range(4):
-        if i < 2:
-            xi = lf
-            yi = hf if i == 0 else -hf
-        else:
-            xi = -lr
-            yi = hr if i == 2 else -hr
-        d = u[i]
-        fy = x[3 + i]
-        cd = math.cos(d)
-        sd = math.sin(d)
-        fbx = u[4 + i] * cd - fy * sd
-        fby = u[4 + i] * sd + fy * cd
-        sfx += fbx
-        sfy += fby
-        mz += xi * fby - yi * fbx
-        alpha = d - math.atan((vy + xi * r) / (vx - yi * r))
-        target = x[7 + i] * alpha
-        if sigma > 0.0:
-            out[3 + i] = fy + gain * (target - fy)
-        else:
-            out[3 + i] = target
-        out[7 + i] = x[7 + i]
-    out[0] = vx + dt * (vy * r + sfx / m)
-    out[1] = vy + dt * (-vx * r + sfy / m)
-    out[2] = r + dt * mz / iz
 
 
 @numba.njit(cache=True, fastmath=False)
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """``process_point`` for every row of X (sigma points, (N, 11)) into the rows of ``out``.
+    """F for every row of X (sigma points, (N, 11)) into the rows of ``out``.
 
     The steer cos/sin and the wheel positions are the same for every point, so they
-    are computed once; the arithmetic per point is that of ``process_point``.
+    are computed once.
     """
-    m, iz, lf, lr = p[0], p[1], p[2], p[3]
-    hf, hr, sigma = 0.5 * p[4], 0.5 * p[5], p[6]
+    m, iz, lf, lr = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR]
+    hf, hr, sigma = 0.5 * p[pv.TRACK_FRONT], 0.5 * p[pv.TRACK_REAR], p[pv.RELAXATION_LENGTH]
     xs = (lf, lf, -lr, -lr)
     ys = (hf, -hf, hr, -hr)
     cd = np.empty(4)
     sd = np.empty(4)
     for i in range(4):
-        cd[i] = math.cos(u[i])
-        sd[i] = math.sin(u[i])
+        cd[i] = math.cos(u[DELTA + i])
+        sd[i] = math.sin(u[DELTA + i])
     relax = sigma > 0.0
     for k in range(X.shape[0]):
         x = X[k]
         o = out[k]
-        vx, vy, r = x[0], x[1], x[2]
+        vx, vy, r = x[VX], x[VY], x[R]
         sfx = 0.0
         sfy = 0.0
         mz = 0.0
@@ -170,59 +95,40 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
         for i in range(4):
             xi = xs[i]
             yi = ys[i]
-            fy = x[3 + i]
-            fxi = u[4 + i]
+            fy = x[FY + i]
+            fxi = u[FX + i]
             fbx = fxi * cd[i] - fy * sd[i]
             fby = fxi * sd[i] + fy * cd[i]
             sfx += fbx
             sfy += fby
             mz += xi * fby - yi * fbx
-            alpha = u[i] - math.atan((vy + xi * r) / (vx - yi * r))
-            target = x[7 + i] * alpha
+            alpha = u[DELTA + i] - math.atan((vy + xi * r) / (vx - yi * r))
+            target = x[C + i] * alpha
             if relax:
-                o[3 + i] = fy + gain * (target - fy)
+                o[FY + i] = fy + gain * (target - fy)
             else:
-                o[3 + i] = target
-            o[7 + i] = x[7 + i]
-        o[0] = vx + dt * (vy * r + sfx / m)
-        o[1] = vy + dt * (-vx * r + sfy / m)
-        o[2] = r + dt * mz / iz
+                o[FY + i] = target
+            o[C + i] = x[C + i]
+        o[VX] = vx + dt * (vy * r + sfx / m)
+        o[VY] = vy + dt * (-vx * r + sfy / m)
+        o[R] = r + dt * mz / iz
 
 
 @numba.njit(cache=True, fastmath=False)
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
-    """Numba version of ``measure`` for one state, written into ``out``."""
-    out[0] = x[0]
+    """H of one state into ``out``: [Vx, (Vy,) r, Fy x4] (the ``MEASURED_STATES`` entries)."""
+    out[0] = x[VX]
     k = 1
     if measure_velocity:
-        out[1] = x[1]
+        out[1] = x[VY]
         k = 2
-    out[k] = x[2]
+    out[k] = x[R]
     for i in range(4):
-        out[k + 1 + i] = x[3 + i]
+        out[k + 1 + i] = x[FY + i]
 
 
-@numba.njit(cache=True, fastmath=False)
-def measurement_states(measure_velocity: bool, out: FloatArray) -> bool:
-    """State index (as float) of each row of ``measure``, into ``out``; returns True.
-
-    h(x) = x[out]: the measurement picks state entries, so it is linear in the state
-    (the UKF update may then use the prior covariance directly, see ``numba_ukf``).
-    """
-    out[0] = 0.0
-    k = 1
-    if measure_velocity:
-        out[1] = 1.0
-        k = 2
-    for i in range(5):
-        out[k + i] = 2.0 + i
-    return True
-
-
-# --- per-step helpers of the fused estimator step (numba_ukf.estimator_step); each
-# mirrors the estimator's numpy/Python code operation by operation (same rounding).
 @numba.njit(cache=True, fastmath=False)
 def step_inputs(
     steer: FloatArray,
@@ -236,10 +142,10 @@ def step_inputs(
     u: FloatArray,
     z: FloatArray,
 ) -> None:
-    """Input u = [steer, Fx] and measurement z (NaN where missing) of one step (numba)."""
+    """Input u = [steer, Fx] and measurement z (NaN where missing) of one step."""
     for i in range(4):
-        u[i] = steer[i]
-        u[4 + i] = fx[i]
+        u[DELTA + i] = steer[i]
+        u[FX + i] = fx[i]
     z[0] = speed
     k = 1
     if measure_velocity:
@@ -252,17 +158,14 @@ def step_inputs(
 
 @numba.njit(cache=True, fastmath=False)
 def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
-    """Numba version of ``axle_slip_angles``, written into ``out`` (2,), rad.
-
-    libm atan here, numpy's (possibly SIMD) arctan there: equal to ~1 ulp.
-    """
-    lf, lr = p[2], p[3]
-    hf, hr = p[4] / 2, p[5] / 2
-    vx, vy, r = x[0], x[1], x[2]
-    a0 = u[0] - math.atan((vy + lf * r) / (vx - hf * r))
-    a1 = u[1] - math.atan((vy + lf * r) / (vx + hf * r))
-    a2 = u[2] - math.atan((vy - lr * r) / (vx - hr * r))
-    a3 = u[3] - math.atan((vy - lr * r) / (vx + hr * r))
+    """Axle slip angles (mean of the two wheels of the front, rear axle) into ``out``, rad."""
+    lf, lr = p[pv.LF], p[pv.LR]
+    hf, hr = p[pv.TRACK_FRONT] / 2, p[pv.TRACK_REAR] / 2
+    vx, vy, r = x[VX], x[VY], x[R]
+    a0 = u[DELTA] - math.atan((vy + lf * r) / (vx - hf * r))
+    a1 = u[DELTA + 1] - math.atan((vy + lf * r) / (vx + hf * r))
+    a2 = u[DELTA + 2] - math.atan((vy - lr * r) / (vx - hr * r))
+    a3 = u[DELTA + 3] - math.atan((vy - lr * r) / (vx + hr * r))
     out[0] = 0.5 * (a0 + a1)
     out[1] = 0.5 * (a2 + a3)
 
@@ -277,33 +180,76 @@ def init_point(
     fy: FloatArray,
     measure_velocity: bool,
 ) -> None:
-    """Overwrite the speed-like states of the initial state ``x`` from the measurements."""
+    """Overwrite Vx, Vy (= 0), r and the Fy states of the initial state (where finite)."""
     if math.isfinite(yaw_rate):
-        x[2] = yaw_rate
+        x[R] = yaw_rate
     if math.isfinite(speed):
-        x[0] = speed
-    x[1] = 0.0
+        x[VX] = speed
+    x[VY] = 0.0
     for i in range(4):
         if math.isfinite(fy[i]):
-            x[3 + i] = fy[i]
+            x[FY + i] = fy[i]
 
 
 @numba.njit(cache=True, fastmath=False)
 def pack_estimate(
     x: FloatArray, P: FloatArray, speed: float, velocity: FloatArray, vcov: FloatArray
 ) -> tuple[float, float]:
-    """Velocity (Vx, Vy, r), its 3x3 covariance and (sideslip, variance) of the posterior."""
-    vx, vy = x[0], x[1]
+    """Velocity (Vx, Vy, r), its 3x3 covariance and (sideslip, variance) of the posterior.
+
+    beta = atan2(Vy, Vx), variance g P[:2, :2] g^T with g = (-Vy, Vx) / (Vx^2 + Vy^2).
+    """
+    vx, vy = x[VX], x[VY]
     for i in range(3):
-        velocity[i] = x[i]
+        velocity[i] = x[VX + i]
         for k in range(3):
-            vcov[i, k] = P[i, k]
+            vcov[i, k] = P[VX + i, VX + k]
     den = vx * vx + vy * vy
     g0 = 0.0
     g1 = 0.0
     if den > 0.0:
         g0 = -vy / den
         g1 = vx / den
-    t0 = g0 * P[0, 0] + g1 * P[1, 0]
-    t1 = g0 * P[0, 1] + g1 * P[1, 1]
+    t0 = g0 * P[VX, VX] + g1 * P[VY, VX]
+    t1 = g0 * P[VX, VY] + g1 * P[VY, VY]
     return math.atan2(vy, vx), t0 * g0 + t1 * g1
+
+
+def _measurement_noise(measure_velocity: bool) -> tuple[float, ...]:
+    force = (pv.FORCE_MEASUREMENT_VARIANCE,) * 4
+    if measure_velocity:
+        return (1e-3, pv.VY_MEASUREMENT_VARIANCE, 1e-3, *force)
+    return (1e-3, 1e-3, *force)
+
+
+MODEL = ModelSpec(
+    name="four_wheel",
+    state_names=STATE_NAMES,
+    state_units=STATE_UNITS,
+    input_names=INPUT_NAMES,
+    input_units=INPUT_UNITS,
+    measurement_names_base=MEASUREMENT_NAMES,
+    measurement_names_velocity=MEASUREMENT_NAMES_VELOCITY,
+    measurement_units=MEASUREMENT_UNITS,
+    angle_states=(),
+    angle_measurements_velocity=(),
+    stiffness_states=tuple(C + i for i in range(4)),
+    stiffness_keys=WHEELS,
+    axle_of_stiffness=(0, 0, 1, 1),
+    stiffness_per_tyre=1.0,
+    speed_state=VX,
+    measured_states_base=(VX, R, *(FY + i for i in range(4))),
+    measured_states_velocity=(VX, VY, R, *(FY + i for i in range(4))),
+    process_points=process_points,
+    measure_point=measure_point,
+    step_inputs=step_inputs,
+    init_point=init_point,
+    slip_point=slip_point,
+    pack_estimate=pack_estimate,
+    default_process_noise=(5.55e-5, 1e-13, 1.53e-5, *[1e-4] * 4, *[8.53e4] * 4),
+    default_measurement_noise=_measurement_noise,
+    default_initial_state=(20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[pv.DEFAULT_TYRE_STIFFNESS] * 4),
+    # Vx 1 m/s (overwritten by the first speed), Vy 0.5 m/s, r 0.1 rad/s, Fy 500 N,
+    # tyre stiffness 3e4 N/rad (50 % of the 6e4 guess)
+    default_initial_covariance=(1.0, 0.5**2, 0.1**2, *[500.0**2] * 4, *[3.0e4**2] * 4),
+)

@@ -46,3 +46,14 @@ def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArr
     p[RELAXATION_LENGTH] = vehicle.relaxation_length
     p[SPEED] = speed
     return p
+
+
+# --- published measurement variances (SPEC.md "Tuning published in the study") ----
+FORCE_MEASUREMENT_VARIANCE = 6.3458e3
+"""SPEC force measurement variance, N^2 (sigma about 80 N)."""
+BETA_MEASUREMENT_VARIANCE = 3.0e-6
+"""Velocity variant, bicycle: beta sigma ~0.1 deg = 1.75e-3 rad -> 3e-6 rad^2 (optical sensor)."""
+VY_MEASUREMENT_VARIANCE = 4.0e-4
+"""Velocity variant, four-wheel: Vy sigma 0.02 m/s -> 4e-4 (m/s)^2."""
+DEFAULT_TYRE_STIFFNESS = 6.0e4
+"""Initial guess per tyre, N/rad (~1050 N/deg, a D-class sedan tyre); axle 1.2e5."""

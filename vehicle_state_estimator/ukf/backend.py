@@ -3,6 +3,7 @@
 A backend is stateless apart from the constants of its ``UkfProblem``: the
 estimator owns the state x and covariance P and passes them in at every step,
 so the three backends are interchangeable and a retune is "build a new backend".
+``ukf.backends.make_backend`` builds the one the settings name.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ class StepResult(NamedTuple):
         status: health.OK, health.REPAIRED or health.FAILED (caller resets).
         nis: normalised innovation squared of the update (NaN if no update).
         used: number of measurement rows used.
+        log_det: log det S of the update's innovation covariance (NaN if no update).
     """
 
     x: FloatArray
@@ -35,6 +37,7 @@ class StepResult(NamedTuple):
     status: int
     nis: float
     used: int
+    log_det: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,19 +46,20 @@ class UkfProblem:
 
     Attributes:
         spec: the model.
-        model_id, n, m, n_input: model id, state / full measurement / input sizes.
+        n, m, n_input: state / full measurement / input sizes.
         measure_velocity: the measurement variant.
         R: full measurement noise covariance (m x m).
         weights: Merwe weights and gamma.
         scaling: the Merwe parameters they come from.
         angle_x / angle_z: bool masks of wrapped state / measurement entries.
+        h_sel / linear_h: state index of each measurement row and True when the
+            model's h is that selection of states (h_sel -1 otherwise).
         lo / hi: clamp of each state (+-inf except the stiffness states), N/rad.
         fallback_variance: diag(P0), used when repair meets a non-positive variance.
         params_template: the kernel parameter vector with speed 0.
     """
 
     spec: ModelSpec
-    model_id: int
     n: int
     m: int
     n_input: int
@@ -65,6 +69,8 @@ class UkfProblem:
     scaling: UkfScaling
     angle_x: np.ndarray
     angle_z: np.ndarray
+    h_sel: FloatArray
+    linear_h: bool
     lo: FloatArray
     hi: FloatArray
     fallback_variance: FloatArray
@@ -86,9 +92,9 @@ class UkfProblem:
         idx = list(spec.stiffness_states)
         lo[idx] = settings.stiffness_min * spec.stiffness_per_tyre
         hi[idx] = settings.stiffness_max * spec.stiffness_per_tyre
+        sel = spec.measured_states(mv)
         return cls(
             spec=spec,
-            model_id=spec.model_id,
             n=n,
             m=m,
             n_input=len(spec.input_names),
@@ -98,6 +104,8 @@ class UkfProblem:
             scaling=settings.ukf,
             angle_x=angle_x,
             angle_z=angle_z,
+            h_sel=np.array(sel if sel is not None else [-1] * m, dtype=float),
+            linear_h=sel is not None,
             lo=lo,
             hi=hi,
             fallback_variance=np.diag(settings.initial_covariance).copy(),
@@ -125,19 +133,3 @@ class UkfBackend(Protocol):
         freeze marks states whose Kalman-gain rows are zeroed in this update.
         """
         ...
-
-
-def make_backend(settings: FilterSettings) -> UkfBackend:
-    """The backend named by ``settings.backend``, with its constants bound (and JIT warmed)."""
-    problem = UkfProblem.from_settings(settings)
-    if settings.backend == "numba":
-        from vehicle_state_estimator.ukf.numba_ukf import NumbaUkf
-
-        return NumbaUkf(problem)
-    if settings.backend == "numpy":
-        from vehicle_state_estimator.ukf.numpy_ukf import NumpyUkf
-
-        return NumpyUkf(problem)
-    from vehicle_state_estimator.ukf.filterpy_backend import FilterpyUkf
-
-    return FilterpyUkf(problem)

@@ -1,7 +1,7 @@
 """Backend "filterpy": filterpy.kalman.UnscentedKalmanFilter on the same models.
 
-Used as the independent reference (tests, benchmark). Same f and h (the numpy
-model functions, called per sigma point as filterpy does), same Merwe scaling,
+Used as the independent reference (tests, benchmark). Same f and h (the model's
+numba functions, called per sigma point as filterpy does), same Merwe scaling,
 same Q (the caller's already dt-scaled Q), same masking (the reduced h and
 R[rows, rows] are handed to ``update`` per step), same health rules: the
 sigma-point square root symmetrises and, on failure, repairs like the other
@@ -113,6 +113,7 @@ class FilterpyUkf:
         ukf.Q = Q
         used = int(mask.sum())
         nis = np.nan
+        log_det = np.nan
         try:
             with np.errstate(all="ignore"):
                 ukf.predict(dt=dt, u=u, p=p)
@@ -120,6 +121,7 @@ class FilterpyUkf:
                     self._angle_z = pb.angle_z[mask]
                     ukf.update(z[mask], R=pb.R[np.ix_(mask, mask)], u=u, p=p, mask=mask)
                     nis = float(ukf.y @ ukf.SI @ ukf.y)
+                    log_det = float(np.linalg.slogdet(ukf.S)[1])
                     if freeze.any():
                         K = ukf.K.copy()
                         pxz = ukf.K @ ukf.S
@@ -137,4 +139,4 @@ class FilterpyUkf:
         if not (np.all(np.isfinite(xn)) and np.all(np.isfinite(Pn))):
             return StepResult(np.array(x, dtype=float), Pn, health.FAILED, np.nan, 0)
         status = health.REPAIRED if self._repaired else health.OK
-        return StepResult(xn, Pn, status, nis, used)
+        return StepResult(xn, Pn, status, nis, used, log_det)

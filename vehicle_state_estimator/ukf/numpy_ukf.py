@@ -44,7 +44,7 @@ class NumpyUkf:
 
     def __init__(self, problem: UkfProblem) -> None:
         self._pb = problem
-        self._f = problem.spec.process
+        self._f = problem.spec.process  # the model's numba f and h, over all sigma points
         self._h = problem.spec.measure
 
     def _dx(self, a: FloatArray, b: FloatArray) -> FloatArray:
@@ -81,7 +81,7 @@ class NumpyUkf:
             status = max(st0, st1)
             if low is None:
                 return StepResult(x.copy(), Pp, health.FAILED, np.nan, 0)
-            xn, Pn, nis, used = xp, Pp, np.nan, int(mask.sum())
+            xn, Pn, nis, used, log_det = xp, Pp, np.nan, int(mask.sum()), np.nan
             if used:
                 chi = sigma_points(xp, low, gamma)
                 zeta = self._h(chi, u, p, pb.measure_velocity)[:, mask]
@@ -99,6 +99,7 @@ class NumpyUkf:
                 y[angle_z] = health.wrap_angle(y[angle_z])
                 w = np.linalg.solve(ls, y)
                 nis = float(w @ w)
+                log_det = 2.0 * float(np.sum(np.log(np.diag(ls))))
                 if freeze.any():
                     K[freeze, :] = 0.0
                     Pn = Pp - K @ Pxz.T - Pxz @ K.T + K @ S @ K.T
@@ -111,4 +112,4 @@ class NumpyUkf:
             Pn = health.symmetrise(Pn)
         if not (np.all(np.isfinite(xn)) and np.all(np.isfinite(Pn))):
             return StepResult(x.copy(), Pn, health.FAILED, np.nan, 0)
-        return StepResult(xn, Pn, status, nis, used)
+        return StepResult(xn, Pn, status, nis, used, log_det)

@@ -1,0 +1,199 @@
+"""One compiled UKF kernel per model, built from the model's functions.
+
+``make_kernel(model)`` binds the model's numba functions, sizes and index tuples
+into the generic templates of ``ukf.core`` and ``ukf.step`` and compiles them:
+``ukf_core_ws`` (predict + masked update in caller memory), ``ukf_step`` (the same
+on fresh arrays, backend "numba") and ``estimator_step`` (the estimator's whole
+numeric step). Sizes are compile-time constants; there is no dispatch on a model.
+
+Binding is by the templates' globals rather than by closure: numba's on-disk cache
+cannot key a closure over other jitted functions (it misses on every start), but a
+copy of the template function with its own globals and a per-model name caches
+like any module-level function. The name carries a hash of the bound functions'
+code and of the constants, so an edited model function gets a fresh cache entry.
+
+Calling the compiled step from another numba function (a batch loop): write the
+loop as a template calling ``estimator_step`` as a global and ``specialise`` it with
+``estimator_step=make_kernel(model).estimator_step``; the arguments are those of
+``ukf.step.estimator_step`` with ``StepBuffers(settings).consts / .mem / new_out()``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import types
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+
+from vehicle_state_estimator.models import ModelSpec, get_model
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.settings import FilterSettings
+from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf import core, health, step
+from vehicle_state_estimator.ukf import layout as lay
+from vehicle_state_estimator.ukf.sigma_points import merwe_weights
+
+
+class Kernel(NamedTuple):
+    """The per-model compiled functions (numba dispatchers)."""
+
+    ukf_core_ws: Any
+    ukf_step: Any
+    estimator_step: Any
+    sigma_update_moments: Any
+
+
+def _fingerprint(value: Any) -> str:
+    """Stable text of a bound value: code of a (jitted) function, repr of a constant."""
+    fn = getattr(value, "py_func", value)
+    if isinstance(fn, types.FunctionType):
+        code = fn.__code__
+        return f"{fn.__module__}.{fn.__qualname__}:{code.co_code.hex()}:{code.co_consts!r}"
+    return repr(value)
+
+
+def specialise(template: Callable, tag: str, *, jit: bool = True, **bind: Any) -> Any:
+    """A copy of ``template`` whose globals ``bind`` replaces, numba-compiled unless not ``jit``.
+
+    ``tag`` names the copy (``<template>__<tag>``, also its numba cache entry): give
+    every distinct binding its own tag (``make_kernel`` uses model name + hash).
+    """
+    globs = dict(template.__globals__)
+    globs.update(bind)
+    fn = types.FunctionType(
+        template.__code__, globs, template.__name__, template.__defaults__, template.__closure__
+    )
+    fn.__qualname__ = f"{template.__name__}__{tag}"
+    fn.__doc__ = template.__doc__
+    return numba.njit(cache=True)(fn) if jit else fn
+
+
+def model_constants(model: ModelSpec) -> dict[str, Any]:
+    """The compile-time globals of ``ukf.step.estimator_step`` for ``model``."""
+    return {
+        "N": model.n_state,
+        "N_INPUT": model.n_input,
+        "M_BASE": len(model.measurement_names(False)),
+        "M_VELOCITY": len(model.measurement_names(True)),
+        "N_STIFF": len(model.stiffness_states),
+        "STIFF": tuple(int(i) for i in model.stiffness_states),
+        "STIFF_AXLE": tuple(int(a) for a in model.axle_of_stiffness),
+        "SPEED_STATE": int(model.speed_state),
+        "step_inputs": model.step_inputs,
+        "init_point": model.init_point,
+        "slip_point": model.slip_point,
+        "pack_estimate": model.pack_estimate,
+    }
+
+
+def model_tag(model: ModelSpec) -> str:
+    """Model name + hash of its functions and constants (the cache entry names)."""
+    bound = model_constants(model)
+    bound["process_points"] = model.process_points
+    bound["measure_point"] = model.measure_point
+    text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
+    return f"{model.name}_{hashlib.sha1(text.encode()).hexdigest()[:12]}"
+
+
+_KERNELS: dict[int, tuple[ModelSpec, Kernel]] = {}
+
+
+def make_kernel(model: ModelSpec) -> Kernel:
+    """The compiled kernel of ``model`` (built once per model, compiled lazily by numba)."""
+    hit = _KERNELS.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    tag = model_tag(model)
+    moments = specialise(core.sigma_update_moments, tag, measure_point=model.measure_point)
+    ukf_core_ws = specialise(
+        core.ukf_core_ws,
+        tag,
+        process_points=model.process_points,
+        sigma_update_moments=moments,
+    )
+    ukf_step = specialise(core.ukf_step, tag, ukf_core_ws=ukf_core_ws)
+    estimator_step = specialise(
+        step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
+    )
+    kernel = Kernel(ukf_core_ws, ukf_step, estimator_step, moments)
+    _KERNELS[id(model)] = (model, kernel)
+    return kernel
+
+
+def python_estimator_step(model: ModelSpec, core_ws: Callable) -> Callable:
+    """``ukf.step.estimator_step`` as Python with ``core_ws`` as the UKF (reference backends)."""
+    return specialise(
+        step.estimator_step, model.name, jit=False, ukf_core_ws=core_ws, **model_constants(model)
+    )
+
+
+class StepBuffers:
+    """``consts``, ``mem`` and the ``out`` layout of ``estimator_step`` for one settings.
+
+    ``x`` and ``P`` are views of ``mem`` (the filter state the kernel updates in place).
+    """
+
+    def __init__(self, settings: FilterSettings) -> None:
+        model = get_model(settings.model)
+        mv = settings.measure_velocity
+        n = model.n_state
+        names = model.measurement_names(mv)
+        mfull = len(names)
+        self.model = model
+        self.n = n
+        self.mfull = mfull
+        self.n_stiff = len(model.stiffness_states)
+        n_consts, n_mem = lay.sizes(n, mfull, pv.SIZE, model.n_input)
+        self.consts = np.zeros(n_consts)
+        self.mem = np.zeros(n_mem)
+        weights = merwe_weights(n, settings.ukf)
+        sel = model.measured_states(mv)
+        (header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = (
+            lay.const_views(self.consts, n, mfull, pv.SIZE)
+        )
+        header[lay.H_MEASURE_VELOCITY] = float(mv)
+        header[lay.H_FREEZE_UNOBSERVABLE] = float(settings.freeze_unobservable_stiffness)
+        header[lay.H_SLIP_THRESHOLD] = settings.observability_slip_threshold
+        header[lay.H_GAMMA] = weights.gamma
+        header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
+        header[lay.H_LINEAR_H] = float(sel is not None)
+        x0[:] = settings.initial_state
+        P0[:] = settings.initial_covariance
+        params[:] = pv.parameter_vector(settings.vehicle, 0.0)
+        Q[:] = settings.process_noise
+        R[:] = settings.measurement_noise
+        wm[:] = weights.wm
+        wc[:] = weights.wc
+        angle_x[list(model.angle_states)] = 1.0
+        angle_z[list(model.angle_measurements(mv))] = 1.0
+        h_sel[:] = sel if sel is not None else -1.0
+        lo[:] = -np.inf
+        hi[:] = np.inf
+        stiff = list(model.stiffness_states)
+        lo[stiff] = settings.stiffness_min * model.stiffness_per_tyre
+        hi[stiff] = settings.stiffness_max * model.stiffness_per_tyre
+        fallback[:] = np.diag(settings.initial_covariance)
+        views = lay.mem_views(self.mem, n, mfull, pv.SIZE, model.n_input)
+        self.x: FloatArray = views[0]
+        self.P: FloatArray = views[1]
+        offsets = lay.out_offsets(n, self.n_stiff)
+        self.o_stiff, self.o_var, self.o_vel, self.o_vcov, self.o_state, self.o_cov = offsets[:6]
+        self.out_size = int(offsets[6])
+
+    def new_out(self) -> FloatArray:
+        """A fresh ``out`` array of the step."""
+        return np.empty(self.out_size)
+
+
+__all__ = [
+    "Kernel",
+    "StepBuffers",
+    "health",
+    "make_kernel",
+    "model_tag",
+    "python_estimator_step",
+    "specialise",
+]

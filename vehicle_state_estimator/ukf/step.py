@@ -1,0 +1,153 @@
+"""The numeric estimator step (template): signals in, filter state and Estimate numbers out.
+
+``estimator_step`` is written once for every model and backend. ``ukf.kernel``
+binds the model's functions (``step_inputs``, ``init_point``, ``slip_point``,
+``pack_estimate``), its sizes and index tuples (the capitalised globals below) and
+a UKF core (``ukf_core_ws``: the compiled one of ``ukf.core`` for the numba
+backend, an adapter around the numpy / filterpy backend otherwise) and either
+compiles it (numba) or runs it as Python (the slow reference backends).
+
+One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
+initialise x/P in place when not ``initialised`` (x0, P0, then the model's
+``init_point``), set the speed parameter (measured speed, or the speed state when
+the speed is missing), compute the axle slip angles, observability and frozen gain
+rows, run the UKF with Q * dt / nominal_sample_time and, unless it failed, write the
+posterior into x and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf import layout as lay
+from vehicle_state_estimator.ukf.layout import const_views, mem_views, out_offsets
+
+STEP_RAN = 0
+"""``estimator_step`` code: the filter step ran (see the status)."""
+STEP_HOLD_INPUT = 1
+"""``estimator_step`` code: a steer or Fx entry is not finite; nothing was changed."""
+FAILED = 2
+"""UKF status of a failed step (``health.FAILED``)."""
+NPAR = pv.SIZE
+
+# --- per-model compile-time constants and functions (bound by ukf.kernel.make_kernel)
+N = 1
+"""State size."""
+N_INPUT = 1
+"""Input size."""
+M_BASE = 1
+"""Measurement rows without the velocity sensor."""
+M_VELOCITY = 1
+"""Measurement rows with the velocity sensor."""
+N_STIFF = 1
+"""Number of stiffness states."""
+STIFF = (0,)
+"""State index of each stiffness state."""
+STIFF_AXLE = (0,)
+"""Axle (0 front, 1 rear) of each stiffness state."""
+SPEED_STATE = -1
+"""State index of Vx, -1 if the model has none (a finite speed is then guaranteed)."""
+
+
+def _slot(*args: object) -> object:
+    raise NotImplementedError("bound per model by ukf.kernel.make_kernel")
+
+
+step_inputs = init_point = slip_point = pack_estimate = ukf_core_ws = _slot
+
+
+def estimator_step(
+    initialised: bool,
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    dt: float,
+    consts: FloatArray,
+    mem: FloatArray,
+    out: FloatArray,
+) -> tuple[int, int, int, int, bool]:
+    """The numeric part of ``Estimator.step`` in one call (module docstring).
+
+    Returns:
+        (code, status, rows used, mask bits (bit r = row r used), observable).
+    """
+    for i in range(4):
+        if not (math.isfinite(steer[i]) and math.isfinite(fx[i])):
+            return STEP_HOLD_INPUT, 0, 0, 0, False
+    mv = consts[lay.H_MEASURE_VELOCITY] != 0.0
+    mfull = M_VELOCITY if mv else M_BASE
+    (_, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = const_views(
+        consts, N, mfull, NPAR
+    )
+    freeze_unobservable = consts[lay.H_FREEZE_UNOBSERVABLE] != 0.0
+    slip_threshold = consts[lay.H_SLIP_THRESHOLD]
+    gamma = consts[lay.H_GAMMA]
+    q_scale = dt / consts[lay.H_NOMINAL_SAMPLE_TIME]
+    linear_h = consts[lay.H_LINEAR_H] != 0.0
+    x, P, xn, Pn, u, z, idx, p, slip, freeze, work, _ = mem_views(mem, N, mfull, NPAR, N_INPUT)
+    step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+    bits = 0
+    m = 0
+    for r in range(mfull):
+        if math.isfinite(z[r]):
+            bits |= 1 << r
+            idx[m] = r
+            m += 1
+        else:
+            z[r] = 0.0
+    if not initialised:
+        for j in range(N):
+            x[j] = x0[j]
+            for k in range(N):
+                P[j, k] = P0[j, k]
+        init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
+    for j in range(NPAR):
+        p[j] = params[j]
+    if math.isfinite(speed) or SPEED_STATE < 0:
+        p[pv.SPEED] = speed
+    else:
+        p[pv.SPEED] = x[SPEED_STATE]
+    slip_point(x, u, p, slip)
+    ok0 = abs(slip[0]) > slip_threshold
+    ok1 = abs(slip[1]) > slip_threshold
+    observable = ok0 and ok1
+    for j in range(N):
+        freeze[j] = 0.0
+    if freeze_unobservable:
+        for k in range(N_STIFF):
+            ok = ok0 if STIFF_AXLE[k] == 0 else ok1
+            freeze[STIFF[k]] = 0.0 if ok else 1.0
+    status, nis, used, log_det, _ = ukf_core_ws(
+        x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, angle_x, angle_z, h_sel,
+        linear_h, lo, hi, freeze, mv, fallback, work, xn, Pn,
+    )  # fmt: skip
+    if status == FAILED:
+        return STEP_RAN, status, 0, bits, observable
+    for j in range(N):
+        x[j] = xn[j]
+        for k in range(N):
+            P[j, k] = Pn[j, k]
+    o_stiff, o_var, o_vel, o_vcov, o_state, o_cov, _ = out_offsets(N, N_STIFF)
+    vel = out[o_vel : o_vel + 3]
+    vcov = out[o_vcov : o_vcov + 9].reshape((3, 3))
+    sideslip, svar = pack_estimate(x, P, p[pv.SPEED], vel, vcov)
+    out[lay.O_SIDESLIP] = sideslip
+    out[lay.O_SIDESLIP_VARIANCE] = svar
+    out[lay.O_NIS] = nis
+    out[lay.O_LOG_DET] = log_det
+    for k in range(N_STIFF):
+        i = STIFF[k]
+        out[o_stiff + k] = x[i]
+        out[o_var + k] = P[i, i]
+    for j in range(N):
+        out[o_state + j] = x[j]
+    for j in range(N):
+        for k in range(N):
+            out[o_cov + j * N + k] = P[j, k]
+    return STEP_RAN, status, used, bits, observable
