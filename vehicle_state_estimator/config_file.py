@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from vehicle_state_estimator import settings as core
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import PARAMETERS, ParameterSpec, defaults
 
 
@@ -91,7 +92,7 @@ def render(
 def main(argv: Sequence[str] | None = None) -> int:
     """Print a commented YAML for a model, with its explicit defaults."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="four_wheel", choices=("bicycle", "four_wheel"))
+    parser.add_argument("--model", default="four_wheel", choices=model_names())
     parser.add_argument("--measure-velocity", action="store_true")
     args = parser.parse_args(argv)
     values = {"model": args.model, "measure_velocity": args.measure_velocity}

@@ -24,6 +24,7 @@ import yaml
 
 from msg_adapters.inputs import InputLimits
 from vehicle_state_estimator import settings as core
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.signals import WHEELS
 from vehicle_state_estimator.step_assembler import TRIGGER_CHOICES, TimingSettings
 
@@ -71,7 +72,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "four_wheel",
         "Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, "
         "Car]) or 'four_wheel' (two-track, 11 states).",
-        choices=("bicycle", "four_wheel"),
+        choices=model_names(),
         read_only=True,
     ),
     ParameterSpec(
@@ -88,7 +89,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "numba",
         "UKF implementation: 'numba' (compiled, for 1 kHz), 'numpy' (vectorised, "
         "readable), 'filterpy' (reference, ~40x slower).",
-        choices=("numba", "numpy", "filterpy"),
+        choices=core.BACKEND_NAMES,
         read_only=True,
     ),
     # Vehicle.

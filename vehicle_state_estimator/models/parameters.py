@@ -6,14 +6,23 @@ step's measured speed travel as one float64 vector with the indices below.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
 
-if TYPE_CHECKING:
-    from vehicle_state_estimator.settings import VehicleParameters
+
+class VehicleParameters(Protocol):
+    """The vehicle values the models read (``settings.VehicleParameters``)."""
+
+    mass: float
+    yaw_inertia: float
+    cog_to_front_axle: float
+    cog_to_rear_axle: float
+    track_front: float
+    track_rear: float
+    relaxation_length: float
 
 MASS = 0
 """m, kg."""
