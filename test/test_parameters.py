@@ -95,3 +95,37 @@ def test_readme_parameter_table_is_generated_from_the_schema():
 
     readme = (CONFIG_DIR.parent / "README.md").read_text()
     assert markdown_table() in readme, "run: python scripts/update_readme.py"
+
+
+def test_settings_defaults_agree_with_the_table():
+    """Every settings field with a parameter has the table's default (one source of truth)."""
+    from dataclasses import MISSING, fields
+
+    from msg_adapters.inputs import InputLimits
+    from vehicle_state_estimator.settings import FilterSettings, UkfScaling, VehicleParameters
+    from vehicle_state_estimator.step_assembler import TimingSettings
+
+    checked = 0
+    for cls, prefix in (
+        (FilterSettings, ""),
+        (VehicleParameters, "vehicle."),
+        (UkfScaling, "ukf."),
+        (TimingSettings, ""),
+        (InputLimits, "limits."),
+    ):
+        for f in fields(cls):
+            name = (
+                "ukf_backend"
+                if (cls is FilterSettings and f.name == "backend")
+                else prefix + f.name
+            )
+            if name in SPECS and f.default is not MISSING:
+                assert SPECS[name].default == f.default, name
+                checked += 1
+    assert checked >= 25
+    # and build_configuration of the defaults gives exactly those defaults
+    config = build_configuration({})
+    assert config.filter.vehicle == VehicleParameters()
+    assert config.filter.ukf == UkfScaling()
+    assert config.timing == TimingSettings()
+    assert config.filter.min_speed == FilterSettings.min_speed

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -60,6 +60,8 @@ class ParameterSpec:
 
 _VEHICLE = core.VehicleParameters()
 _UKF = core.UkfScaling()
+_FILTER = {f.name: f.default for f in fields(core.FilterSettings) if f.default is not MISSING}
+"""Defaults of the FilterSettings scalars (the table takes them from there)."""
 _TIMING = TimingSettings()
 _LIMITS = InputLimits()
 _STEER_JOINTS = [f"{w}_steer" for w in WHEELS]
@@ -86,7 +88,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "ukf_backend",
         "string",
-        "numba",
+        _FILTER["backend"],
         "UKF implementation: 'numba' (compiled, for 1 kHz), 'numpy' (vectorised, "
         "readable), 'filterpy' (reference, ~40x slower).",
         choices=core.BACKEND_NAMES,
@@ -239,7 +241,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "min_speed",
         "double",
-        1.0,
+        _FILTER["min_speed"],
         "Below this longitudinal speed (or reversing) the filter holds.",
         "m/s",
         minimum=0.1,
@@ -248,7 +250,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "stiffness_min",
         "double",
-        1.0e3,
+        _FILTER["stiffness_min"],
         "Lower clamp of a tyre's cornering stiffness (an axle: twice).",
         "N/rad",
         minimum=1.0,
@@ -257,7 +259,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "stiffness_max",
         "double",
-        1.0e6,
+        _FILTER["stiffness_max"],
         "Upper clamp of a tyre's cornering stiffness (an axle: twice).",
         "N/rad",
         minimum=1.0,
@@ -266,7 +268,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "observability_slip_threshold",
         "double",
-        math.radians(0.2),
+        _FILTER["observability_slip_threshold"],
         "Slip angle every axle must exceed for the stiffness to count as observable.",
         "rad",
         minimum=0.0,
@@ -275,7 +277,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "freeze_unobservable_stiffness",
         "bool",
-        False,
+        _FILTER["freeze_unobservable_stiffness"],
         "While an axle's slip angle is below observability_slip_threshold, zero the "
         "Kalman gain of its stiffness states (they keep their value). Off: on the "
         "simulated crossovers it did not reduce the error.",
@@ -541,10 +543,7 @@ def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
     if array.size == size:
         return np.diag(array)
     if array.size == size * size:
-        matrix = array.reshape(size, size)
-        if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
-            raise ValueError(f"{name} is not symmetric")
-        return matrix
+        return array.reshape(size, size)  # FilterSettings checks symmetry and definiteness
     raise ValueError(
         f"{name} has {array.size} values; the model needs {size} (diagonal) or "
         f"{size * size} (full matrix)"
@@ -572,6 +571,11 @@ def _measurement_noise(
         r[:, extra[0]] = 0.0
         r[extra[0], extra[0]] = velocity[0]
     return r
+
+
+def _group(cls: Any, prefix: str, v: Mapping[str, Any]) -> Any:
+    """``cls`` built from the parameters ``prefix + field`` (fields without one: default)."""
+    return cls(**{f.name: v[prefix + f.name] for f in fields(cls) if prefix + f.name in SPECS})
 
 
 def build_configuration(values: Mapping[str, Any]) -> Configuration:
@@ -603,52 +607,28 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
     q = _matrix("process_noise", v["process_noise"], n)
     r = _measurement_noise(v, base, base_names, names)
     p0 = _matrix("initial_covariance", v["initial_covariance"], n)
-    if v["stiffness_min"] >= v["stiffness_max"]:
-        raise ValueError("stiffness_min must be below stiffness_max")
     if len(v["steering.joint_names"]) != 4:
         raise ValueError("steering.joint_names needs 4 names (FL, FR, RL, RR)")
     if v["steering.mode"] == "per_wheel" and not all(v["steering.joint_names"][:2]):
         raise ValueError("steering.joint_names: the front joints need names")
 
+    scalars = {  # FilterSettings fields named as their parameter (matrices: above)
+        f.name: v[f.name]
+        for f in fields(core.FilterSettings)
+        if f.name in SPECS and SPECS[f.name].kind != "double_array"
+    }
     filter_settings = core.FilterSettings(
-        model=model,
-        measure_velocity=variant,
-        vehicle=core.VehicleParameters(
-            mass=v["vehicle.mass"],
-            yaw_inertia=v["vehicle.yaw_inertia"],
-            cog_to_front_axle=v["vehicle.cog_to_front_axle"],
-            cog_to_rear_axle=v["vehicle.cog_to_rear_axle"],
-            track_front=v["vehicle.track_front"],
-            track_rear=v["vehicle.track_rear"],
-            relaxation_length=v["vehicle.relaxation_length"],
-        ),
-        ukf=core.UkfScaling(alpha=v["ukf.alpha"], beta=v["ukf.beta"], kappa=v["ukf.kappa"]),
+        **scalars,
+        vehicle=_group(core.VehicleParameters, "vehicle.", v),
+        ukf=_group(core.UkfScaling, "ukf.", v),
         process_noise=base.process_noise if q is None else q,
         measurement_noise=r,
         initial_state=initial_state,
         initial_covariance=base.initial_covariance if p0 is None else p0,
-        min_speed=v["min_speed"],
-        nominal_sample_time=v["nominal_sample_time"],
-        stiffness_min=v["stiffness_min"],
-        stiffness_max=v["stiffness_max"],
-        observability_slip_threshold=v["observability_slip_threshold"],
-        freeze_unobservable_stiffness=v["freeze_unobservable_stiffness"],
         backend=v["ukf_backend"],
     )
-    timing = TimingSettings(
-        trigger=v["trigger"],
-        sensor_timeout=v["sensor_timeout"],
-        sync_window=v["sync_window"],
-        max_step_dt=v["max_step_dt"],
-        nominal_sample_time=v["nominal_sample_time"],
-    )
-    limits = InputLimits(
-        max_yaw_rate=v["limits.max_yaw_rate"],
-        max_speed=v["limits.max_speed"],
-        max_force=v["limits.max_force"],
-        max_vertical_force=v["limits.max_vertical_force"],
-        max_steer_angle=v["limits.max_steer_angle"],
-    )
+    timing = _group(TimingSettings, "", v)
+    limits = _group(InputLimits, "limits.", v)
     topics = {
         "imu": v["topics.imu"],
         "twist": v["topics.twist"],

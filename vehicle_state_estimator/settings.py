@@ -200,8 +200,8 @@ class FilterSettings:
             _positive(name, getattr(self, name))
         if self.stiffness_min >= self.stiffness_max:
             raise ValueError(
-                f"stiffness_min ({self.stiffness_min}) must be < "
-                f"stiffness_max ({self.stiffness_max})"
+                f"stiffness_min must be below stiffness_max ({self.stiffness_min} >= "
+                f"{self.stiffness_max})"
             )
         thr = self.observability_slip_threshold
         if not (isinstance(thr, int | float) and np.isfinite(thr) and 0.0 <= thr < np.pi / 2):

@@ -24,6 +24,7 @@ class VehicleParameters(Protocol):
     track_rear: float
     relaxation_length: float
 
+
 MASS = 0
 """m, kg."""
 YAW_INERTIA = 1
