@@ -1,14 +1,15 @@
 # BMW 320i of commonroad-vehicle-models (parameters_vehicle2), the car of the
-# sample bags, bicycle UKF. Vehicle values from
+# sample bags, bicycle UKF: config/bicycle.yaml plus the
+# BMW's vehicle block, from
 # vehicle_state_estimator.simulation.vehicles.estimator_parameters.
 # Every parameter: meaning, units, range, default; see README 'Parameters'.
 vehicle_state_estimator:
   ros__parameters:
 
     # Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, Car]) or
-    # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel. Default:
-    # "four_wheel". Read-only (set at start-up).
-    model: "bicycle"
+    # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel, bicycle_load,
+    # four_wheel_load. Default: "four_wheel". Read-only (set at start-up).
+    model: "bicycle_load"
 
     # Measurement variant that also uses the velocity sensor: bicycle measures beta =
     # atan2(vy, vx), four-wheel measures Vy. Needed on steady circles. Default: false.
@@ -51,6 +52,14 @@ vehicle_state_estimator:
       # live.
       relaxation_length: 0.0
 
+      # Friction coefficient mu of the force-peak tyre of the load-aware models. Range:
+      # [0.05, 3.0]. Default: 1.0. Can be changed live.
+      tyre_friction: 1.0
+
+      # Shape factor Cs of the load-aware models' tyre Fy = mu Fz sin(Cs atan(C a/(Cs mu
+      # Fz))). Range: [1.0, 1.99]. Default: 1.35. Can be changed live.
+      tyre_shape: 1.35
+
     ukf:
 
       # Merwe sigma-point spread alpha. Range: [1e-06, 1.0]. Default: 0.001. Can be changed
@@ -68,7 +77,7 @@ vehicle_state_estimator:
     # Process noise Q per nominal sample time, in state order: diagonal (n) or full
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default. Units: state
     # units^2. Range: [0.0, None]. Default: []. Can be changed live.
-    process_noise: [1.0e-12, 1.53e-07, 1500000.0, 1100000.0]
+    process_noise: [1.0e-12, 1.53e-07, 0.03, 0.03]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.
@@ -84,11 +93,11 @@ vehicle_state_estimator:
     # Initial state in state order; speed-like states are re-initialised from the first
     # measurements. [] = model default. Units: state units. Default: []. Can be changed
     # live.
-    initial_state: [0.0, 0.0, 120000.0, 120000.0]
+    initial_state: [0.0, 0.0, 20.0, 20.0]
 
     # Initial covariance P0: diagonal (n) or full row-major (n*n). [] = default. Units:
     # state units^2. Range: [0.0, None]. Default: []. Can be changed live.
-    initial_covariance: [0.00030461741978670857, 0.010000000000000002, 3600000000.0, 3600000000.0]
+    initial_covariance: [0.00030461741978670857, 0.010000000000000002, 25.0, 25.0]
 
     # Sample time the Q values refer to, and dt of the first step. Units: s. Range: [1e-05,
     # 1.0]. Default: 0.001. Can be changed live.
@@ -100,11 +109,11 @@ vehicle_state_estimator:
 
     # Lower clamp of a tyre's cornering stiffness (an axle: twice). Units: N/rad. Range:
     # [1.0, 10000000.0]. Default: 1000.0. Can be changed live.
-    stiffness_min: 1000.0
+    stiffness_min: 6000.0
 
     # Upper clamp of a tyre's cornering stiffness (an axle: twice). Units: N/rad. Range:
     # [1.0, 100000000.0]. Default: 1000000.0. Can be changed live.
-    stiffness_max: 1000000.0
+    stiffness_max: 240000.0
 
     # Slip angle every axle must exceed for the stiffness to count as observable. Units:
     # rad. Range: [0.0, 0.2]. Default: 0.003490658503988659. Can be changed live.
@@ -114,6 +123,38 @@ vehicle_state_estimator:
     # gain of its stiffness states (they keep their value). Off: on the simulated
     # crossovers it did not reduce the error. Default: false. Can be changed live.
     freeze_unobservable_stiffness: false
+
+    # Excitation-aware stiffness adaptation: window over which the variation of the
+    # kinematic axle slips is measured; the stiffness process noise is scaled by the
+    # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.
+    # Range: [0.0, 5.0]. Default: 0.0. Can be changed live.
+    excitation_window: 0.5
+
+    # Range of the kinematic axle slip within the window that counts as full excitation.
+    # Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be changed live.
+    excitation_reference: 0.002
+
+    # Low-pass time constant of the kinematic axle slips of the excitation monitor. Units:
+    # s. Range: [0.0, 5.0]. Default: 0.1. Can be changed live.
+    excitation_filter_time: 0.1
+
+    # Below this excitation the Kalman gain of the stiffness states is zeroed and the
+    # stiffness counts as unobservable. Range: [0.0, 1.0]. Default: 0.5. Can be changed
+    # live.
+    excitation_freeze_below: 0.5
+
+    # Adaptive measurement noise: time constant of the per-row R scale that follows the
+    # innovation variance (numba backend). 0 = off. Units: s. Range: [0.0, 100.0]. Default:
+    # 0.0. Can be changed live.
+    adaptive_noise_time_constant: 1.0
+
+    # Largest factor the adaptive measurement noise may put on R. Range: [1.0, 1000000.0].
+    # Default: 1000.0. Can be changed live.
+    adaptive_noise_max_scale: 1000.0
+
+    # Low-pass time constant of the measured wheel loads read by the load-aware models.
+    # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    load_filter_time: 0.05
 
     # Input whose header stamps define the filter steps. One of: imu, twist, steering,
     # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:

@@ -6,8 +6,8 @@ vehicle_state_estimator:
   ros__parameters:
 
     # Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, Car]) or
-    # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel. Default:
-    # "four_wheel". Read-only (set at start-up).
+    # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel, bicycle_load,
+    # four_wheel_load. Default: "four_wheel". Read-only (set at start-up).
     model: "four_wheel"
 
     # Measurement variant that also uses the velocity sensor: bicycle measures beta =
@@ -50,6 +50,14 @@ vehicle_state_estimator:
       # study's instantaneous tyre. Units: m. Range: [0.0, 5.0]. Default: 0.0. Can be changed
       # live.
       relaxation_length: 0.0
+
+      # Friction coefficient mu of the force-peak tyre of the load-aware models. Range:
+      # [0.05, 3.0]. Default: 1.0. Can be changed live.
+      tyre_friction: 1.0
+
+      # Shape factor Cs of the load-aware models' tyre Fy = mu Fz sin(Cs atan(C a/(Cs mu
+      # Fz))). Range: [1.0, 1.99]. Default: 1.35. Can be changed live.
+      tyre_shape: 1.35
 
     ukf:
 
@@ -114,6 +122,38 @@ vehicle_state_estimator:
     # gain of its stiffness states (they keep their value). Off: on the simulated
     # crossovers it did not reduce the error. Default: false. Can be changed live.
     freeze_unobservable_stiffness: false
+
+    # Excitation-aware stiffness adaptation: window over which the variation of the
+    # kinematic axle slips is measured; the stiffness process noise is scaled by the
+    # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.
+    # Range: [0.0, 5.0]. Default: 0.0. Can be changed live.
+    excitation_window: 0.0
+
+    # Range of the kinematic axle slip within the window that counts as full excitation.
+    # Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be changed live.
+    excitation_reference: 0.002
+
+    # Low-pass time constant of the kinematic axle slips of the excitation monitor. Units:
+    # s. Range: [0.0, 5.0]. Default: 0.1. Can be changed live.
+    excitation_filter_time: 0.1
+
+    # Below this excitation the Kalman gain of the stiffness states is zeroed and the
+    # stiffness counts as unobservable. Range: [0.0, 1.0]. Default: 0.5. Can be changed
+    # live.
+    excitation_freeze_below: 0.5
+
+    # Adaptive measurement noise: time constant of the per-row R scale that follows the
+    # innovation variance (numba backend). 0 = off. Units: s. Range: [0.0, 100.0]. Default:
+    # 0.0. Can be changed live.
+    adaptive_noise_time_constant: 0.0
+
+    # Largest factor the adaptive measurement noise may put on R. Range: [1.0, 1000000.0].
+    # Default: 1000.0. Can be changed live.
+    adaptive_noise_max_scale: 1000.0
+
+    # Low-pass time constant of the measured wheel loads read by the load-aware models.
+    # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    load_filter_time: 0.0
 
     # Input whose header stamps define the filter steps. One of: imu, twist, steering,
     # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:

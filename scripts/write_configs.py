@@ -14,30 +14,47 @@ from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
-# Tuned values per (vehicle, model) on top of the SPEC defaults; see README "Tuning".
-# Found by scripts/tune.py on the tuning set (other seeds and speeds than bags/):
-# stiffness random walk x10 (the tyres' stiffness follows the load transfer within
-# a few tenths of a second), yaw-rate process noise x0.1 (the measured forces drive
-# the yaw equation well enough).
-TUNING: dict[tuple[str, str], dict[str, object]] = {
-    ("bmw_320i", "four_wheel"): {
-        "process_noise": [5.55e-5, 1e-13, 1.53e-6, *[1e-4] * 4, *[8.53e5] * 4],
-    },
-    ("bmw_320i", "bicycle"): {
-        "process_noise": [1e-12, 1.53e-7, 1.5e6, 1.1e6],
-    },
+# Generic starting configurations (config/four_wheel.yaml, config/bicycle.yaml): the
+# load-aware models with the force-peak tyre, excitation-aware stiffness adaptation,
+# adaptive R and filtered loads; only the vehicle block is car-specific. Chosen on the
+# Ford Escort runs of vehicle_state_estimator.simulation.accuracy_suite (tuning seed)
+# and scored on the BMW 320i and VW Vanagon (docs/accuracy.md): the stiffness random
+# walk is scaled by the excitation (frozen in steady cornering and straight running),
+# yaw-rate process noise x0.1 (bicycle) / x0.01 (four-wheel) of the SPEC, R scaled up
+# online to the innovation variance (force noise 10x the configured R then raises it
+# instead of driving the stiffness to its clamp). The limits apply to C/Fz at 3 kN:
+# 6000 .. 240000 N/rad = 2 .. 80 1/rad.
+GENERIC: dict[str, object] = {
+    "excitation_window": 0.5,
+    "excitation_reference": 0.002,
+    "excitation_filter_time": 0.1,
+    "excitation_freeze_below": 0.5,
+    "adaptive_noise_time_constant": 1.0,
+    "adaptive_noise_max_scale": 1000.0,
+    "load_filter_time": 0.05,
+    "stiffness_min": 6000.0,
+    "stiffness_max": 240000.0,
 }
+GENERIC_MODEL = {"four_wheel": "four_wheel_load", "bicycle": "bicycle_load"}
+
+# Tuned values per (vehicle, model) on top of the generic configuration: none (the BMW
+# configs are the generic ones plus the BMW's vehicle block).
+TUNING: dict[tuple[str, str], dict[str, object]] = {}
 
 HELP = "Every parameter: meaning, units, range, default; see README 'Parameters'."
 
 
+def generic_values(model: str) -> dict[str, object]:
+    """The generic starting configuration of ``model`` ("four_wheel" or "bicycle")."""
+    name = GENERIC_MODEL[model]
+    return {"model": name, "measure_velocity": False, **model_defaults(name, False), **GENERIC}
+
+
 def bmw_values(model: str) -> dict[str, object]:
-    """The BMW 320i of the sample bags, for ``model``."""
+    """The BMW 320i of the sample bags: the generic ``model`` config + its vehicle block."""
     b = estimator_parameters("bmw_320i")
     return {
-        "model": model,
-        "measure_velocity": False,
-        **model_defaults(model, False),
+        **generic_values(model),
         "vehicle.mass": round(b.mass, 3),
         "vehicle.yaw_inertia": round(b.yaw_inertia, 3),
         "vehicle.cog_to_front_axle": round(b.lf, 4),
@@ -66,13 +83,28 @@ def main() -> None:
             ],
         )
     )
+    for model in ("four_wheel", "bicycle"):
+        (CONFIG / f"{model}.yaml").write_text(
+            render(
+                generic_values(model),
+                [
+                    f"Generic starting configuration, {model.replace('_', '-')} UKF "
+                    f"(model {GENERIC_MODEL[model]}):",
+                    "fill in the vehicle block (mass, yaw inertia, axle distances, tracks) of",
+                    "your car; the noise levels and adaptation settings were chosen on one",
+                    "simulated car and checked on two others (docs/accuracy.md).",
+                    HELP,
+                ],
+            )
+        )
     for model, name in (("four_wheel", "bmw_320i.yaml"), ("bicycle", "bmw_320i_bicycle.yaml")):
         (CONFIG / name).write_text(
             render(
                 bmw_values(model),
                 [
                     "BMW 320i of commonroad-vehicle-models (parameters_vehicle2), the car of the",
-                    f"sample bags, {model.replace('_', '-')} UKF. Vehicle values from",
+                    f"sample bags, {model.replace('_', '-')} UKF: config/{model}.yaml plus the",
+                    "BMW's vehicle block, from",
                     "vehicle_state_estimator.simulation.vehicles.estimator_parameters.",
                     HELP,
                 ],

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     PARAMETERS,
     SPECS,
@@ -76,7 +77,7 @@ def test_parse_override_uses_yaml_syntax():
 def test_config_files_build_and_comment_every_parameter(path):
     values = load_yaml(path)
     config = build_configuration(values)
-    assert config.filter.model in ("bicycle", "four_wheel")
+    assert config.filter.model in model_names()
     assert set(values) == set(SPECS), f"{path.name} should list every parameter"
     lines = path.read_text().splitlines()
     for spec in PARAMETERS:

@@ -46,7 +46,7 @@ def measure_point(x, u, p, mv, out):
 
 
 @numba.njit(cache=True)
-def step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z):
+def step_inputs(steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z):
     u[0] = steer[0]
     u[1] = fx[0] / 1000.0
     z[0] = yaw_rate
@@ -83,6 +83,12 @@ def pack_estimate(x, P, speed, velocity, vcov):
     return x[2], P[2, 2]
 
 
+@numba.njit(cache=True)
+def stiffness_point(x, u, p, out, scale):
+    out[0] = x[3]
+    scale[0] = 1.0
+
+
 MODEL = ModelSpec(
     name=NAME,
     state_names=("s0", "s1", "s2", "s3"),
@@ -107,6 +113,7 @@ MODEL = ModelSpec(
     init_point=init_point,
     slip_point=slip_point,
     pack_estimate=pack_estimate,
+    stiffness_point=stiffness_point,
     default_process_noise=(1e-4, 2e-4, 1e-5, 3e-4),
     default_measurement_noise=lambda mv: (0.04, 0.09, 0.01, 0.01)[: 4 if mv else 3],
     default_initial_state=(0.0, 0.0, 0.0, 5.0e4),

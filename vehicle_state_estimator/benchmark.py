@@ -60,7 +60,7 @@ def _backend_inputs(settings: FilterSettings, steps: int) -> list[tuple]:
         u = np.empty(spec.n_input)
         z = np.empty(m)
         spec.step_inputs(
-            s.steer, s.fx, s.fy, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy, False, u, z
+            s.steer, s.fx, s.fy, s.fz, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy, False, u, z
         )
         out.append((u, p, z, np.ones(z.size, dtype=np.bool_)))
     return out

@@ -160,6 +160,11 @@ class Estimator:
         fy = s.fy
         if type(fy) is not _ndarray or fy.dtype is not _FLOAT64:
             fy = np.asarray(fy, dtype=float)
+        fz = s.fz
+        if type(fz) is not _ndarray or fz.dtype is not _FLOAT64:
+            fz = np.asarray(fz, dtype=float)
+        if fz.shape != (4,):  # loads are optional: a malformed set counts as missing
+            fz = _NO_LOADS
         speed = float(s.speed)
         dt = float(s.dt)
         if steer.shape != (4,) or fx.shape != (4,) or fy.shape != (4,):
@@ -197,6 +202,7 @@ class Estimator:
             steer,
             fx,
             fy,
+            fz,
             speed,
             float(s.yaw_rate),
             float(s.sensor_vx),
@@ -232,7 +238,7 @@ class Estimator:
                 "stiffness_observable": observable,
                 "innovation_log_det": float(out[lay.O_LOG_DET]),
                 "gated_rows": (),
-                "excitation": _NAN,
+                "excitation": float(out[lay.O_EXCITATION]),
             },
         )
         out.setflags(write=False)  # the views below inherit it
@@ -329,6 +335,7 @@ _ndarray = np.ndarray
 _FLOAT64 = np.dtype(np.float64)
 _SHAPE_3X3 = (3, 3)
 _NAN = float("nan")
+_NO_LOADS = np.full(4, np.nan)
 
 StiffnessDicts = Callable[[list[float]], tuple[dict[str, float], dict[str, float]]]
 

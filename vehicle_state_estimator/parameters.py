@@ -159,6 +159,24 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=5.0,
     ),
+    # (accuracy options, issue 9: the load-aware models' tyre; kept in the vehicle group
+    # so that the YAML has one vehicle block)
+    ParameterSpec(
+        "vehicle.tyre_friction",
+        "double",
+        _VEHICLE.tyre_friction,
+        "Friction coefficient mu of the force-peak tyre of the load-aware models.",
+        minimum=0.05,
+        maximum=3.0,
+    ),
+    ParameterSpec(
+        "vehicle.tyre_shape",
+        "double",
+        _VEHICLE.tyre_shape,
+        "Shape factor Cs of the load-aware models' tyre Fy = mu Fz sin(Cs atan(C a/(Cs mu Fz))).",
+        minimum=1.0,
+        maximum=1.99,
+    ),
     # UKF.
     ParameterSpec(
         "ukf.alpha",
@@ -282,6 +300,74 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "Kalman gain of its stiffness states (they keep their value). Off: on the "
         "simulated crossovers it did not reduce the error.",
     ),
+    # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
+    # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).
+    ParameterSpec(
+        "excitation_window",
+        "double",
+        _FILTER["excitation_window"],
+        "Excitation-aware stiffness adaptation: window over which the variation of the "
+        "kinematic axle slips is measured; the stiffness process noise is scaled by the "
+        "excitation and its gain frozen below excitation_freeze_below. 0 = off.",
+        "s",
+        minimum=0.0,
+        maximum=5.0,
+    ),
+    ParameterSpec(
+        "excitation_reference",
+        "double",
+        _FILTER["excitation_reference"],
+        "Range of the kinematic axle slip within the window that counts as full excitation.",
+        "rad",
+        minimum=1e-6,
+        maximum=0.2,
+    ),
+    ParameterSpec(
+        "excitation_filter_time",
+        "double",
+        _FILTER["excitation_filter_time"],
+        "Low-pass time constant of the kinematic axle slips of the excitation monitor.",
+        "s",
+        minimum=0.0,
+        maximum=5.0,
+    ),
+    ParameterSpec(
+        "excitation_freeze_below",
+        "double",
+        _FILTER["excitation_freeze_below"],
+        "Below this excitation the Kalman gain of the stiffness states is zeroed and the "
+        "stiffness counts as unobservable.",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "adaptive_noise_time_constant",
+        "double",
+        _FILTER["adaptive_noise_time_constant"],
+        "Adaptive measurement noise: time constant of the per-row R scale that follows the "
+        "innovation variance (numba backend). 0 = off.",
+        "s",
+        minimum=0.0,
+        maximum=100.0,
+    ),
+    ParameterSpec(
+        "adaptive_noise_max_scale",
+        "double",
+        _FILTER["adaptive_noise_max_scale"],
+        "Largest factor the adaptive measurement noise may put on R.",
+        minimum=1.0,
+        maximum=1e6,
+    ),
+    ParameterSpec(
+        "load_filter_time",
+        "double",
+        _FILTER["load_filter_time"],
+        "Low-pass time constant of the measured wheel loads read by the load-aware models.",
+        "s",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    # --- end of the accuracy options
     # Timing of the step assembler.
     ParameterSpec(
         "trigger",

@@ -38,6 +38,9 @@ class VehicleParameters:
         relaxation_length: tyre relaxation length sigma, m; the four-wheel
             model's Fy states follow tau dFy/dt + Fy = C alpha with
             tau = sigma / Vx. 0 selects the study's instantaneous tyre.
+        tyre_friction: friction coefficient mu of the force-peak tyre of the
+            load-aware models (``bicycle_load``, ``four_wheel_load``), -.
+        tyre_shape: shape factor Cs of that tyre's sine-arctan curve, -.
     """
 
     mass: float = 1530.0
@@ -47,6 +50,8 @@ class VehicleParameters:
     track_front: float = 1.550
     track_rear: float = 1.550
     relaxation_length: float = 0.0
+    tyre_friction: float = 1.0
+    tyre_shape: float = 1.35
 
     def __post_init__(self) -> None:
         for name in (
@@ -56,10 +61,13 @@ class VehicleParameters:
             "cog_to_rear_axle",
             "track_front",
             "track_rear",
+            "tyre_friction",
         ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise ValueError(f"vehicle.{name} must be finite and > 0, got {value!r}")
+        if not (np.isfinite(self.tyre_shape) and 1.0 <= self.tyre_shape < 2.0):
+            raise ValueError(f"vehicle.tyre_shape must be in [1, 2), got {self.tyre_shape!r}")
         if not (np.isfinite(self.relaxation_length) and self.relaxation_length >= 0.0):
             raise ValueError(
                 f"vehicle.relaxation_length must be finite and >= 0, got {self.relaxation_length!r}"
@@ -155,6 +163,16 @@ class FilterSettings:
             (the stiffness keeps its value; only process noise grows its variance).
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
+        excitation_window / excitation_reference / excitation_filter_time /
+            excitation_freeze_below: excitation-aware stiffness adaptation
+            (``ukf.adaptation``): window W (s, 0 = off), kinematic-slip range that
+            counts as full excitation (rad), its low-pass time constant (s), and the
+            excitation below which the stiffness gain is frozen.
+        adaptive_noise_time_constant / adaptive_noise_max_scale: adaptive R
+            (``ukf.adaptation``): time constant (s, 0 = off; numba backend only) and
+            the largest factor on R.
+        load_filter_time: low-pass time constant of the measured wheel loads the
+            load-aware models read, s (0 = raw).
     """
 
     model: ModelName
@@ -172,6 +190,13 @@ class FilterSettings:
     observability_slip_threshold: float = float(np.deg2rad(0.2))
     freeze_unobservable_stiffness: bool = False
     backend: BackendName = "numba"
+    excitation_window: float = 0.0
+    excitation_reference: float = 0.002
+    excitation_filter_time: float = 0.1
+    excitation_freeze_below: float = 0.5
+    adaptive_noise_time_constant: float = 0.0
+    adaptive_noise_max_scale: float = 1000.0
+    load_filter_time: float = 0.0
 
     def __post_init__(self) -> None:
         if self.model not in model_names():
@@ -206,6 +231,7 @@ class FilterSettings:
         thr = self.observability_slip_threshold
         if not (isinstance(thr, int | float) and np.isfinite(thr) and 0.0 <= thr < np.pi / 2):
             raise ValueError(f"observability_slip_threshold must be in [0, pi/2) rad, got {thr!r}")
+        _check_accuracy_options(self)
         q = _matrix("process_noise", self.process_noise, n, definite=False)
         r = _matrix("measurement_noise", self.measurement_noise, m, definite=False)
         if np.any(np.diag(r) <= 0.0):
@@ -236,6 +262,27 @@ class FilterSettings:
         object.__setattr__(
             self, "freeze_unobservable_stiffness", bool(self.freeze_unobservable_stiffness)
         )
+
+
+def _check_accuracy_options(s: FilterSettings) -> None:
+    """Ranges of the excitation, adaptive-R and load-filter settings (ValueError)."""
+    for name in ("excitation_window", "excitation_filter_time", "load_filter_time"):
+        v = getattr(s, name)
+        if not (np.isfinite(v) and v >= 0.0):
+            raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+    if s.excitation_window > 5.0:
+        raise ValueError(f"excitation_window must be <= 5 s, got {s.excitation_window!r}")
+    if not (np.isfinite(s.excitation_reference) and s.excitation_reference > 0.0):
+        raise ValueError("excitation_reference must be finite and > 0")
+    if not (np.isfinite(s.excitation_freeze_below) and 0.0 <= s.excitation_freeze_below <= 1.0):
+        raise ValueError("excitation_freeze_below must be in [0, 1]")
+    t = s.adaptive_noise_time_constant
+    if not (np.isfinite(t) and t >= 0.0):
+        raise ValueError(f"adaptive_noise_time_constant must be finite and >= 0, got {t!r}")
+    if t > 0.0 and s.backend != "numba":
+        raise ValueError("adaptive_noise_time_constant > 0 needs ukf_backend 'numba'")
+    if not (np.isfinite(s.adaptive_noise_max_scale) and s.adaptive_noise_max_scale >= 1.0):
+        raise ValueError("adaptive_noise_max_scale must be finite and >= 1")
 
 
 # --- published defaults (SPEC.md "Tuning published in the study") -----------------

@@ -8,7 +8,7 @@ call from the code that defines it, as the tests do).
 
 from __future__ import annotations
 
-from vehicle_state_estimator.models import bicycle, four_wheel
+from vehicle_state_estimator.models import bicycle, bicycle_load, four_wheel, four_wheel_load
 from vehicle_state_estimator.models.base import ModelSpec
 
 MODELS: dict[str, ModelSpec] = {}
@@ -26,6 +26,8 @@ def register(model: ModelSpec) -> ModelSpec:
 
 register(bicycle.MODEL)
 register(four_wheel.MODEL)
+register(bicycle_load.MODEL)  # load-aware, force-peak tyre (accuracy options)
+register(four_wheel_load.MODEL)
 
 
 def model_names() -> tuple[str, ...]:

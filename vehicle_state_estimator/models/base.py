@@ -11,13 +11,17 @@ variant flag:
 
 - ``process_points(X, u, p, dt, out)``: f for every row of X into the rows of out.
 - ``measure_point(x, u, p, mv, out)``: h of one state into out (full variant rows).
-- ``step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)``:
-  the step's signals (per wheel, SI) into u and z (NaN where a signal is missing).
+- ``step_inputs(steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)``:
+  the step's signals (per wheel, SI; fz the wheel loads, NaN where missing) into u
+  and z (NaN where a signal is missing).
 - ``init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)``: overwrite the
   measurable states of the initial state x from the first measurements (where finite).
 - ``slip_point(x, u, p, out)``: the axle slip angles (front, rear), rad, into out (2,).
 - ``pack_estimate(x, P, speed, velocity, vcov)``: (Vx, Vy, r) and its 3x3 covariance
   into velocity/vcov; returns (sideslip, sideslip variance).
+- ``stiffness_point(x, u, p, out, scale)``: the published cornering stiffness of each
+  stiffness state, N/rad, into out, and d(out)/d(state) into scale (the published
+  variance is P_ii scale^2); the identity for models whose state is the stiffness.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ class ModelSpec:
         measured_states_base / measured_states_velocity: when h(x) = x[sel] (a
             selection of states), sel per variant; None otherwise (the UKF then uses
             the exact moments of a selection instead of sigma points through h).
-        process_points ... pack_estimate: the numba model functions (module docstring).
+        process_points ... stiffness_point: the numba model functions (module docstring).
         default_process_noise / default_initial_state / default_initial_covariance:
             the published defaults (``settings.default_settings``).
         default_measurement_noise: callable(measure_velocity) -> diagonal of R.
@@ -83,6 +87,7 @@ class ModelSpec:
     init_point: Any
     slip_point: Any
     pack_estimate: Any
+    stiffness_point: Any
     default_process_noise: tuple[float, ...]
     default_measurement_noise: Callable[[bool], tuple[float, ...]]
     default_initial_state: tuple[float, ...]

@@ -96,6 +96,7 @@ def step_inputs(
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
+    fz: FloatArray,
     speed: float,
     yaw_rate: float,
     sensor_vx: float,
@@ -177,6 +178,17 @@ def _measurement_noise(measure_velocity: bool) -> tuple[float, ...]:
     return (pv.BETA_MEASUREMENT_VARIANCE, *base) if measure_velocity else base
 
 
+@numba.njit(cache=True, fastmath=False)
+def stiffness_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
+) -> None:
+    """Published stiffness per axle = the C states, N/rad (d out / d state = 1)."""
+    out[0] = x[C_FRONT]
+    out[1] = x[C_REAR]
+    scale[0] = 1.0
+    scale[1] = 1.0
+
+
 MODEL = ModelSpec(
     name="bicycle",
     state_names=STATE_NAMES,
@@ -201,6 +213,7 @@ MODEL = ModelSpec(
     init_point=init_point,
     slip_point=slip_point,
     pack_estimate=pack_estimate,
+    stiffness_point=stiffness_point,
     default_process_noise=(1e-12, 1.53e-6, 1.5e5, 1.1e5),
     default_measurement_noise=_measurement_noise,
     default_initial_state=(0.0, 0.0, 2 * pv.DEFAULT_TYRE_STIFFNESS, 2 * pv.DEFAULT_TYRE_STIFFNESS),

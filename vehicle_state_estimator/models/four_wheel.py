@@ -134,6 +134,7 @@ def step_inputs(
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
+    fz: FloatArray,
     speed: float,
     yaw_rate: float,
     sensor_vx: float,
@@ -222,6 +223,16 @@ def _measurement_noise(measure_velocity: bool) -> tuple[float, ...]:
     return (1e-3, 1e-3, *force)
 
 
+@numba.njit(cache=True, fastmath=False)
+def stiffness_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
+) -> None:
+    """Published stiffness per tyre = the C states, N/rad (d out / d state = 1)."""
+    for i in range(4):
+        out[i] = x[C + i]
+        scale[i] = 1.0
+
+
 MODEL = ModelSpec(
     name="four_wheel",
     state_names=STATE_NAMES,
@@ -246,6 +257,7 @@ MODEL = ModelSpec(
     init_point=init_point,
     slip_point=slip_point,
     pack_estimate=pack_estimate,
+    stiffness_point=stiffness_point,
     default_process_noise=(5.55e-5, 1e-13, 1.53e-5, *[1e-4] * 4, *[8.53e4] * 4),
     default_measurement_noise=_measurement_noise,
     default_initial_state=(20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[pv.DEFAULT_TYRE_STIFFNESS] * 4),

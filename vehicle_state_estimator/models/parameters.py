@@ -23,6 +23,8 @@ class VehicleParameters(Protocol):
     track_front: float
     track_rear: float
     relaxation_length: float
+    tyre_friction: float
+    tyre_shape: float
 
 
 MASS = 0
@@ -41,7 +43,11 @@ RELAXATION_LENGTH = 6
 """Tyre relaxation length sigma, m (0: instantaneous tyre)."""
 SPEED = 7
 """Measured longitudinal speed Vx of this step, m/s (bicycle model parameter)."""
-SIZE = 8
+TYRE_FRICTION = 8
+"""Friction coefficient mu of the load-aware models' force-peak tyre, -."""
+TYRE_SHAPE = 9
+"""Shape factor Cs of that tyre, -."""
+SIZE = 10
 
 
 def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArray:
@@ -55,6 +61,8 @@ def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArr
     p[TRACK_REAR] = vehicle.track_rear
     p[RELAXATION_LENGTH] = vehicle.relaxation_length
     p[SPEED] = speed
+    p[TYRE_FRICTION] = getattr(vehicle, "tyre_friction", 1.0)
+    p[TYRE_SHAPE] = getattr(vehicle, "tyre_shape", 1.35)
     return p
 
 

@@ -76,6 +76,7 @@ def make_step(settings: FilterSettings, buffers: StepBuffers) -> Callable[..., t
         zero4,
         zero4,
         zero4,
+        zero4,
         10.0,
         0.0,
         10.0,

@@ -82,6 +82,21 @@ def work_size(n: int, mfull: int) -> int:
     return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
 
 
+@numba.njit(cache=True)
+def innovation_views(work: FloatArray, n: int, mfull: int, m: int) -> tuple:
+    """(y (m,), S (m, m)): innovation and its covariance of the last ``ukf_core_ws`` call.
+
+    Views into ``work`` at the offsets ``ukf_core_ws`` uses (valid after a call that
+    updated with m rows; read by ``ukf.adaptation``).
+    """
+    ns = 2 * n + 1
+    nn = n * n
+    o = 6 * nn + 2 * ns * n + 2 * n + mfull + ns * mfull + mfull
+    S = work[o : o + m * m].reshape((m, m))
+    o += 2 * mfull * mfull + 3 * n * mfull + 2 * mfull
+    return work[o : o + m], S
+
+
 def sigma_update_moments(
     xp: FloatArray,
     L: FloatArray,

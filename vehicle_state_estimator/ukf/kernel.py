@@ -86,6 +86,7 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
         "init_point": model.init_point,
         "slip_point": model.slip_point,
         "pack_estimate": model.pack_estimate,
+        "stiffness_point": model.stiffness_point,
     }
 
 
@@ -160,6 +161,13 @@ class StepBuffers:
         header[lay.H_GAMMA] = weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
         header[lay.H_LINEAR_H] = float(sel is not None)
+        header[lay.H_EXC_WINDOW] = settings.excitation_window
+        header[lay.H_EXC_REFERENCE] = settings.excitation_reference
+        header[lay.H_EXC_FILTER_TIME] = settings.excitation_filter_time
+        header[lay.H_EXC_FREEZE_BELOW] = settings.excitation_freeze_below
+        header[lay.H_ADAPT_R_TIME] = settings.adaptive_noise_time_constant
+        header[lay.H_ADAPT_R_MAX] = settings.adaptive_noise_max_scale
+        header[lay.H_LOAD_FILTER_TIME] = settings.load_filter_time
         x0[:] = settings.initial_state
         P0[:] = settings.initial_covariance
         params[:] = pv.parameter_vector(settings.vehicle, 0.0)

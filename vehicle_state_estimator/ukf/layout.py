@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf.adaptation import aux_size
 from vehicle_state_estimator.ukf.core import work_size
 
 # consts header (its first HEADER entries)
@@ -23,14 +24,23 @@ H_SLIP_THRESHOLD = 2
 H_GAMMA = 3
 H_NOMINAL_SAMPLE_TIME = 4
 H_LINEAR_H = 5
-HEADER = 6
+# accuracy options (ukf.adaptation; 0 = off)
+H_EXC_WINDOW = 6
+H_EXC_REFERENCE = 7
+H_EXC_FILTER_TIME = 8
+H_EXC_FREEZE_BELOW = 9
+H_ADAPT_R_TIME = 10
+H_ADAPT_R_MAX = 11
+H_LOAD_FILTER_TIME = 12
+HEADER = 13
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
 O_SIDESLIP_VARIANCE = 1
 O_NIS = 2
 O_LOG_DET = 3
-OUT_HEAD = 4
+O_EXCITATION = 4
+OUT_HEAD = 5
 
 
 @numba.njit(cache=True)
@@ -72,7 +82,10 @@ def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
 
 @numba.njit(cache=True)
 def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
-    """(x, P, xn, Pn, u, z, idx, p, slip, freeze, work, end) of ``mem``."""
+    """(x, P, xn, Pn, u, z, idx, p, slip, freeze, work, end) of ``mem``.
+
+    After ``end``: the adaptation memory (``aux_views``).
+    """
     nn = n * n
     o = 0
     x = mem[o : o + n]
@@ -102,6 +115,22 @@ def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> t
 
 
 @numba.njit(cache=True)
+def aux_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
+    """(aux, Qs (n, n), Rs (mfull, mfull), fz (4,), end): ``ukf.adaptation`` memory of ``mem``."""
+    o = mem_views(mem, n, mfull, npar, n_input)[-1]
+    na = aux_size(mfull)
+    aux = mem[o : o + na]
+    o += na
+    Qs = mem[o : o + n * n].reshape((n, n))
+    o += n * n
+    Rs = mem[o : o + mfull * mfull].reshape((mfull, mfull))
+    o += mfull * mfull
+    fz = mem[o : o + 4]
+    o += 4
+    return aux, Qs, Rs, fz, o
+
+
+@numba.njit(cache=True)
 def out_offsets(n: int, nstiff: int) -> tuple[int, int, int, int, int, int, int]:
     """Offsets in ``out`` of its parts after the head (the O_* entries).
 
@@ -119,10 +148,12 @@ def out_offsets(n: int, nstiff: int) -> tuple[int, int, int, int, int, int, int]
 
 def sizes(n: int, mfull: int, npar: int, n_input: int) -> tuple[int, int]:
     """(len of consts, len of mem), the end offsets of the views (on a large scratch)."""
-    big = np.zeros(HEADER + 8 * (n + mfull + npar + n_input + 4) ** 2 + work_size(n, mfull))
+    big = np.zeros(
+        HEADER + 8 * (n + mfull + npar + n_input + 4) ** 2 + work_size(n, mfull) + aux_size(mfull)
+    )
     return int(const_views(big, n, mfull, npar)[-1]), int(
-        mem_views(big, n, mfull, npar, n_input)[-1]
+        aux_views(big, n, mfull, npar, n_input)[-1]
     )
 
 
-__all__ = ["HEADER", "OUT_HEAD", "const_views", "mem_views", "out_offsets", "sizes"]
+__all__ = ["HEADER", "OUT_HEAD", "aux_views", "const_views", "mem_views", "out_offsets", "sizes"]

@@ -21,8 +21,10 @@ import math
 
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf import adaptation as ad
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.layout import const_views, mem_views, out_offsets
+from vehicle_state_estimator.ukf.core import innovation_views
+from vehicle_state_estimator.ukf.layout import aux_views, const_views, mem_views, out_offsets
 
 STEP_RAN = 0
 """``estimator_step`` code: the filter step ran (see the status)."""
@@ -55,7 +57,7 @@ def _slot(*args: object) -> object:
     raise NotImplementedError("bound per model by ukf.kernel.make_kernel")
 
 
-step_inputs = init_point = slip_point = pack_estimate = ukf_core_ws = _slot
+step_inputs = init_point = slip_point = pack_estimate = stiffness_point = ukf_core_ws = _slot
 
 
 def estimator_step(
@@ -63,6 +65,7 @@ def estimator_step(
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
+    fz: FloatArray,
     speed: float,
     yaw_rate: float,
     sensor_vx: float,
@@ -91,7 +94,11 @@ def estimator_step(
     q_scale = dt / consts[lay.H_NOMINAL_SAMPLE_TIME]
     linear_h = consts[lay.H_LINEAR_H] != 0.0
     x, P, xn, Pn, u, z, idx, p, slip, freeze, work, _ = mem_views(mem, N, mfull, NPAR, N_INPUT)
-    step_inputs(steer, fx, fy, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+    aux, Qs, Rs, fz_used, _ = aux_views(mem, N, mfull, NPAR, N_INPUT)
+    if not initialised:
+        ad.aux_reset(aux, mfull)
+    ad.filter_loads(aux, fz, dt, consts[lay.H_LOAD_FILTER_TIME], fz_used)
+    step_inputs(steer, fx, fy, fz_used, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
     bits = 0
     m = 0
     for r in range(mfull):
@@ -123,12 +130,30 @@ def estimator_step(
         for k in range(N_STIFF):
             ok = ok0 if STIFF_AXLE[k] == 0 else ok1
             freeze[STIFF[k]] = 0.0 if ok else 1.0
+    # excitation-aware stiffness adaptation and adaptive R (ukf.adaptation)
+    exc_window = consts[lay.H_EXC_WINDOW]
+    exc = ad.update_excitation(
+        aux, steer, yaw_rate, p[pv.SPEED], p[pv.LF], p[pv.LR], dt, exc_window,
+        consts[lay.H_EXC_REFERENCE], consts[lay.H_EXC_FILTER_TIME],
+    )  # fmt: skip
+    if exc_window > 0.0:
+        observable = exc >= consts[lay.H_EXC_FREEZE_BELOW]
+        if not observable:
+            for k in range(N_STIFF):
+                freeze[STIFF[k]] = 1.0
+    adapt_time = consts[lay.H_ADAPT_R_TIME]
+    ad.scaled_noise(Q, R, aux, STIFF, exc, adapt_time > 0.0, Qs, Rs)
     status, nis, used, log_det, _ = ukf_core_ws(
-        x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, angle_x, angle_z, h_sel,
+        x, P, u, p, dt, z, idx, m, Qs, q_scale, Rs, wm, wc, gamma, angle_x, angle_z, h_sel,
         linear_h, lo, hi, freeze, mv, fallback, work, xn, Pn,
     )  # fmt: skip
     if status == FAILED:
         return STEP_RAN, status, 0, bits, observable
+    if adapt_time > 0.0 and used > 0:
+        y, S = innovation_views(work, N, mfull, used)
+        ad.adapt_measurement_noise(
+            aux, R, y, S, idx, used, dt, adapt_time, consts[lay.H_ADAPT_R_MAX]
+        )
     for j in range(N):
         x[j] = xn[j]
         for k in range(N):
@@ -141,10 +166,13 @@ def estimator_step(
     out[lay.O_SIDESLIP_VARIANCE] = svar
     out[lay.O_NIS] = nis
     out[lay.O_LOG_DET] = log_det
+    out[lay.O_EXCITATION] = exc if exc_window > 0.0 else math.nan
+    stiff_out = out[o_stiff : o_stiff + N_STIFF]
+    stiff_scale = out[o_var : o_var + N_STIFF]
+    stiffness_point(x, u, p, stiff_out, stiff_scale)
     for k in range(N_STIFF):
         i = STIFF[k]
-        out[o_stiff + k] = x[i]
-        out[o_var + k] = P[i, i]
+        stiff_scale[k] = P[i, i] * stiff_scale[k] * stiff_scale[k]
     for j in range(N):
         out[o_state + j] = x[j]
     for j in range(N):

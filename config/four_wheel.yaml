@@ -1,0 +1,265 @@
+# Generic starting configuration, four-wheel UKF (model four_wheel_load):
+# fill in the vehicle block (mass, yaw inertia, axle distances, tracks) of
+# your car; the noise levels and adaptation settings were chosen on one
+# simulated car and checked on two others (docs/accuracy.md).
+# Every parameter: meaning, units, range, default; see README 'Parameters'.
+vehicle_state_estimator:
+  ros__parameters:
+
+    # Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, Car]) or
+    # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel, bicycle_load,
+    # four_wheel_load. Default: "four_wheel". Read-only (set at start-up).
+    model: "four_wheel_load"
+
+    # Measurement variant that also uses the velocity sensor: bicycle measures beta =
+    # atan2(vy, vx), four-wheel measures Vy. Needed on steady circles. Default: false.
+    # Read-only (set at start-up).
+    measure_velocity: false
+
+    # UKF implementation: 'numba' (compiled, for 1 kHz), 'numpy' (vectorised, readable),
+    # 'filterpy' (reference, ~40x slower). One of: numba, numpy, filterpy. Default:
+    # "numba". Read-only (set at start-up).
+    ukf_backend: "numba"
+
+    vehicle:
+
+      # Total vehicle mass m. Units: kg. Range: [1.0, 100000.0]. Default: 1530.0. Can be
+      # changed live.
+      mass: 1530.0
+
+      # Yaw moment of inertia Iz about the CoG. Units: kg m^2. Range: [1.0, 1000000.0].
+      # Default: 2315.3. Can be changed live.
+      yaw_inertia: 2315.3
+
+      # Distance lf from the CoG to the front axle. Units: m. Range: [0.01, 10.0]. Default:
+      # 1.11. Can be changed live.
+      cog_to_front_axle: 1.11
+
+      # Distance lr from the CoG to the rear axle. Units: m. Range: [0.01, 10.0]. Default:
+      # 1.67. Can be changed live.
+      cog_to_rear_axle: 1.67
+
+      # Front track width Ef (four-wheel model). Units: m. Range: [0.1, 5.0]. Default: 1.55.
+      # Can be changed live.
+      track_front: 1.55
+
+      # Rear track width Er (four-wheel model). Units: m. Range: [0.1, 5.0]. Default: 1.55.
+      # Can be changed live.
+      track_rear: 1.55
+
+      # Tyre relaxation length sigma of the four-wheel Fy states, tau = sigma/Vx; 0 = the
+      # study's instantaneous tyre. Units: m. Range: [0.0, 5.0]. Default: 0.0. Can be changed
+      # live.
+      relaxation_length: 0.0
+
+      # Friction coefficient mu of the force-peak tyre of the load-aware models. Range:
+      # [0.05, 3.0]. Default: 1.0. Can be changed live.
+      tyre_friction: 1.0
+
+      # Shape factor Cs of the load-aware models' tyre Fy = mu Fz sin(Cs atan(C a/(Cs mu
+      # Fz))). Range: [1.0, 1.99]. Default: 1.35. Can be changed live.
+      tyre_shape: 1.35
+
+    ukf:
+
+      # Merwe sigma-point spread alpha. Range: [1e-06, 1.0]. Default: 0.001. Can be changed
+      # live.
+      alpha: 0.001
+
+      # Merwe prior-distribution parameter beta (2 is optimal for Gaussians). Range: [0.0,
+      # 10.0]. Default: 2.0. Can be changed live.
+      beta: 2.0
+
+      # Merwe secondary scaling kappa. Range: [-10.0, 10.0]. Default: 0.0. Can be changed
+      # live.
+      kappa: 0.0
+
+    # Process noise Q per nominal sample time, in state order: diagonal (n) or full
+    # row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default. Units: state
+    # units^2. Range: [0.0, None]. Default: []. Can be changed live.
+    process_noise: [5.55e-05, 1.0e-13, 1.53e-07, 0.0001, 0.0001, 0.0001, 0.0001, 0.03, 0.03, 0.03, 0.03]
+
+    # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
+    # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.
+    # Units: measurement units^2. Range: [0.0, None]. Default: []. Can be changed live.
+    measurement_noise: [0.001, 0.001, 6345.8, 6345.8, 6345.8, 6345.8]
+
+    # Variance of the velocity-sensor row of measure_velocity: bicycle beta (rad^2),
+    # four-wheel Vy ((m/s)^2); one value, [] = model default. Kept apart from
+    # measurement_noise so that switching the variant needs no other change. Units: rad^2
+    # or (m/s)^2. Range: [0.0, None]. Default: []. Can be changed live.
+    velocity_measurement_noise: []
+
+    # Initial state in state order; speed-like states are re-initialised from the first
+    # measurements. [] = model default. Units: state units. Default: []. Can be changed
+    # live.
+    initial_state: [20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 20.0, 20.0]
+
+    # Initial covariance P0: diagonal (n) or full row-major (n*n). [] = default. Units:
+    # state units^2. Range: [0.0, None]. Default: []. Can be changed live.
+    initial_covariance: [1.0, 0.25, 0.010000000000000002, 250000.0, 250000.0, 250000.0, 250000.0, 25.0, 25.0, 25.0, 25.0]
+
+    # Sample time the Q values refer to, and dt of the first step. Units: s. Range: [1e-05,
+    # 1.0]. Default: 0.001. Can be changed live.
+    nominal_sample_time: 0.001
+
+    # Below this longitudinal speed (or reversing) the filter holds. Units: m/s. Range:
+    # [0.1, 50.0]. Default: 1.0. Can be changed live.
+    min_speed: 1.0
+
+    # Lower clamp of a tyre's cornering stiffness (an axle: twice). Units: N/rad. Range:
+    # [1.0, 10000000.0]. Default: 1000.0. Can be changed live.
+    stiffness_min: 6000.0
+
+    # Upper clamp of a tyre's cornering stiffness (an axle: twice). Units: N/rad. Range:
+    # [1.0, 100000000.0]. Default: 1000000.0. Can be changed live.
+    stiffness_max: 240000.0
+
+    # Slip angle every axle must exceed for the stiffness to count as observable. Units:
+    # rad. Range: [0.0, 0.2]. Default: 0.003490658503988659. Can be changed live.
+    observability_slip_threshold: 0.003490658503988659
+
+    # While an axle's slip angle is below observability_slip_threshold, zero the Kalman
+    # gain of its stiffness states (they keep their value). Off: on the simulated
+    # crossovers it did not reduce the error. Default: false. Can be changed live.
+    freeze_unobservable_stiffness: false
+
+    # Excitation-aware stiffness adaptation: window over which the variation of the
+    # kinematic axle slips is measured; the stiffness process noise is scaled by the
+    # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.
+    # Range: [0.0, 5.0]. Default: 0.0. Can be changed live.
+    excitation_window: 0.5
+
+    # Range of the kinematic axle slip within the window that counts as full excitation.
+    # Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be changed live.
+    excitation_reference: 0.002
+
+    # Low-pass time constant of the kinematic axle slips of the excitation monitor. Units:
+    # s. Range: [0.0, 5.0]. Default: 0.1. Can be changed live.
+    excitation_filter_time: 0.1
+
+    # Below this excitation the Kalman gain of the stiffness states is zeroed and the
+    # stiffness counts as unobservable. Range: [0.0, 1.0]. Default: 0.5. Can be changed
+    # live.
+    excitation_freeze_below: 0.5
+
+    # Adaptive measurement noise: time constant of the per-row R scale that follows the
+    # innovation variance (numba backend). 0 = off. Units: s. Range: [0.0, 100.0]. Default:
+    # 0.0. Can be changed live.
+    adaptive_noise_time_constant: 1.0
+
+    # Largest factor the adaptive measurement noise may put on R. Range: [1.0, 1000000.0].
+    # Default: 1000.0. Can be changed live.
+    adaptive_noise_max_scale: 1000.0
+
+    # Low-pass time constant of the measured wheel loads read by the load-aware models.
+    # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    load_filter_time: 0.05
+
+    # Input whose header stamps define the filter steps. One of: imu, twist, steering,
+    # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:
+    # "imu". Can be changed live.
+    trigger: "imu"
+
+    # A sample older than this at a step is stale (its rows are dropped). Units: s. Range:
+    # [0.0001, 10.0]. Default: 0.05. Can be changed live.
+    sensor_timeout: 0.05
+
+    # Longest wait, in message time, for the other inputs of a step. Raise it (e.g. to 2 s)
+    # when a player publishes faster than real time and the topics arrive out of step by
+    # more than the live default. Units: s. Range: [0.0001, 10.0]. Default: 0.005. Can be
+    # changed live.
+    sync_window: 0.005
+
+    # A stamp gap or backward jump longer than this re-initialises the filter. Units: s.
+    # Range: [0.001, 60.0]. Default: 0.5. Can be changed live.
+    max_step_dt: 0.5
+
+    limits:
+
+      # Yaw-rate magnitude beyond which an IMU message is refused. Units: rad/s. Range:
+      # [0.01, None]. Default: 3.0. Can be changed live.
+      max_yaw_rate: 3.0
+
+      # Speed magnitude beyond which a twist message is refused. Units: m/s. Range: [0.1,
+      # None]. Default: 90.0. Can be changed live.
+      max_speed: 90.0
+
+      # Fx/Fy magnitude beyond which a wheel-force message is refused. Units: N. Range: [1.0,
+      # None]. Default: 30000.0. Can be changed live.
+      max_force: 30000.0
+
+      # Fz beyond which a wheel-force message is refused. Units: N. Range: [1.0, None].
+      # Default: 40000.0. Can be changed live.
+      max_vertical_force: 40000.0
+
+      # Road-wheel angle magnitude beyond which a steering message is refused. Units: rad.
+      # Range: [0.01, 1.5]. Default: 0.8. Can be changed live.
+      max_steer_angle: 0.8
+
+    topics:
+
+      # sensor_msgs/Imu: yaw rate. Default: "/imu/data". Read-only (set at start-up).
+      imu: "/imu/data"
+
+      # geometry_msgs/TwistStamped: longitudinal speed. Default: "/vehicle/twist". Read-only
+      # (set at start-up).
+      twist: "/vehicle/twist"
+
+      wheel_forces:
+
+        # geometry_msgs/WrenchStamped: front left tyre forces, wheel frame. Default:
+        # "/wheel_forces/front_left". Read-only (set at start-up).
+        front_left: "/wheel_forces/front_left"
+
+        # geometry_msgs/WrenchStamped: front right tyre forces, wheel frame. Default:
+        # "/wheel_forces/front_right". Read-only (set at start-up).
+        front_right: "/wheel_forces/front_right"
+
+        # geometry_msgs/WrenchStamped: rear left tyre forces, wheel frame. Default:
+        # "/wheel_forces/rear_left". Read-only (set at start-up).
+        rear_left: "/wheel_forces/rear_left"
+
+        # geometry_msgs/WrenchStamped: rear right tyre forces, wheel frame. Default:
+        # "/wheel_forces/rear_right". Read-only (set at start-up).
+        rear_right: "/wheel_forces/rear_right"
+
+      # sensor_msgs/JointState: road-wheel angles. Default: "/steering/joint_states".
+      # Read-only (set at start-up).
+      steering: "/steering/joint_states"
+
+      # geometry_msgs/TwistStamped: CoG velocity (used by measure_velocity only). Default:
+      # "/vehicle/velocity_sensor". Read-only (set at start-up).
+      velocity_sensor: "/vehicle/velocity_sensor"
+
+    # QoS of the input subscriptions: 'sensor_data' (best effort, matches reliable
+    # publishers too) or 'reliable'. One of: sensor_data, reliable. Default: "sensor_data".
+    # Read-only (set at start-up).
+    input_qos: "sensor_data"
+
+    steering:
+
+      # 'per_wheel': one joint per road wheel; 'ackermann': one mean front angle spread over
+      # the front wheels with Ackermann geometry. One of: per_wheel, ackermann. Default:
+      # "per_wheel". Read-only (set at start-up).
+      mode: "per_wheel"
+
+      # Joint of each road wheel (FL, FR, RL, RR); an absent rear joint means 0. Default:
+      # ["front_left_steer", "front_right_steer", "rear_left_steer", "rear_right_steer"].
+      # Read-only (set at start-up).
+      joint_names: ["front_left_steer", "front_right_steer", "rear_left_steer", "rear_right_steer"]
+
+      # Joint with the mean front road-wheel angle (steering.mode 'ackermann'). Default:
+      # "front_steer". Read-only (set at start-up).
+      ackermann_joint: "front_steer"
+
+    # frame_id of the ~/twist output. Default: "base_link". Can be changed live.
+    frame_id: "base_link"
+
+    # Publish every n-th estimate (1 = every step). Range: [1, 1000]. Default: 1. Can be
+    # changed live.
+    publish_decimation: 1
+
+    # Period of the /diagnostics message. Units: s. Range: [0.05, 60.0]. Default: 1.0. Can
+    # be changed live.
+    diagnostics_period: 1.0

@@ -1,0 +1,206 @@
+"""Excitation-aware stiffness adaptation, load filtering and adaptive R (numba).
+
+Three pieces of per-step memory-keeping the estimator step (``ukf.step``) runs
+around the UKF core, all off unless their setting is > 0:
+
+Excitation (``FilterSettings.excitation_window`` W > 0, s). In steady cornering and
+in straight driving the measured forces cannot tell the stiffness from the
+sideslip (SPEC limitations 1 and 2); what separates them is *variation* of the
+slip. The monitor low-passes (time constant ``excitation_filter_time``) the two
+kinematic axle slips, the slip angles the axles would have at zero sideslip,
+
+    kf = (d_FL + d_FR)/2 - lf r / Vx,     kr = (d_RL + d_RR)/2 + lr r / Vx   (rad),
+
+built from the measured steer, yaw rate and speed only (not from the forces, so
+force noise does not fake excitation). Every 10 ms it stores them in a ring over
+the last W seconds; the excitation is
+
+    e = min(max(range(kf), range(kr)) / excitation_reference, 1)   in [0, 1],
+
+range = max - min over the window; e = 0 until one full window has been seen.
+The stiffness process noise is scaled by e (so it is 0 in steady state) and, when
+e < ``excitation_freeze_below``, the Kalman-gain rows of the stiffness states are
+zeroed: the stiffness keeps what the last transient taught it.
+
+Load filter (``load_filter_time`` > 0, s): the measured Fz that the load-aware
+models read is low-passed, Fz_f += min(dt/tau, 1) (Fz - Fz_f) per wheel (a
+missing wheel keeps its last value).
+
+Adaptive measurement noise (``adaptive_noise_time_constant`` T > 0, s): per
+measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
+(variance matching),
+
+    s_r += min(dt/T, 1) ((y_r^2 - (S_rr - s_r R_rr)) / R_rr - s_r),
+    s_r clipped to [1, adaptive_noise_max_scale],
+
+with y the innovation and S its predicted covariance of the step; the update uses
+R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
+within a few T instead of driving the stiffness to its clamp.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from vehicle_state_estimator.signals import FloatArray
+
+RING = 500
+"""Ring entries of the excitation window (10 ms each: windows up to 5 s)."""
+RING_PERIOD = 0.01
+"""Ring sample period, s."""
+
+# aux memory layout (see aux_size)
+A_EXC = 0
+A_INDEX = 1
+A_CLOCK = 2
+A_ELAPSED = 3
+A_LP = 4  # 2 entries
+A_FZ = 6  # 4 entries
+A_FZ_INIT = 10
+A_LP_INIT = 11
+A_RING = 12  # 2 * RING entries
+A_RSCALE = A_RING + 2 * RING  # mfull entries
+
+
+@numba.njit(cache=True)
+def aux_size(mfull: int) -> int:
+    """Length of the adaptation memory for ``mfull`` measurement rows."""
+    return A_RSCALE + mfull
+
+
+@numba.njit(cache=True)
+def aux_reset(aux: FloatArray, mfull: int) -> None:
+    """Back to the start: no excitation seen, no load filtered, every R scale 1."""
+    for i in range(A_RSCALE):
+        aux[i] = 0.0
+    for r in range(mfull):
+        aux[A_RSCALE + r] = 1.0
+
+
+@numba.njit(cache=True)
+def filter_loads(aux: FloatArray, fz: FloatArray, dt: float, tau: float, out: FloatArray) -> None:
+    """Low-passed wheel loads into ``out`` (4,), N; ``tau`` <= 0 passes ``fz`` through."""
+    if tau <= 0.0:
+        for i in range(4):
+            out[i] = fz[i]
+        return
+    g = min(dt / tau, 1.0)
+    init = aux[A_FZ_INIT] != 0.0
+    for i in range(4):
+        v = fz[i]
+        if math.isfinite(v):
+            if not init or not math.isfinite(aux[A_FZ + i]):
+                aux[A_FZ + i] = v
+            else:
+                aux[A_FZ + i] += g * (v - aux[A_FZ + i])
+        elif not init:
+            aux[A_FZ + i] = math.nan
+        out[i] = aux[A_FZ + i]
+    aux[A_FZ_INIT] = 1.0
+
+
+@numba.njit(cache=True)
+def update_excitation(
+    aux: FloatArray,
+    steer: FloatArray,
+    yaw_rate: float,
+    speed: float,
+    lf: float,
+    lr: float,
+    dt: float,
+    window: float,
+    reference: float,
+    filter_time: float,
+) -> float:
+    """Advance the excitation monitor by one step and return e in [0, 1] (module docstring).
+
+    A step without a finite yaw rate or speed does not advance the filters.
+    """
+    if window <= 0.0:
+        return 1.0
+    if not (math.isfinite(yaw_rate) and math.isfinite(speed) and speed > 0.0):
+        return aux[A_EXC]
+    kf = 0.5 * (steer[0] + steer[1]) - lf * yaw_rate / speed
+    kr = 0.5 * (steer[2] + steer[3]) + lr * yaw_rate / speed
+    if aux[A_LP_INIT] == 0.0:
+        aux[A_LP] = kf
+        aux[A_LP + 1] = kr
+        for k in range(RING):
+            aux[A_RING + 2 * k] = kf
+            aux[A_RING + 2 * k + 1] = kr
+        aux[A_LP_INIT] = 1.0
+    g = 1.0 if filter_time <= 0.0 else min(dt / filter_time, 1.0)
+    aux[A_LP] += g * (kf - aux[A_LP])
+    aux[A_LP + 1] += g * (kr - aux[A_LP + 1])
+    aux[A_ELAPSED] += dt
+    aux[A_CLOCK] += dt
+    n = min(max(int(round(window / RING_PERIOD)), 1), RING)
+    if aux[A_CLOCK] >= RING_PERIOD:
+        aux[A_CLOCK] = 0.0
+        i = int(aux[A_INDEX]) % n
+        aux[A_RING + 2 * i] = aux[A_LP]
+        aux[A_RING + 2 * i + 1] = aux[A_LP + 1]
+        aux[A_INDEX] = float((i + 1) % n)
+        width = 0.0
+        for c in range(2):
+            lo = aux[A_RING + c]
+            hi = lo
+            for k in range(1, n):
+                v = aux[A_RING + 2 * k + c]
+                lo = min(lo, v)
+                hi = max(hi, v)
+            width = max(width, hi - lo)
+        aux[A_EXC] = min(width / reference, 1.0)
+    if aux[A_ELAPSED] < window:
+        return 0.0
+    return aux[A_EXC]
+
+
+@numba.njit(cache=True)
+def scaled_noise(
+    Q: FloatArray, R: FloatArray, aux: FloatArray, stiff: tuple, exc: float,
+    adaptive: bool, Qs: FloatArray, Rs: FloatArray,
+) -> None:  # fmt: skip
+    """Qs = Q with stiffness rows/columns scaled by sqrt(e); Rs = R sqrt(s_r s_s) or R.
+
+    The stiffness variances are scaled by e; Rs is scaled only when ``adaptive``.
+    """
+    n = Q.shape[0]
+    for a in range(n):
+        for b in range(n):
+            Qs[a, b] = Q[a, b]
+    if exc < 1.0:
+        w = math.sqrt(max(exc, 0.0))
+        for i in stiff:
+            for b in range(n):
+                Qs[i, b] *= w
+                Qs[b, i] *= w
+    m = R.shape[0]
+    for a in range(m):
+        for b in range(m):
+            Rs[a, b] = R[a, b]
+            if adaptive:
+                Rs[a, b] *= math.sqrt(aux[A_RSCALE + a] * aux[A_RSCALE + b])
+
+
+@numba.njit(cache=True)
+def adapt_measurement_noise(
+    aux: FloatArray, R: FloatArray, y: FloatArray, S: FloatArray, idx: FloatArray, m: int,
+    dt: float, time_constant: float, max_scale: float,
+) -> None:  # fmt: skip
+    """Variance matching of the R scale of each used row (module docstring).
+
+    ``y`` (m,) and ``S`` (m, m) are the innovation and its covariance of the step
+    (R already scaled), ``idx[:m]`` the row numbers.
+    """
+    g = min(dt / time_constant, 1.0)
+    for a in range(m):
+        r = int(idx[a])
+        s = aux[A_RSCALE + r]
+        base = R[r, r]
+        hph = S[a, a] - s * base
+        target = (y[a] * y[a] - hph) / base
+        s += g * (target - s)
+        aux[A_RSCALE + r] = min(max(s, 1.0), max_scale)
