@@ -39,6 +39,7 @@ class EstimateLog:
                 health.nis,
                 health.nis_dof,
                 health.stiffness_observable,
+                getattr(health, "excitation", float("nan")),
             )
         )
         velocity = estimate.velocity
@@ -75,8 +76,8 @@ class EstimateLog:
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
-        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 7
-        stamp, sideslip, variance, held, nis, nis_dof, observable = columns
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 8
+        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation = columns
         out: dict[str, FloatArray] = {
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
@@ -89,6 +90,7 @@ class EstimateLog:
             "nis": np.asarray(nis),
             "nis_dof": np.asarray(nis_dof),
             "observable": np.asarray(observable, dtype=bool),
+            "excitation": np.asarray(excitation, dtype=float),
         }
         if self._other_stiffness is not None:
             for tyre, values in self._other_stiffness.items():

@@ -77,3 +77,22 @@ def accuracy(estimates: dict[str, FloatArray], truth: TruthCollector) -> dict[st
         }
     report["cornering_stiffness"] = stiffness
     return report
+
+
+def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
+    """Excitation and observability over a replay (REPORT.json fields).
+
+    ``excitation_mean``: mean stiffness excitation level in [0, 1] (NaN when the
+    estimator does not compute it, ``excitation_window`` 0);
+    ``stiffness_observable_fraction``: share of the steps whose stiffness counted as
+    observable (excitation at or above ``excitation_freeze_below``, or the slip test).
+    """
+    exc = estimates.get("excitation", np.zeros(0))
+    finite = exc[np.isfinite(exc)] if exc.size else exc
+    observable = estimates.get("observable", np.zeros(0, dtype=bool))
+    return {
+        "excitation_mean": float(np.mean(finite)) if finite.size else math.nan,
+        "stiffness_observable_fraction": (
+            float(np.mean(observable)) if observable.size else math.nan
+        ),
+    }

@@ -20,7 +20,7 @@ from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import message_count, read_contents
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
-from vehicle_state_estimator.replay.metrics import accuracy
+from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.step_assembler import STEERING, VELOCITY_SENSOR
@@ -75,6 +75,7 @@ class ReplayResult:
                 if self.wall_s > self.setup_s
                 else float("nan")
             ),
+            **adaptation_summary(self.estimates),
             **accuracy(self.estimates, self.truth),
         }
 
