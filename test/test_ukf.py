@@ -9,7 +9,7 @@ import toy_model
 from vehicle_state_estimator.models.parameters import SPEED
 from vehicle_state_estimator.settings import UkfScaling, default_settings
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, UkfProblem
 from vehicle_state_estimator.ukf.backends import make_backend
 from vehicle_state_estimator.ukf.filterpy_backend import FilterpyUkf
 from vehicle_state_estimator.ukf.numba_ukf import NumbaUkf
@@ -71,7 +71,7 @@ def test_linear_case_equals_textbook_kalman_filter(scaling, backend):
         u = np.array([np.sin(k / 10), 1.0, 0, 0])
         z = rng.normal(size=3)
         mask = np.array([True, k % 3 != 0, True])
-        r = ukf.step(x, P, u, np.zeros(8), 1e-3, z, mask, Q, np.zeros(4, bool))
+        r = ukf.step(x, P, StepInputs(u, np.zeros(8), 1e-3, z, mask, Q, np.zeros(4, bool)))
         x, P = r.x, r.P
         # textbook KF
         xk = A @ xk + B @ u[:2]
@@ -94,9 +94,8 @@ def test_frozen_rows_keep_state_and_use_general_covariance():
     x = np.zeros(4)
     P = np.eye(4)
     freeze = np.array([False, False, True, False])
-    r = ukf.step(
-        x, P, np.zeros(4), np.zeros(8), 1e-3, np.array([1.0, 1.0, 1.0]), np.ones(3, bool), Q, freeze
-    )
+    z = np.array([1.0, 1.0, 1.0])
+    r = ukf.step(x, P, StepInputs(np.zeros(4), np.zeros(8), 1e-3, z, np.ones(3, bool), Q, freeze))
     xp = A @ x
     Pp = A @ P @ A.T + Q
     S = H @ Pp @ H.T + pb.R
@@ -152,15 +151,14 @@ def test_backend_repairs_broken_covariance(backend):
     P[0, 1] = P[1, 0] = 10.0  # |corr| > 1: indefinite
     z = np.array([20.0, 0.0, 0, 0, 0, 0])
     params = UkfProblem.from_settings(s).params_template
-    r = be.step(
-        x, P, np.zeros(8), params, 1e-3, z, np.ones(6, bool), s.process_noise, np.zeros(11, bool)
+    inputs = StepInputs(
+        np.zeros(8), params, 1e-3, z, np.ones(6, bool), s.process_noise, np.zeros(11, bool)
     )
+    r = be.step(x, P, inputs)
     assert r.status == health.REPAIRED
     assert np.all(np.isfinite(r.x)) and np.all(np.linalg.eigvalsh(r.P) > 0)
     P[2, 2] = np.nan
-    r = be.step(
-        x, P, np.zeros(8), params, 1e-3, z, np.ones(6, bool), s.process_noise, np.zeros(11, bool)
-    )
+    r = be.step(x, P, inputs)
     assert r.status == health.FAILED
 
 

@@ -31,6 +31,7 @@ from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
 from vehicle_state_estimator.models.synthetic import generate, sine_steer
 from vehicle_state_estimator.settings import FilterSettings, default_settings
+from vehicle_state_estimator.ukf.backend import StepInputs
 from vehicle_state_estimator.ukf.backends import make_backend
 
 MODELS = ("bicycle", "four_wheel")
@@ -87,7 +88,7 @@ def bench_backends(steps: int) -> dict[str, dict]:
             times: list[float] = []
             for u, p, z, mask in inputs[:n]:
                 t0 = time.perf_counter()
-                r = be.step(x, P, u, p, 1e-3, z, mask, Q, freeze)
+                r = be.step(x, P, StepInputs(u, p, 1e-3, z, mask, Q, freeze))
                 times.append(time.perf_counter() - t0)
                 x, P = r.x, r.P
             rows[backend] = {**_stats(times), "steps": n}

@@ -20,6 +20,28 @@ from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.sigma_points import MerweWeights, merwe_weights
 
 
+class StepInputs(NamedTuple):
+    """What one predict + update takes besides the prior (x, P).
+
+    Attributes:
+        u: input vector of the model.
+        p: parameter vector (``models.parameters``).
+        dt: step, s.
+        z: full measurement vector (rows outside ``mask`` are ignored).
+        mask: bool per row of z: used in this update.
+        Q: process noise of this step (already scaled by dt).
+        freeze: bool per state: its Kalman-gain row is zeroed in this update.
+    """
+
+    u: FloatArray
+    p: FloatArray
+    dt: float
+    z: FloatArray
+    mask: np.ndarray
+    Q: FloatArray
+    freeze: np.ndarray
+
+
 class StepResult(NamedTuple):
     """Outcome of one predict + update.
 
@@ -116,20 +138,6 @@ class UkfProblem:
 class UkfBackend(Protocol):
     """One predict + masked update; never raises for bad numbers (status FAILED instead)."""
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
-        """Predict over dt with process noise Q (already scaled), update with z[mask].
-
-        freeze marks states whose Kalman-gain rows are zeroed in this update.
-        """
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
+        """Predict over dt with process noise Q (already scaled), update with z[mask]."""
         ...

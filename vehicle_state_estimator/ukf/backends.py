@@ -16,7 +16,7 @@ from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import UkfBackend, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, UkfBackend, UkfProblem
 from vehicle_state_estimator.ukf.kernel import StepBuffers, make_kernel, python_estimator_step
 
 
@@ -51,9 +51,8 @@ def backend_core(backend: UkfBackend) -> Callable[..., tuple[int, float, int, fl
     ) -> tuple[int, float, int, float, FloatArray]:  # fmt: skip
         mask = np.zeros(z.shape[0], dtype=np.bool_)
         mask[idx[:m].astype(np.int64)] = True
-        res = backend.step(
-            x.copy(), P.copy(), u.copy(), p.copy(), dt, z.copy(), mask, Q * q_scale, freeze != 0.0
-        )
+        inputs = StepInputs(u.copy(), p.copy(), dt, z.copy(), mask, Q * q_scale, freeze != 0.0)
+        res = backend.step(x.copy(), P.copy(), inputs)
         if res.status == health.FAILED:
             return health.FAILED, np.nan, 0, np.nan, res.P
         xn[:] = res.x

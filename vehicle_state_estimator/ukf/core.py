@@ -1,7 +1,7 @@
 """The UKF predict + update as numba code, generic over the model (templates).
 
-``ukf_core_ws``, ``sigma_update_moments`` and ``ukf_step`` call the model's
-``process_points`` and ``measure_point`` as globals; ``ukf.kernel.make_kernel``
+``ukf_core_ws`` and ``sigma_update_moments`` call the model's ``process_points``
+and ``measure_point`` as globals; ``ukf.kernel.make_kernel``
 binds them per model and compiles one kernel per model (sizes and functions known
 at compile time, no dispatch on a model number). Same maths as ``numpy_ukf`` (see
 there for the equations).
@@ -36,11 +36,8 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf.health import (
-    cholesky_into,
-    repair_covariance_jit,
-    wrap_angle_scalar,
-)
+from vehicle_state_estimator.ukf.health import cholesky_into, sqrt_or_repair, wrap_angle_scalar
+from vehicle_state_estimator.ukf.layout import work_views
 
 
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
@@ -54,32 +51,30 @@ def measure_point(x: FloatArray, u: FloatArray, p: FloatArray, mv: bool, out: Fl
 
 
 @numba.njit(cache=True)
-def sqrt_or_repair(p: FloatArray, fallback: FloatArray, l: FloatArray) -> tuple[FloatArray, int]:
-    """Symmetrise p, factor it into l; repair once on failure. Returns (p, status)."""
-    n = p.shape[0]
-    for i in range(n):
-        for j in range(i + 1, n):
-            a = 0.5 * (p[i, j] + p[j, i])
-            p[i, j] = a
-            p[j, i] = a
-    if cholesky_into(p, l):
-        return p, 0
-    for i in range(n):
+def sigma_points_into(x: FloatArray, L: FloatArray, gamma: float, X: FloatArray) -> None:
+    """Merwe sigma points X_0 = x, X_k = x + gamma L_k, X_(n+k) = x - gamma L_k (rows of X)."""
+    n = x.shape[0]
+    for i in range(2 * n + 1):
         for j in range(n):
-            if not math.isfinite(p[i, j]):
-                return p, 2
-    p = repair_covariance_jit(p, fallback)
-    if cholesky_into(p, l):
-        return p, 1
-    return p, 2
+            X[i, j] = x[j]
+    for k in range(n):
+        for j in range(n):
+            d = gamma * L[j, k]
+            X[1 + k, j] += d
+            X[1 + n + k, j] -= d
 
 
 @numba.njit(cache=True)
-def work_size(n: int, mfull: int) -> int:
-    """Length of the float64 work buffer of ``ukf_core_ws`` for n states and mfull rows."""
-    ns = 2 * n + 1
-    mm = 2 * mfull * mfull + 3 * n * mfull + 6 * mfull
-    return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
+def residual_into(
+    a: FloatArray, b: FloatArray, wrap: bool, angle: FloatArray, out: FloatArray
+) -> None:
+    """Residual a - b into out, the entries flagged in ``angle`` wrapped (when ``wrap``)."""
+    for j in range(out.shape[0]):
+        out[j] = a[j] - b[j]
+    if wrap:
+        for j in range(out.shape[0]):
+            if angle[j] != 0.0:
+                out[j] = wrap_angle_scalar(out[j])
 
 
 def sigma_update_moments(
@@ -112,14 +107,7 @@ def sigma_update_moments(
     """
     n = xp.shape[0]
     ns = 2 * n + 1
-    for i in range(ns):
-        for j in range(n):
-            X[i, j] = xp[j]
-    for c in range(n):
-        for j in range(n):
-            d = gamma * L[j, c]
-            X[1 + c, j] += d
-            X[1 + n + c, j] -= d
+    sigma_points_into(xp, L, gamma, X)
     for i in range(ns):
         measure_point(X[i], u, p, mv, Zfull)
         for c in range(m):
@@ -139,12 +127,7 @@ def sigma_update_moments(
             for c in range(m):
                 if angle_z[int(idx[c])] != 0.0:
                     dz[c] = wrap_angle_scalar(dz[c])
-        for j in range(n):
-            dx[j] = X[i, j] - xp[j]
-        if wrap_x:
-            for j in range(n):
-                if angle_x[j] != 0.0:
-                    dx[j] = wrap_angle_scalar(dx[j])
+        residual_into(X[i], xp, wrap_x, angle_x, dx)
         w = wc[i]
         for a in range(m):
             wa = w * dz[a]
@@ -188,7 +171,7 @@ def ukf_core_ws(
 
     The rows used are ``idx[:m]`` (row numbers as floats, increasing); the flags
     ``angle_x``, ``angle_z``, ``freeze`` are 0.0 / 1.0; with ``linear_h`` row r of h
-    is state ``h_sel[r]``. ``work`` is scratch of ``work_size(n, len(z))``.
+    is state ``h_sel[r]``. ``work`` is scratch of ``layout.work_size(n, len(z))``.
     Template: ``process_points`` and ``sigma_update_moments`` bound per model.
 
     Returns:
@@ -198,47 +181,9 @@ def ukf_core_ws(
     n = x.shape[0]
     ns = 2 * n + 1
     mfull = z.shape[0]
-    nn = n * n
-    o = 0
-    L = work[o : o + nn].reshape((n, n))
-    o += nn
-    Pc = work[o : o + nn].reshape((n, n))
-    o += nn
-    Pp = work[o : o + nn].reshape((n, n))
-    o += nn
-    T1 = work[o : o + nn].reshape((n, n))
-    o += nn
-    o += 2 * nn  # spare (work_size kept)
-    X = work[o : o + ns * n].reshape((ns, n))
-    o += ns * n
-    Xf = work[o : o + ns * n].reshape((ns, n))
-    o += ns * n
-    xp = work[o : o + n]
-    o += n
-    dx = work[o : o + n]
-    o += n
-    Zfull = work[o : o + mfull]
-    o += mfull
-    Z = work[o : o + ns * m].reshape((ns, m))
-    o += ns * mfull
-    zp = work[o : o + m]
-    o += mfull
-    S = work[o : o + m * m].reshape((m, m))
-    o += mfull * mfull
-    Ls = work[o : o + m * m].reshape((m, m))
-    o += mfull * mfull
-    Pxz = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    K = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    KS = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    dz = work[o : o + m]
-    o += mfull
-    tmp = work[o : o + m]
-    o += mfull
-    y = work[o : o + m]
-    o += mfull
+    L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = work_views(
+        work, n, m, mfull
+    )
     status = 0
     for a in range(n):
         for b in range(n):
@@ -249,14 +194,7 @@ def ukf_core_ws(
     if st == 2:
         return 2, np.nan, 0, np.nan, Pc
     # --- predict: sigma points through f
-    for i in range(ns):
-        for j in range(n):
-            X[i, j] = x[j]
-    for k in range(n):
-        for j in range(n):
-            d = gamma * L[j, k]
-            X[1 + k, j] += d
-            X[1 + n + k, j] -= d
+    sigma_points_into(x, L, gamma, X)
     # The wraps are behind loop-invariant flags: a per-entry test alone lets LLVM
     # if-convert the loop and evaluate the fmod of every entry (models without angles).
     wrap_x = False
@@ -283,12 +221,7 @@ def ukf_core_ws(
         for b in range(a + 1):
             Pp[a, b] = 0.5 * (Q[a, b] + Q[b, a]) * q_scale
     for i in range(ns):
-        for j in range(n):
-            dx[j] = Xf[i, j] - xp[j]
-        if wrap_x:
-            for j in range(n):
-                if angle_x[j] != 0.0:
-                    dx[j] = wrap_angle_scalar(dx[j])
+        residual_into(Xf[i], xp, wrap_x, angle_x, dx)
         w = wc[i]
         for a in range(n):
             wa = w * dx[a]
@@ -417,60 +350,3 @@ def ukf_core_ws(
             Pn[a, b] = v
             Pn[b, a] = v
     return status, nis, m, log_det, Pn
-
-
-def ukf_step(
-    x: FloatArray,
-    P: FloatArray,
-    u: FloatArray,
-    p: FloatArray,
-    dt: float,
-    z: FloatArray,
-    mask: np.ndarray,
-    Q: FloatArray,
-    q_scale: float,
-    R: FloatArray,
-    wm: FloatArray,
-    wc: FloatArray,
-    gamma: float,
-    angle_x: np.ndarray,
-    angle_z: np.ndarray,
-    h_sel: FloatArray,
-    linear_h: bool,
-    lo: FloatArray,
-    hi: FloatArray,
-    freeze: np.ndarray,
-    measure_velocity: bool,
-    fallback: FloatArray,
-) -> tuple[FloatArray, FloatArray, int, float, int, float]:
-    """``ukf_core_ws`` on fresh arrays: bool masks, returns (x, P, status, nis, used, log det S).
-
-    Inputs are not modified. Template: ``ukf_core_ws`` bound per model.
-    """
-    n = x.shape[0]
-    mfull = z.shape[0]
-    work = np.empty(work_size(n, mfull))
-    idx = np.empty(mfull)
-    m = 0
-    for r in range(mfull):
-        if mask[r]:
-            idx[m] = r
-            m += 1
-    fz = np.empty(n)
-    for j in range(n):
-        fz[j] = 1.0 if freeze[j] else 0.0
-    ax = np.empty(n)
-    for j in range(n):
-        ax[j] = 1.0 if angle_x[j] else 0.0
-    az = np.empty(mfull)
-    for r in range(mfull):
-        az[r] = 1.0 if angle_z[r] else 0.0
-    xn = np.empty(n)
-    Pn = np.empty((n, n))
-    status, nis, used, log_det, which = ukf_core_ws(
-        x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, ax, az, h_sel, linear_h,
-        lo, hi, fz, measure_velocity, fallback, work, xn, Pn,
-    )  # fmt: skip
-    if status == 2:
-        return x.copy(), which.copy(), 2, np.nan, 0, np.nan
-    return xn, Pn, status, nis, used, log_det

@@ -17,7 +17,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import StepResult, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
 
 
 class FilterpyUkf:
@@ -92,19 +92,9 @@ class FilterpyUkf:
         x[self._pb.angle_x] = health.wrap_angle(x[self._pb.angle_x])
         return x
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One filterpy predict + update on the masked rows."""
+        u, p, dt, z, mask, Q, freeze = inputs
         pb = self._pb
         ukf = self._ukf
         self._repaired = False

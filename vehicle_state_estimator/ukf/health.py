@@ -5,7 +5,8 @@ D^-1 P D^-1 (D = sqrt(diag P)) at ``EIGEN_FLOOR``, so states of very different
 units (rad^2 next to (N/rad)^2) are floored relative to their own variance.
 A non-positive or non-finite variance on the diagonal is replaced by the
 fallback (initial) variance and that state's correlations are dropped.
-Both a numpy version (numpy/filterpy backends) and numba versions (the fast
+``sqrt_or_repair`` is the numba square root of the UKF core (symmetrise, factor,
+repair once). Both a numpy version (numpy/filterpy backends) and numba versions (the fast
 kernel) are here; they implement the same maths.
 """
 
@@ -130,3 +131,24 @@ def repair_covariance_jit(p: FloatArray, fallback_variance: FloatArray) -> Float
             out[i, j] = t
             out[j, i] = t
     return out
+
+
+@numba.njit(cache=True)
+def sqrt_or_repair(p: FloatArray, fallback: FloatArray, l: FloatArray) -> tuple[FloatArray, int]:
+    """Symmetrise p, factor it into l; repair once on failure. Returns (p, status)."""
+    n = p.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            a = 0.5 * (p[i, j] + p[j, i])
+            p[i, j] = a
+            p[j, i] = a
+    if cholesky_into(p, l):
+        return p, 0
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(p[i, j]):
+                return p, 2
+    p = repair_covariance_jit(p, fallback)
+    if cholesky_into(p, l):
+        return p, 1
+    return p, 2

@@ -114,7 +114,7 @@ def make_kernel(model: ModelSpec) -> Kernel:
         process_points=model.process_points,
         sigma_update_moments=moments,
     )
-    ukf_step = specialise(core.ukf_step, tag, ukf_core_ws=ukf_core_ws)
+    ukf_step = specialise(step.ukf_step, tag, ukf_core_ws=ukf_core_ws)
     estimator_step = specialise(
         step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
     )

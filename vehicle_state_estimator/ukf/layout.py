@@ -14,7 +14,65 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf.core import work_size
+
+
+@numba.njit(cache=True)
+def work_size(n: int, mfull: int) -> int:
+    """Length of the float64 work buffer of ``ukf.core.ukf_core_ws`` (n states, mfull rows)."""
+    ns = 2 * n + 1
+    mm = 2 * mfull * mfull + 3 * n * mfull + 6 * mfull
+    return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
+
+
+@numba.njit(cache=True)
+def work_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
+    """Scratch views of one UKF step with m of mfull rows used (each part sized for mfull).
+
+    Returns (L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y).
+    """
+    ns = 2 * n + 1
+    nn = n * n
+    o = 0
+    L = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pc = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pp = work[o : o + nn].reshape((n, n))
+    o += nn
+    T1 = work[o : o + nn].reshape((n, n))
+    o += nn
+    o += 2 * nn  # spare (work_size kept)
+    X = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    Xf = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    xp = work[o : o + n]
+    o += n
+    dx = work[o : o + n]
+    o += n
+    Zfull = work[o : o + mfull]
+    o += mfull
+    Z = work[o : o + ns * m].reshape((ns, m))
+    o += ns * mfull
+    zp = work[o : o + m]
+    o += mfull
+    S = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Ls = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Pxz = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    K = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    KS = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    dz = work[o : o + m]
+    o += mfull
+    tmp = work[o : o + m]
+    o += mfull
+    y = work[o : o + m]
+    return L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y
+
 
 # consts header (its first HEADER entries)
 H_MEASURE_VELOCITY = 0

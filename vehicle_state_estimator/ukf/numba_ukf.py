@@ -6,7 +6,7 @@ import numpy as np
 
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf.backend import StepResult, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
 from vehicle_state_estimator.ukf.kernel import make_kernel
 
 
@@ -26,31 +26,16 @@ class NumbaUkf:
         x[0] = 10.0
         p = np.array(pb.params_template, dtype=float)
         p[pv.SPEED] = 10.0
+        z = np.zeros(pb.m)
+        mask = np.ones(pb.m, dtype=np.bool_)
+        freeze = np.zeros(n, dtype=np.bool_)
         self.step(
-            x,
-            np.eye(n),
-            np.zeros(pb.n_input),
-            p,
-            1e-3,
-            np.zeros(pb.m),
-            np.ones(pb.m, dtype=np.bool_),
-            np.eye(n),
-            np.zeros(n, dtype=np.bool_),
+            x, np.eye(n), StepInputs(np.zeros(pb.n_input), p, 1e-3, z, mask, np.eye(n), freeze)
         )
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One predict (process noise Q for this step) + masked update."""
+        u, p, dt, z, mask, Q, freeze = inputs
         pb = self._pb
         xn, Pn, status, nis, used, log_det = self._step(
             x, P, u, p, dt, z, mask, Q, 1.0, pb.R, pb.weights.wm, pb.weights.wc,

@@ -20,7 +20,7 @@ import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import StepResult, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
 from vehicle_state_estimator.ukf.sigma_points import sigma_points
 
 
@@ -53,19 +53,9 @@ class NumpyUkf:
             d[..., self._pb.angle_x] = health.wrap_angle(d[..., self._pb.angle_x])
         return d
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One predict + masked update (see the module docstring)."""
+        u, p, dt, z, mask, Q, freeze = inputs
         pb = self._pb
         wm, wc, gamma = pb.weights
         with np.errstate(all="ignore"):

@@ -1,5 +1,7 @@
 """The numeric estimator step (template): signals in, filter state and Estimate numbers out.
 
+Also ``ukf_step``, the UKF core on fresh arrays (template of backend "numba").
+
 ``estimator_step`` is written once for every model and backend. ``ukf.kernel``
 binds the model's functions (``step_inputs``, ``init_point``, ``slip_point``,
 ``pack_estimate``), its sizes and index tuples (the capitalised globals below) and
@@ -19,10 +21,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.layout import const_views, mem_views, out_offsets
+from vehicle_state_estimator.ukf.layout import const_views, mem_views, out_offsets, work_size
 
 STEP_RAN = 0
 """``estimator_step`` code: the filter step ran (see the status)."""
@@ -151,3 +155,60 @@ def estimator_step(
         for k in range(N):
             out[o_cov + j * N + k] = P[j, k]
     return STEP_RAN, status, used, bits, observable
+
+
+def ukf_step(
+    x: FloatArray,
+    P: FloatArray,
+    u: FloatArray,
+    p: FloatArray,
+    dt: float,
+    z: FloatArray,
+    mask: np.ndarray,
+    Q: FloatArray,
+    q_scale: float,
+    R: FloatArray,
+    wm: FloatArray,
+    wc: FloatArray,
+    gamma: float,
+    angle_x: np.ndarray,
+    angle_z: np.ndarray,
+    h_sel: FloatArray,
+    linear_h: bool,
+    lo: FloatArray,
+    hi: FloatArray,
+    freeze: np.ndarray,
+    measure_velocity: bool,
+    fallback: FloatArray,
+) -> tuple[FloatArray, FloatArray, int, float, int, float]:
+    """``ukf_core_ws`` on fresh arrays: bool masks, returns (x, P, status, nis, used, log det S).
+
+    Inputs are not modified. Template: ``ukf_core_ws`` bound per model.
+    """
+    n = x.shape[0]
+    mfull = z.shape[0]
+    work = np.empty(work_size(n, mfull))
+    idx = np.empty(mfull)
+    m = 0
+    for r in range(mfull):
+        if mask[r]:
+            idx[m] = r
+            m += 1
+    fz = np.empty(n)
+    for j in range(n):
+        fz[j] = 1.0 if freeze[j] else 0.0
+    ax = np.empty(n)
+    for j in range(n):
+        ax[j] = 1.0 if angle_x[j] else 0.0
+    az = np.empty(mfull)
+    for r in range(mfull):
+        az[r] = 1.0 if angle_z[r] else 0.0
+    xn = np.empty(n)
+    Pn = np.empty((n, n))
+    status, nis, used, log_det, which = ukf_core_ws(
+        x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, ax, az, h_sel, linear_h,
+        lo, hi, fz, measure_velocity, fallback, work, xn, Pn,
+    )  # fmt: skip
+    if status == 2:
+        return x.copy(), which.copy(), 2, np.nan, 0, np.nan
+    return xn, Pn, status, nis, used, log_det
