@@ -10,7 +10,9 @@ Binding is by the templates' globals rather than by closure: numba's on-disk cac
 cannot key a closure over other jitted functions (it misses on every start), but a
 copy of the template function with its own globals and a per-model name caches
 like any module-level function. The name carries a hash of the bound functions'
-code and of the constants, so an edited model function gets a fresh cache entry.
+code, the constants and the generic sources, so an edit of a model function or of
+the UKF code gets a fresh cache entry (numba itself would only see an edit of the
+template's own file).
 
 Calling the compiled step from another numba function (a batch loop): write the
 loop as a template calling ``estimator_step`` as a global and ``specialise`` it with
@@ -21,8 +23,10 @@ loop as a template calling ``estimator_step`` as a global and ``specialise`` it 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import types
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numba
@@ -89,12 +93,25 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
     }
 
 
+def _generic_source_hash() -> str:
+    """Hash of the generic kernel sources.
+
+    Numba's cache would not see an edit of them in the compiled per-model copies (it
+    keys a function on its own file only).
+    """
+    digest = hashlib.sha1()
+    for module in (core, step, lay, health, pv):
+        digest.update(Path(inspect.getfile(module)).read_bytes())
+    return digest.hexdigest()
+
+
 def model_tag(model: ModelSpec) -> str:
-    """Model name + hash of its functions and constants (the cache entry names)."""
+    """Model name + hash of its functions, constants and the generic sources (cache names)."""
     bound = model_constants(model)
     bound["process_points"] = model.process_points
     bound["measure_point"] = model.measure_point
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
+    text += "|" + _generic_source_hash()
     return f"{model.name}_{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 

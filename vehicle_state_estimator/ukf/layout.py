@@ -24,7 +24,7 @@ def work_size(n: int, mfull: int) -> int:
     return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def work_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
     """Scratch views of one UKF step with m of mfull rows used (each part sized for mfull).
 
@@ -91,7 +91,7 @@ O_LOG_DET = 3
 OUT_HEAD = 4
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
     """(header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, end)."""
     ns = 2 * n + 1
@@ -128,7 +128,7 @@ def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
     return header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, o
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
     """(x, P, xn, Pn, u, z, idx, p, slip, freeze, work, end) of ``mem``."""
     nn = n * n
