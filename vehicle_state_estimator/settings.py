@@ -131,7 +131,7 @@ class FilterSettings:
     measure_velocity)``.
 
     Attributes:
-        model: "bicycle" or "four_wheel".
+        model: a registered model name (``models.model_names()``: "bicycle", "four_wheel").
         measure_velocity: variant; the bicycle also measures beta (rad), the
             four-wheel model also measures Vy (m/s), from a velocity sensor.
         vehicle: rigid-body and geometry parameters.
