@@ -28,11 +28,11 @@ setup(
     extras_require={"test": ["pytest"]},
     entry_points={
         "console_scripts": [
-            f"vehicle_state_estimator = {package_name}.node:main",
+            f"vehicle_state_estimator = {package_name}.ros.node:main",
             f"vse-simulate = {package_name}.simulation.cli:main",
             f"vse-make-sample-bags = {package_name}.simulation.sample_suite:main",
             f"vse-replay = {package_name}.replay.cli:main",
-            f"vse-play = {package_name}.player:main",
+            f"vse-play = {package_name}.ros.player:main",
             f"vse-benchmark = {package_name}.benchmark:main",
         ],
     },

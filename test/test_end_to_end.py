@@ -22,10 +22,10 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
-from vehicle_state_estimator.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.parameters import build_configuration, load_yaml  # noqa: E402
-from vehicle_state_estimator.player import BagPlayer, executor_sleep  # noqa: E402
 from vehicle_state_estimator.replay.run import replay_bag  # noqa: E402
+from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode  # noqa: E402
+from vehicle_state_estimator.ros.player import BagPlayer, executor_sleep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "bags" / "dlc_80kmh.mcap"

@@ -37,8 +37,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from vehicle_state_estimator.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.parameters import SPECS  # noqa: E402
+from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.signals import WHEELS  # noqa: E402
 
 DOMAIN_ID = 100 + os.getpid() % 100
@@ -602,7 +602,7 @@ def test_main_refuses_invalid_parameters(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "vehicle_state_estimator.node",
+            "vehicle_state_estimator.ros.node",
             "--ros-args",
             "--params-file",
             str(path),
@@ -622,7 +622,7 @@ def test_main_runs_and_stops_on_sigint(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "vehicle_state_estimator.node",
+            "vehicle_state_estimator.ros.node",
             "--ros-args",
             "-p",
             "diagnostics_period:=0.1",

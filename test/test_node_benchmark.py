@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from vehicle_state_estimator import benchmark_node  # noqa: E402
+from vehicle_state_estimator.ros import benchmark_node  # noqa: E402
 
 
 def test_benchmark_smoke() -> None:

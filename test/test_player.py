@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
-from vehicle_state_estimator.player import (  # noqa: E402
+from vehicle_state_estimator.ros.player import (  # noqa: E402
     BagPlayer,
     executor_sleep,
     read_messages,
@@ -189,7 +189,7 @@ def test_vse_play_command_line(context, tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "vehicle_state_estimator.player",
+            "vehicle_state_estimator.ros.player",
             str(db3),
             "--rate",
             "2",
@@ -232,7 +232,7 @@ INPUTS = [
 @pytest.mark.skipif(not SAMPLE_BAG.exists(), reason="no sample bag")
 def test_player_drives_the_node_in_process(context) -> None:
     """Player -> node in one thread at max speed, on sim time: every step, none held."""
-    from vehicle_state_estimator.node import VehicleStateEstimatorNode
+    from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode
 
     node = VehicleStateEstimatorNode(
         context=context,

@@ -190,10 +190,10 @@ def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
 def bench_node(steps: int) -> dict[str, dict]:
     """The live node at 1 kHz on seven topics, EventsExecutor vs the default executor.
 
-    Separate processes for node, publisher and recorder (``benchmark_node``); ``steps``
+    Separate processes for node, publisher and recorder (``ros.benchmark_node``); ``steps``
     is not used: each executor runs for 5 s of 1 kHz input.
     """
-    from vehicle_state_estimator.benchmark_node import compare
+    from vehicle_state_estimator.ros.benchmark_node import compare
 
     results = compare(rate_hz=1000.0, duration_s=5.0)
     keys = (

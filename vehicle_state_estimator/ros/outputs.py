@@ -21,7 +21,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from msg_adapters.outputs import float64_message, twist_with_covariance_message
-from vehicle_state_estimator.ros_types import OUTPUT_QOS, OUTPUT_TYPES
+from vehicle_state_estimator.ros.interfaces import OUTPUT_QOS, OUTPUT_TYPES
 from vehicle_state_estimator.signals import AXLES, WHEELS, Estimate
 
 

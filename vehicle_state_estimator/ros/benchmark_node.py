@@ -14,7 +14,7 @@ Latency is input-to-output: receive time of the estimate of step k minus the tim
 publisher started sending step k (wall clock, one machine), ms. CPU share is the node
 process's user + system CPU time over the wall time of the window (1.0 = one core).
 
-    python -m vehicle_state_estimator.benchmark_node --duration 5 --executor both
+    python -m vehicle_state_estimator.ros.benchmark_node --duration 5 --executor both
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _node_process(
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
-    from vehicle_state_estimator.node import EXECUTORS, VehicleStateEstimatorNode
+    from vehicle_state_estimator.ros.node import EXECUTORS, VehicleStateEstimatorNode
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)

@@ -39,7 +39,6 @@ from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
 from msg_adapters.outputs import diagnostic_array_message
-from vehicle_state_estimator import ros_parameters
 from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
 from vehicle_state_estimator.parameters import (
     SPECS,
@@ -48,8 +47,9 @@ from vehicle_state_estimator.parameters import (
     read_only_changes,
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
-from vehicle_state_estimator.ros_outputs import EstimatePublishers, KeyedThrottle
-from vehicle_state_estimator.ros_types import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
+from vehicle_state_estimator.ros import parameters as ros_parameters
+from vehicle_state_estimator.ros.interfaces import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
+from vehicle_state_estimator.ros.outputs import EstimatePublishers, KeyedThrottle
 from vehicle_state_estimator.signals import Estimate
 
 NODE_NAME = "vehicle_state_estimator"
