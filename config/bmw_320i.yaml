@@ -2,7 +2,7 @@
 # sample bags, four-wheel UKF. Vehicle values from
 # vehicle_state_estimator.simulation.vehicles.estimator_parameters.
 # Every parameter: meaning, units, range, default; see README 'Parameters'.
-vehicle_state_estimator:
+/**:
   ros__parameters:
 
     # Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, Car]) or
@@ -158,38 +158,38 @@ vehicle_state_estimator:
 
     topics:
 
-      # sensor_msgs/Imu: yaw rate. Default: "/imu/data". Read-only (set at start-up).
-      imu: "/imu/data"
+      # sensor_msgs/Imu: yaw rate. Default: "imu/data". Read-only (set at start-up).
+      imu: "imu/data"
 
-      # geometry_msgs/TwistStamped: longitudinal speed. Default: "/vehicle/twist". Read-only
+      # geometry_msgs/TwistStamped: longitudinal speed. Default: "vehicle/twist". Read-only
       # (set at start-up).
-      twist: "/vehicle/twist"
+      twist: "vehicle/twist"
 
       wheel_forces:
 
         # geometry_msgs/WrenchStamped: front left tyre forces, wheel frame. Default:
-        # "/wheel_forces/front_left". Read-only (set at start-up).
-        front_left: "/wheel_forces/front_left"
+        # "wheel_forces/front_left". Read-only (set at start-up).
+        front_left: "wheel_forces/front_left"
 
         # geometry_msgs/WrenchStamped: front right tyre forces, wheel frame. Default:
-        # "/wheel_forces/front_right". Read-only (set at start-up).
-        front_right: "/wheel_forces/front_right"
+        # "wheel_forces/front_right". Read-only (set at start-up).
+        front_right: "wheel_forces/front_right"
 
         # geometry_msgs/WrenchStamped: rear left tyre forces, wheel frame. Default:
-        # "/wheel_forces/rear_left". Read-only (set at start-up).
-        rear_left: "/wheel_forces/rear_left"
+        # "wheel_forces/rear_left". Read-only (set at start-up).
+        rear_left: "wheel_forces/rear_left"
 
         # geometry_msgs/WrenchStamped: rear right tyre forces, wheel frame. Default:
-        # "/wheel_forces/rear_right". Read-only (set at start-up).
-        rear_right: "/wheel_forces/rear_right"
+        # "wheel_forces/rear_right". Read-only (set at start-up).
+        rear_right: "wheel_forces/rear_right"
 
-      # sensor_msgs/JointState: road-wheel angles. Default: "/steering/joint_states".
+      # sensor_msgs/JointState: road-wheel angles. Default: "steering/joint_states".
       # Read-only (set at start-up).
-      steering: "/steering/joint_states"
+      steering: "steering/joint_states"
 
       # geometry_msgs/TwistStamped: CoG velocity (used by measure_velocity only). Default:
-      # "/vehicle/velocity_sensor". Read-only (set at start-up).
-      velocity_sensor: "/vehicle/velocity_sensor"
+      # "vehicle/velocity_sensor". Read-only (set at start-up).
+      velocity_sensor: "vehicle/velocity_sensor"
 
     # QoS of the input subscriptions: 'sensor_data' (best effort, matches reliable
     # publishers too) or 'reliable'. One of: sensor_data, reliable. Default: "sensor_data".
@@ -222,3 +222,46 @@ vehicle_state_estimator:
     # Period of the /diagnostics message. Units: s. Range: [0.05, 60.0]. Default: 1.0. Can
     # be changed live.
     diagnostics_period: 1.0
+
+    frames:
+
+      # x of the centre of gravity in the frame_id frame (base_link), positive forward;
+      # ~/twist is the CoG velocity moved there: Vy_bl = Vy - r * cog_x (0: base_link is at
+      # the CoG, as in the sample bags; e.g. lr when base_link is the rear axle). Units: m.
+      # Range: [-10.0, 10.0]. Default: 0.0. Can be changed live.
+      cog_x: 0.0
+
+      # Expected header.frame_id of the IMU messages (its z axis parallel to base_link's); a
+      # different one is counted and warned about once. '' = not checked. Default:
+      # "base_link". Can be changed live.
+      imu: "base_link"
+
+      # Expected header.frame_id of the speed (twist) messages. '' = not checked. Default:
+      # "base_link". Can be changed live.
+      twist: "base_link"
+
+      # Expected header.frame_id of the velocity-sensor messages (a CoG velocity). '' = not
+      # checked. Default: "base_link". Can be changed live.
+      velocity_sensor: "base_link"
+
+      wheel_forces:
+
+        # Expected header.frame_id of the front left wheel-force messages (the wheel frame, x
+        # along the wheel heading). '' = not checked. Default: "front_left_wheel". Can be
+        # changed live.
+        front_left: "front_left_wheel"
+
+        # Expected header.frame_id of the front right wheel-force messages (the wheel frame, x
+        # along the wheel heading). '' = not checked. Default: "front_right_wheel". Can be
+        # changed live.
+        front_right: "front_right_wheel"
+
+        # Expected header.frame_id of the rear left wheel-force messages (the wheel frame, x
+        # along the wheel heading). '' = not checked. Default: "rear_left_wheel". Can be
+        # changed live.
+        rear_left: "rear_left_wheel"
+
+        # Expected header.frame_id of the rear right wheel-force messages (the wheel frame, x
+        # along the wheel heading). '' = not checked. Default: "rear_right_wheel". Can be
+        # changed live.
+        rear_right: "rear_right_wheel"

@@ -64,7 +64,7 @@ def step_messages(
     r = speed * steer / 2.78 if yaw_rate is None else yaw_rate
     stamp = stamp_msg(t)
     imu = Imu()
-    imu.header.stamp, imu.header.frame_id = stamp, "imu"
+    imu.header.stamp, imu.header.frame_id = stamp, "base_link"
     imu.angular_velocity.z = r
     imu.orientation_covariance[0] = -1.0
     twist = TwistStamped()
@@ -78,7 +78,7 @@ def step_messages(
     lateral = 1530.0 * speed * r / 4.0
     for w in WHEELS:
         wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, w
+        wrench.header.stamp, wrench.header.frame_id = stamp, f"{w}_wheel"
         wrench.wrench.force.x = 50.0
         wrench.wrench.force.y = lateral
         wrench.wrench.force.z = 3750.0

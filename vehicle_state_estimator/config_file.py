@@ -63,10 +63,13 @@ def model_defaults(model: str, measure_velocity: bool) -> dict[str, Any]:
     }
 
 
-def render(
-    values: Mapping[str, Any], title: Sequence[str], node: str = "vehicle_state_estimator"
-) -> str:
-    """YAML text for ``values`` (unset names take their defaults), nested by dotted name."""
+def render(values: Mapping[str, Any], title: Sequence[str], node: str = "/**") -> str:
+    """YAML text for ``values`` (unset names take their defaults), nested by dotted name.
+
+    The section is keyed ``node``: by default ``/**``, which applies to the node whatever
+    its name and namespace (``__ns:=/car1``, ``__node:=...``, a launch ``namespace``);
+    a key with the exact node name would be silently ignored once the node is renamed.
+    """
     merged = {**defaults(), **values}
     out = [f"# {line}" if line else "#" for line in title]
     out += [f"{node}:", "  ros__parameters:"]

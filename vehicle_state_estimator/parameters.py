@@ -12,6 +12,7 @@ empty list selects the model's default from SPEC.md.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -358,14 +359,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.01,
         maximum=1.5,
     ),
-    # Inputs (read-only: they are the node's wiring).
-    ParameterSpec(
-        "topics.imu", "string", "/imu/data", "sensor_msgs/Imu: yaw rate.", read_only=True
-    ),
+    # Inputs (read-only: they are the node's wiring). Relative names resolve in the node's
+    # namespace (``__ns:=/car1`` -> /car1/imu/data); the offline replay reads them in the
+    # root namespace (``root_topic``), as a bag recorded there names them.
+    ParameterSpec("topics.imu", "string", "imu/data", "sensor_msgs/Imu: yaw rate.", read_only=True),
     ParameterSpec(
         "topics.twist",
         "string",
-        "/vehicle/twist",
+        "vehicle/twist",
         "geometry_msgs/TwistStamped: longitudinal speed.",
         read_only=True,
     ),
@@ -373,7 +374,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         ParameterSpec(
             f"topics.wheel_forces.{w}",
             "string",
-            f"/wheel_forces/{w}",
+            f"wheel_forces/{w}",
             f"geometry_msgs/WrenchStamped: {w.replace('_', ' ')} tyre forces, wheel frame.",
             read_only=True,
         )
@@ -382,14 +383,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "topics.steering",
         "string",
-        "/steering/joint_states",
+        "steering/joint_states",
         "sensor_msgs/JointState: road-wheel angles.",
         read_only=True,
     ),
     ParameterSpec(
         "topics.velocity_sensor",
         "string",
-        "/vehicle/velocity_sensor",
+        "vehicle/velocity_sensor",
         "geometry_msgs/TwistStamped: CoG velocity (used by measure_velocity only).",
         read_only=True,
     ),
@@ -445,6 +446,98 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=60.0,
     ),
 )
+
+# --- ROS integration (frames of the inputs and of ~/twist) ---------------------------------
+_ROS_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "frames.cog_x",
+        "double",
+        0.0,
+        "x of the centre of gravity in the frame_id frame (base_link), positive forward; "
+        "~/twist is the CoG velocity moved there: Vy_bl = Vy - r * cog_x (0: base_link "
+        "is at the CoG, as in the sample bags; e.g. lr when base_link is the rear axle).",
+        "m",
+        minimum=-10.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "frames.imu",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the IMU messages (its z axis parallel to base_link's); "
+        "a different one is counted and warned about once. '' = not checked.",
+    ),
+    ParameterSpec(
+        "frames.twist",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the speed (twist) messages. '' = not checked.",
+    ),
+    ParameterSpec(
+        "frames.velocity_sensor",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the velocity-sensor messages (a CoG velocity). "
+        "'' = not checked.",
+    ),
+    *(
+        ParameterSpec(
+            f"frames.wheel_forces.{w}",
+            "string",
+            f"{w}_wheel",
+            f"Expected header.frame_id of the {w.replace('_', ' ')} wheel-force messages "
+            "(the wheel frame, x along the wheel heading). '' = not checked.",
+        )
+        for w in WHEELS
+    ),
+)
+PARAMETERS = (*PARAMETERS, *_ROS_PARAMETERS)
+
+TOPIC_PARAMETERS: dict[str, str] = {
+    "imu": "topics.imu",
+    "twist": "topics.twist",
+    **{f"wheel_{w}": f"topics.wheel_forces.{w}" for w in WHEELS},
+    "steering": "topics.steering",
+    "velocity_sensor": "topics.velocity_sensor",
+}
+"""Pipeline input name -> the parameter naming its topic."""
+
+FRAME_PARAMETERS: dict[str, str] = {
+    "imu": "frames.imu",
+    "twist": "frames.twist",
+    "velocity_sensor": "frames.velocity_sensor",
+    **{f"wheel_{w}": f"frames.wheel_forces.{w}" for w in WHEELS},
+}
+"""Pipeline input name -> the parameter with its expected header.frame_id (steering: none)."""
+
+_TOPIC_NAME = re.compile(r"^(~/|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+def check_topic_name(parameter: str, topic: str) -> None:
+    """Refuse a topic name ROS would refuse (empty, '//', a trailing '/', a digit first).
+
+    Raises:
+        ValueError: naming ``parameter`` and the value.
+    """
+    if not isinstance(topic, str) or not _TOPIC_NAME.match(topic):
+        raise ValueError(
+            f"{parameter}: {topic!r} is not a valid topic name (e.g. 'imu/data' relative "
+            "to the node's namespace, or '/imu/data' absolute)"
+        )
+
+
+def root_topic(topic: str, node_name: str = "vehicle_state_estimator") -> str:
+    """``topic`` resolved in the root namespace: 'imu/data' -> '/imu/data', '~/x' -> '/node/x'.
+
+    The node resolves its topics in its own namespace (rcl); a bag recorded without a
+    namespace names them like this, so the replay and tools use this form.
+    """
+    if topic.startswith("/"):
+        return topic
+    if topic.startswith("~/"):
+        return f"/{node_name}/{topic[2:]}"
+    return f"/{topic}"
+
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
 
@@ -648,13 +741,9 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
         max_vertical_force=v["limits.max_vertical_force"],
         max_steer_angle=v["limits.max_steer_angle"],
     )
-    topics = {
-        "imu": v["topics.imu"],
-        "twist": v["topics.twist"],
-        **{f"wheel_{w}": v[f"topics.wheel_forces.{w}"] for w in WHEELS},
-        "steering": v["topics.steering"],
-        "velocity_sensor": v["topics.velocity_sensor"],
-    }
+    for parameter in TOPIC_PARAMETERS.values():
+        check_topic_name(parameter, v[parameter])
+    topics = {name: root_topic(v[parameter]) for name, parameter in TOPIC_PARAMETERS.items()}
     return Configuration(
         filter=filter_settings,
         timing=timing,
@@ -710,35 +799,87 @@ _Yaml12FloatLoader.add_implicit_resolver(
 )
 
 
-def load_yaml(path: str | Path, node_name: str = "vehicle_state_estimator") -> dict[str, Any]:
-    """Read the ``ros__parameters`` of ``node_name`` (or of ``/**``) from a ROS 2 YAML file.
+def _node_key_pattern(key: str) -> re.Pattern[str]:
+    """A parameter-file key as rcl reads it -> regex over fully qualified node names.
+
+    ``/**`` matches every node, ``*`` one name segment, ``**`` any number of segments;
+    a key without a leading '/' is taken from the root (``node`` = ``/node``).
+    """
+    parts = key.strip("/").split("/") if key.strip("/") else []
+    pattern = ""
+    for part in parts:
+        if part == "**":
+            pattern += "(/[^/]+)*"
+        else:
+            pattern += "/" + re.escape(part).replace(r"\*", "[^/]*")
+    return re.compile(f"^{pattern}$")
+
+
+def fully_qualified_name(node_name: str, namespace: str = "/") -> str:
+    """'/car1', 'vse' -> '/car1/vse' (the name rcl matches parameter-file keys against)."""
+    return f"{'/' + namespace.strip('/') if namespace.strip('/') else ''}/{node_name}"
+
+
+def load_yaml(
+    path: str | Path, node_name: str = "vehicle_state_estimator", namespace: str = "/"
+) -> dict[str, Any]:
+    """Read the ``ros__parameters`` that apply to ``namespace/node_name`` from a ROS 2 YAML.
+
+    Every section whose key matches the node applies, in file order (a later one wins),
+    as with ``--params-file``: ``/**``, ``vehicle_state_estimator``,
+    ``/car1/vehicle_state_estimator``, ``/car1/*``, ``/**/vehicle_state_estimator`` ...
 
     Raises:
-        ValueError: the file has no ``ros__parameters`` section for the node.
+        ValueError: no section of the file applies to the node.
     """
     with open(path, encoding="utf-8") as stream:
         document = yaml.load(stream, Loader=_Yaml12FloatLoader) or {}
-    for key in (node_name, f"/{node_name}", "/**"):
-        section = document.get(key)
-        if isinstance(section, Mapping) and "ros__parameters" in section:
-            values = flatten(section["ros__parameters"])
-            values.pop("use_sim_time", None)
-            return values
-    raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section")
+    fqn = fully_qualified_name(node_name, namespace)
+    values: dict[str, Any] = {}
+    found = False
+    for key, section in document.items() if isinstance(document, Mapping) else ():
+        if not isinstance(key, str) or not _node_key_pattern(key).match(fqn):
+            continue
+        if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
+            values.update(flatten(section["ros__parameters"]))
+            found = True
+    if not found:
+        raise ValueError(
+            f"{path}: no 'ros__parameters' section applies to node {fqn} "
+            "(use the key '/**' for any node, or the node's name)"
+        )
+    values.pop("use_sim_time", None)
+    return values
+
+
+def suggest_names(name: str, limit: int = 3) -> list[str]:
+    """Parameter names close to ``name``: the dotted names ending in it, then difflib's."""
+    ending = [n for n in SPECS if n.split(".")[-1] == name or n.endswith(f".{name}")]
+    close = difflib.get_close_matches(name, list(SPECS), n=limit, cutoff=0.6)
+    leaves = {n.split(".")[-1]: n for n in SPECS}
+    close += [leaves[m] for m in difflib.get_close_matches(name, list(leaves), n=limit)]
+    return list(dict.fromkeys(ending + close))[:limit]
+
+
+def unknown_name_message(name: str) -> str:
+    """'unknown parameter 'mass' (did you mean vehicle.mass?)', for every user-facing check."""
+    suggestions = suggest_names(name)
+    hint = f"; did you mean {' or '.join(suggestions)}?" if suggestions else ""
+    return f"unknown parameter {name!r}{hint} (names are dotted, e.g. vehicle.mass)"
 
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``name=value`` (value in YAML syntax) -> (name, value).
 
     Raises:
-        ValueError: no '=' or unknown name.
+        ValueError: no '=' or unknown name (with the closest names as a hint).
     """
     name, sep, raw = text.partition("=")
     name = name.strip()
     if not sep or not name:
         raise ValueError(f"--set expects name=value, got {text!r}")
     if name not in SPECS:
-        raise ValueError(f"--set: unknown parameter {name!r}")
+        raise ValueError(f"--set: {unknown_name_message(name)}")
     return name, yaml.load(raw, Loader=_Yaml12FloatLoader)
 
 

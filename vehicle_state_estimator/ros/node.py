@@ -2,17 +2,20 @@
 
 Wiring only (the estimation is in ``pipeline.py``, the same path as the offline replay)::
 
-    /imu/data, /vehicle/twist,            ┌──────────────────────┐   ~/sideslip_angle
-    /steering/joint_states,        ──────>│  EstimationPipeline  │──>~/cornering_stiffness/<tyre>
-    /wheel_forces/<wheel> (x4),           │ (dt from the stamps) │   ~/twist
-    [/vehicle/velocity_sensor]            └──────────────────────┘
-                                             │ statistics
-    timer (ROS clock, diagnostics_period) ───┴──────────────────────> /diagnostics
+    imu/data, vehicle/twist,       ┌──────────────────────┐   ~/sideslip_angle[/with_variance]
+    steering/joint_states,  ──────>│  EstimationPipeline  │──>~/cornering_stiffness/<tyre>[/..]
+    wheel_forces/<wheel> (x4),     │ (dt from the stamps) │   ~/twist (in base_link)
+    [vehicle/velocity_sensor]      └──────────────────────┘
+                                      │ statistics
+    timer (ROS clock, diagnostics_period) ┴─────────────────────────> /diagnostics
     ~/reset (std_srvs/Trigger) ──> pipeline.reset()
     parameter set ──> validate as a whole (refuse with a reason) ──> pipeline.reconfigure()
 
-Run: ``ros2 run vehicle_state_estimator vehicle_state_estimator --ros-args --params-file
-config/bmw_320i.yaml`` (add ``-p use_sim_time:=true`` for bag playback).
+Input names are relative: they resolve in the node's namespace (``__ns:=/car1`` ->
+/car1/imu/data) and can be remapped (``-r imu/data:=/sensors/imu``).
+
+Run: ros2 run vehicle_state_estimator vehicle_state_estimator --ros-args --params-file
+config/bmw_320i.yaml (add -p use_sim_time:=true for bag playback).
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ from std_srvs.srv import Trigger
 from msg_adapters.outputs import diagnostic_array_message
 from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
 from vehicle_state_estimator.parameters import (
+    FRAME_PARAMETERS,
     SPECS,
+    TOPIC_PARAMETERS,
     Configuration,
     build_configuration,
     read_only_changes,
@@ -68,7 +73,7 @@ class VehicleStateEstimatorNode(Node):
             ValueError: the parameters (e.g. from --params-file) are invalid as a whole.
         """
         super().__init__(NODE_NAME, **node_kwargs)
-        ros_parameters.declare_all(self)
+        overridden = ros_parameters.declare_all(self)
         self._config: Configuration = build_configuration(ros_parameters.current_values(self))
         self._lock = threading.Lock()
         self._throttle = KeyedThrottle(period_s=1.0)
@@ -78,16 +83,31 @@ class VehicleStateEstimatorNode(Node):
         config = self._config
         self._pipeline = EstimationPipeline(config, on_reject=self._on_reject)
         self._outputs = EstimatePublishers(
-            self, config.filter.model, config.frame_id, config.publish_decimation
+            self,
+            config.filter.model,
+            config.frame_id,
+            config.publish_decimation,
+            config.values["frames.cog_x"],
         )
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", OUTPUT_QOS)
         qos = input_qos(config.input_qos)
         self._inputs = [
             self.create_subscription(
-                INPUT_TYPES[name], config.topics[name], partial(self._on_input, name), qos
+                INPUT_TYPES[name],
+                config.values[TOPIC_PARAMETERS[name]],
+                partial(self._on_input, name),
+                qos,
             )
             for name in self._pipeline.inputs()
         ]
+        self._topics: dict[str, str] = {
+            name: subscription.topic_name
+            for name, subscription in zip(self._pipeline.inputs(), self._inputs, strict=True)
+        }
+        """Input name -> resolved topic (namespace and remappings applied)."""
+        self._expected_frames = expected_frames(config)
+        self.frame_mismatches: dict[str, int] = {}
+        """Input name -> messages whose header.frame_id differs from its frames.* parameter."""
         self._diagnostics_timer = self.create_timer(
             config.diagnostics_period, self._publish_diagnostics
         )
@@ -97,9 +117,15 @@ class VehicleStateEstimatorNode(Node):
         self.get_logger().info(
             f"started: model {config.filter.model}"
             f"{' + velocity sensor' if config.filter.measure_velocity else ''}, "
-            f"backend {config.filter.backend}, inputs "
-            + ", ".join(config.topics[name] for name in self._pipeline.inputs())
+            f"backend {config.filter.backend}, inputs " + ", ".join(self._topics.values())
         )
+        if not overridden:
+            self.get_logger().warning(
+                f"no parameter came from a parameter file or -p for node "
+                f"{self.get_fully_qualified_name()}: every value is a built-in default. "
+                "Key the file's section '/**:' (any node name and namespace) or with "
+                "this node's name."
+            )
 
     # ------------------------------------------------------------------ accessors (tests, tools)
     @property
@@ -118,7 +144,15 @@ class VehicleStateEstimatorNode(Node):
         return self._config
 
     # ------------------------------------------------------------------ data path
+    @property
+    def topics(self) -> dict[str, str]:
+        """Input name -> resolved topic name of its subscription."""
+        return dict(self._topics)
+
     def _on_input(self, name: str, msg: Any) -> None:
+        expected = self._expected_frames.get(name)
+        if expected is not None and msg.header.frame_id != expected:
+            self._frame_mismatch(name, msg.header.frame_id, expected)
         with self._lock:
             for estimate in self._pipeline.ingest(name, msg):
                 self._report_health(estimate)
@@ -133,6 +167,19 @@ class VehicleStateEstimatorNode(Node):
             self._warn("filter_reset", "filter re-initialised itself (numerical health)")
         if health.covariance_repaired:
             self._warn("covariance_repaired", "covariance lost positive definiteness: repaired")
+
+    def _frame_mismatch(self, name: str, frame_id: str, expected: str) -> None:
+        """Count a message in an unexpected frame; warn on the first one of each input."""
+        count = self.frame_mismatches.get(name, 0) + 1
+        self.frame_mismatches[name] = count
+        if count == 1:
+            line = (
+                f"{self._topics.get(name, name)}: frame_id {frame_id!r}, expected {expected!r} "
+                f"({FRAME_PARAMETERS[name]}); used as if it were {expected!r}, further ones "
+                "counted in the diagnostics"
+            )
+            self.warnings.append(line)
+            self.get_logger().warning(line)
 
     def _on_reject(self, name: str, reason: str, detail: str) -> None:
         self._warn(f"reject.{name}.{reason}", f"{name} message rejected ({reason}): {detail}")
@@ -154,17 +201,37 @@ class VehicleStateEstimatorNode(Node):
                 self._pipeline.statistics,
                 now,
                 self._pipeline.inputs(),
-                config.topics,
+                self._topics,
                 config.timing.sensor_timeout,
             )
             skipped = self._outputs.statistics.skipped_non_finite
+            name = self.get_name()
             statuses.append(
                 (
                     WARN if skipped else OK,
-                    f"{NODE_NAME}: outputs",
+                    f"{name}: outputs",
                     f"{skipped} non-finite estimate(s) not published" if skipped else "ok",
-                    NODE_NAME,
+                    name,
                     self._outputs.status_values(),
+                )
+            )
+            mismatched = sum(self.frame_mismatches.values())
+            statuses.append(
+                (
+                    WARN if mismatched else OK,
+                    f"{name}: frames",
+                    f"{mismatched} input message(s) in an unexpected frame" if mismatched else "ok",
+                    name,
+                    {
+                        **{
+                            f"expected.{input_name}": frame
+                            for input_name, frame in self._expected_frames.items()
+                        },
+                        **{
+                            f"mismatches.{input_name}": str(count)
+                            for input_name, count in self.frame_mismatches.items()
+                        },
+                    },
                 )
             )
         for level, name, message, _, _ in statuses:
@@ -207,6 +274,8 @@ class VehicleStateEstimatorNode(Node):
             self._pipeline.reconfigure(config)
             self._outputs.frame_id = config.frame_id
             self._outputs.decimation = config.publish_decimation
+            self._outputs.cog_x = config.values["frames.cog_x"]
+            self._expected_frames = expected_frames(config)
             if config.diagnostics_period != self._config.diagnostics_period:
                 self.destroy_timer(self._diagnostics_timer)
                 self._diagnostics_timer = self.create_timer(
@@ -214,6 +283,15 @@ class VehicleStateEstimatorNode(Node):
                 )
             self._config = config
         self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
+
+
+def expected_frames(config: Configuration) -> dict[str, str]:
+    """Input name -> the header.frame_id its messages should carry (unchecked ones left out)."""
+    return {
+        name: config.values[parameter]
+        for name, parameter in FRAME_PARAMETERS.items()
+        if config.values[parameter]
+    }
 
 
 EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}

@@ -6,7 +6,13 @@ Topics, in the node's namespace:
 * ``~/cornering_stiffness/<tyre>`` std_msgs/Float64, N/rad; tyres are the keys of
   ``Estimate.cornering_stiffness`` (``WHEELS`` for four_wheel, ``AXLES`` for bicycle).
 * ``~/twist`` geometry_msgs/TwistWithCovarianceStamped: (Vx, Vy, r) in m/s, m/s,
-  rad/s with their covariance, stamped with the estimate's time.
+  rad/s with their covariance, stamped with the estimate's time, at the origin of
+  ``frame_id`` (base_link): the CoG velocity transferred, Vy_bl = Vy - r * cog_x.
+* ``~/sideslip_angle/with_variance`` and ``~/cornering_stiffness/<tyre>/with_variance``
+  geometry_msgs/Vector3Stamped: ``vector.x`` the value (rad, N/rad), ``vector.y`` its
+  variance from the state covariance (rad^2, (N/rad)^2), ``vector.z`` 0; the header
+  stamp is the input step's stamp. No common_interfaces type is a stamped scalar with
+  a variance (the sensor_msgs ones are named for other quantities); README "Outputs".
 """
 
 from __future__ import annotations
@@ -16,11 +22,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from geometry_msgs.msg import TwistWithCovarianceStamped
+from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from msg_adapters.outputs import float64_message, twist_with_covariance_message
+from msg_adapters.outputs import float64_message, time_message, twist_with_covariance_message
+from vehicle_state_estimator.frames import cog_to_base_link
 from vehicle_state_estimator.ros.interfaces import OUTPUT_QOS, OUTPUT_TYPES
 from vehicle_state_estimator.signals import AXLES, WHEELS, Estimate
 
@@ -38,6 +45,8 @@ def is_finite(estimate: Estimate) -> bool:
         and bool(np.all(np.isfinite(estimate.velocity)))
         and bool(np.all(np.isfinite(estimate.velocity_covariance)))
         and all(math.isfinite(v) for v in estimate.cornering_stiffness.values())
+        and math.isfinite(estimate.sideslip_variance)
+        and all(math.isfinite(v) for v in estimate.cornering_stiffness_variance.values())
     )
 
 
@@ -61,7 +70,9 @@ class OutputStatistics:
 class EstimatePublishers:
     """The node's estimate publishers, with decimation and the non-finite guard."""
 
-    def __init__(self, node: Node, model: str, frame_id: str, decimation: int) -> None:
+    def __init__(
+        self, node: Node, model: str, frame_id: str, decimation: int, cog_x: float = 0.0
+    ) -> None:
         """Create the publishers of ``model`` on ``node``.
 
         Args:
@@ -69,14 +80,25 @@ class EstimatePublishers:
             model: 'bicycle' or 'four_wheel' (selects the stiffness topics).
             frame_id: frame of the ``~/twist`` output.
             decimation: publish every n-th estimate (>= 1).
+            cog_x: x of the CoG in ``frame_id``, m (the twist is moved to its origin).
         """
         self.frame_id = frame_id
         self.decimation = decimation
+        self.cog_x = cog_x
         self.statistics = OutputStatistics()
         self._sideslip = node.create_publisher(Float64, "~/sideslip_angle", OUTPUT_QOS)
         self._twist = node.create_publisher(TwistWithCovarianceStamped, "~/twist", OUTPUT_QOS)
         self._stiffness = {
             tyre: node.create_publisher(Float64, f"~/cornering_stiffness/{tyre}", OUTPUT_QOS)
+            for tyre in tyre_names(model)
+        }
+        self._sideslip_stamped = node.create_publisher(
+            Vector3Stamped, "~/sideslip_angle/with_variance", OUTPUT_QOS
+        )
+        self._stiffness_stamped = {
+            tyre: node.create_publisher(
+                Vector3Stamped, f"~/cornering_stiffness/{tyre}/with_variance", OUTPUT_QOS
+            )
             for tyre in tyre_names(model)
         }
 
@@ -94,23 +116,37 @@ class EstimatePublishers:
         if not is_finite(estimate):
             stats.skipped_non_finite += 1
             return False
+        stamp = estimate.stamp_ns if estimate.stamp_ns >= 0 else estimate.stamp
+        velocity, covariance = cog_to_base_link(
+            estimate.velocity, estimate.velocity_covariance, self.cog_x
+        )
         self._twist.publish(
-            twist_with_covariance_message(
-                OUTPUT_TYPES,
-                estimate.stamp,
-                self.frame_id,
-                estimate.velocity,
-                estimate.velocity_covariance,
-            )
+            twist_with_covariance_message(OUTPUT_TYPES, stamp, self.frame_id, velocity, covariance)
         )
         self._sideslip.publish(float64_message(OUTPUT_TYPES, estimate.sideslip))
+        self._sideslip_stamped.publish(
+            self._with_variance(stamp, estimate.sideslip, estimate.sideslip_variance)
+        )
+        variances = estimate.cornering_stiffness_variance
         for tyre, value in estimate.cornering_stiffness.items():
             publisher = self._stiffness.get(tyre)
             if publisher is not None:
                 publisher.publish(float64_message(OUTPUT_TYPES, value))
+                self._stiffness_stamped[tyre].publish(
+                    self._with_variance(stamp, value, variances.get(tyre, math.nan))
+                )
         stats.published += 1
         stats.last_publish_wall = time.monotonic()
         return True
+
+    def _with_variance(self, stamp: float | int, value: float, variance: float) -> Vector3Stamped:
+        """Vector3Stamped (x = value, y = variance, z = 0) stamped with the step's stamp."""
+        msg = Vector3Stamped()
+        msg.header.stamp = time_message(OUTPUT_TYPES, stamp)
+        msg.header.frame_id = self.frame_id
+        msg.vector.x = float(value)
+        msg.vector.y = float(variance)
+        return msg
 
     def status_values(self) -> dict[str, str]:
         """Key/values of the diagnostics' output status."""
@@ -121,6 +157,7 @@ class EstimatePublishers:
             "skipped_non_finite": str(stats.skipped_non_finite),
             "publish_decimation": str(self.decimation),
             "frame_id": self.frame_id,
+            "cog_x": f"{self.cog_x:g}",
         }
 
 

@@ -82,28 +82,43 @@ def _coerce(spec: ParameterSpec, value: Any) -> Any:
     return value
 
 
-def declare_all(node: Node) -> None:
+def _override(node: Node, name: str) -> Any:
+    """The value given for ``name`` by --params-file / -p / parameter_overrides, or None.
+
+    Public rclpy only: a dynamically typed declaration with no default takes whatever
+    override exists (of any type) and is NOT_SET otherwise; it is undeclared again at once.
+    """
+    probe = node.declare_parameter(name, None, ParameterDescriptor(dynamic_typing=True))
+    node.undeclare_parameter(name)
+    return None if probe.type_ == Parameter.Type.NOT_SET else probe.value
+
+
+def declare_all(node: Node) -> list[str]:
     """Declare every parameter of ``PARAMETERS`` on ``node`` (overrides from --params-file apply).
 
     An override of the wrong numeric kind (an integer for a double) is converted, as a
     YAML author means it; any other type mismatch or out-of-range override raises the
     rclpy exception (the node cannot start with it).
+
+    Returns:
+        Names of the table's parameters that took an override (a parameter file keyed
+        for this node, ``-p``, or ``parameter_overrides``); [] means none applied.
     """
-    # rclpy keeps the --params-file / parameter_overrides values in this private attribute;
-    # without it (another rclpy version) the overrides are used as they are.
-    overrides: dict[str, Parameter] = getattr(node, "_parameter_overrides", {})
+    overridden: list[str] = []
     for spec in PARAMETERS:
-        if spec.name in overrides:
-            value = _coerce(spec, overrides[spec.name].value)
-            if value is not overrides[spec.name].value:
-                overrides[spec.name] = Parameter(spec.name, value=value)
-        if isinstance(spec.default, list) and not spec.default:
+        given = _override(node, spec.name)
+        if given is not None:
+            overridden.append(spec.name)
+            node.declare_parameter(
+                spec.name, _coerce(spec, plain(given)), descriptor(spec), ignore_override=True
+            )
+        elif isinstance(spec.default, list) and not spec.default:
             # [] cannot tell rclpy its type: declare by type, then set the empty default.
-            declared = node.declare_parameter(spec.name, ROS_TYPES[spec.kind], descriptor(spec))
-            if declared.type_ == Parameter.Type.NOT_SET:
-                node.set_parameters([Parameter(spec.name, ROS_TYPES[spec.kind], [])])
+            node.declare_parameter(spec.name, ROS_TYPES[spec.kind], descriptor(spec))
+            node.set_parameters([Parameter(spec.name, ROS_TYPES[spec.kind], [])])
         else:
             node.declare_parameter(spec.name, spec.default, descriptor(spec))
+    return overridden
 
 
 def plain(value: Any) -> Any:
