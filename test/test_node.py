@@ -672,3 +672,18 @@ def test_ackermann_steering_input(make_harness) -> None:
     h.send(30, edit=edit)
     assert not rejected(h, "steering")
     h.wait_outputs("twist", 29)
+
+
+def test_unexpected_input_frame_is_counted_and_warned_once(make_harness) -> None:
+    h = make_harness()
+
+    def edit(k: int, m: dict) -> None:
+        m["imu"].header.frame_id = "imu_link"
+
+    h.send(30, edit=edit)
+    assert h.node.frame_mismatches == {"imu": 30}
+    assert sum("frame_id 'imu_link'" in w for w in h.node.warnings) == 1
+    frames = h.diagnostics()["frames"]
+    assert frames["values"]["mismatches.imu"] == "30"
+    assert frames["values"]["expected.imu"] == "base_link"
+    assert frames["level"] == 1  # WARN

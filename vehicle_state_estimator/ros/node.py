@@ -120,12 +120,14 @@ class VehicleStateEstimatorNode(Node):
             f"backend {config.filter.backend}, inputs " + ", ".join(self._topics.values())
         )
         if not overridden:
-            self.get_logger().warning(
+            line = (
                 f"no parameter came from a parameter file or -p for node "
                 f"{self.get_fully_qualified_name()}: every value is a built-in default. "
                 "Key the file's section '/**:' (any node name and namespace) or with "
                 "this node's name."
             )
+            self.warnings.append(line)
+            self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ accessors (tests, tools)
     @property
