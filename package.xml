@@ -11,6 +11,7 @@
   <maintainer email="vse@example.com">vehicle_state_estimator developers</maintainer>
   <license>BSD-3-Clause</license>
 
+  <!-- ROS 2 Jazzy packages -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -23,19 +24,21 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- Python dependencies with a rule for Ubuntu 24.04 in ros/rosdistro -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosdep keys of the pip packages (python3-*-pip) -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-filterpy-pip</exec_depend>
+  <!-- pip-only keys defined in rosdep/vehicle_state_estimator.yaml of this repository
+       (register it as a rosdep source first: README "ROS 2 workspace") -->
   <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
+  <!-- the truth simulator's commonroad-vehicle-models is optional (pip install .[sim]) -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -7,16 +7,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
 
-from vehicle_state_estimator.simulation import cli
-from vehicle_state_estimator.simulation.bag import topic_types, write_bag
-from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate
-from vehicle_state_estimator.simulation.sensors import NoiseModel, measure
-from vehicle_state_estimator.simulation.truth import secant_stiffness
+pytest.importorskip("vehiclemodels", reason="the simulator is the optional [sim] extra")
+from mcap.reader import make_reader  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from vehicle_state_estimator.simulation import cli  # noqa: E402
+from vehicle_state_estimator.simulation.bag import topic_types, write_bag  # noqa: E402
+from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate  # noqa: E402
+from vehicle_state_estimator.simulation.sensors import NoiseModel, measure  # noqa: E402
+from vehicle_state_estimator.simulation.truth import secant_stiffness  # noqa: E402
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 CFG = SimulationConfig(

@@ -6,21 +6,23 @@ import math
 
 import numpy as np
 import pytest
-import vehiclemodels.utils.tire_model as package_tyre
-import vehiclemodels.vehicle_dynamics_mb as package_mb
 
-from vehicle_state_estimator.simulation.plant import SimulationDivergedError
-from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate
-from vehicle_state_estimator.simulation.truth import (
+pytest.importorskip("vehiclemodels", reason="the simulator is the optional [sim] extra")
+import vehiclemodels.utils.tire_model as package_tyre  # noqa: E402
+import vehiclemodels.vehicle_dynamics_mb as package_mb  # noqa: E402
+
+from vehicle_state_estimator.simulation.plant import SimulationDivergedError  # noqa: E402
+from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate  # noqa: E402
+from vehicle_state_estimator.simulation.truth import (  # noqa: E402
     MIN_SLIP_ANGLE,
     instantaneous_stiffness,
     secant_stiffness,
 )
-from vehicle_state_estimator.simulation.tyres import (
+from vehicle_state_estimator.simulation.tyres import (  # noqa: E402
     formula_lateral_smooth,
     smoothed_tyre_model,
 )
-from vehicle_state_estimator.simulation.vehicles import (
+from vehicle_state_estimator.simulation.vehicles import (  # noqa: E402
     all_estimator_parameters,
     estimator_parameters,
     plant_parameters,

@@ -5,11 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from rosbags.rosbag2 import Reader
 
-from vehicle_state_estimator.simulation.bag import topic_types
-from vehicle_state_estimator.simulation.sample_suite import SIZE_BUDGET, SUITE, make_suite
+pytest.importorskip("vehiclemodels", reason="the simulator is the optional [sim] extra")
+from mcap.reader import make_reader  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+
+from vehicle_state_estimator.simulation.bag import topic_types  # noqa: E402
+from vehicle_state_estimator.simulation.sample_suite import SIZE_BUDGET, SUITE, make_suite  # noqa: E402
 
 BAGS = Path(__file__).resolve().parent.parent / "bags"
 EXPECTED = {

@@ -1,7 +1,7 @@
 """Speed benchmark of one predict + update: numba vs numpy vs filterpy (``vse-benchmark``).
 
 For each model the three backends run side by side in this process on
-identical inputs (a model-generated sine-steer run, SPEC noise), timing the
+identical inputs (a model-generated sine-steer run, default noise), timing the
 backend step only (``UkfBackend.step``: sigma points, f, h, update, health),
 plus the whole ``Estimator.step`` of the numba backend. Reported: microseconds
 per step (median, p99) and filterpy / numba ratio.
@@ -15,7 +15,6 @@ section (e.g. the node) is added by appending to it.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import json
 import math
@@ -26,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
@@ -251,14 +251,14 @@ def _print(results: dict[str, dict]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry: ``vse-benchmark [--steps N] [--json PATH] [--sections a,b]``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=5000, help="steps per measurement (default 5000)")
+    ap = cli_help.parser("vse-benchmark", __doc__.split("\n\n", 1)[1].split("\n\nSections")[0])
+    ap.add_argument("--steps", type=int, default=5000, help="steps per measurement")
     ap.add_argument("--json", type=str, default=None, help="also write the numbers to this file")
     names = [name for name, _ in SECTIONS]
     ap.add_argument(
         "--sections",
         default=",".join(names),
-        help=f"comma-separated subset of {','.join(names)} (default: all)",
+        help="comma-separated subset of the sections",
     )
     args = ap.parse_args(argv)
     wanted = args.sections.split(",")

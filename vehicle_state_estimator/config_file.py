@@ -8,13 +8,13 @@ tuned values are then edited in the file itself.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator import settings as core
 from vehicle_state_estimator.parameters import PARAMETERS, ParameterSpec, defaults
 
@@ -93,9 +93,16 @@ def render(values: Mapping[str, Any], title: Sequence[str], node: str = "/**") -
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Print a commented YAML for a model, with its explicit defaults."""
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="four_wheel", choices=("bicycle", "four_wheel"))
-    parser.add_argument("--measure-velocity", action="store_true")
+    parser = cli_help.parser("python -m vehicle_state_estimator.config_file", __doc__)
+    parser.add_argument(
+        "--model",
+        default="four_wheel",
+        choices=("bicycle", "four_wheel"),
+        help="model whose explicit Q, R, x0 and P0 are written",
+    )
+    parser.add_argument(
+        "--measure-velocity", action="store_true", help="the variant with the velocity sensor"
+    )
     args = parser.parse_args(argv)
     values = {"model": args.model, "measure_velocity": args.measure_velocity}
     values.update(model_defaults(args.model, args.measure_velocity))

@@ -22,6 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.parameters import (
     Configuration,
     build_configuration,
@@ -32,19 +33,39 @@ from vehicle_state_estimator.replay.bag_source import BagError
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="vse-replay", description="Replay bags through the vehicle state estimator."
+    parser = cli_help.parser(
+        "vse-replay",
+        "Replay bags through the vehicle state estimator (the node's code path, without "
+        "ROS): report, plot and an output bag of the estimates.",
     )
     parser.add_argument("bags", nargs="+", type=Path, help="rosbag2 directory, .mcap or .db3")
-    parser.add_argument("--params", type=Path, help="ROS 2 parameter YAML (ros__parameters)")
-    parser.add_argument("--model", choices=("bicycle", "four_wheel"), help="override model")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
+        "--params",
+        type=Path,
+        help="ROS 2 parameter YAML (the section keyed /**: or vehicle_state_estimator:)",
     )
-    parser.add_argument("--backend", choices=("numba", "numpy", "filterpy"), help="UKF backend")
-    parser.add_argument("--output", type=Path, help="output bag (.mcap) with the estimates")
+    parser.add_argument(
+        "--model",
+        choices=("bicycle", "four_wheel"),
+        help="model instead of the YAML's (its Q, R, x0, P0 then take the model's defaults)",
+    )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help=cli_help.SET_HELP
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("numba", "numpy", "filterpy"),
+        help="UKF backend instead of the YAML's ukf_backend",
+    )
+    parser.add_argument(
+        "--output",
+        type=Path,
+        help="output bag (.mcap) with the estimates (a directory with several bags)",
+    )
     parser.add_argument("--report", type=Path, help="REPORT.json with the accuracy figures")
-    parser.add_argument("--plot", type=Path, help="PNG of estimate against truth")
+    parser.add_argument(
+        "--plot", type=Path, help="PNG of estimate against truth (a directory with several bags)"
+    )
     parser.add_argument("--jobs", type=int, default=0, help="parallel processes (0: auto)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     return parser

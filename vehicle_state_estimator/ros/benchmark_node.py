@@ -19,7 +19,6 @@ process's user + system CPU time over the wall time of the window (1.0 = one cor
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import multiprocessing as mp
@@ -33,6 +32,8 @@ from multiprocessing.synchronize import Event
 from typing import Any
 
 import numpy as np
+
+from vehicle_state_estimator import cli_help
 
 EXECUTOR_NAMES = ("events", "single_threaded")
 
@@ -326,10 +327,15 @@ def compare(rate_hz: float = 1000.0, duration_s: float = 5.0) -> dict[str, dict[
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the benchmark figures as JSON; 1 when inputs were dropped."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli_help.parser("python -m vehicle_state_estimator.ros.benchmark_node", __doc__)
     parser.add_argument("--rate", type=float, default=1000.0, help="steps per second, Hz")
     parser.add_argument("--duration", type=float, default=5.0, help="measured time, s")
-    parser.add_argument("--executor", choices=(*EXECUTOR_NAMES, "both"), default="both")
+    parser.add_argument(
+        "--executor",
+        choices=(*EXECUTOR_NAMES, "both"),
+        default="both",
+        help="executor of the node under test; both: one run each",
+    )
     options = parser.parse_args(argv)
     if options.executor == "both":
         report: Any = compare(options.rate, options.duration)

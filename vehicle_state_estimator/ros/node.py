@@ -42,6 +42,7 @@ from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
 from msg_adapters.outputs import diagnostic_array_message
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
 from vehicle_state_estimator.parameters import (
     FRAME_PARAMETERS,
@@ -296,6 +297,17 @@ def expected_frames(config: Configuration) -> dict[str, str]:
     }
 
 
+NODE_EPILOG = """ROS arguments follow --ros-args, e.g.:
+  --params-file config/bmw_320i.yaml   parameter file (section keyed /**: or the node name)
+  -p vehicle.mass:=1200                one parameter; names are dotted (YAML nesting)
+  -p use_sim_time:=true                run on /clock (bag playback)
+  -r __ns:=/car1                       namespace: inputs /car1/imu/data ..., outputs
+                                       /car1/vehicle_state_estimator/...
+  -r __node:=front_estimator           another node name
+  -r imu/data:=/sensors/imu            remap one input
+  --log-level debug                    logger level
+"""
+
 EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
 """--executor choices: rclpy.experimental.EventsExecutor (default, fastest) or the classic one."""
 
@@ -315,9 +327,13 @@ def spin(executor: Executor, context: Context | None = None) -> None:
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """Command-line options that are not ROS arguments."""
-    parser = argparse.ArgumentParser(prog=NODE_NAME, description=__doc__.splitlines()[0])
+    parser = cli_help.parser(NODE_NAME, __doc__.splitlines()[0], epilog=NODE_EPILOG)
     parser.add_argument(
-        "--executor", choices=sorted(EXECUTORS), default="events", help="rclpy executor"
+        "--executor",
+        choices=sorted(EXECUTORS),
+        default="events",
+        help="rclpy executor: events (rclpy.experimental.EventsExecutor, keeps up with "
+        "1 kHz inputs) or single_threaded",
     )
     return parser.parse_args(list(argv)[1:])
 

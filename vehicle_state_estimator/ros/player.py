@@ -1,8 +1,8 @@
 """``vse-play``: publish a bag's messages on their topics, at recorded timing, with /clock.
 
-    vse-play bags/sine_80.mcap                      # recorded timing, /clock at 100 Hz
-    vse-play bags/sine_80 --rate 0.5 --topics /imu/data /vehicle/twist
-    vse-play bags/sine_80.db3 --max-speed           # as fast as reliable readers keep up
+    vse-play bags/sine_80kmh.mcap                 # recorded timing, /clock at 100 Hz
+    vse-play bags/sine_80kmh.mcap --rate 0.5 --topics /imu/data /vehicle/twist
+    vse-play my_bag_directory --max-speed         # as fast as reliable readers keep up
 
 A bag is a rosbag2 directory, a single ``.mcap`` or a single ``.db3`` file, read with
 ``rosbags``. The recorded CDR bytes are published as they are (rclpy publishes
@@ -36,6 +36,8 @@ from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
+
+from vehicle_state_estimator import cli_help
 
 PUBLISH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -320,15 +322,23 @@ class BagPlayer:
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """Command-line options (ROS arguments removed)."""
-    parser = argparse.ArgumentParser(prog="vse-play", description=__doc__.splitlines()[0])
+    first, examples = __doc__.split("\n\n")[:2]
+    parser = cli_help.parser("vse-play", first, epilog="examples:\n" + examples)
     parser.add_argument("bag", type=Path, help="rosbag2 directory, .mcap or .db3 file")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="speed factor of the recorded timing"
+    )
     parser.add_argument(
         "--max-speed",
         action="store_true",
         help="ignore the recorded timing; as fast as reliable subscribers acknowledge",
     )
-    parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    parser.add_argument(
+        "--topics",
+        nargs="+",
+        default=None,
+        help="only these topics (default: every topic of the bag)",
+    )
     parser.add_argument(
         "--clock-hz", type=float, default=100.0, help="/clock rate in bag time, Hz (0: off)"
     )
@@ -340,7 +350,10 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
         help="wait up to S seconds for a subscriber on every topic before playing",
     )
     parser.add_argument(
-        "--duration", type=float, default=None, help="play only the first DURATION s of the bag"
+        "--duration",
+        type=float,
+        default=None,
+        help="play only the first DURATION s of the bag (default: all of it)",
     )
     parser.add_argument("--loop", action="store_true", help="play again and again")
     return parser.parse_args(list(argv)[1:])

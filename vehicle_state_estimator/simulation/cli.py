@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.plant import SimulationDivergedError
 from vehicle_state_estimator.simulation.runner import (
@@ -37,15 +38,26 @@ EXIT_DIVERGED = 3
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of ``vse-simulate``."""
     d = SimulationConfig()
-    ap = argparse.ArgumentParser(
-        prog="vse-simulate",
-        description="Simulate a manoeuvre on the commonroad multibody model and write a "
-        "rosbag2 bag (sensors with noise + ground truth, REP-103).",
+    ap = cli_help.parser(
+        "vse-simulate",
+        "Simulate a manoeuvre on the commonroad multibody model and write a rosbag2 bag "
+        "(sensors with noise + ground truth, REP-103).",
     )
-    ap.add_argument("--maneuver", choices=MANEUVERS, default=d.maneuver)
+    ap.add_argument(
+        "--maneuver",
+        choices=MANEUVERS,
+        default=d.maneuver,
+        help="sine: sine steer; dlc: ISO 3888-1 double lane change (path-following driver); "
+        "circle: steady circle of --radius; step: steer step",
+    )
     ap.add_argument("--speed-kmh", type=float, default=d.speed_kmh, help="target speed, km/h")
     ap.add_argument("--mu", type=float, default=d.mu, help="tyre friction scale (1 = dry)")
-    ap.add_argument("--vehicle", choices=sorted(VEHICLE_LOADERS), default=d.vehicle)
+    ap.add_argument(
+        "--vehicle",
+        choices=sorted(VEHICLE_LOADERS),
+        default=d.vehicle,
+        help="commonroad parameter set (BMW 320i, Ford Escort, VW Vanagon)",
+    )
     ap.add_argument("--duration", type=float, default=d.duration, help="recorded time, s")
     ap.add_argument("--rate-hz", type=float, default=d.rate_hz, help="sensor rate, Hz")
     ap.add_argument(
@@ -53,7 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--seed", type=int, default=d.seed, help="noise seed")
     ap.add_argument("--output", required=True, help="FILE.mcap (mcap) or bag directory (sqlite3)")
-    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    ap.add_argument(
+        "--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage format"
+    )
     ap.add_argument(
         "--amplitude-deg",
         type=float,

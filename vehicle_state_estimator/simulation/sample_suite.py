@@ -14,7 +14,6 @@ runs completes the course with the car under control (``CONTROLLABLE`` below).
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections.abc import Sequence
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.cli import summary
 from vehicle_state_estimator.simulation.plant import SimulationDivergedError
@@ -236,8 +236,10 @@ def make_suite(output_dir: Path, names: Sequence[str] | None = None) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``vse-make-sample-bags``."""
-    ap = argparse.ArgumentParser(prog="vse-make-sample-bags", description=__doc__.splitlines()[0])
-    ap.add_argument("--output-dir", type=Path, default=Path("bags"))
+    ap = cli_help.parser("vse-make-sample-bags", __doc__.splitlines()[0])
+    ap.add_argument(
+        "--output-dir", type=Path, default=Path("bags"), help="directory of the bags and README"
+    )
     ap.add_argument("--only", nargs="*", help="bag names to (re)write; README is not touched")
     ap.add_argument("--find-mu05-speed", action="store_true", help="re-run the mu=0.5 speed search")
     args = ap.parse_args(argv)
