@@ -56,6 +56,9 @@ class ReplayResult:
     steer: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
     lateral_acceleration_time: FloatArray = field(default_factory=lambda: np.zeros(0))
     lateral_acceleration: FloatArray = field(default_factory=lambda: np.zeros(0))
+    imu_time: FloatArray = field(default_factory=lambda: np.zeros(0))
+    imu_lateral_acceleration: FloatArray = field(default_factory=lambda: np.zeros(0))
+    """linear_acceleration.y of every IMU message (any bag), m/s^2, at its log time, s."""
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry of this bag."""
@@ -140,6 +143,13 @@ def _replay(
     # position[:4] of each steering message (accepted or not), in log order
     steer = [message.position[:4] for topic, message in contents.messages if topic == steer_topic]
     steer_ns = contents.log_times.get(steer_topic, np.zeros(0, dtype=np.int64))
+    imu_topic = config.topics["imu"]
+    imu_ay = [
+        float(getattr(getattr(message, "linear_acceleration", None), "y", np.nan))
+        for topic, message in contents.messages
+        if topic == imu_topic
+    ]
+    imu_ns = contents.log_times.get(imu_topic, np.zeros(0, dtype=np.int64))
     first_ns, last_ns = contents.first_log_ns, contents.last_log_ns
     wall = time.perf_counter() - started
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
@@ -156,6 +166,8 @@ def _replay(
         steer=np.asarray(steer, dtype=float).reshape(-1, 4) if steer else np.zeros((0, 4)),
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
+        imu_time=imu_ns * 1e-9 if len(imu_ns) == len(imu_ay) else np.zeros(0),
+        imu_lateral_acceleration=np.asarray(imu_ay) if len(imu_ns) == len(imu_ay) else np.zeros(0),
     )
 
 
