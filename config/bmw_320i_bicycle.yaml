@@ -66,13 +66,15 @@
       kappa: 0.0
 
     # Process noise Q per nominal sample time, in state order: diagonal (n) or full
-    # row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default. Units: state
-    # units^2. Range: [0.0, None]. Default: []. Can be changed live.
+    # row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's published default
+    # (docs/models.md). Units: state units^2. Range: [0.0, None]. Default: []. Can be
+    # changed live.
     process_noise: [1.0e-12, 1.53e-07, 1500000.0, 1100000.0]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
-    # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = SPEC default.
-    # Units: measurement units^2. Range: [0.0, None]. Default: []. Can be changed live.
+    # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = the study's
+    # published default (docs/models.md). Units: measurement units^2. Range: [0.0, None].
+    # Default: []. Can be changed live.
     measurement_noise: [0.001, 6345.8, 6345.8]
 
     # Variance of the velocity-sensor row of measure_velocity: bicycle beta (rad^2),

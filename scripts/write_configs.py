@@ -14,7 +14,8 @@ from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
-# Tuned values per (vehicle, model) on top of the SPEC defaults; see README "Tuning".
+# Tuned values per (vehicle, model) on top of the published defaults (docs/models.md);
+# see README "Tuning".
 # Found by scripts/tune.py on the tuning set (other seeds and speeds than bags/):
 # stiffness random walk x10 (the tyres' stiffness follows the load transfer within
 # a few tenths of a second), yaw-rate process noise x0.1 (the measured forces drive
@@ -59,7 +60,7 @@ def main() -> None:
         render(
             sedan,
             [
-                "The study's D-class sedan (SPEC.md): m = 1530 kg, Iz = 2315.3 kg m^2,",
+                "The study's D-class sedan (docs/models.md): m = 1530 kg, Iz = 2315.3 kg m^2,",
                 "lf = 1.110 m, lr = 1.670 m, E = 1.550 m, 1 kHz, with the published Q and R",
                 "of the four-wheel UKF. Load with --ros-args --params-file <this file>.",
                 HELP,

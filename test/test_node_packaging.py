@@ -263,3 +263,17 @@ def test_simulator_entry_without_the_extra(capsys, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "vehiclemodels", None)  # import now raises ImportError
     assert sim_entry.simulate(["--help"]) == 2
     assert "pip install 'vehicle_state_estimator[sim]'" in capsys.readouterr().err
+
+
+def test_readme_and_docs_stand_alone() -> None:
+    texts = {p: p.read_text() for p in [ROOT / "README.md", *ROOT.glob("docs/*.md")]}
+    texts.update({p: p.read_text() for p in ROOT.glob("config/*.yaml")})
+    for path, text in texts.items():
+        assert "../shared" not in text and "SPEC.md" not in text, path
+        assert not re.search(r"\bissue \d+", text, re.I), path
+        assert not re.search(r"\bSPEC\b", text), path
+    readme = texts[ROOT / "README.md"]
+    for link in re.findall(r"\((docs/[\w.]+\.md)\)", readme):
+        assert (ROOT / link).is_file(), link
+    for name in ("models.md", "frames.md"):
+        assert f"docs/{name}" in readme

@@ -187,7 +187,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "double_array",
         [],
         "Process noise Q per nominal sample time, in state order: diagonal (n) or "
-        "full row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default.",
+        "full row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's "
+        "published default (docs/models.md).",
         "state units^2",
         minimum=0.0,
     ),
@@ -197,7 +198,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         [],
         "Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel "
         "[Vx, r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). "
-        "[] = SPEC default.",
+        "[] = the study's published default (docs/models.md).",
         "measurement units^2",
         minimum=0.0,
     ),
