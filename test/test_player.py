@@ -252,11 +252,7 @@ def test_player_drives_the_node_in_process(context) -> None:
         result = player.play(sleep=spin)
         imu = result.published["/imu/data"]
         stats = node.pipeline.statistics
-        end = time.monotonic() + 10.0
-        while stats.inputs["imu"].received < imu and time.monotonic() < end:
-            spin(0.01)
-        spin(0.05)
-        assert {n: s.received for n, s in stats.inputs.items() if s.received} == {
+        expected = {
             name: result.published[topic]
             for name, topic in zip(
                 [
@@ -272,6 +268,16 @@ def test_player_drives_the_node_in_process(context) -> None:
                 strict=True,
             )
         }
+
+        def received() -> dict[str, int]:
+            return {n: s.received for n, s in stats.inputs.items() if s.received}
+
+        # every published message must arrive (reliable, keep-all); wait for the last ones
+        end = time.monotonic() + 20.0
+        while received() != expected and time.monotonic() < end:
+            spin(0.01)
+        spin(0.05)
+        assert received() == expected
         assert stats.total_rejected() == 0
         assert stats.steps >= imu - 10
         assert not stats.held, stats.held
