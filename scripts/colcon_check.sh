@@ -46,6 +46,7 @@ EXE="$PREFIX/lib/$PKG/$PKG"
 SHARE="$PREFIX/share/$PKG"
 for f in "$EXE" "$PREFIX/lib/$PKG/vse-play" "$SHARE/package.xml" \
          "$SHARE/launch/estimator.launch.py" "$SHARE/config/bmw_320i.yaml" \
+         "$SHARE/rosdep/vehicle_state_estimator.yaml" \
          "$PREFIX/share/ament_index/resource_index/packages/$PKG"; do
     [[ -e "$f" ]] || fail "missing $f"
 done

@@ -159,7 +159,12 @@ def test_twist_in_base_link_and_stamped_outputs(context) -> None:
         assert spin_until(
             executor, lambda: all(p.get_subscription_count() for p in rec.publishers.values())
         )
-        assert spin_until(executor, lambda: node.outputs._twist.get_subscription_count() > 0)
+        outputs = node.outputs
+        stamped = [outputs._sideslip_stamped, outputs._stiffness_stamped["rear_left"]]
+        assert spin_until(
+            executor,
+            lambda: all(p.get_subscription_count() > 0 for p in [outputs._twist, *stamped]),
+        )
         t = 2000.0
         steps = 60
         for _ in range(steps):
@@ -193,6 +198,8 @@ def test_twist_in_base_link_and_stamped_outputs(context) -> None:
         assert c.vector.x == rec.received["c_rl"][i].data
         assert 0.0 < c.vector.y < 1e12  # (N/rad)^2
     assert abs(rec.received["twist"][-1].twist.twist.angular.z) > 0.1  # transfer exercised
+    # nobody listens to the other tyres' with_variance topics: not built, not published
+    assert node.outputs._stamped_wanted["front_left"] is False
 
 
 def test_cog_to_base_link_against_sampled_rigid_body_motion() -> None:

@@ -277,3 +277,9 @@ def test_readme_and_docs_stand_alone() -> None:
         assert (ROOT / link).is_file(), link
     for name in ("models.md", "frames.md"):
         assert f"docs/{name}" in readme
+
+
+def test_no_private_rclpy_state_is_used() -> None:
+    """The ROS edge declares parameters through public rclpy calls only."""
+    for path in ROOT.glob("vehicle_state_estimator/**/*.py"):
+        assert "_parameter_overrides" not in path.read_text(), path

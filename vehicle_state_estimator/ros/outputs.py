@@ -13,6 +13,9 @@ Topics, in the node's namespace:
   variance from the state covariance (rad^2, (N/rad)^2), ``vector.z`` 0; the header
   stamp is the input step's stamp. No common_interfaces type is a stamped scalar with
   a variance (the sensor_msgs ones are named for other quantities); README "Outputs".
+  Built and published only while they have a subscriber (checked every
+  ``SUBSCRIBER_CHECK_PERIOD`` estimates): at 1 kHz five more messages per step cost
+  the node CPU that an unused topic should not.
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ from msg_adapters.outputs import float64_message, time_message, twist_with_covar
 from vehicle_state_estimator.frames import cog_to_base_link
 from vehicle_state_estimator.ros.interfaces import OUTPUT_QOS, OUTPUT_TYPES
 from vehicle_state_estimator.signals import AXLES, WHEELS, Estimate
+
+SUBSCRIBER_CHECK_PERIOD = 200
+"""Estimates between two looks at the subscriber count of the with_variance topics."""
 
 
 def tyre_names(model: str) -> tuple[str, ...]:
@@ -101,6 +107,17 @@ class EstimatePublishers:
             )
             for tyre in tyre_names(model)
         }
+        self._stamped_wanted: dict[str, bool] = {}
+        """'sideslip' / tyre -> its with_variance topic has a subscriber (refreshed)."""
+
+    def _refresh_subscribers(self) -> None:
+        self._stamped_wanted = {
+            "sideslip": self._sideslip_stamped.get_subscription_count() > 0,
+            **{
+                tyre: publisher.get_subscription_count() > 0
+                for tyre, publisher in self._stiffness_stamped.items()
+            },
+        }
 
     @property
     def tyres(self) -> tuple[str, ...]:
@@ -116,6 +133,9 @@ class EstimatePublishers:
         if not is_finite(estimate):
             stats.skipped_non_finite += 1
             return False
+        if stats.published % SUBSCRIBER_CHECK_PERIOD == 0:
+            self._refresh_subscribers()
+        wanted = self._stamped_wanted
         stamp = estimate.stamp_ns if estimate.stamp_ns >= 0 else estimate.stamp
         velocity, covariance = cog_to_base_link(
             estimate.velocity, estimate.velocity_covariance, self.cog_x
@@ -124,17 +144,19 @@ class EstimatePublishers:
             twist_with_covariance_message(OUTPUT_TYPES, stamp, self.frame_id, velocity, covariance)
         )
         self._sideslip.publish(float64_message(OUTPUT_TYPES, estimate.sideslip))
-        self._sideslip_stamped.publish(
-            self._with_variance(stamp, estimate.sideslip, estimate.sideslip_variance)
-        )
+        if wanted["sideslip"]:
+            self._sideslip_stamped.publish(
+                self._with_variance(stamp, estimate.sideslip, estimate.sideslip_variance)
+            )
         variances = estimate.cornering_stiffness_variance
         for tyre, value in estimate.cornering_stiffness.items():
             publisher = self._stiffness.get(tyre)
             if publisher is not None:
                 publisher.publish(float64_message(OUTPUT_TYPES, value))
-                self._stiffness_stamped[tyre].publish(
-                    self._with_variance(stamp, value, variances.get(tyre, math.nan))
-                )
+                if wanted[tyre]:
+                    self._stiffness_stamped[tyre].publish(
+                        self._with_variance(stamp, value, variances.get(tyre, math.nan))
+                    )
         stats.published += 1
         stats.last_publish_wall = time.monotonic()
         return True
