@@ -261,3 +261,29 @@ def test_unknown_set_name_suggests_the_dotted_one() -> None:
     with pytest.raises(ValueError, match=r"did you mean ukf\.alpha"):
         parse_override("ukf.alpah=0.01")
     assert parse_override("vehicle.mass=1200") == ("vehicle.mass", 1200)
+
+
+def test_replay_output_bag_moves_the_twist_like_the_node(tmp_path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from vehicle_state_estimator.replay.output_bag import write_estimates
+
+    velocity = np.array([[20.0, 0.3, 0.25], [21.0, -0.2, -0.4]])
+    cov = np.stack([np.diag([1e-3, 2e-3, 3e-4])] * 2)
+    estimates = {
+        "stamp": np.array([10.0, 10.001]),
+        "sideslip": np.arctan2(velocity[:, 1], velocity[:, 0]),
+        "velocity": velocity,
+        "velocity_covariance": cov,
+    }
+    path = tmp_path / "out.mcap"
+    write_estimates(path, estimates, "base_link", cog_x=1.5)
+    with AnyReader([path]) as reader:
+        connections = [c for c in reader.connections if c.topic.endswith("/twist")]
+        twists = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections)]
+    for msg, (vx, vy, r) in zip(twists, velocity, strict=True):
+        assert msg.twist.twist.linear.y == pytest.approx(vy - r * 1.5, abs=1e-12)
+        assert msg.twist.twist.linear.x == vx and msg.twist.twist.angular.z == r
+        full = np.asarray(msg.twist.covariance).reshape(6, 6)
+        assert full[1, 1] == pytest.approx(2e-3 + 1.5**2 * 3e-4)  # var(Vy - 1.5 r)
+        assert full[1, 5] == pytest.approx(-1.5 * 3e-4)

@@ -125,7 +125,7 @@ def _run_one(
 
         if output.exists():
             output.unlink()
-        write_estimates(output, result.estimates, config.frame_id)
+        write_estimates(output, result.estimates, config.frame_id, config.values["frames.cog_x"])
     if plot is not None:
         from vehicle_state_estimator.replay.plot import plot_replay
 

@@ -17,6 +17,7 @@ from msg_adapters.outputs import (
     twist_with_covariance_message,
 )
 from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
+from vehicle_state_estimator.frames import cog_to_base_link
 from vehicle_state_estimator.signals import FloatArray
 
 NODE_NAMESPACE = "/vehicle_state_estimator"
@@ -37,9 +38,13 @@ ROSBAGS_TYPES = OutputTypes(
 
 
 def write_estimates(
-    path: Path, estimates: dict[str, FloatArray], frame_id: str = "base_link"
+    path: Path, estimates: dict[str, FloatArray], frame_id: str = "base_link", cog_x: float = 0.0
 ) -> None:
-    """Write sideslip, per-tyre stiffness and twist-with-covariance topics to ``path``."""
+    """Write sideslip, per-tyre stiffness and twist-with-covariance topics to ``path``.
+
+    The twist is moved from the CoG to the origin of ``frame_id`` as the node does
+    (``frames.cog_x``: Vy_bl = Vy - r * cog_x; docs/frames.md).
+    """
     tyres = [key.split("/", 1)[1] for key in estimates if key.startswith("stiffness/")]
     with BagWriter(path) as writer:
         for i, stamp in enumerate(estimates["stamp"]):
@@ -55,14 +60,13 @@ def write_estimates(
                     log_ns,
                     float64_message(ROSBAGS_TYPES, estimates[f"stiffness/{tyre}"][i]),
                 )
+            velocity, covariance = cog_to_base_link(
+                estimates["velocity"][i], np.asarray(estimates["velocity_covariance"][i]), cog_x
+            )
             writer.write(
                 f"{NODE_NAMESPACE}/twist",
                 log_ns,
                 twist_with_covariance_message(
-                    ROSBAGS_TYPES,
-                    float(stamp),
-                    frame_id,
-                    estimates["velocity"][i],
-                    np.asarray(estimates["velocity_covariance"][i]),
+                    ROSBAGS_TYPES, float(stamp), frame_id, velocity, covariance
                 ),
             )
