@@ -29,31 +29,19 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from vehicle_state_estimator.ros.remapping import (
+    INPUT_ARGUMENTS,
+    WHEEL_FORCES_PREFIX,
+    remapping_pairs,
+)
+
 PACKAGE = "vehicle_state_estimator"
-WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
-INPUT_TOPICS = {
-    "imu_topic": ("imu/data", "sensor_msgs/Imu: yaw rate"),
-    "twist_topic": ("vehicle/twist", "geometry_msgs/TwistStamped: speed"),
-    "steering_topic": ("steering/joint_states", "sensor_msgs/JointState: road-wheel angles"),
-    "velocity_sensor_topic": (
-        "vehicle/velocity_sensor",
-        "geometry_msgs/TwistStamped: CoG velocity (measure_velocity only)",
-    ),
-}
-"""Launch argument -> (the node's relative default input name, what it carries)."""
 
 
 def remappings(context: LaunchContext) -> list[tuple[str, str]]:
-    """(from, to) for every input whose launch argument differs from its default name."""
-    pairs = []
-    for argument, (default, _) in INPUT_TOPICS.items():
-        target = LaunchConfiguration(argument).perform(context)
-        if target != default:
-            pairs.append((default, target))
-    prefix = LaunchConfiguration("wheel_forces_prefix").perform(context).rstrip("/")
-    if prefix != "wheel_forces":
-        pairs += [(f"wheel_forces/{w}", f"{prefix}/{w}") for w in WHEELS]
-    return pairs
+    """The inputs' remappings from the launch arguments (see remapping_pairs)."""
+    names = [*INPUT_ARGUMENTS, "wheel_forces_prefix"]
+    return remapping_pairs({n: LaunchConfiguration(n).perform(context) for n in names})
 
 
 def _node(context: LaunchContext) -> list[Node]:
@@ -94,13 +82,13 @@ def generate_launch_description() -> LaunchDescription:
         ),
         DeclareLaunchArgument(
             "wheel_forces_prefix",
-            default_value="wheel_forces",
+            default_value=WHEEL_FORCES_PREFIX,
             description="Prefix of the four geometry_msgs/WrenchStamped wheel-force topics "
             "(<prefix>/front_left ...)",
         ),
         *(
             DeclareLaunchArgument(argument, default_value=default, description=text)
-            for argument, (default, text) in INPUT_TOPICS.items()
+            for argument, (default, text) in INPUT_ARGUMENTS.items()
         ),
     ]
     return LaunchDescription([*arguments, OpaqueFunction(function=_node)])

@@ -9,6 +9,8 @@
 # 3. Starts install/vehicle_state_estimator/lib/vehicle_state_estimator/vehicle_state_estimator
 #    with the installed config/bmw_320i.yaml, waits for its start line and for a
 #    /diagnostics message, then stops it with SIGINT (it must exit cleanly).
+# 4. Starts it again under the namespace /car1: the /** file must apply (no "no
+#    parameter came" warning) and the inputs must resolve to /car1/...
 # Exits non-zero on any failure.
 set -euo pipefail
 
@@ -109,4 +111,20 @@ status=0
 wait "$NODE_PID" || status=$?
 NODE_PID=""
 [[ "$status" == 0 ]] || { cat node.log; fail "node exit status $status"; }
-echo "colcon_check: OK (node started, published diagnostics, stopped cleanly)"
+# 4. The installed node in a namespace reads the same /** file and resolves its inputs there.
+"$EXE" --ros-args -r __ns:=/car1 --params-file "$SHARE/config/bmw_320i.yaml" >node_ns.log 2>&1 &
+NODE_PID=$!
+for _ in $(seq $((START_TIMEOUT * 5))); do
+    grep -q "started: " node_ns.log && break
+    kill -0 "$NODE_PID" 2>/dev/null || break
+    sleep 0.2
+done
+grep -q "started: .*/car1/imu/data" node_ns.log || { cat node_ns.log; fail "namespaced start"; }
+if grep -q "no parameter came" node_ns.log; then cat node_ns.log; fail "file ignored under /car1"; fi
+kill -INT "$NODE_PID"
+for _ in $(seq 50); do kill -0 "$NODE_PID" 2>/dev/null || break; sleep 0.2; done
+status=0
+wait "$NODE_PID" || status=$?
+NODE_PID=""
+[[ "$status" == 0 ]] || { cat node_ns.log; fail "namespaced node exit status $status"; }
+echo "colcon_check: OK (node started, published diagnostics, stopped cleanly; namespaced start ok)"
