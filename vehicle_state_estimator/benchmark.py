@@ -1,7 +1,7 @@
 """Speed benchmark of one predict + update: numba vs numpy vs filterpy (``vse-benchmark``).
 
 For each model the three backends run side by side in this process on
-identical inputs (a model-generated sine-steer run, SPEC noise), timing the
+identical inputs (a model-generated sine-steer run, default noise), timing the
 backend step only (``UkfBackend.step``: sigma points, f, h, update, health),
 plus the whole ``Estimator.step`` of the numba backend. Reported: microseconds
 per step (median, p99) and filterpy / numba ratio.
@@ -15,7 +15,6 @@ section (e.g. the node) is added by appending to it.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import json
 import math
@@ -26,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
 from vehicle_state_estimator.models.synthetic import generate, sine_steer
-from vehicle_state_estimator.settings import FilterSettings, default_settings
+from vehicle_state_estimator.settings import BACKEND_NAMES, FilterSettings, default_settings
 from vehicle_state_estimator.ukf.backend import StepInputs
 from vehicle_state_estimator.ukf.backends import make_backend
 
@@ -74,7 +74,7 @@ def bench_backends(steps: int) -> dict[str, dict]:
         base = default_settings(model)
         inputs = _backend_inputs(base, steps)
         rows: dict[str, dict] = {}
-        for backend in ("numba", "numpy", "filterpy"):
+        for backend in BACKEND_NAMES:
             s = default_settings(model, backend=backend)
             be = make_backend(s)
             x = np.array(s.initial_state, dtype=float)
@@ -194,10 +194,10 @@ def bench_replay(steps: int, repeats: int = 3) -> dict[str, dict]:
 def bench_node(steps: int) -> dict[str, dict]:
     """The live node at 1 kHz on seven topics, EventsExecutor vs the default executor.
 
-    Separate processes for node, publisher and recorder (``benchmark_node``); ``steps``
+    Separate processes for node, publisher and recorder (``ros.benchmark_node``); ``steps``
     is not used: each executor runs for 5 s of 1 kHz input.
     """
-    from vehicle_state_estimator.benchmark_node import compare
+    from vehicle_state_estimator.ros.benchmark_node import compare
 
     results = compare(rate_hz=1000.0, duration_s=5.0)
     keys = (
@@ -231,7 +231,7 @@ def _print(results: dict[str, dict]) -> None:
     ub = results.get("ukf_step", {})
     for model, rows in ub.items():
         print(f"[ukf_step] {model}: one predict+update, us per step")
-        for be in ("numba", "numpy", "filterpy"):
+        for be in BACKEND_NAMES:
             r = rows[be]
             print(
                 f"  {be:9s} median {r['median_us']:9.1f}  p99 {r['p99_us']:9.1f}  "
@@ -255,14 +255,14 @@ def _print(results: dict[str, dict]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry: ``vse-benchmark [--steps N] [--json PATH] [--sections a,b]``."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=5000, help="steps per measurement (default 5000)")
+    ap = cli_help.parser("vse-benchmark", __doc__.split("\n\n", 1)[1].split("\n\nSections")[0])
+    ap.add_argument("--steps", type=int, default=5000, help="steps per measurement")
     ap.add_argument("--json", type=str, default=None, help="also write the numbers to this file")
     names = [name for name, _ in SECTIONS]
     ap.add_argument(
         "--sections",
         default=",".join(names),
-        help=f"comma-separated subset of {','.join(names)} (default: all)",
+        help="comma-separated subset of the sections",
     )
     args = ap.parse_args(argv)
     wanted = args.sections.split(",")
