@@ -98,7 +98,7 @@ def _matrix(name: str, value: object, size: int, *, definite: bool) -> FloatArra
     scale = max(float(np.max(np.abs(a))), 1e-300)
     asym = float(np.max(np.abs(a - a.T)))
     if asym > _SYMMETRY_RTOL * scale:
-        raise ValueError(f"{name} must be symmetric (max |A - A^T| = {asym:.3g})")
+        raise ValueError(f"{name} is not symmetric (max |A - A^T| = {asym:.3g})")
     a = 0.5 * (a + a.T)
     # Positive (semi-)definiteness is judged on the correlation-scaled matrix, so
     # that states of very different units (rad^2 vs (N/rad)^2) do not mask each other.
