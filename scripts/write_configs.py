@@ -76,7 +76,7 @@ def main() -> None:
         render(
             sedan,
             [
-                "The study's D-class sedan (SPEC.md): m = 1530 kg, Iz = 2315.3 kg m^2,",
+                "The study's D-class sedan (docs/models.md): m = 1530 kg, Iz = 2315.3 kg m^2,",
                 "lf = 1.110 m, lr = 1.670 m, E = 1.550 m, 1 kHz, with the published Q and R",
                 "of the four-wheel UKF. Load with --ros-args --params-file <this file>.",
                 HELP,

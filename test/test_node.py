@@ -37,8 +37,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from vehicle_state_estimator.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.parameters import SPECS  # noqa: E402
+from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.signals import WHEELS  # noqa: E402
 
 DOMAIN_ID = 100 + os.getpid() % 100
@@ -64,7 +64,7 @@ def step_messages(
     r = speed * steer / 2.78 if yaw_rate is None else yaw_rate
     stamp = stamp_msg(t)
     imu = Imu()
-    imu.header.stamp, imu.header.frame_id = stamp, "imu"
+    imu.header.stamp, imu.header.frame_id = stamp, "base_link"
     imu.angular_velocity.z = r
     imu.orientation_covariance[0] = -1.0
     twist = TwistStamped()
@@ -78,7 +78,7 @@ def step_messages(
     lateral = 1530.0 * speed * r / 4.0
     for w in WHEELS:
         wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, w
+        wrench.header.stamp, wrench.header.frame_id = stamp, f"{w}_wheel"
         wrench.wrench.force.x = 50.0
         wrench.wrench.force.y = lateral
         wrench.wrench.force.z = 3750.0
@@ -602,7 +602,7 @@ def test_main_refuses_invalid_parameters(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "vehicle_state_estimator.node",
+            "vehicle_state_estimator.ros.node",
             "--ros-args",
             "--params-file",
             str(path),
@@ -622,7 +622,7 @@ def test_main_runs_and_stops_on_sigint(tmp_path) -> None:
         [
             sys.executable,
             "-m",
-            "vehicle_state_estimator.node",
+            "vehicle_state_estimator.ros.node",
             "--ros-args",
             "-p",
             "diagnostics_period:=0.1",
@@ -672,3 +672,18 @@ def test_ackermann_steering_input(make_harness) -> None:
     h.send(30, edit=edit)
     assert not rejected(h, "steering")
     h.wait_outputs("twist", 29)
+
+
+def test_unexpected_input_frame_is_counted_and_warned_once(make_harness) -> None:
+    h = make_harness()
+
+    def edit(k: int, m: dict) -> None:
+        m["imu"].header.frame_id = "imu_link"
+
+    h.send(30, edit=edit)
+    assert h.node.frame_mismatches == {"imu": 30}
+    assert sum("frame_id 'imu_link'" in w for w in h.node.warnings) == 1
+    frames = h.diagnostics()["frames"]
+    assert frames["values"]["mismatches.imu"] == "30"
+    assert frames["values"]["expected.imu"] == "base_link"
+    assert frames["level"] == 1  # WARN

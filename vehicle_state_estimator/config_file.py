@@ -8,13 +8,13 @@ tuned values are then edited in the file itself.
 
 from __future__ import annotations
 
-import argparse
 import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator import cli_help
 from vehicle_state_estimator import settings as core
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import PARAMETERS, ParameterSpec, defaults
@@ -64,10 +64,13 @@ def model_defaults(model: str, measure_velocity: bool) -> dict[str, Any]:
     }
 
 
-def render(
-    values: Mapping[str, Any], title: Sequence[str], node: str = "vehicle_state_estimator"
-) -> str:
-    """YAML text for ``values`` (unset names take their defaults), nested by dotted name."""
+def render(values: Mapping[str, Any], title: Sequence[str], node: str = "/**") -> str:
+    """YAML text for ``values`` (unset names take their defaults), nested by dotted name.
+
+    The section is keyed ``node``: by default ``/**``, which applies to the node whatever
+    its name and namespace (``__ns:=/car1``, ``__node:=...``, a launch ``namespace``);
+    a key with the exact node name would be silently ignored once the node is renamed.
+    """
     merged = {**defaults(), **values}
     out = [f"# {line}" if line else "#" for line in title]
     out += [f"{node}:", "  ros__parameters:"]
@@ -91,9 +94,16 @@ def render(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Print a commented YAML for a model, with its explicit defaults."""
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", default="four_wheel", choices=model_names())
-    parser.add_argument("--measure-velocity", action="store_true")
+    parser = cli_help.parser("python -m vehicle_state_estimator.config_file", __doc__)
+    parser.add_argument(
+        "--model",
+        default="four_wheel",
+        choices=model_names(),
+        help="model whose explicit Q, R, x0 and P0 are written",
+    )
+    parser.add_argument(
+        "--measure-velocity", action="store_true", help="the variant with the velocity sensor"
+    )
     args = parser.parse_args(argv)
     values = {"model": args.model, "measure_velocity": args.measure_velocity}
     values.update(model_defaults(args.model, args.measure_velocity))

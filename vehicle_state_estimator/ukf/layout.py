@@ -15,7 +15,65 @@ import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.adaptation import aux_size
-from vehicle_state_estimator.ukf.core import work_size
+
+
+@numba.njit(cache=True)
+def work_size(n: int, mfull: int) -> int:
+    """Length of the float64 work buffer of ``ukf.core.ukf_core_ws`` (n states, mfull rows)."""
+    ns = 2 * n + 1
+    mm = 2 * mfull * mfull + 3 * n * mfull + 6 * mfull
+    return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
+
+
+@numba.njit(cache=True, inline="always")
+def work_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
+    """Scratch views of one UKF step with m of mfull rows used (each part sized for mfull).
+
+    Returns (L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y).
+    """
+    ns = 2 * n + 1
+    nn = n * n
+    o = 0
+    L = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pc = work[o : o + nn].reshape((n, n))
+    o += nn
+    Pp = work[o : o + nn].reshape((n, n))
+    o += nn
+    T1 = work[o : o + nn].reshape((n, n))
+    o += nn
+    o += 2 * nn  # spare (work_size kept)
+    X = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    Xf = work[o : o + ns * n].reshape((ns, n))
+    o += ns * n
+    xp = work[o : o + n]
+    o += n
+    dx = work[o : o + n]
+    o += n
+    Zfull = work[o : o + mfull]
+    o += mfull
+    Z = work[o : o + ns * m].reshape((ns, m))
+    o += ns * mfull
+    zp = work[o : o + m]
+    o += mfull
+    S = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Ls = work[o : o + m * m].reshape((m, m))
+    o += mfull * mfull
+    Pxz = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    K = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    KS = work[o : o + n * m].reshape((n, m))
+    o += n * mfull
+    dz = work[o : o + m]
+    o += mfull
+    tmp = work[o : o + m]
+    o += mfull
+    y = work[o : o + m]
+    return L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y
+
 
 # consts header (its first HEADER entries)
 H_MEASURE_VELOCITY = 0
@@ -43,7 +101,7 @@ O_EXCITATION = 4
 OUT_HEAD = 5
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
     """(header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, end)."""
     ns = 2 * n + 1
@@ -80,7 +138,7 @@ def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
     return header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, o
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
     """(x, P, xn, Pn, u, z, idx, p, slip, freeze, work, end) of ``mem``.
 
