@@ -78,7 +78,7 @@
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's published default
     # (docs/models.md). Units: state units^2. Range: [0.0, None]. Default: []. Can be
     # changed live.
-    process_noise: [1.0e-12, 1.53e-07, 0.03, 0.03]
+    process_noise: [1.0e-12, 1.53e-07, 0.01, 0.01]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = the study's
@@ -130,7 +130,7 @@
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.
     # Range: [0.0, 5.0]. Default: 0.0. Can be changed live.
-    excitation_window: 0.5
+    excitation_window: 1.0
 
     # Range of the kinematic axle slip within the window that counts as full excitation.
     # Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be changed live.

@@ -25,7 +25,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "config"
 # instead of driving the stiffness to its clamp). The limits apply to C/Fz at 3 kN:
 # 6000 .. 240000 N/rad = 2 .. 80 1/rad.
 GENERIC: dict[str, object] = {
-    "excitation_window": 0.5,
+    "excitation_window": 1.0,
     "excitation_reference": 0.002,
     "excitation_filter_time": 0.1,
     "excitation_freeze_below": 0.5,

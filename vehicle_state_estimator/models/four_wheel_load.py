@@ -175,9 +175,9 @@ MODEL = ModelSpec(
     slip_point=fw.slip_point,
     pack_estimate=fw.pack_estimate,
     stiffness_point=stiffness_point,
-    # SPEC Q except r (x0.01) and c: 3e-2 (1/rad)^2 per
-    # ms, ~3x the SPEC 8.53e4 (N/rad)^2 at a 3 kN load (chosen on the Ford Escort runs).
-    default_process_noise=(5.55e-5, 1e-13, 1.53e-7, *[1e-4] * 4, *[3e-2] * 4),
+    # SPEC Q except r (x0.01) and c: 1e-2 (1/rad)^2 per
+    # ms, ~ the SPEC 8.53e4 (N/rad)^2 at a 3 kN load (chosen on the Ford Escort runs).
+    default_process_noise=(5.55e-5, 1e-13, 1.53e-7, *[1e-4] * 4, *[1e-2] * 4),
     default_measurement_noise=fw.MODEL.default_measurement_noise,
     default_initial_state=(20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[DEFAULT_COEFFICIENT] * 4),
     # as four_wheel; c sigma 5 1/rad (25 % of the guess)

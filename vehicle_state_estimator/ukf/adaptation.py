@@ -17,7 +17,8 @@ the last W seconds; the excitation is
 
     e = min(max(range(kf), range(kr)) / excitation_reference, 1)   in [0, 1],
 
-range = max - min over the window; e = 0 until one full window has been seen.
+range = max - min over the window; e = 0 until the low-pass has settled and one
+full window has been seen (W + 5 ``excitation_filter_time`` after the first step).
 The stiffness process noise is scaled by e (so it is 0 in steady state) and, when
 e < ``excitation_freeze_below``, the Kalman-gain rows of the stiffness states are
 zeroed: the stiffness keeps what the last transient taught it.
@@ -30,8 +31,11 @@ Adaptive measurement noise (``adaptive_noise_time_constant`` T > 0, s): per
 measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
 (variance matching),
 
-    s_r += min(dt/T, 1) ((y_r^2 - (S_rr - s_r R_rr)) / R_rr - s_r),
+    s_r += g ((y_r^2 - (S_rr - s_r R_rr)) / R_rr - s_r),   g = max(dt/T, 1/k),
     s_r clipped to [1, adaptive_noise_max_scale],
+
+k the number of updates of the row so far (so the first steps average, as a
+bias-corrected moving average, instead of starting from s = 1 and taking several T),
 
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
@@ -61,13 +65,13 @@ A_FZ = 6  # 4 entries
 A_FZ_INIT = 10
 A_LP_INIT = 11
 A_RING = 12  # 2 * RING entries
-A_RSCALE = A_RING + 2 * RING  # mfull entries
+A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts
 
 
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + mfull
+    return A_RSCALE + 2 * mfull
 
 
 @numba.njit(cache=True)
@@ -77,6 +81,7 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[i] = 0.0
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
+        aux[A_RSCALE + mfull + r] = 0.0
 
 
 @numba.njit(cache=True)
@@ -153,7 +158,7 @@ def update_excitation(
                 hi = max(hi, v)
             width = max(width, hi - lo)
         aux[A_EXC] = min(width / reference, 1.0)
-    if aux[A_ELAPSED] < window:
+    if aux[A_ELAPSED] < window + 5.0 * filter_time:
         return 0.0
     return aux[A_EXC]
 
@@ -195,9 +200,12 @@ def adapt_measurement_noise(
     ``y`` (m,) and ``S`` (m, m) are the innovation and its covariance of the step
     (R already scaled), ``idx[:m]`` the row numbers.
     """
-    g = min(dt / time_constant, 1.0)
+    mfull = R.shape[0]
     for a in range(m):
         r = int(idx[a])
+        count = aux[A_RSCALE + mfull + r] + 1.0
+        aux[A_RSCALE + mfull + r] = count
+        g = min(max(dt / time_constant, 1.0 / count), 1.0)
         s = aux[A_RSCALE + r]
         base = R[r, r]
         hph = S[a, a] - s * base
