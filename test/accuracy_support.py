@@ -1,19 +1,27 @@
 """Shared simulated runs of the accuracy test plan (simulation/accuracy_suite.py).
 
-Each (scenario, car) is simulated once per test session (``functools.cache``), and
-each (scenario, car, noise) bag is written once into one session directory.
+Each (scenario, car) is simulated once per test session (``functools.cache``); each
+(scenario, car, noise) bag is written once into ``.cache/accuracy_bags`` under the
+repository (git-ignored), named by a hash of the run configuration, the noise model
+and the source of ``vehicle_state_estimator/simulation`` -- so a changed simulator or
+plan writes new bags and an unchanged one reuses them across sessions.
 """
 
 from __future__ import annotations
 
 import functools
-import tempfile
+import hashlib
+import os
 from pathlib import Path
 
 from vehicle_state_estimator.simulation.accuracy_suite import TEST_SEED, scenario_config
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import SimulationResult, simulate
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = ROOT / ".cache" / "accuracy_bags"
+SIMULATION = ROOT / "vehicle_state_estimator" / "simulation"
 
 
 @functools.cache
@@ -23,13 +31,25 @@ def run(scenario: str, car: str) -> SimulationResult:
 
 
 @functools.cache
-def _bag_dir() -> Path:
-    return Path(tempfile.mkdtemp(prefix="vse_accuracy_bags_"))
+def _source_hash() -> str:
+    h = hashlib.sha1()
+    for path in sorted(SIMULATION.glob("*.py")):
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 @functools.cache
 def bag(scenario: str, car: str, noise: str = "spec") -> Path:
     """The bag of ``scenario`` on ``car`` with the noise preset ``noise`` (written once)."""
-    result = run(scenario, car)
-    sensors = measure(result, result.config.seed, NOISE_PRESETS[noise])
-    return write_bag(result, sensors, _bag_dir() / f"{scenario}_{car}_{noise}.mcap")
+    config = scenario_config(scenario, car, TEST_SEED)
+    key = f"{config!r}|{NOISE_PRESETS[noise]!r}|{_source_hash()}"
+    name = f"{scenario}_{car}_{noise}_{hashlib.sha1(key.encode()).hexdigest()[:12]}.mcap"
+    path = CACHE / name
+    if not path.is_file():
+        result = run(scenario, car)
+        sensors = measure(result, result.config.seed, NOISE_PRESETS[noise])
+        CACHE.mkdir(parents=True, exist_ok=True)
+        tmp = CACHE / f".{name}.{os.getpid()}.mcap"
+        write_bag(result, sensors, tmp)
+        os.replace(tmp, path)
+    return path

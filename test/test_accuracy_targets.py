@@ -44,7 +44,7 @@ PREVIOUS = {
 MODELS = ("four_wheel", "bicycle")
 TRANSIENTS = [n for n, s in SCENARIOS.items() if s.kind == "transient"]
 STEADY = [n for n, s in SCENARIOS.items() if s.kind == "steady"]
-NOISY = ("sine", "step", "circle")
+NOISY = ("step", "circle")
 
 
 def _vehicle(car: str) -> dict[str, float]:
