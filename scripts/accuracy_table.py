@@ -4,7 +4,7 @@ Simulates the test plan (``vehicle_state_estimator.simulation.accuracy_suite``) 
 the three cars at the test seed (the tuning car at its own tuning seed), writes the
 bags under ``--work`` (reused when present), replays each with
 
-- "before": the previous BMW configuration (SPEC model, stiffness random walk x10,
+- "before": the previous BMW configuration (the study's model, stiffness random walk x10,
   yaw-rate noise x0.1, no adaptation), and
 - "after": the generic configuration (config/four_wheel.yaml, config/bicycle.yaml),
 
@@ -169,7 +169,7 @@ def plot_steady(work: Path, output: Path, car: str = "vw_vanagon", scenario: str
     ax.axvspan(steady, float(est["stamp"][-1] - t0), color="0.9", label="steady phase")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("sideslip [deg]")
-    ax.set_title(f"{car}, step steer 1 deg at 100 km/h, four-wheel filter, SPEC noise")
+    ax.set_title(f"{car}, step steer 1 deg at 100 km/h, four-wheel filter, published-R noise")
     ax.legend()
     fig.tight_layout()
     output.parent.mkdir(parents=True, exist_ok=True)

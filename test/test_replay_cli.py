@@ -62,7 +62,7 @@ def test_replay_writes_report_plot_and_output_bag(tmp_path, capsys):
     assert "/vehicle_state_estimator/twist" in topics
     assert "/vehicle_state_estimator/cornering_stiffness/rear_right" in topics
     assert set(counts.values()) == {entry["steps"]}
-    assert "| dlc_80kmh.mcap | four_wheel |" in capsys.readouterr().out
+    assert "| dlc_80kmh.mcap | four_wheel_load |" in capsys.readouterr().out  # config/bmw_320i.yaml
 
 
 def test_replay_model_override_and_several_bags(tmp_path):

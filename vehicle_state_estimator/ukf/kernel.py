@@ -36,7 +36,7 @@ from vehicle_state_estimator.models import ModelSpec, get_model
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf import core, health, step
+from vehicle_state_estimator.ukf import adaptation, core, health, step
 from vehicle_state_estimator.ukf import layout as lay
 from vehicle_state_estimator.ukf.sigma_points import merwe_weights
 
@@ -111,6 +111,10 @@ def model_tag(model: ModelSpec) -> str:
     bound = model_constants(model)
     bound["process_points"] = model.process_points
     bound["measure_point"] = model.measure_point
+    # called as module globals (not bound): fingerprinted so an edit recompiles
+    for name in ("aux_reset", "filter_loads", "update_excitation", "scaled_noise",
+                 "adapt_measurement_noise"):  # fmt: skip
+        bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
     text += "|" + _generic_source_hash()
     return f"{model.name}_{hashlib.sha1(text.encode()).hexdigest()[:12]}"
