@@ -3,7 +3,9 @@
 Each function reads only attributes, so an rclpy message and a ``rosbags``
 dataclass of the same type are equally good. A message that cannot be turned
 into a sample raises ``RejectedMessage`` with a short, fixed reason code (for
-counting) and a human detail (for the log).
+counting) and a human detail (for the log). A message of the wrong shape
+(missing fields, a string where a number belongs) is refused as ``malformed``:
+the readers raise nothing but ``RejectedMessage``.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, NoReturn
+from typing import Any
 
 from msg_adapters.samples import (
     SpeedSample,
@@ -23,7 +25,13 @@ from msg_adapters.samples import (
 
 
 class RejectedMessage(ValueError):
-    """A message was refused; ``reason`` is a short code such as ``non_finite``."""
+    """A message was refused; ``reason`` is a short code such as ``non_finite``.
+
+    ``stamp_ns`` is the message's header stamp when it could be read (0 otherwise),
+    so that the receiver knows from when the input has no good value.
+    """
+
+    stamp_ns: int = 0
 
     def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f"{reason}: {detail}")
@@ -54,7 +62,8 @@ class InputLimits:
 
 def stamp_nanoseconds(header: Any) -> int:
     """Header stamp (builtin_interfaces/Time) as integer nanoseconds (exact)."""
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    t = header.stamp
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
 def _check(name: str, value: float, limit: float) -> float:
@@ -66,16 +75,20 @@ def _check(name: str, value: float, limit: float) -> float:
     return value
 
 
-def _bad_stamp(stamp: int) -> NoReturn:
-    raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
-
-
 def _stamp(msg: Any) -> int:
-    t = msg.header.stamp  # stamp_nanoseconds inlined (one call less per message)
-    stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+    """``stamp_nanoseconds(msg.header)``, refused unless a positive time (every reader's)."""
+    stamp = stamp_nanoseconds(msg.header)
     if stamp <= 0:
-        _bad_stamp(stamp)
+        raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
     return stamp
+
+
+_MALFORMED = (AttributeError, TypeError, ValueError, IndexError, OverflowError)
+"""What reading a message of the wrong shape raises (RejectedMessage is re-raised first)."""
+
+
+def _malformed(error: Exception) -> RejectedMessage:
+    return RejectedMessage("malformed", f"{type(error).__name__}: {error}")
 
 
 _INF = math.inf
@@ -92,19 +105,20 @@ def yaw_rate_reader(limits: InputLimits) -> Callable[[Any], YawRateSample]:
     nan = math.nan
 
     def read(msg: Any) -> YawRateSample:
-        t = msg.header.stamp  # _stamp inlined (one call less per message)
-        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
-        if stamp <= 0:
-            _bad_stamp(stamp)
-        yaw_rate = float(msg.angular_velocity.z)
-        a = abs(yaw_rate)
-        if not (a <= max_yaw_rate and a != _INF):
-            _check("angular_velocity.z", yaw_rate, max_yaw_rate)
-        ay = float(msg.linear_acceleration.y)
-        if isfinite(ay):
-            if abs(ay) > max_ay:
-                ay = nan
-        else:
+        stamp = 0
+        try:
+            stamp = _stamp(msg)
+            yaw_rate = float(msg.angular_velocity.z)
+            a = abs(yaw_rate)
+            if not (a <= max_yaw_rate and a != _INF):
+                _check("angular_velocity.z", yaw_rate, max_yaw_rate)
+            ay = float(msg.linear_acceleration.y)
+        except RejectedMessage as error:
+            error.stamp_ns = stamp
+            raise
+        except _MALFORMED as error:
+            raise _malformed(error) from None
+        if not (isfinite(ay) and abs(ay) <= max_ay):
             ay = nan
         return YawRateSample(stamp, yaw_rate, ay)
 
@@ -124,14 +138,18 @@ def speed_reader(limits: InputLimits) -> Callable[[Any], SpeedSample]:
     max_speed = limits.max_speed
 
     def read(msg: Any) -> SpeedSample:
-        t = msg.header.stamp
-        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
-        if stamp <= 0:
-            _bad_stamp(stamp)
-        vx = float(msg.twist.linear.x)
-        a = abs(vx)
-        if not (a <= max_speed and a != _INF):
-            _check("twist.linear.x", vx, max_speed)
+        stamp = 0
+        try:
+            stamp = _stamp(msg)
+            vx = float(msg.twist.linear.x)
+            a = abs(vx)
+            if not (a <= max_speed and a != _INF):
+                _check("twist.linear.x", vx, max_speed)
+        except RejectedMessage as error:
+            error.stamp_ns = stamp
+            raise
+        except _MALFORMED as error:
+            raise _malformed(error) from None
         return SpeedSample(stamp, vx)
 
     return read
@@ -148,25 +166,29 @@ def wheel_force_reader(wheel: int, limits: InputLimits) -> Callable[[Any], Wheel
     max_vertical = limits.max_vertical_force
 
     def read(msg: Any) -> WheelForceSample:
-        t = msg.header.stamp
-        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
-        if stamp <= 0:
-            _bad_stamp(stamp)
-        force = msg.wrench.force
-        fx = float(force.x)
-        a = abs(fx)
-        if not (a <= limit and a != _INF):
-            _check("wrench.force.x", fx, limit)
-        fy = float(force.y)
-        a = abs(fy)
-        if not (a <= limit and a != _INF):
-            _check("wrench.force.y", fy, limit)
-        fz = float(force.z)
-        a = abs(fz)
-        if not (a <= max_vertical and a != _INF):
-            _check("wrench.force.z", fz, max_vertical)
-        if fz < 0.0:
-            raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
+        stamp = 0
+        try:
+            stamp = _stamp(msg)
+            force = msg.wrench.force
+            fx = float(force.x)
+            a = abs(fx)
+            if not (a <= limit and a != _INF):
+                _check("wrench.force.x", fx, limit)
+            fy = float(force.y)
+            a = abs(fy)
+            if not (a <= limit and a != _INF):
+                _check("wrench.force.y", fy, limit)
+            fz = float(force.z)
+            a = abs(fz)
+            if not (a <= max_vertical and a != _INF):
+                _check("wrench.force.z", fz, max_vertical)
+            if fz < 0.0:
+                raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
+        except RejectedMessage as error:
+            error.stamp_ns = stamp
+            raise
+        except _MALFORMED as error:
+            raise _malformed(error) from None
         return WheelForceSample(stamp, wheel, fx, fy, fz)
 
     return read
@@ -194,50 +216,113 @@ def ackermann_angles(
     return (left, right, 0.0, 0.0)
 
 
-_JOINT_INDEX: dict[tuple[tuple[str, ...], tuple[str, ...]], tuple[int | None, ...]] = {}
-"""(message joint names, wanted joints) -> index of each wanted joint (None: absent)."""
+def _joint_names(msg: Any) -> tuple[str, ...]:
+    """The JointState's names, refused unless one position per name and no name twice."""
+    names = tuple(msg.name)
+    n_positions = len(msg.position)
+    if len(names) != n_positions:
+        raise RejectedMessage(
+            "joint_length_mismatch",
+            f"JointState has {len(names)} name(s) and {n_positions} position(s)",
+        )
+    return names
+
+
+def _check_unique(names: tuple[str, ...]) -> None:
+    if len(set(names)) != len(names):
+        twice = sorted({name for name in names if names.count(name) > 1})
+        raise RejectedMessage("duplicate_joint", f"joint(s) {twice} named more than once")
+
+
+_Lookup = tuple[tuple[int | None, ...], tuple[int | None, ...]]
+_JOINT_INDEX: dict[tuple[tuple[str, ...], tuple[str, ...]], _Lookup] = {}
+"""(message joint names, wanted joints) -> (index of each wanted joint (None: absent),
+rank of that index among the present wanted joints)."""
 _JOINT_INDEX_SIZE = 64
 
 
 def joint_steering_reader(
     joint_names: Sequence[str], limits: InputLimits
 ) -> Callable[[Any], SteeringSample]:
-    """``steering_from_joint_state`` with its joints and limits bound (per-message form)."""
+    """``steering_from_joint_state`` with its joints and limits bound (per-message form).
+
+    The reader is strict about the message's layout: as many positions as names, no
+    name twice, and the order of the wanted joints in the message fixed by the first
+    accepted message. A stream whose names change order (front-left and front-right
+    swapped, say) is refused: its publisher has changed how positions map to wheels.
+    """
     joints = tuple(joint_names)
     limit = limits.max_steer_angle
     cache = _JOINT_INDEX
+    first_order: list[tuple[int | None, ...]] = []  # relative order of the wanted joints
+
+    def lookup_of(names: tuple[str, ...]) -> _Lookup:
+        _check_unique(names)
+        index = {name: i for i, name in enumerate(names)}
+        lookup = tuple(index.get(joint) if joint else None for joint in joints)
+        if len(cache) >= _JOINT_INDEX_SIZE:
+            cache.clear()
+        cache[(names, joints)] = entry = (lookup, _order(lookup))
+        return entry
 
     def read(msg: Any) -> SteeringSample:
-        t = msg.header.stamp
-        stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
-        if stamp <= 0:
-            _bad_stamp(stamp)
-        names = tuple(msg.name)
-        key = (names, joints)
-        lookup = cache.get(key)
-        if lookup is None:
-            index = {name: i for i, name in enumerate(names)}
-            lookup = tuple(index.get(joint) if joint else None for joint in joints)
-            if len(cache) >= _JOINT_INDEX_SIZE:
-                cache.clear()
-            cache[key] = lookup
-        positions = msg.position
-        angles = []
-        for wheel, joint in enumerate(joints):
-            i = lookup[wheel]
-            if i is None or i >= len(positions):
-                if wheel < 2:
-                    raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
-                angles.append(0.0)
-                continue
-            value = float(positions[i])
-            a = abs(value)
-            if not (a <= limit and a != _INF):
-                _check(f"position of '{joint}'", value, limit)
-            angles.append(value)
+        stamp = 0
+        try:
+            stamp = _stamp(msg)
+            names = _joint_names(msg)
+            entry = cache.get((names, joints))
+            if entry is None:
+                entry = lookup_of(names)
+            lookup, order = entry
+            positions = msg.position
+            angles = []
+            for wheel, joint in enumerate(joints):
+                i = lookup[wheel]
+                if i is None:
+                    if wheel < 2:
+                        raise RejectedMessage(
+                            "missing_joint", f"joint '{joint}' is not in the message"
+                        )
+                    angles.append(0.0)
+                    continue
+                value = float(positions[i])
+                a = abs(value)
+                if not (a <= limit and a != _INF):
+                    _check(f"position of '{joint}'", value, limit)
+                angles.append(value)
+            if not first_order:
+                first_order.append(order)
+            elif order != first_order[0] and _same_joints(order, first_order[0]):
+                raise RejectedMessage(
+                    "joint_order_changed",
+                    f"steering joints now in the order {_ordered(joints, order)}, first "
+                    f"{_ordered(joints, first_order[0])}: positions would go to other wheels",
+                )
+        except RejectedMessage as error:
+            error.stamp_ns = stamp
+            raise
+        except _MALFORMED as error:
+            raise _malformed(error) from None
         return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
 
     return read
+
+
+def _order(lookup: tuple[int | None, ...]) -> tuple[int | None, ...]:
+    """Rank of each wanted joint's index among the present ones (None: absent)."""
+    present = sorted(i for i in lookup if i is not None)
+    return tuple(None if i is None else present.index(i) for i in lookup)
+
+
+def _same_joints(a: tuple[int | None, ...], b: tuple[int | None, ...]) -> bool:
+    return all((x is None) == (y is None) for x, y in zip(a, b, strict=True))
+
+
+def _ordered(joints: tuple[str, ...], order: tuple[int | None, ...]) -> list[str]:
+    ranked = sorted(
+        (rank, joint) for joint, rank in zip(joints, order, strict=True) if rank is not None
+    )
+    return [joint for _, joint in ranked]
 
 
 def steering_from_joint_state(
@@ -249,7 +334,8 @@ def steering_from_joint_state(
 
     ``joint_names`` gives the joint of each wheel in WHEELS order. A front joint
     that is absent rejects the message; an absent rear joint (or an empty name)
-    means a rear angle of 0 (no rear steer).
+    means a rear angle of 0 (no rear steer). A message with a position count other
+    than its name count, or a name twice, is refused.
     """
     return joint_steering_reader(joint_names, limits)(msg)
 
@@ -262,13 +348,20 @@ def steering_from_ackermann_joint(
     limits: InputLimits,
 ) -> SteeringSample:
     """sensor_msgs/JointState with one mean front road-wheel angle -> four angles (Ackermann)."""
-    stamp = _stamp(msg)
+    stamp = 0
     try:
-        i = list(msg.name).index(joint)
-        value = msg.position[i]
-    except (ValueError, IndexError):
-        raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message") from None
-    steer = _check(f"position of '{joint}'", value, limits.max_steer_angle)
+        stamp = _stamp(msg)
+        names = _joint_names(msg)
+        _check_unique(names)
+        if joint not in names:
+            raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
+        value = msg.position[names.index(joint)]
+        steer = _check(f"position of '{joint}'", value, limits.max_steer_angle)
+    except RejectedMessage as error:
+        error.stamp_ns = stamp
+        raise
+    except _MALFORMED as error:
+        raise _malformed(error) from None
     return SteeringSample(stamp, ackermann_angles(steer, wheelbase, track_front))
 
 
@@ -277,10 +370,17 @@ def velocity_reader(limits: InputLimits) -> Callable[[Any], VelocitySample]:
     max_speed = limits.max_speed
 
     def read(msg: Any) -> VelocitySample:
-        stamp = _stamp(msg)
-        linear = msg.twist.linear
-        vx = _check("twist.linear.x", linear.x, max_speed)
-        vy = _check("twist.linear.y", linear.y, max_speed)
+        stamp = 0
+        try:
+            stamp = _stamp(msg)
+            linear = msg.twist.linear
+            vx = _check("twist.linear.x", linear.x, max_speed)
+            vy = _check("twist.linear.y", linear.y, max_speed)
+        except RejectedMessage as error:
+            error.stamp_ns = stamp
+            raise
+        except _MALFORMED as error:
+            raise _malformed(error) from None
         return VelocitySample(stamp, vx, vy)
 
     return read

@@ -11,6 +11,7 @@ from vehicle_state_estimator.step_assembler import (
     WHEEL_INPUTS,
     StampRejected,
     StepAssembler,
+    StreamSettings,
     TimingSettings,
 )
 
@@ -86,24 +87,119 @@ def test_silent_input_goes_stale_and_does_not_block():
     assert all(math.isfinite(v) for v in steps[31].signals.fy[[0, 2, 3]])
 
 
-def test_backwards_stamp_is_rejected_and_big_jump_restarts():
+def _feed(assembler, order, now_ns=0):
+    steps, refused = [], []
+    for name, sample in order:
+        try:
+            steps += assembler.add(name, sample, now_ns)
+        except StampRejected as error:
+            refused.append((name, error.reason))
+    return steps, refused
+
+
+def test_backwards_stamp_is_rejected_and_a_confirmed_big_jump_restarts():
     assembler = StepAssembler(TimingSettings(), INPUTS)
     for name, sample in samples_at(T0 + MS, 1):
         assembler.add(name, sample)
     with pytest.raises(StampRejected) as error:
         assembler.add(IMU, YawRateSample(T0 + MS // 2, 0.0, 0.0))
     assert error.value.reason == "stamp_not_increasing"
-    steps = []
-    for name, sample in samples_at(T0 - 100_000 * MS, 2):  # clock reset: bag looped
-        steps += assembler.add(name, sample)
+    # Clock reset (bag looped): the first two out-of-line stamps are refused, the third
+    # confirms the jump; the next trigger then starts timing anew.
+    steps, refused = _feed(
+        assembler, samples_at(T0 - 100_000 * MS, 2) + samples_at(T0 - 99_999 * MS, 3)
+    )
+    assert refused == [(IMU, "time_jump_pending"), (TWIST, "time_jump_pending")]
+    assert assembler.events and assembler.events[0][0] == "time_jump"
     assert len(steps) == 1 and steps[0].restarted and steps[0].signals.dt == pytest.approx(0.001)
+    assert steps[0].signals.stamp_ns == T0 - 99_999 * MS
+
+
+@pytest.mark.parametrize("offset_ms", [400, 3_600_000, -3_600_000])
+def test_a_lone_wild_stamp_is_refused_and_blocks_nothing(offset_ms):
+    assembler = StepAssembler(TimingSettings(), INPUTS)
+    order = []
+    for k in range(20):
+        order += samples_at(T0 + MS * k, k)
+        if k == 5:
+            order.append((IMU, YawRateSample(T0 + MS * (k + offset_ms), 9.0, 0.0)))
+    steps, refused = _feed(assembler, order)
+    assert len(refused) == 1 and refused[0][0] == IMU
+    assert refused[0][1] in ("stamp_ahead", "time_jump_pending")
+    assert not assembler.events
+    assert [s.signals.stamp_ns for s in steps] == [T0 + MS * k for k in range(20)]
+    assert all(s.signals.yaw_rate != 9.0 for s in steps)
+    assert not any(s.restarted for s in steps[1:])
+
+
+def test_stamp_ahead_of_the_clock_is_refused():
+    assembler = StepAssembler(TimingSettings(), INPUTS)
+    _, refused = _feed(assembler, samples_at(T0, 0), now_ns=T0 - 200 * MS)
+    assert {reason for _, reason in refused} == {"stamp_ahead"} and len(refused) == 7
+    steps, refused = _feed(assembler, samples_at(T0, 0) + samples_at(T0 + MS, 1), now_ns=T0)
+    assert not refused and len(steps) == 2
+
+
+def test_samples_closer_than_a_fraction_of_the_period_are_refused():
+    streams = StreamSettings(nominal_periods=((IMU, 0.001),), min_interval_fraction=0.5)
+    assembler = StepAssembler(TimingSettings(), INPUTS, streams)
+    order = []
+    for k in range(10):
+        order += samples_at(T0 + MS * k, k)
+        if k == 4:  # a burst of 20 IMU samples 40 ns apart
+            order += [(IMU, YawRateSample(T0 + MS * k + 40 * (i + 1), 0.5, 0.0)) for i in range(20)]
+    steps, refused = _feed(assembler, order)
+    assert refused == [(IMU, "too_close")] * 20
+    assert [s.signals.dt for s in steps] == pytest.approx([0.001] * 10)
+
+
+def test_a_refused_message_makes_its_input_stale_at_once():
+    assembler = StepAssembler(TimingSettings(sensor_timeout=0.05), INPUTS)
+    steps = []
+    for k in range(10):
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name == WHEEL_INPUTS[0] and 3 <= k < 6:
+                assembler.mark_refused(name, sample.stamp_ns)
+            else:
+                steps += assembler.add(name, sample)
+    steps += assembler.flush()
+    assert len(steps) == 10
+    for k in (3, 4, 5):
+        assert WHEEL_INPUTS[0] in steps[k].stale_inputs and math.isnan(steps[k].signals.fy[0])
+        assert steps[k].signals.fx[0] == pytest.approx(0.0)  # Fx of wheel 0 held (10 * 0)
+        assert WHEEL_INPUTS[0] in steps[k].substituted
+    assert WHEEL_INPUTS[0] not in steps[6].stale_inputs and steps[6].signals.fy[0] == 600.0
+
+
+def test_steering_is_held_for_at_most_the_hold_time():
+    streams = StreamSettings(input_hold_time=0.01, hold_inputs=(STEERING,))
+    assembler = StepAssembler(TimingSettings(sensor_timeout=0.002), INPUTS, streams)
+    order = []
+    for k in range(30):
+        order += [item for item in samples_at(T0 + MS * k, k) if k < 5 or item[0] != STEERING]
+    steps, _ = _feed(assembler, order)
+    steps += assembler.flush()
+    held = [k for k, s in enumerate(steps) if STEERING in s.substituted]
+    assert held == list(range(7, 15))  # stale after 2 ms, held until 10 ms after k = 4
+    assert steps[10].signals.steer[0] == pytest.approx(0.04)
+    assert all(math.isnan(s.signals.steer[0]) for s in steps[15:])
 
 
 def test_forward_gap_restarts_timing():
-    order = samples_at(T0, 0) + samples_at(T0 + MS, 1) + samples_at(T0 + 2000 * MS, 2)
-    steps = run(order)
+    order = samples_at(T0, 0) + samples_at(T0 + MS, 1)
+    order += samples_at(T0 + 2000 * MS, 2) + samples_at(T0 + 2001 * MS, 3)
+    steps, refused = _feed(StepAssembler(TimingSettings(), INPUTS), order)
+    # Without a clock, a gap of every input is a time jump to confirm (two stamps refused).
+    assert refused == [(IMU, "time_jump_pending"), (TWIST, "time_jump_pending")]
     assert [s.restarted for s in steps] == [True, False, True]
     assert steps[2].signals.dt == pytest.approx(0.001)
+
+
+def test_forward_gap_within_the_clock_loses_nothing():
+    order = samples_at(T0, 0) + samples_at(T0 + MS, 1) + samples_at(T0 + 2000 * MS, 2)
+    steps, refused = _feed(StepAssembler(TimingSettings(), INPUTS), order, now_ns=T0 + 2000 * MS)
+    assert not refused
+    assert [s.restarted for s in steps] == [True, False, True]
 
 
 def test_slower_input_uses_its_newest_sample_before_the_step():

@@ -444,6 +444,107 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.05,
         maximum=60.0,
     ),
+    # --- Faults: stream checks, degraded inputs, plausibility, diagnostics windows
+    # (read by vehicle_state_estimator/robustness.py from Configuration.values).
+    ParameterSpec(
+        "stamp_tolerance",
+        "double",
+        0.1,
+        "A stamp ahead of the node's clock or of the other inputs by more than this "
+        "(at least sync_window) is refused without blocking the messages after it.",
+        "s",
+        minimum=0.001,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "time_jump_confirmations",
+        "integer",
+        3,
+        "Agreeing out-of-line stamps (> max_step_dt) that make a time jump, which "
+        "restarts timing and re-initialises the filter; fewer are refused.",
+        minimum=2,
+        maximum=100,
+    ),
+    ParameterSpec(
+        "min_interval_fraction",
+        "double",
+        0.5,
+        "Messages of one input closer than this fraction of its expected period are "
+        "refused (too_close); 0 disables.",
+        minimum=0.0,
+        maximum=0.95,
+    ),
+    ParameterSpec(
+        "input_hold_time",
+        "double",
+        0.2,
+        "Longest use of the last steering / speed value while that input is stale; "
+        "after it no estimate is published until the input returns.",
+        "s",
+        minimum=0.0,
+        maximum=5.0,
+    ),
+    *(
+        ParameterSpec(
+            f"expected_rate.{name}",
+            "double",
+            1000.0,
+            f"Expected message rate of the {name.replace('_', ' ')} input(s): diagnostics "
+            "frequency window, gap count and the too_close interval.",
+            "Hz",
+            minimum=0.1,
+            maximum=1e5,
+        )
+        for name in ("imu", "twist", "steering", "wheel_forces", "velocity_sensor")
+    ),
+    ParameterSpec(
+        "rate_tolerance",
+        "double",
+        0.1,
+        "Relative band around expected_rate that is OK in the diagnostics.",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "rate_window",
+        "integer",
+        5,
+        "Diagnostics periods the rates, refusals and NIS are judged over.",
+        minimum=1,
+        maximum=100,
+    ),
+    *(
+        ParameterSpec(
+            f"frame_ids.{name}",
+            "string",
+            frame,
+            f"Expected header.frame_id of the {name.replace('_', ' ').replace('.', ' ')} "
+            "messages (a mismatch is warned once and counted; '' = not checked).",
+        )
+        for name, frame in (
+            ("imu", "base_link"),
+            ("twist", "base_link"),
+            ("steering", ""),
+            ("velocity_sensor", "base_link"),
+            *((f"wheel_forces.{w}", f"{w}_wheel") for w in WHEELS),
+        )
+    ),
+    ParameterSpec(
+        "max_sideslip",
+        "double",
+        0.5,
+        "An estimate with a larger |sideslip| is absurd for a road car: not published, "
+        "the filter is reset (ERROR).",
+        "rad",
+        minimum=0.05,
+        maximum=1.5,
+    ),
+    ParameterSpec(
+        "hardware_id",
+        "string",
+        "",
+        "hardware_id of the diagnostic statuses ('' = the node's fully qualified name).",
+    ),
 )
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}

@@ -1,9 +1,18 @@
-"""Messages in, estimates out: adapters -> step assembler -> estimator.
+"""Messages in, estimates out: adapters -> step assembler -> estimator -> validity.
 
 This is the one code path shared by the live node and the offline replay: both
 hand it ``(input name, message)`` pairs in arrival order and get back the
 estimates those messages release. It counts everything that goes wrong (for the
 diagnostics) and never raises on bad data.
+
+Validity: every step is judged ``VALID``, ``DEGRADED`` or ``INVALID``
+(``statistics.status``, with its reasons). Only valid and degraded estimates are
+returned (published); an invalid step -- the estimator held (speed below the
+minimum, steering missing beyond ``input_hold_time``), the speed or every wheel
+missing beyond ``input_hold_time``, or an absurd estimate (``robustness.implausible``,
+after which the filter is reset) -- returns nothing, so that a frozen or garbage
+estimate is never published as if it were one. Degraded: some input stale or held
+(its rows dropped, its last value standing in), or the covariance was repaired.
 """
 
 from __future__ import annotations
@@ -15,10 +24,18 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from scipy.stats import chi2
+
 from msg_adapters import inputs as adapters
 from msg_adapters.samples import Sample
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.robustness import (
+    RobustnessSettings,
+    check_configuration,
+    implausible,
+    robustness_settings,
+)
 from vehicle_state_estimator.signals import Estimate
 from vehicle_state_estimator.step_assembler import (
     ALL_INPUTS,
@@ -27,12 +44,33 @@ from vehicle_state_estimator.step_assembler import (
     TWIST,
     VELOCITY_SENSOR,
     WHEEL_INPUTS,
+    AssembledStep,
     StampRejected,
     StepAssembler,
 )
 
 RejectCallback = Callable[[str, str, str], None]
 """Called as (input name, reason code, human detail) for every refused message."""
+
+NoticeCallback = Callable[[str, str, str], None]
+"""Called as (level "info" | "warn" | "error", key, text) for events worth a log line:
+time jumps, filter resets, validity changes, frame_id mismatches, kernel building."""
+
+VALID, DEGRADED, INVALID = "valid", "degraded", "invalid"
+
+NIS_QUANTILE = 0.99
+"""A step's NIS above chi2.ppf(NIS_QUANTILE, dof) counts as high (1 % of a consistent filter)."""
+
+_NIS_HIGH = tuple(float(chi2.ppf(NIS_QUANTILE, dof)) if dof else math.inf for dof in range(33))
+
+
+@dataclass(frozen=True)
+class StepStatus:
+    """Validity of the latest step: ``level`` (VALID / DEGRADED / INVALID) and why."""
+
+    level: str = INVALID
+    reasons: tuple[str, ...] = ("no filter step yet",)
+    stamp_ns: int = -1
 
 
 @dataclass
@@ -43,6 +81,12 @@ class InputStatistics:
     accepted: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
     stale_steps: int = 0
+    substituted_steps: int = 0
+    missed: int = 0
+    """Messages missing by the stamps (gaps longer than 1.5 expected periods)."""
+    lost: int = 0
+    """Messages the middleware reported lost."""
+    frame_mismatches: int = 0
     last_stamp_ns: int | None = None
     """Stamp of the newest accepted sample, integer ns (None before the first)."""
     first_stamp_ns: int | None = None
@@ -78,14 +122,25 @@ class InputStatistics:
 class PipelineStatistics:
     """Everything the diagnostics report, ROS-free.
 
+    Counters are cumulative; the diagnostics judge their change over a window.
+
     Attributes:
         inputs: per-input counters.
         steps: filter steps run or held.
         held: held steps by reason.
         resets: filter re-initialisations (timing restarts, numerical resets, service calls).
+        divergences: resets because the filter diverged (numerical, or an absurd estimate).
+        time_jumps: confirmed time jumps (each also a reset).
         covariance_repairs: steps at which the covariance was repaired.
         observable_steps: steps at which the stiffness was observable.
-        nis: recent (NIS, dof) pairs, for the consistency check.
+        valid_steps, degraded_steps, invalid_steps: steps by validity.
+        invalid: invalid steps by reason.
+        degraded: degraded steps by reason.
+        gated: measurement rows refused by the filter's innovation gate, by row.
+        nis_sum, nis_dof_sum, nis_steps, nis_high: sum of NIS, of its degrees of freedom,
+            updates, and updates with NIS above its per-step chi-square NIS_QUANTILE.
+        status: validity of the latest step.
+        nis: recent (NIS, dof) pairs.
         step_time_s: recent wall-clock durations of estimator steps, s.
     """
 
@@ -95,10 +150,23 @@ class PipelineStatistics:
     steps: int = 0
     held: Counter[str] = field(default_factory=Counter)
     resets: int = 0
+    divergences: int = 0
+    time_jumps: int = 0
     covariance_repairs: int = 0
     observable_steps: int = 0
     last_observable: bool = False
     last_stamp: float = math.nan
+    valid_steps: int = 0
+    degraded_steps: int = 0
+    invalid_steps: int = 0
+    invalid: Counter[str] = field(default_factory=Counter)
+    degraded: Counter[str] = field(default_factory=Counter)
+    gated: Counter[str] = field(default_factory=Counter)
+    nis_sum: float = 0.0
+    nis_dof_sum: int = 0
+    nis_steps: int = 0
+    nis_high: int = 0
+    status: StepStatus = field(default_factory=StepStatus)
     nis: deque[tuple[float, int]] = field(default_factory=lambda: deque(maxlen=1000))
     step_time_s: deque[float] = field(default_factory=lambda: deque(maxlen=1000))
 
@@ -144,19 +212,64 @@ def sample_readers(config: Configuration) -> dict[str, Callable[[Any], Sample]]:
 class EstimationPipeline:
     """Adapters, step assembler and estimator of one vehicle, fed message by message."""
 
-    def __init__(self, config: Configuration, on_reject: RejectCallback | None = None) -> None:
-        """Build the estimator (compiling its kernels) and the assembler for ``config``."""
-        self._config = config
-        self._estimator = Estimator(config.filter)
-        self._assembler = StepAssembler(config.timing, expected_inputs(config))
-        self._readers = sample_readers(config)
+    def __init__(
+        self,
+        config: Configuration,
+        on_reject: RejectCallback | None = None,
+        on_notice: NoticeCallback | None = None,
+    ) -> None:
+        """Build the estimator (compiling its kernels) and the assembler for ``config``.
+
+        Raises:
+            ValueError: ``config`` fails ``robustness.check_configuration``.
+        """
+        check_configuration(config)
         self._on_reject = on_reject
+        self._on_notice = on_notice
         self.statistics = PipelineStatistics()
+        backend = config.filter.backend
+        if backend == "numba":
+            self._notice(
+                "info",
+                "building",
+                "building the numba UKF kernels (compiled on the first start of an install, "
+                "20-40 s; loaded from the cache afterwards)",
+            )
+        started = time.perf_counter()
+        self._estimator = Estimator(config.filter)
+        self._notice(
+            "info", "built", f"{backend} UKF ready in {time.perf_counter() - started:.1f} s"
+        )
+        self._robust = robustness_settings(config)
+        self._assembler = StepAssembler(
+            config.timing, expected_inputs(config), self._robust.streams
+        )
+        self._config = config
+        self._derive(config)
+        self._reset_requested = False
+        self._last_reasons: tuple[str, ...] = ()
+
+    def _derive(self, config: Configuration) -> None:
+        """What the per-message and per-step paths read of the configuration."""
+        robust = self._robust
+        self._readers = sample_readers(config)
+        self._periods_ns = {
+            name: round(1e9 / rate) for name, rate in robust.expected_rates.items() if rate > 0
+        }
+        self._frames = {name: frame for name, frame in robust.frame_ids.items() if frame}
+        self._hold_ns = round(robust.input_hold_time * 1e9)
+        self._needs_speed = config.filter.model == "bicycle"
+        self._expected = frozenset(expected_inputs(config))
 
     @property
     def config(self) -> Configuration:
         """The configuration in force."""
         return self._config
+
+    @property
+    def robustness(self) -> RobustnessSettings:
+        """The fault policy in force (for the diagnostics)."""
+        return self._robust
 
     @property
     def estimator(self) -> Estimator:
@@ -171,87 +284,130 @@ class EstimationPipeline:
         """Apply a new configuration live (same model and wiring); next step uses it.
 
         Raises:
-            ValueError: the estimator refuses the change (different layout).
+            ValueError: the estimator or ``check_configuration`` refuses the change.
         """
+        check_configuration(config)
         self._estimator.retune(config.filter)
-        self._assembler.set_timing(config.timing)
-        self._readers = sample_readers(config)
+        self._robust = robustness_settings(config)
+        self._assembler.set_timing(config.timing, self._robust.streams)
         self._config = config
+        self._derive(config)
 
     def reset(self) -> None:
-        """Re-initialise the filter and forget buffered samples."""
+        """Re-initialise the filter and forget buffered samples (counted once)."""
         self._estimator.reset()
         self._assembler.reset()
         self.statistics.resets += 1
+        self._reset_requested = True  # the restart of the next step is this reset
+
+    def report_lost(self, name: str, count: int) -> None:
+        """The middleware reports ``count`` messages of ``name`` lost (counted, logged)."""
+        if count > 0:
+            self.statistics.inputs[name].lost += count
+            self._notice("warn", f"lost.{name}", f"{name}: {count} message(s) lost in transport")
 
     def _reject(self, name: str, reason: str, detail: str) -> None:
         self.statistics.inputs[name].rejected[reason] += 1
         if self._on_reject is not None:
             self._on_reject(name, reason, detail)
 
-    def ingest(self, name: str, message: Any) -> list[Estimate]:
-        """Feed one message of input ``name``; return the estimates it releases (often 0 or 1)."""
-        stats = self.statistics.inputs[name]
-        stats.received += 1
-        try:
-            sample = self._readers[name](message)
-            steps = self._assembler.add(name, sample)
-        except (adapters.RejectedMessage, StampRejected) as error:
-            self._reject(name, error.reason, error.detail)
-            return []
-        except (AttributeError, TypeError, IndexError) as error:
-            self._reject(name, "malformed", f"{type(error).__name__}: {error}")
-            return []
-        stats.accepted += 1
-        stats.last_stamp_ns = stamp = sample.stamp_ns
-        if stats.first_stamp_ns is None:
-            stats.first_stamp_ns = stamp
-        return self._run(steps) if steps else steps
+    def _notice(self, level: str, key: str, text: str) -> None:
+        if self._on_notice is not None:
+            self._on_notice(level, key, text)
 
-    def ingest_many(self, items: Iterable[tuple[str, Any]]) -> list[Estimate]:
+    def ingest(self, name: str, message: Any, now_ns: int = 0) -> list[Estimate]:
+        """Feed one message of input ``name``; return the estimates it releases (often 0 or 1).
+
+        ``now_ns``: the receiver's clock (0: unknown), for the ``stamp_ahead`` check.
+        """
+        return self.ingest_many(((name, message),), now_ns)
+
+    def ingest_many(self, items: Iterable[tuple[str, Any]], now_ns: int = 0) -> list[Estimate]:
         """Feed ``(input name, message)`` pairs in order; return the estimates they release.
 
-        Exactly ``ingest`` applied to each pair in turn (same adapters, same assembler,
-        same statistics after every message, same rejections and callbacks), with the
-        per-message lookups done once per call: for a batch at hand, such as a bag.
-        An unknown input name raises ``KeyError`` as in ``ingest`` (the estimates of
-        the pairs before it are then not returned).
+        Each pair goes through the adapter of its input and the assembler, with the
+        statistics updated and the callbacks called after every message; the steps
+        released run in order. An unknown input name raises ``KeyError`` (the estimates
+        of the pairs before it are then not returned).
         """
         estimates: list[Estimate] = []
         inputs = self.statistics.inputs
         readers = self._readers
-        add = self._assembler.add
+        assembler = self._assembler
+        add = assembler.add
         run = self._run
-        rejections = (adapters.RejectedMessage, StampRejected)
+        periods = self._periods_ns
+        frames = self._frames
         malformed = (AttributeError, TypeError, IndexError)
         for name, message in items:
             stats = inputs[name]
             stats.received += 1
             try:
                 sample = readers[name](message)
-                steps = add(name, sample)
-            except rejections as error:
+                steps = add(name, sample, now_ns)
+            except adapters.RejectedMessage as error:
                 self._reject(name, error.reason, error.detail)
+                if error.stamp_ns > 0:
+                    assembler.mark_refused(name, error.stamp_ns)
                 readers = self._readers  # the callback may have reconfigured
+                continue
+            except StampRejected as error:
+                self._reject(name, error.reason, error.detail)
+                readers = self._readers
+                if assembler.events:
+                    self._drain_events()
                 continue
             except malformed as error:
                 self._reject(name, "malformed", f"{type(error).__name__}: {error}")
                 readers = self._readers
                 continue
             stats.accepted += 1
+            previous = stats.last_stamp_ns
             stats.last_stamp_ns = stamp = sample.stamp_ns
-            if stats.first_stamp_ns is None:
+            if previous is None:
                 stats.first_stamp_ns = stamp
+            else:
+                period = periods.get(name, 0)
+                if period and stamp - previous > period + (period >> 1):
+                    stats.missed += (stamp - previous + (period >> 1)) // period - 1
+            if name in frames:
+                self._check_frame(name, message, stats)
+            if assembler.events:
+                self._drain_events()
             if steps:
                 run(steps, estimates)
         return estimates
+
+    def _check_frame(self, name: str, message: Any, stats: InputStatistics) -> None:
+        # The replay's fast decoders skip frame_id (None here): nothing to check then.
+        frame = getattr(message.header, "frame_id", None)
+        expected = self._frames[name]
+        if frame is not None and frame != expected:
+            stats.frame_mismatches += 1
+            if stats.frame_mismatches == 1:
+                self._notice(
+                    "warn",
+                    f"frame.{name}",
+                    f"{name}: header.frame_id '{frame}' is not the expected '{expected}' "
+                    f"(frame_ids parameter); counted, warned once",
+                )
+
+    def _drain_events(self) -> None:
+        events = self._assembler.events
+        for kind, detail in events:
+            if kind == "time_jump":
+                self.statistics.time_jumps += 1
+            self._notice("warn", kind, detail)
+        events.clear()
 
     def flush(self) -> list[Estimate]:
         """Run every step still waiting for inputs (end of a bag)."""
         return self._run(self._assembler.flush())
 
-    def _run(self, steps: list[Any], estimates: list[Estimate] | None = None) -> list[Estimate]:
-        """Run ``steps``; their estimates are appended to ``estimates`` (default: a new list)."""
+    def _run(
+        self, steps: list[AssembledStep], estimates: list[Estimate] | None = None
+    ) -> list[Estimate]:
+        """Run ``steps``; their publishable estimates are appended to ``estimates``."""
         if estimates is None:
             estimates = []
         stats = self.statistics
@@ -260,12 +416,17 @@ class EstimationPipeline:
         record_time = stats.step_time_s.append
         isfinite = math.isfinite
         append = estimates.append
+        high = _NIS_HIGH
+        robust = self._robust
+        max_speed, max_sideslip = robust.max_speed, robust.max_sideslip
         for step in steps:
-            if step.restarted and stats.steps > 0:
+            if step.restarted and stats.steps > 0 and not self._reset_requested:
                 self._estimator.reset()
                 stats.resets += 1
-            for name in step.stale_inputs:
-                stats.inputs[name].stale_steps += 1
+                self._notice(
+                    "warn", "restart", "timing restarted (stamp gap or jump): filter re-initialised"
+                )
+            self._reset_requested = False
             signals = step.signals
             started = perf_counter()
             estimate = step_fn(signals)
@@ -281,11 +442,125 @@ class EstimationPipeline:
                 stats.covariance_repairs += 1
             if health.reset:
                 stats.resets += 1
-            if health.nis_dof > 0 and isfinite(health.nis):
-                stats.nis.append((health.nis, health.nis_dof))
+                stats.divergences += 1
+                self._notice("error", "diverged", "filter diverged (numerical): re-initialised")
+            dof = health.nis_dof
+            if dof > 0 and isfinite(health.nis):
+                nis = health.nis
+                stats.nis.append((nis, dof))
+                stats.nis_sum += nis
+                stats.nis_dof_sum += dof
+                stats.nis_steps += 1
+                if nis > high[dof if dof < 33 else 32]:
+                    stats.nis_high += 1
+            gated = getattr(health, "gated_rows", ())
+            if gated:
+                for row in gated:
+                    stats.gated[row] += 1
             observable = health.stiffness_observable
             stats.last_observable = observable
             if observable:
                 stats.observable_steps += 1
-            append(estimate)
+            if step.stale_inputs or health.held or health.reset or health.covariance_repaired:
+                level = self._judge(step, estimate)
+            else:
+                absurd = implausible(estimate, max_speed, max_sideslip)
+                level = self._absurd(estimate, absurd) if absurd else VALID
+                if level is VALID:
+                    stats.valid_steps += 1
+                    if self._last_reasons:
+                        self._set_status(VALID, (), estimate.stamp_ns)
+                    else:
+                        stats.status = _VALID_STATUS
+            if level is not INVALID:
+                append(estimate)
         return estimates
+
+    def _absurd(self, estimate: Estimate, reason: str) -> str:
+        """An absurd estimate: never published; the filter restarts (ERROR)."""
+        stats = self.statistics
+        self._estimator.reset()
+        stats.resets += 1
+        stats.divergences += 1
+        text = f"absurd estimate ({reason}): not published, filter re-initialised"
+        self._notice("error", "absurd", text)
+        stats.invalid_steps += 1
+        stats.invalid["absurd estimate"] += 1
+        self._set_status(INVALID, (text,), estimate.stamp_ns)
+        return INVALID
+
+    def _judge(self, step: AssembledStep, estimate: Estimate) -> str:
+        """Validity of a step that is not plainly valid; updates the status and counters."""
+        stats = self.statistics
+        health = estimate.health
+        invalid: list[str] = []
+        degraded: list[str] = []
+        stamp = step.signals.stamp_ns
+        if health.held:
+            invalid.append(f"filter held: {health.hold_reason}")
+        if health.reset:
+            invalid.append("filter re-initialised (numerical divergence)")
+        missing_wheels = 0
+        for name in step.stale_inputs:
+            inputs = stats.inputs[name]
+            inputs.stale_steps += 1
+            last = inputs.last_stamp_ns
+            age = math.inf if last is None else (stamp - last) * 1e-9
+            held_value = name in step.substituted
+            if held_value:
+                inputs.substituted_steps += 1
+            if name in WHEEL_INPUTS:
+                if last is None or stamp - last > self._hold_ns:
+                    missing_wheels += 1
+                degraded.append(f"{name} missing ({age:.3f} s): its rows dropped")
+            elif name == TWIST and not held_value and not self._needs_speed:
+                if last is None or stamp - last > self._hold_ns:
+                    invalid.append(f"{name} missing for {age:.3f} s (> input_hold_time)")
+                else:
+                    degraded.append(f"{name} missing ({age:.3f} s): speed row dropped")
+            elif held_value:
+                degraded.append(f"{name} missing ({age:.3f} s): last value held")
+            elif name in (TWIST, STEERING):
+                invalid.append(f"{name} missing for {age:.3f} s (> input_hold_time)")
+            elif name == VELOCITY_SENSOR:
+                degraded.append(f"{name} missing ({age:.3f} s): its row dropped")
+            else:
+                degraded.append(f"{name} missing ({age:.3f} s)")
+        if missing_wheels == len(WHEEL_INPUTS):
+            invalid.append("every wheel missing for longer than input_hold_time")
+        if health.covariance_repaired:
+            degraded.append("covariance repaired")
+        if not invalid:
+            absurd = implausible(estimate, self._robust.max_speed, self._robust.max_sideslip)
+            if absurd:
+                return self._absurd(estimate, absurd)
+        if invalid:
+            stats.invalid_steps += 1
+            for reason in invalid:
+                stats.invalid[_reason_key(reason)] += 1
+            self._set_status(INVALID, tuple(invalid + degraded), stamp)
+            return INVALID
+        stats.degraded_steps += 1
+        for reason in degraded:
+            stats.degraded[_reason_key(reason)] += 1
+        self._set_status(DEGRADED, tuple(degraded), stamp)
+        return DEGRADED
+
+    def _set_status(self, level: str, reasons: tuple[str, ...], stamp_ns: int) -> None:
+        stats = self.statistics
+        previous = stats.status
+        stats.status = StepStatus(level, reasons, stamp_ns)
+        keys = tuple(_reason_key(r) for r in reasons)
+        if level != previous.level or keys != self._last_reasons:
+            text = f"estimate {level}" + (": " + "; ".join(reasons) if reasons else "")
+            severity = {VALID: "info", DEGRADED: "warn", INVALID: "error"}[level]
+            self._notice(severity, "status", text)
+        self._last_reasons = keys
+
+
+_VALID_STATUS = StepStatus(VALID, (), -1)
+
+
+def _reason_key(reason: str) -> str:
+    """A reason without its numbers (for counting and for change detection)."""
+    return reason.split(" (", 1)[0].split(":", 1)[0]

@@ -15,10 +15,25 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   estimator drops the measurement rows, or holds if an input of the model is missing).
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, stamps must increase. A sample stamped at or before the previous one
-  of the same input is rejected (``stamp_not_increasing``). A jump back by more than
-  ``max_step_dt`` (a bag restarted, a clock reset) restarts timing: buffers are
-  cleared and the next step is flagged ``restarted`` so the caller re-initialises the
-  filter. So does a forward gap of the trigger larger than ``max_step_dt``.
+  of the same input is rejected (``stamp_not_increasing``); so is one closer to the
+  previous than ``min_interval_fraction`` of the input's nominal period
+  (``too_close``: a burst, or a duplicate publisher).
+* A sample stamped ahead of the newest stamp of the other inputs (or of the node's
+  clock, when the caller gives it) by more than ``future_tolerance`` (at least the
+  ``sync_window``) is rejected (``stamp_ahead``) and *not* remembered, so it blocks
+  nothing after it.
+* A time jump (a bag restarted, a clock reset): stamps out of line by more than
+  ``max_step_dt`` (back, or ahead as above) are rejected until ``jump_confirmations``
+  of them, from any inputs, agree with each other (within ``max_step_dt``); then
+  timing restarts: buffers are cleared, the jump is reported in ``events`` and the
+  next step is flagged ``restarted`` so the caller re-initialises the filter. A lone
+  wild stamp is therefore refused, never a reset. A forward gap of the trigger larger
+  than ``max_step_dt`` also restarts timing.
+* Degraded inputs: a wheel with no fresh sample keeps its last Fx (an input of the
+  four-wheel model) and its Fy/Fz rows are dropped; steering and speed keep their
+  last value for at most ``input_hold_time`` (listed in ``substituted``), then they
+  are NaN and the estimator holds. A refused message (``mark_refused``) makes its
+  input stale from that stamp on, so its last good measurement is not reused.
 """
 
 from __future__ import annotations
@@ -76,12 +91,74 @@ class TimingSettings:
 
 
 @dataclass(frozen=True)
+class StreamSettings:
+    """Per-input stream checks and the degraded-input policy (see the module docstring).
+
+    Attributes:
+        future_tolerance: a stamp ahead of the other inputs (or the clock) by more is
+            refused, s (the assembler uses at least its ``sync_window``).
+        jump_confirmations: agreeing out-of-line stamps that make a time jump (>= 2).
+        min_interval_fraction: samples of one input closer than this fraction of its
+            nominal period are refused (0 disables).
+        nominal_periods: input name -> nominal sample period, s (absent: unknown).
+        input_hold_time: longest use of the last value of a ``hold_inputs`` input
+            when it is stale, s (0: never).
+        hold_inputs: inputs whose last value stands in while stale (those the model
+            needs as inputs, not as measurements: steering; the speed of the bicycle).
+    """
+
+    future_tolerance: float = 0.1
+    jump_confirmations: int = 3
+    min_interval_fraction: float = 0.5
+    nominal_periods: tuple[tuple[str, float], ...] = ()
+    input_hold_time: float = 0.2
+    hold_inputs: tuple[str, ...] = (STEERING,)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.future_tolerance) and self.future_tolerance > 0.0):
+            raise ValueError(
+                f"future_tolerance must be finite and > 0, got {self.future_tolerance!r}"
+            )
+        if self.jump_confirmations < 2:
+            raise ValueError("jump_confirmations must be >= 2 (one wild stamp is never a jump)")
+        if not 0.0 <= self.min_interval_fraction < 1.0:
+            raise ValueError("min_interval_fraction must be in [0, 1)")
+        if not (math.isfinite(self.input_hold_time) and self.input_hold_time >= 0.0):
+            raise ValueError("input_hold_time must be finite and >= 0")
+        for name, period in self.nominal_periods:
+            if name not in ALL_INPUTS or not (math.isfinite(period) and period > 0.0):
+                raise ValueError(f"nominal period of {name!r} must be finite and > 0")
+
+
+@dataclass(frozen=True)
 class AssembledStep:
-    """One filter step: its signals, which inputs were stale, and whether timing restarted."""
+    """One filter step: its signals, which inputs were stale, and whether timing restarted.
+
+    Attributes:
+        signals: the step's signals (NaN where missing).
+        stale_inputs: expected inputs without a fresh sample at the step.
+        restarted: timing (re)started at this step: the caller re-initialises the filter.
+        substituted: stale inputs whose last value stands in (wheel Fx within any age,
+            steering and speed within ``input_hold_time``).
+    """
 
     signals: VehicleSignals
     stale_inputs: tuple[str, ...]
     restarted: bool
+    substituted: tuple[str, ...] = ()
+
+
+class _Refused:
+    """Buffer marker: a refused message at ``stamp_ns``; the input is stale from there on.
+
+    ``last`` is the newest good sample before it (for the substitution policy).
+    """
+
+    __slots__ = ("stamp_ns", "last")
+
+    def __init__(self, stamp_ns: int, last: Sample | None) -> None:
+        self.stamp_ns = stamp_ns
+        self.last = last
 
 
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
@@ -95,14 +172,20 @@ pruned at every step, so in steady state a buffer holds one or two."""
 
 
 class _TimingNs:
-    """The durations of TimingSettings in integer nanoseconds (exact stamp arithmetic)."""
+    """The durations of the settings in integer nanoseconds (exact stamp arithmetic)."""
 
-    __slots__ = ("max_step_dt", "sensor_timeout", "sync_window")
+    __slots__ = ("ahead", "hold", "max_step_dt", "min_interval", "sensor_timeout", "sync_window")
 
-    def __init__(self, timing: TimingSettings) -> None:
+    def __init__(self, timing: TimingSettings, streams: StreamSettings) -> None:
         self.sensor_timeout = round(timing.sensor_timeout * 1e9)
         self.sync_window = round(timing.sync_window * 1e9)
         self.max_step_dt = round(timing.max_step_dt * 1e9)
+        self.ahead = round(max(streams.future_tolerance, timing.sync_window) * 1e9)
+        self.hold = round(streams.input_hold_time * 1e9)
+        self.min_interval = {
+            name: round(streams.min_interval_fraction * period * 1e9)
+            for name, period in streams.nominal_periods
+        }
 
 
 class StampRejected(ValueError):
@@ -117,17 +200,25 @@ class StampRejected(ValueError):
 class StepAssembler:
     """Buffers samples per input and releases filter steps (see the module docstring)."""
 
-    def __init__(self, timing: TimingSettings, expected_inputs: tuple[str, ...]) -> None:
+    def __init__(
+        self,
+        timing: TimingSettings,
+        expected_inputs: tuple[str, ...],
+        streams: StreamSettings | None = None,
+    ) -> None:
         """Create an assembler.
 
         Args:
             timing: the step policy.
             expected_inputs: inputs a step waits for (the trigger is always one).
+            streams: per-input stream checks and degraded-input policy (default: defaults,
+                no nominal periods).
         """
         unknown = set(expected_inputs) - set(ALL_INPUTS)
         if unknown:
             raise ValueError(f"unknown inputs {sorted(unknown)}")
         self._timing = timing
+        self._streams = streams or StreamSettings()
         self._trigger = timing.trigger
         self._expected = tuple(dict.fromkeys((timing.trigger, *expected_inputs)))
         self._expected_set = frozenset(self._expected)
@@ -138,8 +229,12 @@ class StepAssembler:
         self._last_stamp: dict[str, int] = {}
         self._last_step_stamp: int | None = None
         self._newest = -1
-        self._ns = _TimingNs(timing)
+        self._ns = _TimingNs(timing, self._streams)
         self._restart_pending = True
+        self._jump: list[int] = []  # agreeing out-of-line stamps (a time jump candidate)
+        self._jump_expiry = 0
+        self.events: list[tuple[str, str]] = []
+        """(kind, detail) of notable timing events (``time_jump``), for the caller to drain."""
         # Readiness of the oldest pending step in O(1) per sample: how many expected
         # inputs have a sample stamped at or after ``_count_stamp`` (None: recount).
         self._count_stamp: int | None = None
@@ -166,13 +261,15 @@ class StepAssembler:
         """Inputs a step waits for."""
         return self._expected
 
-    def set_timing(self, timing: TimingSettings) -> None:
+    def set_timing(self, timing: TimingSettings, streams: StreamSettings | None = None) -> None:
         """Change the policy; takes effect at the next sample (buffers are kept)."""
         if timing.trigger != self._timing.trigger:
             self._pending.clear()
         self._timing = timing
+        if streams is not None:
+            self._streams = streams
         self._trigger = timing.trigger
-        self._ns = _TimingNs(timing)
+        self._ns = _TimingNs(timing, self._streams)
         self._expected = tuple(dict.fromkeys((timing.trigger, *self._expected[1:])))
         self._expected_set = frozenset(self._expected)
         self._count_stamp = None
@@ -193,23 +290,62 @@ class StepAssembler:
         self._newest = -1
         self._restart_pending = True
         self._count_stamp = None
+        self._jump.clear()
 
-    def add(self, name: str, sample: Sample) -> list[AssembledStep]:
+    def mark_refused(self, name: str, stamp: int) -> None:
+        """A message of ``name`` stamped ``stamp`` was refused for its values.
+
+        The input is stale from ``stamp`` until its next good sample (its last good
+        measurement is not reused), and the stamp counts as delivered (steps do not
+        wait for a replacement). A stamp out of line is ignored.
+        """
+        previous = self._last_stamp.get(name)
+        if previous is None or not previous < stamp <= self._newest + self._ns.ahead:
+            return
+        buffer = self._buffers[name]
+        last = buffer[-1] if buffer else None
+        if type(last) is _Refused:
+            last = last.last
+        buffer.append(_Refused(stamp, last))  # type: ignore[arg-type]
+        self._last_stamp[name] = stamp
+        self._count_stamp = None  # recount the readiness at the next sample
+
+    def add(self, name: str, sample: Sample, now_ns: int = 0) -> list[AssembledStep]:
         """Accept one sample of input ``name`` and return the steps it releases.
 
+        Args:
+            name: the input.
+            sample: its sample.
+            now_ns: the receiver's clock, ns (0: unknown; only the other inputs are
+                then the reference of the ``stamp_ahead`` check).
+
         Raises:
-            StampRejected: the stamp does not increase for this input.
+            StampRejected: the stamp does not fit the stream (``stamp_not_increasing``,
+                ``too_close``, ``stamp_ahead``, ``time_jump_pending``).
         """
         stamp = sample.stamp_ns
         previous = self._last_stamp.get(name)
+        ns = self._ns
         if previous is not None and stamp <= previous:
-            if stamp < previous - self._ns.max_step_dt:
-                self.reset()
-            else:
+            if stamp >= previous - ns.max_step_dt:
                 raise StampRejected(
                     "stamp_not_increasing",
                     f"{name} stamp {stamp} ns is not after the previous {previous} ns",
                 )
+            self._jump_candidate(name, stamp, previous, "back", True)
+        elif stamp > self._newest + ns.ahead and self._newest >= 0:
+            self._check_ahead(name, stamp, now_ns)
+        elif now_ns > 0 and stamp > now_ns + ns.ahead:
+            raise StampRejected(
+                "stamp_ahead",
+                f"{name} stamp is {(stamp - now_ns) * 1e-9:.3f} s ahead of the clock",
+            )
+        elif previous is not None and stamp - previous < ns.min_interval.get(name, 0):
+            raise StampRejected(
+                "too_close",
+                f"{name} stamp {(stamp - previous) * 1e-6:.4f} ms after the previous, below "
+                f"{ns.min_interval[name] * 1e-6:.4f} ms",
+            )
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
@@ -227,6 +363,57 @@ class StepAssembler:
         if self._count < self._n_expected and self._newest <= head + self._sync_window_ns:
             return []
         return self._release()
+
+    def _check_ahead(self, name: str, stamp: int, now_ns: int) -> None:
+        """``stamp`` is ahead of every accepted stamp by more than the tolerance."""
+        ns = self._ns
+        if now_ns > 0 and stamp <= now_ns + ns.ahead:
+            return  # not ahead of the clock: the other inputs are late or silent
+        get = self._last_stamp.get
+        reference = max(get(other, -1) for other in ALL_INPUTS if other != name)
+        if reference < 0:
+            if now_ns <= 0:
+                return  # no other input yet: nothing to be ahead of
+            reference = now_ns
+        self._jump_candidate(name, stamp, reference, "ahead", stamp - reference > ns.max_step_dt)
+
+    def _jump_candidate(
+        self, name: str, stamp: int, reference: int, direction: str, restart: bool
+    ) -> None:
+        """A stamp out of line: refuse it, or accept it when agreeing stamps confirm it.
+
+        A confirmed jump beyond ``max_step_dt`` restarts timing; a smaller one (every
+        input silent for a moment, then resuming) is simply accepted.
+        """
+        ns = self._ns
+        jump = self._jump
+        if jump and (abs(stamp - jump[-1]) > ns.max_step_dt or self._newest > self._jump_expiry):
+            jump.clear()
+        jump.append(stamp)
+        if len(jump) == 1:
+            self._jump_expiry = self._newest + ns.max_step_dt
+        offset = (stamp - reference) * 1e-9
+        needed = self._streams.jump_confirmations
+        if len(jump) < needed:
+            if restart:
+                raise StampRejected(
+                    "time_jump_pending",
+                    f"{name} stamp {offset:+.3f} s out of line; refused unless {needed} "
+                    "agreeing stamps confirm a time jump",
+                )
+            raise StampRejected(
+                "stamp_ahead", f"{name} stamp is {offset:.3f} s ahead of the other inputs"
+            )
+        jump.clear()
+        if restart:
+            self.reset()
+            self.events.append(
+                (
+                    "time_jump",
+                    f"time jumped {offset:+.3f} s ({direction}; {needed} agreeing stamps, "
+                    f"the last of {name}): timing restarted, filter re-initialised",
+                )
+            )
 
     def flush(self) -> list[AssembledStep]:
         """Release every pending step now (end of a bag)."""
@@ -257,19 +444,6 @@ class StepAssembler:
             steps.append(self._make_step(self._pending.popleft()))
         return steps
 
-    def _latest_at(self, name: str, stamp: int) -> Sample | None:
-        """Newest sample of ``name`` stamped at or before ``stamp`` and not stale; prunes."""
-        buffer = self._buffers[name]
-        while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
-            buffer.popleft()
-        if not buffer:
-            return None
-        sample = buffer[0]
-        sample_stamp = sample.stamp_ns
-        if sample_stamp > stamp or sample_stamp < stamp - self._ns.sensor_timeout:
-            return None
-        return sample
-
     def _make_step(self, stamp: int) -> AssembledStep:
         timing = self._timing
         restarted = self._restart_pending
@@ -287,18 +461,21 @@ class StepAssembler:
         oldest = stamp - self._ns.sensor_timeout
         picked: list[Sample | None] = []
         append = picked.append
-        # ``_latest_at`` of each input, inlined (eight calls per step).
+        # Per input: prune to the newest sample at or before the step; fresh if not stale.
         for name, buffer, expected in self._step_inputs:
             while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
                 buffer.popleft()
             if buffer:
                 sample = buffer[0]
-                if oldest <= sample.stamp_ns <= stamp:
+                if oldest <= sample.stamp_ns <= stamp and type(sample) is not _Refused:
                     append(sample)
                     continue
             if expected:
                 stale.append(name)
             append(None)
+        substituted: tuple[str, ...] = ()
+        if stale:
+            substituted = self._substitute(stamp, picked, stale)
         imu, twist, steering, velocity, w0, w1, w2, w3 = picked
         nan = math.nan
         if (
@@ -322,6 +499,9 @@ class StepAssembler:
                     values[i] = wheel.fx
                     values[4 + i] = wheel.fy
                     values[8 + i] = wheel.fz
+            for i, wheel in enumerate(picked[4:]):
+                if type(wheel) is _HeldForce:
+                    values[i] = wheel.fx
             forces = np.array(values, dtype=float)
         is_velocity = isinstance(velocity, VelocitySample)
         # All fields given, so the fast constructor is exactly VehicleSignals(**fields).
@@ -348,5 +528,43 @@ class StepAssembler:
         )
         return record_from_fields(
             AssembledStep,
-            {"signals": signals, "stale_inputs": tuple(stale), "restarted": restarted},
+            {
+                "signals": signals,
+                "stale_inputs": tuple(stale),
+                "restarted": restarted,
+                "substituted": substituted,
+            },
         )
+
+    def _substitute(
+        self, stamp: int, picked: list[Sample | None], stale: list[str]
+    ) -> tuple[str, ...]:
+        """Put the last good value of stale inputs into ``picked`` where the policy allows."""
+        hold = self._ns.hold
+        hold_inputs = self._streams.hold_inputs
+        done: list[str] = []
+        for k, (name, buffer, _) in enumerate(self._step_inputs):
+            if picked[k] is not None or name not in stale or not buffer:
+                continue
+            last: Sample | None = buffer[0]
+            if type(last) is _Refused:
+                last = last.last  # type: ignore[union-attr]
+            if last is None or last.stamp_ns > stamp:
+                continue
+            if type(last) is WheelForceSample:
+                picked[k] = _HeldForce(last.fx)  # type: ignore[assignment]
+            elif name in hold_inputs and stamp - last.stamp_ns <= hold:
+                picked[k] = last
+            else:
+                continue
+            done.append(name)
+        return tuple(done)
+
+
+class _HeldForce:
+    """A stale wheel's last Fx (an input of the model); its Fy/Fz rows are dropped."""
+
+    __slots__ = ("fx",)
+
+    def __init__(self, fx: float) -> None:
+        self.fx = fx

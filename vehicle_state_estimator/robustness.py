@@ -1,0 +1,247 @@
+"""Fault policy settings, the whole-set physical check of a configuration, state plausibility.
+
+ROS-free and filter-free: it reads a validated ``Configuration`` and an ``Estimate``.
+
+* ``robustness_settings``: the stream checks and degraded-input policy of the step
+  assembler, the expected input rates and frame_ids, the plausibility limits, all
+  from the parameters of the "faults" block of the parameter table.
+* ``check_configuration``: bounds that physics gives and a per-value range cannot
+  express, checked on the whole set (the node refuses a change that fails, the
+  replay exits with the reason). With s_i the physical scale of state or measurement
+  i (|Vx|, |Vy| <= limits.max_speed; |r| <= limits.max_yaw_rate; |beta| <= pi/2; a
+  tyre's |Fy| <= limits.max_force, an axle's twice; a tyre's stiffness <=
+  stiffness_max, an axle's twice) and T = nominal_sample_time:
+
+  - process noise per step  Q_ii <= s_i^2 * T / 1 s  (the random walk it drives may
+    not cross the whole physical range within one second, one sigma);
+  - initial covariance      P0_ii <= s_i^2;
+  - measurement noise       (1e-6 s_i)^2 <= R_ii <= s_i^2 (no sensor resolves a
+    millionth of its range, none is noisier than its range);
+  - sigma-point spread      n + kappa > 0 (the sigma points are x +- alpha
+    sqrt(n + kappa) sqrt(P) columns);
+  - timing                  sync_window, sensor_timeout <= max_step_dt.
+* ``implausible``: why an estimate must not be published (non-finite, |Vx| beyond
+  limits.max_speed, |beta| beyond max_sideslip, a negative variance), or "".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.signals import Estimate
+from vehicle_state_estimator.step_assembler import (
+    ALL_INPUTS,
+    IMU,
+    STEERING,
+    TWIST,
+    VELOCITY_SENSOR,
+    WHEEL_INPUTS,
+    StreamSettings,
+)
+
+RATE_PARAMETER: dict[str, str] = {
+    IMU: "expected_rate.imu",
+    TWIST: "expected_rate.twist",
+    STEERING: "expected_rate.steering",
+    VELOCITY_SENSOR: "expected_rate.velocity_sensor",
+    **{name: "expected_rate.wheel_forces" for name in WHEEL_INPUTS},
+}
+"""Input -> parameter of its expected rate, Hz."""
+
+FRAME_PARAMETER: dict[str, str] = {
+    IMU: "frame_ids.imu",
+    TWIST: "frame_ids.twist",
+    STEERING: "frame_ids.steering",
+    VELOCITY_SENSOR: "frame_ids.velocity_sensor",
+    **{name: f"frame_ids.wheel_forces.{name[len('wheel_') :]}" for name in WHEEL_INPUTS},
+}
+"""Input -> parameter of its expected header.frame_id ("" = not checked)."""
+
+_DEFAULTS: dict[str, Any] = {
+    "stamp_tolerance": 0.1,
+    "time_jump_confirmations": 3,
+    "min_interval_fraction": 0.5,
+    "input_hold_time": 0.2,
+    "rate_tolerance": 0.1,
+    "rate_window": 5,
+    "max_sideslip": 0.5,
+    "hardware_id": "",
+    **{name: 1000.0 for name in set(RATE_PARAMETER.values())},
+    **{name: "" for name in FRAME_PARAMETER.values()},
+}
+"""Used when a configuration lacks a parameter of the faults block (built by hand)."""
+
+
+@dataclass(frozen=True)
+class RobustnessSettings:
+    """What the pipeline and the diagnostics need of the faults block.
+
+    Attributes:
+        streams: the step assembler's stream checks and degraded-input policy.
+        expected_rates: input -> expected rate, Hz.
+        rate_tolerance: relative band around the expected rate that is OK.
+        rate_window: diagnostics periods a rate is measured over.
+        frame_ids: input -> expected header.frame_id ("" = not checked).
+        max_sideslip: |beta| beyond which an estimate is absurd, rad.
+        max_speed: |Vx|, |Vy| beyond which an estimate is absurd, m/s.
+        input_hold_time: longest use of a stale steering / speed value, s.
+        hardware_id: hardware_id of the diagnostics ("" = the node's name).
+    """
+
+    streams: StreamSettings
+    expected_rates: Mapping[str, float]
+    rate_tolerance: float
+    rate_window: int
+    frame_ids: Mapping[str, str]
+    max_sideslip: float
+    max_speed: float
+    input_hold_time: float
+    hardware_id: str
+
+
+def _value(values: Mapping[str, Any], name: str) -> Any:
+    return values.get(name, _DEFAULTS[name])
+
+
+def robustness_settings(config: Configuration) -> RobustnessSettings:
+    """The faults block of ``config`` as typed settings."""
+    values = config.values
+    rates = {name: float(_value(values, parameter)) for name, parameter in RATE_PARAMETER.items()}
+    hold = float(_value(values, "input_hold_time"))
+    streams = StreamSettings(
+        future_tolerance=float(_value(values, "stamp_tolerance")),
+        jump_confirmations=int(_value(values, "time_jump_confirmations")),
+        min_interval_fraction=float(_value(values, "min_interval_fraction")),
+        nominal_periods=tuple((name, 1.0 / rate) for name, rate in rates.items()),
+        input_hold_time=hold,
+        hold_inputs=(STEERING, TWIST) if config.filter.model == "bicycle" else (STEERING,),
+    )
+    return RobustnessSettings(
+        streams=streams,
+        expected_rates=rates,
+        rate_tolerance=float(_value(values, "rate_tolerance")),
+        rate_window=int(_value(values, "rate_window")),
+        frame_ids={name: str(_value(values, p)) for name, p in FRAME_PARAMETER.items()},
+        max_sideslip=float(_value(values, "max_sideslip")),
+        max_speed=float(config.limits.max_speed),
+        input_hold_time=hold,
+        hardware_id=str(_value(values, "hardware_id")),
+    )
+
+
+def _scale(name: str, config: Configuration) -> float:
+    """Physical scale of a state or measurement named ``name`` (see the module docstring)."""
+    limits = config.limits
+    axle = name.endswith(("_front", "_rear"))
+    if name in ("vx", "vy"):
+        return limits.max_speed
+    if name == "r":
+        return limits.max_yaw_rate
+    if name == "beta":
+        return 0.5 * math.pi
+    if name.startswith("fy_"):
+        return limits.max_force * (2.0 if axle else 1.0)
+    if name.startswith("c_"):
+        return config.filter.stiffness_max * (2.0 if axle else 1.0)
+    return math.inf  # a state this check does not know (a new model's): unbounded
+
+
+def check_configuration(config: Configuration) -> None:
+    """Refuse a configuration that is valid value by value but absurd as a whole.
+
+    Raises:
+        ValueError: the first violated bound, naming the parameter and the entry.
+    """
+    from vehicle_state_estimator.models import get_model
+
+    settings = config.filter
+    model = get_model(settings.model)
+    states = model.state_names
+    measurements = model.measurement_names(settings.measure_velocity)
+    period = settings.nominal_sample_time
+    q = np.diag(np.asarray(settings.process_noise, dtype=float))
+    p0 = np.diag(np.asarray(settings.initial_covariance, dtype=float))
+    r = np.diag(np.asarray(settings.measurement_noise, dtype=float))
+    for i, name in enumerate(states):
+        scale = _scale(name, config)
+        q_max = scale * scale * period
+        if not q[i] <= q_max:
+            raise ValueError(
+                f"process_noise of {name} = {q[i]:g} per step exceeds {q_max:g} "
+                f"(= scale {scale:g}^2 * nominal_sample_time {period:g} s / 1 s): the "
+                "state would wander over its whole physical range within a second"
+            )
+        if not p0[i] <= scale * scale:
+            raise ValueError(
+                f"initial_covariance of {name} = {p0[i]:g} exceeds its physical "
+                f"range squared {scale * scale:g}"
+            )
+    for i, name in enumerate(measurements):
+        scale = _scale(name, config)
+        low, high = (1e-6 * scale) ** 2, scale * scale
+        parameter = "measurement_noise"
+        if settings.measure_velocity and name in ("beta", "vy") and i < 2:
+            parameter = "velocity_measurement_noise"
+        if not low <= r[i] <= high:
+            raise ValueError(
+                f"{parameter} of {name} = {r[i]:g} is outside [{low:g}, {high:g}] (a "
+                "sensor resolving a millionth of its range .. one as noisy as its range)"
+            )
+    n = len(states)
+    if not n + settings.ukf.kappa > 0.0:
+        raise ValueError(
+            f"ukf.kappa = {settings.ukf.kappa:g} gives n + kappa = {n + settings.ukf.kappa:g} "
+            f"<= 0 for the {n} states of {settings.model}: no sigma-point spread"
+        )
+    timing = config.timing
+    for name in ("sync_window", "sensor_timeout"):
+        if getattr(timing, name) > timing.max_step_dt:
+            raise ValueError(f"{name} must not exceed max_step_dt ({timing.max_step_dt:g} s)")
+
+
+def implausible(estimate: Estimate, max_speed: float, max_sideslip: float) -> str:
+    """Why ``estimate`` must not be published, or "" when it is plausible.
+
+    Checks, in order: sideslip and its variance finite and the variance >= 0;
+    |beta| <= max_sideslip; Vx, Vy finite and within max_speed; every state finite;
+    every variance of the covariance's diagonal >= 0; stiffness variances >= 0.
+    """
+    beta = estimate.sideslip
+    variance = estimate.sideslip_variance
+    if not (abs(beta) <= max_sideslip and variance >= 0.0 and variance < math.inf):
+        if not math.isfinite(beta) or not math.isfinite(variance):
+            return f"non-finite sideslip {beta!r} / variance {variance!r}"
+        if variance < 0.0:
+            return f"negative sideslip variance {variance:g}"
+        return (
+            f"|sideslip| {math.degrees(abs(beta)):.1f} deg beyond {math.degrees(max_sideslip):.1f}"
+        )
+    velocity = estimate.velocity
+    vx, vy = float(velocity[0]), float(velocity[1])
+    if not (abs(vx) <= max_speed and abs(vy) <= max_speed):
+        return f"velocity ({vx:g}, {vy:g}) m/s non-finite or beyond {max_speed:g} m/s"
+    diagonal = estimate.covariance.diagonal()
+    low = float(diagonal.min())
+    if not (low >= 0.0 and math.isfinite(float(estimate.state.sum()) + float(diagonal.sum()))):
+        return "non-finite state or covariance, or a negative variance"
+    for value in estimate.cornering_stiffness_variance.values():
+        if not value >= 0.0:
+            return f"stiffness variance {value!r}"
+    return ""
+
+
+__all__ = [
+    "ALL_INPUTS",
+    "FRAME_PARAMETER",
+    "RATE_PARAMETER",
+    "RobustnessSettings",
+    "check_configuration",
+    "implausible",
+    "robustness_settings",
+]
