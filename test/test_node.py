@@ -394,6 +394,8 @@ def test_live_change_takes_effect_at_the_next_step(harness: Harness) -> None:
     harness.send(10)
     held = harness.node.pipeline.statistics.held
     assert sum(held.values()) >= 9, held  # 20 m/s is now below the minimum
+    (result,) = harness.node.set_parameters([Parameter("min_speed", value=1.0)])
+    assert result.successful, result.reason
     results = harness.node.set_parameters(
         [Parameter("frame_id", value="chassis"), Parameter("publish_decimation", value=5)]
     )
@@ -501,7 +503,9 @@ def test_stamps_backwards_and_jumping(harness: Harness) -> None:
     harness.send(20)
     harness.driver.t -= 0.010  # 10 ms back: every input refuses its stamps for 10 steps
     harness.send(20)
-    assert rejected(harness, "imu") == {"stamp_not_increasing": 10}
+    # 10 refused: not after the previous stamp, or (float rounding) a few ns after it
+    refused = rejected(harness, "imu")
+    assert sum(refused.values()) == 10 and set(refused) <= {"stamp_not_increasing", "too_close"}
     resets = harness.node.pipeline.statistics.resets
     harness.driver.t += 2.0  # a forward gap beyond max_step_dt re-initialises the filter
     harness.send(20)
@@ -542,7 +546,7 @@ def test_low_speed_and_reversing_hold(harness: Harness) -> None:
     harness.send(20, speed=-5.0)
     held = harness.node.pipeline.statistics.held
     assert sum(held.values()) >= 38, held
-    assert any("filter holding" in w for w in harness.node.warnings)
+    assert any("filter held" in w for w in harness.node.warnings)
     diag = harness.diagnostics()
     assert any(k.startswith("held.") for k in diag["filter"]["values"])
     assert all_finite(harness)
@@ -566,15 +570,14 @@ def test_covariance_loss_and_non_finite_estimate_are_not_published(harness: Harn
     harness.send(40)
     stats = harness.node.pipeline.statistics
     assert stats.covariance_repairs >= 19 and stats.resets >= 19
-    assert harness.node.outputs.statistics.skipped_non_finite >= 19
+    # The pipeline already withholds them (invalid: the filter reset), counted.
+    assert stats.invalid_steps >= 19 and stats.divergences >= 19
     harness.spin_for(0.05)
     assert all_finite(harness)
     diag = harness.diagnostics()
-    assert diag["outputs"]["level"] == 1
-    assert int(diag["outputs"]["values"]["skipped_non_finite"]) >= 19
     assert int(diag["filter"]["values"]["covariance_repairs"]) >= 19
-    assert any("positive definiteness" in w for w in harness.node.warnings)
-    assert any("not published" in w for w in harness.node.warnings)
+    assert int(diag["filter"]["values"]["invalid_steps"]) >= 19
+    assert any("diverged" in w for w in harness.node.warnings)
 
 
 def test_reliable_input_qos(make_harness) -> None:

@@ -1,113 +1,308 @@
 """Pipeline statistics -> diagnostic statuses (level, name, message, hardware id, values).
 
 ROS-free: ``msg_adapters.outputs.diagnostic_array_message`` turns the tuples into a
-diagnostic_msgs/DiagnosticArray.
+diagnostic_msgs/DiagnosticArray. Conventions of ROS ``diagnostic_updater``: status
+names ``"<node name>: <task>"``, one hardware_id for all, and per input a frequency
+window as its ``FrequencyStatus`` (the rate over the last ``rate_window`` periods
+against ``expected_rate * (1 +- rate_tolerance)``).
 
-Filter consistency: over the last N updates the mean normalised innovation squared
-(NIS) of a consistent filter is chi-square distributed, sum(NIS) ~ chi2(sum(dof)); the
-status reports the mean NIS per degree of freedom against the two-sided 95 % band
-[chi2.ppf(0.025, D) / D, chi2.ppf(0.975, D) / D] with D = sum(dof).
+Levels: OK; WARN = degraded (a stale, refused, late, dropped or mislabelled input;
+degraded or invalid steps, resets or an inconsistent NIS within the window); ERROR =
+no valid estimate now (the latest step invalid, or no step for longer than
+``sensor_timeout``; an input silent for the whole window); STALE = nothing yet.
+Everything counted is judged over the window, so a status returns to OK once the
+fault is over.
+
+Filter consistency: a consistent filter's NIS of an update with k rows is chi-square
+with k degrees of freedom, so 1 % of updates exceed chi2.ppf(0.99, k). The status is
+WARN when, within the window, more than ``NIS_HIGH_FRACTION`` of the updates do
+(each judged with its own k), or when the window's mean NIS per degree of freedom,
+sum(NIS) / sum(k), is outside ``NIS_MEAN_BAND``. Both tolerances allow the model
+error of the sample bags (four-wheel: 0.6-0.8 % high, mean 0.92-0.96; bicycle:
+6-8 % high, mean 1.5-1.7) and flag a filter that trusts itself several times too much
+or too little.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2
 
-from vehicle_state_estimator.pipeline import PipelineStatistics
+from vehicle_state_estimator.pipeline import INVALID, PipelineStatistics
+from vehicle_state_estimator.robustness import RobustnessSettings
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+NIS_HIGH_FRACTION = 0.15
+"""Largest fraction of updates above their chi-square 99 % quantile within a window (OK)."""
+
+NIS_MEAN_BAND = (0.2, 5.0)
+"""Band of the window's mean NIS per degree of freedom that is OK."""
 
 Status = tuple[int, str, str, str, Mapping[str, str]]
 
 
-def nis_band(statistics: PipelineStatistics) -> tuple[float, float, float]:
-    """(mean NIS per dof, lower, upper) of the recent updates; NaNs when there are none."""
-    if not statistics.nis:
-        return math.nan, math.nan, math.nan
-    values = np.array(statistics.nis)
-    dof = float(values[:, 1].sum())
-    mean = float(values[:, 0].sum()) / dof
-    return mean, float(chi2.ppf(0.025, dof)) / dof, float(chi2.ppf(0.975, dof)) / dof
+@dataclass(frozen=True)
+class _InputTick:
+    received: int
+    accepted: int
+    last_stamp_ns: int | None
+    rejected: int
+    missed: int
+    lost: int
+    frame_mismatches: int
 
 
-def diagnostic_statuses(
-    statistics: PipelineStatistics,
-    now: float,
-    expected_inputs: tuple[str, ...],
-    topics: Mapping[str, str],
-    sensor_timeout: float,
-    hardware_id: str = "vehicle_state_estimator",
-) -> list[Status]:
-    """Build one status per input and one for the filter.
+@dataclass(frozen=True)
+class _Tick:
+    now: float
+    inputs: dict[str, _InputTick]
+    steps: int
+    valid: int
+    degraded: int
+    invalid: int
+    resets: int
+    divergences: int
+    nis_sum: float
+    nis_dof_sum: int
+    nis_steps: int
+    nis_high: int
+    gated: int
 
-    Args:
-        statistics: the pipeline's counters.
-        now: current time (message time: ROS clock), s.
-        expected_inputs: inputs the model needs.
-        topics: input name -> topic name.
-        sensor_timeout: age beyond which an input is reported stale, s.
-        hardware_id: hardware_id of every status.
-    """
-    statuses: list[Status] = []
-    for name in expected_inputs:
+
+def _tick(statistics: PipelineStatistics, now: float) -> _Tick:
+    return _Tick(
+        now=now,
+        inputs={
+            name: _InputTick(
+                s.received,
+                s.accepted,
+                s.last_stamp_ns,
+                sum(s.rejected.values()),
+                s.missed,
+                s.lost,
+                s.frame_mismatches,
+            )
+            for name, s in statistics.inputs.items()
+        },
+        steps=statistics.steps,
+        valid=statistics.valid_steps,
+        degraded=statistics.degraded_steps,
+        invalid=statistics.invalid_steps,
+        resets=statistics.resets,
+        divergences=statistics.divergences,
+        nis_sum=statistics.nis_sum,
+        nis_dof_sum=statistics.nis_dof_sum,
+        nis_steps=statistics.nis_steps,
+        nis_high=statistics.nis_high,
+        gated=sum(statistics.gated.values()),
+    )
+
+
+def nis_judgement(
+    nis_sum: float, dof_sum: int, updates: int, high: int
+) -> tuple[bool, float, float]:
+    """(consistent?, mean NIS per dof, fraction of updates above their 99 % quantile)."""
+    if updates <= 0 or dof_sum <= 0:
+        return True, math.nan, math.nan
+    mean = nis_sum / dof_sum
+    fraction = high / updates
+    low, upper = NIS_MEAN_BAND
+    return (low <= mean <= upper and fraction <= NIS_HIGH_FRACTION), mean, fraction
+
+
+@dataclass
+class DiagnosticsWindow:
+    """The last ``size`` diagnostics ticks; builds the statuses judged over them."""
+
+    size: int = 5
+    _ticks: deque[_Tick] = field(default_factory=deque)
+
+    def statuses(
+        self,
+        statistics: PipelineStatistics,
+        now: float,
+        expected_inputs: tuple[str, ...],
+        topics: Mapping[str, str],
+        sensor_timeout: float,
+        robust: RobustnessSettings,
+        node_name: str,
+        hardware_id: str,
+    ) -> list[Status]:
+        """One status per input and one for the filter, judged over the window.
+
+        Args:
+            statistics: the pipeline's counters.
+            now: current time (the node's ROS clock), s.
+            expected_inputs: inputs the model needs.
+            topics: input name -> resolved topic name.
+            sensor_timeout: age beyond which an input is stale, s.
+            robust: expected rates, tolerance and window size.
+            node_name: prefix of the status names (the node's own name).
+            hardware_id: hardware_id of every status.
+        """
+        ticks = self._ticks
+        if ticks and now < ticks[-1].now:
+            ticks.clear()  # the clock went back (sim time restarted)
+        current = _tick(statistics, now)
+        ticks.append(current)
+        while len(ticks) > max(self.size, robust.rate_window) + 1:
+            ticks.popleft()
+        oldest = ticks[0]
+        span = current.now - oldest.now
+        statuses = [
+            self._input_status(
+                name, statistics, current, oldest, span, now, topics, sensor_timeout, robust
+            )
+            for name in expected_inputs
+        ]
+        statuses = [
+            (lvl, f"{node_name}: {task}", msg, hardware_id, v) for lvl, task, msg, v in statuses
+        ]
+        level, message, values = self._filter_status(
+            statistics, current, oldest, span, now, sensor_timeout
+        )
+        statuses.append((level, f"{node_name}: filter", message, hardware_id, values))
+        return statuses
+
+    @staticmethod
+    def _input_status(
+        name: str,
+        statistics: PipelineStatistics,
+        current: _Tick,
+        oldest: _Tick,
+        span: float,
+        now: float,
+        topics: Mapping[str, str],
+        sensor_timeout: float,
+        robust: RobustnessSettings,
+    ) -> tuple[int, str, str, dict[str, str]]:
         s = statistics.inputs[name]
+        new, old = current.inputs[name], oldest.inputs[name]
         age = now - s.last_stamp if math.isfinite(s.last_stamp) else math.inf
-        rejected = sum(s.rejected.values())
-        if not math.isfinite(age):
+        received = new.received - old.received
+        # Message-time rate over the window (as replay and sim time see it): accepted
+        # samples per second of their stamps; before a window exists, since the first.
+        rate = s.rate_hz()
+        if new.last_stamp_ns is not None and old.last_stamp_ns is not None:
+            stamps = (new.last_stamp_ns - old.last_stamp_ns) * 1e-9
+            if stamps > 0:
+                rate = (new.accepted - old.accepted) / stamps
+        expected = robust.expected_rates.get(name, math.nan)
+        tolerance = robust.rate_tolerance
+        low, high = expected * (1.0 - tolerance), expected * (1.0 + tolerance)
+        refused = new.rejected - old.rejected
+        missing = (new.missed - old.missed) + (new.lost - old.lost)
+        frames = new.frame_mismatches - old.frame_mismatches
+        if s.received == 0:
             level, message = STALE, "no message yet"
-        elif age > sensor_timeout:
+        elif age > sensor_timeout or (span > 0 and received == 0):
             level, message = WARN, f"stale: last message {age:.3f} s ago"
-        elif rejected:
-            level, message = WARN, f"{rejected} message(s) rejected"
+        elif refused:
+            reasons = ", ".join(sorted(s.rejected))
+            level, message = WARN, f"{refused} message(s) refused in {span:.1f} s ({reasons})"
+        elif missing:
+            level, message = WARN, f"{missing} message(s) missing or lost in {span:.1f} s"
+        elif math.isfinite(rate) and not low <= rate <= high:
+            level, message = WARN, f"rate {rate:.1f} Hz outside [{low:.1f}, {high:.1f}] Hz"
+        elif frames:
+            level, message = WARN, f"{frames} message(s) with an unexpected frame_id"
         else:
             level, message = OK, "ok"
         values = {
             "topic": topics.get(name, ""),
             "received": str(s.received),
             "accepted": str(s.accepted),
-            "rejected": str(rejected),
-            "rate_hz": f"{s.rate_hz():.1f}",
+            "rejected": str(sum(s.rejected.values())),
+            "rejected_in_window": str(refused),
+            "rate_hz": f"{rate:.1f}",
+            "expected_rate_hz": f"{expected:.1f}",
+            "window_s": f"{span:.2f}",
             "age_s": f"{age:.4f}",
             "stale_steps": str(s.stale_steps),
+            "substituted_steps": str(s.substituted_steps),
+            "missed": str(s.missed),
+            "lost": str(s.lost),
+            "frame_mismatches": str(s.frame_mismatches),
             **{f"rejected.{reason}": str(count) for reason, count in sorted(s.rejected.items())},
         }
-        statuses.append(
-            (level, f"vehicle_state_estimator: input {name}", message, hardware_id, values)
-        )
+        return level, f"input {name}", message, values
 
-    mean_nis, low, high = nis_band(statistics)
-    step_times = np.array(statistics.step_time_s) if statistics.step_time_s else np.array([np.nan])
-    held = sum(statistics.held.values())
-    if statistics.steps == 0:
-        level, message = STALE, "no filter step yet"
-    elif (
-        statistics.held
-        and statistics.held.most_common(1)[0][1] == held
-        and held == statistics.steps
-    ):
-        level, message = WARN, f"holding: {statistics.held.most_common(1)[0][0]}"
-    elif math.isfinite(mean_nis) and not (low <= mean_nis <= high):
-        level, message = WARN, f"NIS {mean_nis:.2f} outside its 95% band [{low:.2f}, {high:.2f}]"
-    else:
-        level, message = OK, "ok"
-    values = {
-        "steps": str(statistics.steps),
-        "held_steps": str(held),
-        **{f"held.{reason}": str(count) for reason, count in sorted(statistics.held.items())},
-        "resets": str(statistics.resets),
-        "covariance_repairs": str(statistics.covariance_repairs),
-        "rejected_messages": str(statistics.total_rejected()),
-        "nis_mean_per_dof": f"{mean_nis:.3f}",
-        "nis_band_low": f"{low:.3f}",
-        "nis_band_high": f"{high:.3f}",
-        "step_time_us_p50": f"{1e6 * float(np.median(step_times)):.1f}",
-        "step_time_us_max": f"{1e6 * float(np.max(step_times)):.1f}",
-        "stiffness_observable": str(statistics.last_observable).lower(),
-        "observable_fraction": f"{statistics.observable_steps / max(statistics.steps, 1):.3f}",
-    }
-    statuses.append((level, "vehicle_state_estimator: filter", message, hardware_id, values))
-    return statuses
+    @staticmethod
+    def _filter_status(
+        statistics: PipelineStatistics,
+        current: _Tick,
+        oldest: _Tick,
+        span: float,
+        now: float,
+        sensor_timeout: float,
+    ) -> tuple[int, str, dict[str, str]]:
+        status = statistics.status
+        consistent, mean, fraction = nis_judgement(
+            current.nis_sum - oldest.nis_sum,
+            current.nis_dof_sum - oldest.nis_dof_sum,
+            current.nis_steps - oldest.nis_steps,
+            current.nis_high - oldest.nis_high,
+        )
+        degraded = current.degraded - oldest.degraded
+        invalid = current.invalid - oldest.invalid
+        divergences = current.divergences - oldest.divergences
+        window = f"in {span:.1f} s"
+        if statistics.steps == 0:
+            level, message = STALE, "no filter step yet"
+        elif status.level == INVALID:
+            level, message = ERROR, "no valid estimate: " + "; ".join(status.reasons)
+        elif span > 0 and current.steps == oldest.steps:
+            level, message = ERROR, f"no valid estimate: no filter step {window}"
+        elif divergences:
+            level, message = WARN, f"filter diverged and was re-initialised {divergences}x {window}"
+        elif status.reasons:
+            level, message = WARN, "degraded: " + "; ".join(status.reasons)
+        elif invalid or degraded:
+            level, message = WARN, f"{invalid} invalid, {degraded} degraded step(s) {window}"
+        elif not consistent:
+            level, message = (
+                WARN,
+                (
+                    f"NIS inconsistent {window}: mean per dof {mean:.2f} (OK in "
+                    f"[{NIS_MEAN_BAND[0]:g}, {NIS_MEAN_BAND[1]:g}]), {100 * fraction:.1f} % of "
+                    f"updates above their 99 % quantile (OK <= {100 * NIS_HIGH_FRACTION:g} %)"
+                ),
+            )
+        else:
+            level, message = OK, "ok"
+        step_times = (
+            np.array(statistics.step_time_s) if statistics.step_time_s else np.array([np.nan])
+        )
+        held = sum(statistics.held.values())
+        values = {
+            "validity": status.level,
+            "steps": str(statistics.steps),
+            "valid_steps": str(statistics.valid_steps),
+            "degraded_steps": str(statistics.degraded_steps),
+            "invalid_steps": str(statistics.invalid_steps),
+            **{f"invalid.{reason}": str(n) for reason, n in sorted(statistics.invalid.items())},
+            **{f"degraded.{reason}": str(n) for reason, n in sorted(statistics.degraded.items())},
+            "held_steps": str(held),
+            **{f"held.{reason}": str(count) for reason, count in sorted(statistics.held.items())},
+            "resets": str(statistics.resets),
+            "divergences": str(statistics.divergences),
+            "time_jumps": str(statistics.time_jumps),
+            "covariance_repairs": str(statistics.covariance_repairs),
+            "rejected_messages": str(statistics.total_rejected()),
+            "gated_rows": str(sum(statistics.gated.values())),
+            **{f"gated.{row}": str(n) for row, n in sorted(statistics.gated.items())},
+            "nis_mean_per_dof": f"{mean:.3f}",
+            "nis_high_fraction": f"{fraction:.4f}",
+            "nis_band_low": f"{NIS_MEAN_BAND[0]:.3f}",
+            "nis_band_high": f"{NIS_MEAN_BAND[1]:.3f}",
+            "step_time_us_p50": f"{1e6 * float(np.median(step_times)):.1f}",
+            "step_time_us_max": f"{1e6 * float(np.max(step_times)):.1f}",
+            "stiffness_observable": str(statistics.last_observable).lower(),
+            "observable_fraction": f"{statistics.observable_steps / max(statistics.steps, 1):.3f}",
+        }
+        return level, message, values

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Sequence
 from functools import partial
@@ -29,7 +30,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
-from rclpy.exceptions import ParameterException
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -40,7 +42,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters.outputs import diagnostic_array_message
 from vehicle_state_estimator import ros_parameters
-from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
+from vehicle_state_estimator.diagnostics import OK, WARN, DiagnosticsWindow
 from vehicle_state_estimator.parameters import (
     SPECS,
     Configuration,
@@ -48,6 +50,7 @@ from vehicle_state_estimator.parameters import (
     read_only_changes,
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.ros_outputs import EstimatePublishers, KeyedThrottle
 from vehicle_state_estimator.ros_types import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
 from vehicle_state_estimator.signals import Estimate
@@ -76,7 +79,15 @@ class VehicleStateEstimatorNode(Node):
         """Recent warning lines, newest last (also logged, throttled per reason)."""
 
         config = self._config
-        self._pipeline = EstimationPipeline(config, on_reject=self._on_reject)
+        self._status_changed = False
+        self._pipeline = EstimationPipeline(
+            config, on_reject=self._on_reject, on_notice=self._on_notice
+        )
+        robust = self._pipeline.robustness
+        self._window = DiagnosticsWindow(robust.rate_window)
+        self._hardware_id = robust.hardware_id or self.get_fully_qualified_name()
+        self._diagnostics_sent = time.monotonic()
+        self._diagnostics_due = self._diagnostics_sent + 1.5 * config.diagnostics_period
         self._outputs = EstimatePublishers(
             self, config.filter.model, config.frame_id, config.publish_decimation
         )
@@ -84,21 +95,31 @@ class VehicleStateEstimatorNode(Node):
         qos = input_qos(config.input_qos)
         self._inputs = [
             self.create_subscription(
-                INPUT_TYPES[name], config.topics[name], partial(self._on_input, name), qos
+                INPUT_TYPES[name],
+                config.topics[name],
+                partial(self._on_input, name),
+                qos,
+                event_callbacks=SubscriptionEventCallbacks(
+                    message_lost=partial(self._on_lost, name)
+                ),
             )
             for name in self._pipeline.inputs()
         ]
+        self._topics = {
+            name: sub.topic_name
+            for name, sub in zip(self._pipeline.inputs(), self._inputs, strict=True)
+        }
         self._diagnostics_timer = self.create_timer(
             config.diagnostics_period, self._publish_diagnostics
         )
         self._reset_service = self.create_service(Trigger, "~/reset", self._on_reset)
+        self.add_pre_set_parameters_callback(ros_parameters.coerce_changes)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f"started: model {config.filter.model}"
             f"{' + velocity sensor' if config.filter.measure_velocity else ''}, "
-            f"backend {config.filter.backend}, inputs "
-            + ", ".join(config.topics[name] for name in self._pipeline.inputs())
+            f"backend {config.filter.backend}, inputs " + ", ".join(self._topics.values())
         )
 
     # ------------------------------------------------------------------ accessors (tests, tools)
@@ -119,11 +140,37 @@ class VehicleStateEstimatorNode(Node):
 
     # ------------------------------------------------------------------ data path
     def _on_input(self, name: str, msg: Any) -> None:
+        now_ns = self.get_clock().now().nanoseconds
         with self._lock:
-            for estimate in self._pipeline.ingest(name, msg):
+            for estimate in self._pipeline.ingest(name, msg, now_ns):
                 self._report_health(estimate)
                 if not self._outputs.publish(estimate):
                     self._warn("non_finite_output", "estimate with a NaN/Inf field not published")
+        # A validity change is shown at once; a flood of callbacks must not starve the timer.
+        now = time.monotonic()
+        if now > self._diagnostics_due or (
+            self._status_changed and now > self._diagnostics_sent + 0.05
+        ):
+            self._publish_diagnostics()
+
+    def _on_lost(self, name: str, info: QoSMessageLostInfo) -> None:
+        with self._lock:
+            self._pipeline.report_lost(name, int(info.total_count_change))
+
+    def _on_notice(self, level: str, key: str, text: str) -> None:
+        """Pipeline events: validity changes, resets, time jumps (logged, throttled per key)."""
+        if key == "status":
+            self._status_changed = True
+        if level == "info":
+            self.get_logger().info(text)
+        elif self._throttle.allow(key):
+            suppressed = self._throttle.suppressed.pop(key, 0)
+            line = f"{text} (+{suppressed} more)" if suppressed else text
+            self.warnings.append(line)
+            if level == "error":
+                self.get_logger().error(line)
+            else:
+                self.get_logger().warning(line)
 
     def _report_health(self, estimate: Estimate) -> None:
         health = estimate.health
@@ -149,21 +196,27 @@ class VehicleStateEstimatorNode(Node):
     def _publish_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
+            self._status_changed = False
+            self._diagnostics_sent = time.monotonic()
+            self._diagnostics_due = self._diagnostics_sent + 1.5 * self._config.diagnostics_period
             config = self._config
-            statuses = diagnostic_statuses(
+            statuses = self._window.statuses(
                 self._pipeline.statistics,
                 now,
                 self._pipeline.inputs(),
-                config.topics,
+                self._topics,
                 config.timing.sensor_timeout,
+                self._pipeline.robustness,
+                self.get_name(),
+                self._hardware_id,
             )
             skipped = self._outputs.statistics.skipped_non_finite
             statuses.append(
                 (
                     WARN if skipped else OK,
-                    f"{NODE_NAME}: outputs",
+                    f"{self.get_name()}: outputs",
                     f"{skipped} non-finite estimate(s) not published" if skipped else "ok",
-                    NODE_NAME,
+                    self._hardware_id,
                     self._outputs.status_values(),
                 )
             )
@@ -188,15 +241,33 @@ class VehicleStateEstimatorNode(Node):
             return SetParametersResult(successful=True)
         merged = ros_parameters.merged_values(ros_parameters.current_values(self), parameters)
         frozen = read_only_changes(self._config.values, merged)
-        if frozen:
-            return SetParametersResult(
-                successful=False, reason=f"read-only parameter(s): {', '.join(frozen)}"
-            )
-        try:
-            build_configuration(merged)
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+        reason = f"read-only parameter(s): {', '.join(frozen)}" if frozen else ""
+        if not reason:
+            try:
+                check_configuration(build_configuration(merged))
+            except ValueError as error:
+                reason = str(error)
+        if reason:
+            names = ", ".join(p.name for p in parameters)
+            self.get_logger().warning(f"parameter change refused ({names}): {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        self._refuse_undeclared(parameter_list)
+        return super().set_parameters(parameter_list)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        self._refuse_undeclared(parameter_list)
+        return super().set_parameters_atomically(parameter_list)
+
+    def _refuse_undeclared(self, parameters: list[Parameter]) -> None:
+        names = ros_parameters.undeclared_names(self, parameters)
+        if names:
+            self.get_logger().warning(f"parameter change refused: undeclared {', '.join(names)}")
+            raise ParameterNotDeclaredException(names)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         """Put an accepted change in force; the next filter step uses it."""
@@ -213,6 +284,9 @@ class VehicleStateEstimatorNode(Node):
                     config.diagnostics_period, self._publish_diagnostics
                 )
             self._config = config
+            robust = self._pipeline.robustness
+            self._window.size = robust.rate_window
+            self._hardware_id = robust.hardware_id or self.get_fully_qualified_name()
         self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
 
 

@@ -129,3 +129,29 @@ def merged_values(current: Mapping[str, Any], changes: Iterable[Parameter]) -> d
         if parameter.name in SPECS:
             merged[parameter.name] = plain(parameter.value)
     return merged
+
+
+def coerce_changes(parameters: list[Parameter]) -> list[Parameter]:
+    """Pre-set callback: an integer given live for a double (``vehicle.mass:=1500``) -> float.
+
+    rclpy refuses a type change ("Wrong parameter type") before any on-set callback
+    runs, although the same integer is accepted from a YAML file (``declare_all``).
+    """
+    out = []
+    for parameter in parameters:
+        spec = SPECS.get(parameter.name)
+        if spec is not None and spec.kind in ("double", "double_array"):
+            if parameter.type_ in (Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY):
+                coerced = _coerce(spec, plain(parameter.value))
+                parameter = Parameter(parameter.name, ROS_TYPES[spec.kind], coerced)
+        out.append(parameter)
+    return out
+
+
+def undeclared_names(node: Node, parameters: Iterable[Parameter]) -> list[str]:
+    """Names among ``parameters`` that ``node`` has not declared (sorted, no repeats).
+
+    rclpy 7.1 builds its ``ParameterNotDeclaredException`` from an exhausted generator,
+    so its reason reads "undeclared parameter(s): []"; the node raises it with these.
+    """
+    return sorted({p.name for p in parameters if not node.has_parameter(p.name)})

@@ -29,7 +29,7 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   next step is flagged ``restarted`` so the caller re-initialises the filter. A lone
   wild stamp is therefore refused, never a reset. A forward gap of the trigger larger
   than ``max_step_dt`` also restarts timing.
-* Degraded inputs: a wheel with no fresh sample keeps its last Fx (an input of the
+* Degraded inputs: a wheel with no fresh sample keeps its last Fx (0 if none; an input of the
   four-wheel model) and its Fy/Fz rows are dropped; steering and speed keep their
   last value for at most ``input_hold_time`` (listed in ``substituted``), then they
   are NaN and the estimator holds. A refused message (``mark_refused``) makes its
@@ -160,6 +160,8 @@ class _Refused:
         self.stamp_ns = stamp_ns
         self.last = last
 
+
+_WHEEL_SET = frozenset(WHEEL_INPUTS)
 
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
 """Inputs in the order a step reads them (and lists them as stale)."""
@@ -544,12 +546,15 @@ class StepAssembler:
         hold_inputs = self._streams.hold_inputs
         done: list[str] = []
         for k, (name, buffer, _) in enumerate(self._step_inputs):
-            if picked[k] is not None or name not in stale or not buffer:
+            if picked[k] is not None or name not in stale:
                 continue
-            last: Sample | None = buffer[0]
+            last: Sample | None = buffer[0] if buffer else None
             if type(last) is _Refused:
                 last = last.last  # type: ignore[union-attr]
             if last is None or last.stamp_ns > stamp:
+                if name in _WHEEL_SET:  # never seen (or only refused): assume rolling freely
+                    picked[k] = _HeldForce(0.0)  # type: ignore[assignment]
+                    done.append(name)
                 continue
             if type(last) is WheelForceSample:
                 picked[k] = _HeldForce(last.fx)  # type: ignore[assignment]
