@@ -171,9 +171,10 @@ def test_a_refused_message_makes_its_input_stale_at_once():
     assert WHEEL_INPUTS[0] not in steps[6].stale_inputs and steps[6].signals.fy[0] == 600.0
 
 
-def test_steering_is_held_for_at_most_the_hold_time():
-    streams = StreamSettings(input_hold_time=0.01, hold_inputs=(STEERING,))
-    assembler = StepAssembler(TimingSettings(sensor_timeout=0.002), INPUTS, streams)
+def test_steering_is_held_for_at_most_max_step_dt():
+    streams = StreamSettings(hold_inputs=(STEERING,))
+    timing = TimingSettings(sensor_timeout=0.002, max_step_dt=0.01)
+    assembler = StepAssembler(timing, INPUTS, streams)
     order = []
     for k in range(30):
         order += [item for item in samples_at(T0 + MS * k, k) if k < 5 or item[0] != STEERING]

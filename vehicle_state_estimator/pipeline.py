@@ -8,8 +8,9 @@ diagnostics) and never raises on bad data.
 Validity: every step is judged ``VALID``, ``DEGRADED`` or ``INVALID``
 (``statistics.status``, with its reasons). Only valid and degraded estimates are
 returned (published); an invalid step -- the estimator held (speed below the
-minimum, steering missing beyond ``input_hold_time``), the speed or every wheel
-missing beyond ``input_hold_time``, or an absurd estimate (``robustness.implausible``,
+minimum, steering missing beyond ``input_hold_time``: the filter keeps running on its last
+value up to ``max_step_dt`` and restarts when it returns after longer), the speed or
+every wheel missing beyond ``input_hold_time``, or an absurd estimate (``robustness.implausible``,
 after which the filter is reset) -- returns nothing, so that a frozen or garbage
 estimate is never published as if it were one. Degraded: some input stale or held
 (its rows dropped, its last value standing in), or the covariance was repaired.
@@ -24,6 +25,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
 from scipy.stats import chi2
 
 from msg_adapters import inputs as adapters
@@ -36,7 +38,7 @@ from vehicle_state_estimator.robustness import (
     implausible,
     robustness_settings,
 )
-from vehicle_state_estimator.signals import Estimate
+from vehicle_state_estimator.signals import Estimate, VehicleSignals
 from vehicle_state_estimator.step_assembler import (
     ALL_INPUTS,
     IMU,
@@ -60,6 +62,9 @@ VALID, DEGRADED, INVALID = "valid", "degraded", "invalid"
 
 NIS_QUANTILE = 0.99
 """A step's NIS above chi2.ppf(NIS_QUANTILE, dof) counts as high (1 % of a consistent filter)."""
+
+GAP_FACTOR = 1.5
+"""A step whose dt exceeds this many nominal sample times is a gap: predicted through."""
 
 _NIS_HIGH = tuple(float(chi2.ppf(NIS_QUANTILE, dof)) if dof else math.inf for dof in range(33))
 
@@ -139,6 +144,7 @@ class PipelineStatistics:
         gated: measurement rows refused by the filter's innovation gate, by row.
         nis_sum, nis_dof_sum, nis_steps, nis_high: sum of NIS, of its degrees of freedom,
             updates, and updates with NIS above its per-step chi-square NIS_QUANTILE.
+        predicted_steps: prediction-only sub-steps run through trigger gaps.
         status: validity of the latest step.
         nis: recent (NIS, dof) pairs.
         step_time_s: recent wall-clock durations of estimator steps, s.
@@ -166,6 +172,7 @@ class PipelineStatistics:
     nis_dof_sum: int = 0
     nis_steps: int = 0
     nis_high: int = 0
+    predicted_steps: int = 0
     status: StepStatus = field(default_factory=StepStatus)
     nis: deque[tuple[float, int]] = field(default_factory=lambda: deque(maxlen=1000))
     step_time_s: deque[float] = field(default_factory=lambda: deque(maxlen=1000))
@@ -248,6 +255,7 @@ class EstimationPipeline:
         self._derive(config)
         self._reset_requested = False
         self._last_reasons: tuple[str, ...] = ()
+        self._outage: set[str] = set()  # inputs missing beyond max_step_dt (reset on return)
 
     def _derive(self, config: Configuration) -> None:
         """What the per-message and per-step paths read of the configuration."""
@@ -260,6 +268,8 @@ class EstimationPipeline:
         self._hold_ns = round(robust.input_hold_time * 1e9)
         self._needs_speed = config.filter.model == "bicycle"
         self._expected = frozenset(expected_inputs(config))
+        self._nominal_dt = config.timing.nominal_sample_time
+        self._gap_dt = GAP_FACTOR * config.timing.nominal_sample_time
 
     @property
     def config(self) -> Configuration:
@@ -428,6 +438,10 @@ class EstimationPipeline:
                 )
             self._reset_requested = False
             signals = step.signals
+            if self._outage:
+                self._end_outage(step)
+            if signals.dt > self._gap_dt and not step.restarted:
+                signals = self._predict_through(signals)
             started = perf_counter()
             estimate = step_fn(signals)
             record_time(perf_counter() - started)
@@ -461,8 +475,14 @@ class EstimationPipeline:
             stats.last_observable = observable
             if observable:
                 stats.observable_steps += 1
-            if step.stale_inputs or health.held or health.reset or health.covariance_repaired:
-                level = self._judge(step, estimate)
+            if (
+                step.stale_inputs
+                or health.held
+                or health.reset
+                or health.covariance_repaired
+                or gated
+            ):
+                level = self._judge(step, estimate, gated)
             else:
                 absurd = implausible(estimate, max_speed, max_sideslip)
                 level = self._absurd(estimate, absurd) if absurd else VALID
@@ -475,6 +495,45 @@ class EstimationPipeline:
             if level is not INVALID:
                 append(estimate)
         return estimates
+
+    def _end_outage(self, step: AssembledStep) -> None:
+        """An input that was missing beyond max_step_dt is back: the state is stale, restart."""
+        back = sorted(name for name in self._outage if name not in step.stale_inputs)
+        if back:
+            self._outage.difference_update(back)
+            self._estimator.reset()
+            self.statistics.resets += 1
+            self._notice(
+                "warn",
+                "outage",
+                f"{', '.join(back)} back after more than max_step_dt: filter re-initialised",
+            )
+
+    def _predict_through(self, signals: VehicleSignals) -> VehicleSignals:
+        """A trigger gap (dt > GAP_FACTOR nominal steps): predict in nominal steps first.
+
+        The sub-steps use this step's inputs and no measurement (the covariance grows);
+        the step itself then runs over the remainder of the gap. One long Euler step of
+        the process model would not be accurate.
+        """
+        nominal = self._nominal_dt
+        count = int(signals.dt / nominal + 0.5) - 1
+        nan4 = np.full(4, math.nan)
+        blank = replace(
+            signals,
+            dt=nominal,
+            yaw_rate=math.nan,
+            fy=nan4,
+            fz=nan4,
+            sensor_vx=math.nan,
+            sensor_vy=math.nan,
+            speed=signals.speed if self._needs_speed else math.nan,
+        )
+        step = self._estimator.step
+        for _ in range(count):
+            step(blank)
+        self.statistics.predicted_steps += count
+        return replace(signals, dt=signals.dt - count * nominal)
 
     def _absurd(self, estimate: Estimate, reason: str) -> str:
         """An absurd estimate: never published; the filter restarts (ERROR)."""
@@ -489,7 +548,7 @@ class EstimationPipeline:
         self._set_status(INVALID, (text,), estimate.stamp_ns)
         return INVALID
 
-    def _judge(self, step: AssembledStep, estimate: Estimate) -> str:
+    def _judge(self, step: AssembledStep, estimate: Estimate, gated: tuple[str, ...]) -> str:
         """Validity of a step that is not plainly valid; updates the status and counters."""
         stats = self.statistics
         health = estimate.health
@@ -519,9 +578,16 @@ class EstimationPipeline:
                 else:
                     degraded.append(f"{name} missing ({age:.3f} s): speed row dropped")
             elif held_value:
-                degraded.append(f"{name} missing ({age:.3f} s): last value held")
+                if age > self._hold_ns * 1e-9:
+                    invalid.append(
+                        f"{name} missing for {age:.3f} s (> input_hold_time): the filter runs "
+                        "on its last value, not published"
+                    )
+                else:
+                    degraded.append(f"{name} missing ({age:.3f} s): last value held")
             elif name in (TWIST, STEERING):
-                invalid.append(f"{name} missing for {age:.3f} s (> input_hold_time)")
+                invalid.append(f"{name} missing for {age:.3f} s (> max_step_dt)")
+                self._outage.add(name)
             elif name == VELOCITY_SENSOR:
                 degraded.append(f"{name} missing ({age:.3f} s): its row dropped")
             else:
@@ -530,6 +596,8 @@ class EstimationPipeline:
             invalid.append("every wheel missing for longer than input_hold_time")
         if health.covariance_repaired:
             degraded.append("covariance repaired")
+        if gated:
+            degraded.append(f"innovation gate refused {', '.join(gated)}")
         if not invalid:
             absurd = implausible(estimate, self._robust.max_speed, self._robust.max_sideslip)
             if absurd:

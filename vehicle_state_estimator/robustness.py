@@ -119,7 +119,6 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         jump_confirmations=int(_value(values, "time_jump_confirmations")),
         min_interval_fraction=float(_value(values, "min_interval_fraction")),
         nominal_periods=tuple((name, 1.0 / rate) for name, rate in rates.items()),
-        input_hold_time=hold,
         hold_inputs=(STEERING, TWIST) if config.filter.model == "bicycle" else (STEERING,),
     )
     return RobustnessSettings(

@@ -11,8 +11,9 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   does not hold the filter up). Messages of one stamp may therefore arrive in any
   order across topics without changing the result.
 * Each input contributes its newest sample stamped at or before t. A sample older
-  than t - ``sensor_timeout`` is *stale*: that input is NaN for the step (the
-  estimator drops the measurement rows, or holds if an input of the model is missing).
+  than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` nominal periods of its input,
+  when known) is *stale*: that input is NaN for the step (the estimator drops the
+  measurement rows, or holds if an input of the model is missing).
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, stamps must increase. A sample stamped at or before the previous one
   of the same input is rejected (``stamp_not_increasing``); so is one closer to the
@@ -29,11 +30,13 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   next step is flagged ``restarted`` so the caller re-initialises the filter. A lone
   wild stamp is therefore refused, never a reset. A forward gap of the trigger larger
   than ``max_step_dt`` also restarts timing.
-* Degraded inputs: a wheel with no fresh sample keeps its last Fx (0 if none; an input of the
-  four-wheel model) and its Fy/Fz rows are dropped; steering and speed keep their
-  last value for at most ``input_hold_time`` (listed in ``substituted``), then they
-  are NaN and the estimator holds. A refused message (``mark_refused``) makes its
-  input stale from that stamp on, so its last good measurement is not reused.
+* Degraded inputs: a wheel with no fresh sample keeps its last Fx (0 if none; an input
+  of the four-wheel model) and its Fy/Fz rows are dropped; the ``hold_inputs``
+  (steering; the bicycle's speed) keep their last value for at most ``max_step_dt``,
+  then they are NaN and the estimator holds (listed in ``substituted`` while they
+  stand in; the caller decides how long such estimates are published). A refused
+  message (``mark_refused``) makes its input stale from that stamp on, so its last
+  good measurement is not reused.
 """
 
 from __future__ import annotations
@@ -101,17 +104,15 @@ class StreamSettings:
         min_interval_fraction: samples of one input closer than this fraction of its
             nominal period are refused (0 disables).
         nominal_periods: input name -> nominal sample period, s (absent: unknown).
-        input_hold_time: longest use of the last value of a ``hold_inputs`` input
-            when it is stale, s (0: never).
-        hold_inputs: inputs whose last value stands in while stale (those the model
-            needs as inputs, not as measurements: steering; the speed of the bicycle).
+        hold_inputs: inputs whose last value stands in while stale, for at most
+            ``max_step_dt`` (those the model needs as inputs, not as measurements:
+            steering; the speed of the bicycle).
     """
 
     future_tolerance: float = 0.1
     jump_confirmations: int = 3
     min_interval_fraction: float = 0.5
     nominal_periods: tuple[tuple[str, float], ...] = ()
-    input_hold_time: float = 0.2
     hold_inputs: tuple[str, ...] = (STEERING,)
 
     def __post_init__(self) -> None:
@@ -123,8 +124,6 @@ class StreamSettings:
             raise ValueError("jump_confirmations must be >= 2 (one wild stamp is never a jump)")
         if not 0.0 <= self.min_interval_fraction < 1.0:
             raise ValueError("min_interval_fraction must be in [0, 1)")
-        if not (math.isfinite(self.input_hold_time) and self.input_hold_time >= 0.0):
-            raise ValueError("input_hold_time must be finite and >= 0")
         for name, period in self.nominal_periods:
             if name not in ALL_INPUTS or not (math.isfinite(period) and period > 0.0):
                 raise ValueError(f"nominal period of {name!r} must be finite and > 0")
@@ -138,8 +137,8 @@ class AssembledStep:
         signals: the step's signals (NaN where missing).
         stale_inputs: expected inputs without a fresh sample at the step.
         restarted: timing (re)started at this step: the caller re-initialises the filter.
-        substituted: stale inputs whose last value stands in (wheel Fx within any age,
-            steering and speed within ``input_hold_time``).
+        substituted: stale inputs whose last value stands in (wheel Fx at any age,
+            ``hold_inputs`` within ``max_step_dt``).
     """
 
     signals: VehicleSignals
@@ -166,6 +165,11 @@ _WHEEL_SET = frozenset(WHEEL_INPUTS)
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
 """Inputs in the order a step reads them (and lists them as stale)."""
 
+STALE_PERIODS = 2.5
+"""A sample older than this many nominal periods of its input (or than sensor_timeout,
+whichever is shorter) is stale: a silent input shows within three steps of its first
+missing message, while a jitter of 1.5 periods is tolerated."""
+
 BUFFER_SAMPLES = 20_000
 """Samples kept per input while they wait for their steps: an input may run ahead of the
 trigger by this many samples (20 s at 1 kHz, e.g. a player at maximum speed with a
@@ -176,17 +180,30 @@ pruned at every step, so in steady state a buffer holds one or two."""
 class _TimingNs:
     """The durations of the settings in integer nanoseconds (exact stamp arithmetic)."""
 
-    __slots__ = ("ahead", "hold", "max_step_dt", "min_interval", "sensor_timeout", "sync_window")
+    __slots__ = (
+        "ahead",
+        "fresh",
+        "max_step_dt",
+        "min_interval",
+        "sensor_timeout",
+        "sync_window",
+    )
 
     def __init__(self, timing: TimingSettings, streams: StreamSettings) -> None:
         self.sensor_timeout = round(timing.sensor_timeout * 1e9)
         self.sync_window = round(timing.sync_window * 1e9)
         self.max_step_dt = round(timing.max_step_dt * 1e9)
         self.ahead = round(max(streams.future_tolerance, timing.sync_window) * 1e9)
-        self.hold = round(streams.input_hold_time * 1e9)
         self.min_interval = {
             name: round(streams.min_interval_fraction * period * 1e9)
             for name, period in streams.nominal_periods
+        }
+        periods = dict(streams.nominal_periods)
+        self.fresh = {
+            name: min(self.sensor_timeout, round(STALE_PERIODS * periods.get(name, math.inf) * 1e9))
+            if name in periods
+            else self.sensor_timeout
+            for name in ALL_INPUTS
         }
 
 
@@ -249,8 +266,9 @@ class StepAssembler:
         self._sync_window_ns = self._ns.sync_window
         expected = self._expected_set
         # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
+        timeouts = self._ns.fresh
         self._step_inputs = tuple(
-            (name, self._buffers[name], name in expected) for name in _STEP_ORDER
+            (name, self._buffers[name], name in expected, timeouts[name]) for name in _STEP_ORDER
         )
 
     @property
@@ -460,16 +478,15 @@ class StepAssembler:
         self._last_step_stamp = stamp
 
         stale: list[str] = []
-        oldest = stamp - self._ns.sensor_timeout
         picked: list[Sample | None] = []
         append = picked.append
         # Per input: prune to the newest sample at or before the step; fresh if not stale.
-        for name, buffer, expected in self._step_inputs:
+        for name, buffer, expected, timeout in self._step_inputs:
             while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
                 buffer.popleft()
             if buffer:
                 sample = buffer[0]
-                if oldest <= sample.stamp_ns <= stamp and type(sample) is not _Refused:
+                if stamp - timeout <= sample.stamp_ns <= stamp and type(sample) is not _Refused:
                     append(sample)
                     continue
             if expected:
@@ -542,10 +559,10 @@ class StepAssembler:
         self, stamp: int, picked: list[Sample | None], stale: list[str]
     ) -> tuple[str, ...]:
         """Put the last good value of stale inputs into ``picked`` where the policy allows."""
-        hold = self._ns.hold
+        hold = self._ns.max_step_dt
         hold_inputs = self._streams.hold_inputs
         done: list[str] = []
-        for k, (name, buffer, _) in enumerate(self._step_inputs):
+        for k, (name, buffer, _, _) in enumerate(self._step_inputs):
             if picked[k] is not None or name not in stale:
                 continue
             last: Sample | None = buffer[0] if buffer else None
