@@ -143,3 +143,62 @@ def test_sqlite3_bag_replays_like_mcap(tmp_path, storage):
     ra, rb = (json.loads(p.read_text())["bags"][0] for p in (a, b))
     assert ra["sideslip_rms_deg"] == rb["sideslip_rms_deg"]
     shutil.rmtree(target)
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--set", "process_noise=[1,2"],
+        ["--set", "no_equals_sign"],
+        ["--set", "process_noise=[" + ", ".join(["1e300"] * 11) + "]"],
+        ["--set", "measurement_noise=[1e-300, 1e-300, 1e-300, 1e-300, 1e-300, 1e-300]"],
+        ["--params", str(ROOT / "README.md")],
+        ["--params", str(ROOT / "bags" / "dlc_80kmh.mcap")],
+        ["--params", str(ROOT / "no_such.yaml")],
+    ],
+)
+def test_bad_parameters_give_one_line_and_status_2(extra, capsys):
+    args = [str(BAG), "--quiet", *extra]
+    if "--params" not in extra:
+        args += ["--params", str(PARAMS)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("vse-replay: error: ") and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_existing_output_file_with_several_bags_is_refused(tmp_path, capsys):
+    existing = tmp_path / "out.mcap"
+    existing.write_bytes(b"x")
+    bags = [str(BAG), str(ROOT / "bags/sine_80kmh.mcap")]
+    assert main([*bags, "--params", str(PARAMS), "--output", str(existing), "--quiet"]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_an_empty_bag_among_good_ones_reports_the_good_ones(tmp_path, capsys):
+    empty = tmp_path / "empty.mcap"
+    with BagWriter(empty):
+        pass
+    report = tmp_path / "r.json"
+    bags = [str(BAG), str(empty), str(ROOT / "bags/sine_80kmh.mcap")]
+    args = [*bags, "--params", str(PARAMS), "--set", "vehicle.mass=1093", "--report", str(report)]
+    assert main([*args, "--quiet", "--jobs", "2"]) == 2
+    assert "empty.mcap" in capsys.readouterr().err
+    document = json.loads(report.read_text())
+    assert [Path(e["bag"]).name for e in document["bags"]] == ["dlc_80kmh.mcap", "sine_80kmh.mcap"]
+    assert [Path(e["bag"]).name for e in document["failed"]] == ["empty.mcap"]
+    run = document["run"]
+    assert run["params"] == str(PARAMS) and run["set"] == ["vehicle.mass=1093"]
+    assert run["model"] == "four_wheel" and run["backend"] == "numba"
+    assert run["package_version"] not in ("", None)
+    assert all(not e["diverged"] and e["invalid_steps"] == 0 for e in document["bags"])
+
+
+def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
+    """Fy noise variance 1 N^2 (the sensors' is 6346): the NIS is thousands of times too high."""
+    report = tmp_path / "r.json"
+    args = [str(BAG), "--params", str(PARAMS), "--report", str(report), "--quiet"]
+    assert main([*args, "--set", "measurement_noise=[1e-3, 1e-3, 1, 1, 1, 1]"]) == 1
+    assert "dlc_80kmh.mcap: diverged: NIS inconsistent" in capsys.readouterr().err
+    entry = json.loads(report.read_text())["bags"][0]
+    assert entry["diverged"] and entry["nis_mean_per_dof"] > 100

@@ -5,9 +5,13 @@
         [--report REPORT.json] [--plot REPORT.png] [--jobs N]
 
 With several bags, ``--output`` and ``--plot`` name directories that get one file
-per bag (``<bag stem>.mcap`` / ``.png``); REPORT.json always holds one entry per bag.
-Exit status: 0 on success, 2 on a usage, parameter or bag error (the message names
-the file and the topic).
+per bag (``<bag stem>.mcap`` / ``.png``); REPORT.json always holds one entry per bag
+that could be replayed, the bags that could not (``failed``), and what reproduces the
+run (``run``: params file, each --set, model, backend, package version).
+Exit status: 0 on success; 1 when a run diverged (the filter re-initialised itself
+after a numerical failure or an absurd estimate, or its NIS was inconsistent over
+the whole bag; the bag is named); 2 on a usage, parameter or bag error (the message
+names the file and the topic; the other bags are still replayed and reported).
 """
 
 from __future__ import annotations
@@ -18,9 +22,11 @@ import math
 import os
 import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -29,6 +35,9 @@ from vehicle_state_estimator.parameters import (
     parse_override,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
+from vehicle_state_estimator.robustness import check_configuration
+
+EXIT_DIVERGED, EXIT_ERROR = 1, 2
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -50,12 +59,26 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _read_params(path: Path) -> dict[str, Any]:
+    """``load_yaml`` with every failure (not YAML, not a parameter file) as a ValueError."""
+    try:
+        return load_yaml(path)
+    except (yaml.YAMLError, AttributeError, TypeError, UnicodeDecodeError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ValueError(f"--params {path}: not a ROS 2 parameter YAML file ({first})") from None
+
+
 def configuration_from_args(args: argparse.Namespace) -> Configuration:
-    """YAML, then --model/--backend, then --set overrides -> validated configuration."""
-    values: dict[str, Any] = load_yaml(args.params) if args.params else {}
+    """YAML, then --model/--backend, then --set overrides -> validated configuration.
+
+    Raises:
+        ValueError: a file, an override or the set as a whole is invalid (named).
+        OSError: the params file cannot be read.
+    """
+    values: dict[str, Any] = _read_params(args.params) if args.params else {}
     if args.model:
         values["model"] = args.model
-        if not args.params or load_yaml(args.params).get("model") != args.model:
+        if not args.params or _read_params(args.params).get("model") != args.model:
             # Q, R, x0, P0 of a YAML belong to its model; another model takes its defaults.
             for name in (
                 "process_noise",
@@ -67,9 +90,15 @@ def configuration_from_args(args: argparse.Namespace) -> Configuration:
     if args.backend:
         values["ukf_backend"] = args.backend
     for text in args.set:
-        name, value = parse_override(text)
+        try:
+            name, value = parse_override(text)
+        except yaml.YAMLError as error:
+            first = str(error).strip().splitlines()[0]
+            raise ValueError(f"--set {text!r}: the value is not valid YAML ({first})") from None
         values[name] = value
-    return build_configuration(values)
+    config = build_configuration(values)
+    check_configuration(config)
+    return config
 
 
 def _target(base: Path | None, bag: Path, several: bool, suffix: str) -> Path | None:
@@ -117,6 +146,29 @@ def _run_one(
     return report
 
 
+def _package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("vehicle_state_estimator")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def run_description(args: argparse.Namespace, config: Configuration) -> dict[str, Any]:
+    """What reproduces the run: inputs, overrides, model, backend, package version."""
+    return {
+        "params": None if args.params is None else str(args.params),
+        "set": list(args.set),
+        "model_override": args.model,
+        "backend_override": args.backend,
+        "model": config.filter.model,
+        "measure_velocity": config.filter.measure_velocity,
+        "backend": config.filter.backend,
+        "package_version": _package_version(),
+    }
+
+
 def _fmt(value: Any, digits: int = 3) -> str:
     if isinstance(value, float):
         return "nan" if math.isnan(value) else f"{value:.{digits}f}"
@@ -144,18 +196,56 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _error(text: str) -> None:
+    print(f"vse-replay: error: {text}", file=sys.stderr)
+
+
+def _prepare_outputs(args: argparse.Namespace, several: bool) -> str:
+    """Create the output directories of several bags; "" or the problem."""
+    for option, directory in (("--output", args.output), ("--plot", args.plot)):
+        if directory is None:
+            continue
+        try:
+            if several:
+                if directory.exists() and not directory.is_dir():
+                    return (
+                        f"{option} {directory} exists and is not a directory (with several "
+                        "bags it names a directory that gets one file per bag)"
+                    )
+                directory.mkdir(parents=True, exist_ok=True)
+            elif directory.is_dir():
+                return f"{option} {directory} is a directory (with one bag it names a file)"
+        except OSError as error:
+            return f"{option} {directory}: {error.strerror or error}"
+    return ""
+
+
+def _outcome(future: Future[dict[str, Any]] | None, task: tuple[Any, ...]) -> dict[str, Any]:
+    """The report of one bag, or {"bag", "error"} when it could not be replayed."""
+    bag = task[0]
+    try:
+        return future.result() if future is not None else _run_one(*task)
+    except BagError as error:
+        return {"bag": str(bag), "error": str(error)}
+    except (OSError, ValueError) as error:
+        return {"bag": str(bag), "error": f"{bag}: {error}"}
+    except Exception as error:  # noqa: BLE001 - a user gets a line, not a traceback
+        return {"bag": str(bag), "error": f"{bag}: unexpected {type(error).__name__}: {error}"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``vse-replay``."""
     args = _parser().parse_args(argv)
     try:
         config = configuration_from_args(args)
     except (OSError, ValueError) as error:
-        print(f"vse-replay: error: {error}", file=sys.stderr)
-        return 2
+        _error(str(error))
+        return EXIT_ERROR
     several = len(args.bags) > 1
-    for directory in (args.output, args.plot):
-        if several and directory is not None:
-            directory.mkdir(parents=True, exist_ok=True)
+    problem = _prepare_outputs(args, several)
+    if problem:
+        _error(problem)
+        return EXIT_ERROR
     jobs = args.jobs or min(len(args.bags), os.cpu_count() or 1)
     tasks = [
         (
@@ -167,22 +257,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         for bag in args.bags
     ]
-    reports: list[dict[str, Any]] = []
-    try:
-        if jobs > 1 and several:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                reports = list(pool.map(_run_one, *zip(*tasks, strict=True)))
-        else:
-            reports = [_run_one(*task) for task in tasks]
-    except BagError as error:
-        print(f"vse-replay: error: {error}", file=sys.stderr)
-        return 2
+    if jobs > 1 and several:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_run_one, *task) for task in tasks]
+            outcomes = [_outcome(f, t) for f, t in zip(futures, tasks, strict=True)]
+    else:
+        outcomes = [_outcome(None, task) for task in tasks]
+    reports = [o for o in outcomes if "error" not in o]
+    failed = [o for o in outcomes if "error" in o]
+    for entry in failed:
+        _error(entry["error"])
+    for entry in reports:
+        if entry.get("diverged"):
+            print(
+                f"vse-replay: {entry['bag']}: diverged: {'; '.join(entry['divergence'])}",
+                file=sys.stderr,
+            )
     if args.report is not None:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(json.dumps({"bags": reports}, indent=2, allow_nan=True) + "\n")
-    if not args.quiet:
+        document = {"run": run_description(args, config), "bags": reports, "failed": failed}
+        try:
+            args.report.parent.mkdir(parents=True, exist_ok=True)
+            args.report.write_text(json.dumps(document, indent=2, allow_nan=True) + "\n")
+        except OSError as error:
+            _error(f"--report {args.report}: {error.strerror or error}")
+            return EXIT_ERROR
+    if not args.quiet and reports:
         print(results_table(reports))
-    return 0
+    if failed:
+        return EXIT_ERROR
+    return EXIT_DIVERGED if any(entry.get("diverged") for entry in reports) else 0
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.diagnostics import nis_judgement
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import message_count, read_contents
@@ -58,14 +59,30 @@ class ReplayResult:
     lateral_acceleration: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     def report(self) -> dict[str, Any]:
-        """The REPORT.json entry of this bag."""
+        """The REPORT.json entry of this bag (``diverged``: see ``divergence``)."""
         stats = self.statistics
+        divergence = divergence_reasons(stats)
+        consistent, nis_mean, nis_high = nis_judgement(
+            stats.nis_sum, stats.nis_dof_sum, stats.nis_steps, stats.nis_high
+        )
         return {
             "bag": str(self.bag),
+            "diverged": bool(divergence),
+            "divergence": divergence,
             "steps": stats.steps,
+            "valid_steps": stats.valid_steps,
+            "degraded_steps": stats.degraded_steps,
+            "invalid_steps": stats.invalid_steps,
+            "invalid": dict(stats.invalid),
+            "degraded": dict(stats.degraded),
             "held_steps": int(sum(stats.held.values())),
             "resets": stats.resets,
+            "divergences": stats.divergences,
+            "time_jumps": stats.time_jumps,
+            "nis_mean_per_dof": nis_mean,
+            "nis_high_fraction": nis_high,
             "rejected_messages": stats.total_rejected(),
+            "rejected": {name: dict(s.rejected) for name, s in stats.inputs.items() if s.rejected},
             "duration_s": self.duration_s,
             "wall_s": self.wall_s,
             "setup_s": self.setup_s,
@@ -77,6 +94,27 @@ class ReplayResult:
             ),
             **accuracy(self.estimates, self.truth),
         }
+
+
+def divergence_reasons(stats: PipelineStatistics) -> list[str]:
+    """Why a run counts as diverged ([] when it did not).
+
+    Diverged: the filter re-initialised itself (a numerical failure, or an absurd
+    estimate withheld), or its NIS over the whole run fails the diagnostics' test
+    (``diagnostics.nis_judgement``).
+    """
+    reasons = []
+    if stats.divergences:
+        reasons.append(f"the filter re-initialised itself {stats.divergences}x (diverged)")
+    consistent, mean, high = nis_judgement(
+        stats.nis_sum, stats.nis_dof_sum, stats.nis_steps, stats.nis_high
+    )
+    if not consistent:
+        reasons.append(
+            f"NIS inconsistent: mean per dof {mean:.2f}, {100 * high:.1f} % of updates above "
+            "their 99 % quantile"
+        )
+    return reasons
 
 
 def replay_bag(
