@@ -347,7 +347,10 @@ def steering_from_ackermann_joint(
     track_front: float,
     limits: InputLimits,
 ) -> SteeringSample:
-    """sensor_msgs/JointState with one mean front road-wheel angle -> four angles (Ackermann)."""
+    """sensor_msgs/JointState with one mean front road-wheel angle -> four angles (Ackermann).
+
+    Refused when the inner road wheel's angle would exceed ``max_steer_angle``.
+    """
     stamp = 0
     try:
         stamp = _stamp(msg)
@@ -357,12 +360,20 @@ def steering_from_ackermann_joint(
             raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
         value = msg.position[names.index(joint)]
         steer = _check(f"position of '{joint}'", value, limits.max_steer_angle)
+        angles = ackermann_angles(steer, wheelbase, track_front)
+        inner = max(abs(angles[0]), abs(angles[1]))
+        if not inner <= limits.max_steer_angle:
+            raise RejectedMessage(
+                "out_of_range",
+                f"mean angle {steer:.4g} rad gives an inner road-wheel angle of {inner:.4g} rad, "
+                f"beyond {limits.max_steer_angle:.4g}",
+            )
     except RejectedMessage as error:
         error.stamp_ns = stamp
         raise
     except _MALFORMED as error:
         raise _malformed(error) from None
-    return SteeringSample(stamp, ackermann_angles(steer, wheelbase, track_front))
+    return SteeringSample(stamp, angles)
 
 
 def velocity_reader(limits: InputLimits) -> Callable[[Any], VelocitySample]:

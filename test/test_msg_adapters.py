@@ -68,3 +68,45 @@ def test_ackermann_geometry_matches_the_cotangent_relation():
     assert (rl, rr) == (0.0, 0.0)
     mirrored = inputs.ackermann_angles(-0.05, wheelbase, track)
     assert np.allclose(mirrored, (-right, -left, 0.0, 0.0))
+
+
+@pytest.mark.parametrize(
+    ("angles", "names", "reason"),
+    [
+        ([0.1, 0.1], _joints(), "joint_length_mismatch"),  # 4 names, 2 positions
+        ([0.1, 0.1, 0.0, 0.0], _joints()[:2], "joint_length_mismatch"),  # 2 names, 4 positions
+        ([0.1, 0.1, 0.0, 0.0], ["front_left_steer"] * 2 + list(_joints()[2:]), "duplicate_joint"),
+    ],
+)
+def test_joint_state_layout_is_checked(angles, names, reason):
+    with pytest.raises(RejectedMessage) as error:
+        inputs.steering_from_joint_state(joint_state(10.0, angles, names), _joints(), LIMITS)
+    assert error.value.reason == reason
+    assert error.value.stamp_ns == 10_000_000_000  # known, for the receiver's staleness
+
+
+def test_joint_order_change_within_a_stream_is_refused():
+    read = inputs.joint_steering_reader(_joints(), LIMITS)
+    assert read(joint_state(10.0, [0.1, 0.09, 0.0, 0.0])).angles[:2] == (0.1, 0.09)
+    swapped = [_joints()[1], _joints()[0], *_joints()[2:]]
+    with pytest.raises(RejectedMessage) as error:
+        read(joint_state(10.001, [0.1, 0.09, 0.0, 0.0], swapped))
+    assert error.value.reason == "joint_order_changed"
+    assert "front_right_steer" in error.value.detail
+    # a fresh reader (another stream) takes that order as its own
+    other = inputs.joint_steering_reader(_joints(), LIMITS)
+    assert other(joint_state(10.0, [0.1, 0.09, 0.0, 0.0], swapped)).angles[:2] == (0.09, 0.1)
+
+
+@pytest.mark.parametrize("message", [object(), "text", None, imu(10.0, 0.1)])
+def test_a_message_of_the_wrong_shape_is_refused_as_malformed(message):
+    for read in (inputs.speed_reader(LIMITS), inputs.wheel_force_reader(0, LIMITS)):
+        with pytest.raises(RejectedMessage) as error:
+            read(message)
+        assert error.value.reason == "malformed"
+
+
+def test_ackermann_inner_wheel_beyond_the_limit_is_refused():
+    message = joint_state(10.0, [0.75], ["front_steer"])
+    with pytest.raises(RejectedMessage, match="inner road-wheel angle"):
+        inputs.steering_from_ackermann_joint(message, "front_steer", 2.7, 1.5, LIMITS)
