@@ -207,11 +207,46 @@ def bench_node(steps: int) -> dict[str, dict]:
     return {name: {key: r[key] for key in keys} for name, r in results.items()}
 
 
+SOAK_SECONDS = 600.0
+"""Default duration of the soak section, s."""
+_SOAK = {"seconds": SOAK_SECONDS}  # --soak-seconds
+
+
+def bench_soak(steps: int) -> dict[str, dict]:
+    """Soak: the live node for --soak-seconds (10 min) at 1 kHz on its seven inputs.
+
+    Reports the node's RSS growth over the window after the 5 s warm-up (pass: < 5 MB),
+    messages dropped in transport (sent - received; pass: 0), those the middleware
+    reported lost and those missing by the stamps, and the input-to-output latency.
+    ``steps`` is not used.
+    """
+    from vehicle_state_estimator.benchmark_node import run as run_node
+
+    result = run_node("events", 1000.0, _SOAK["seconds"], warmup_s=5.0)
+    keys = (
+        "duration_s",
+        "topics",
+        "sent",
+        "received",
+        "dropped",
+        "lost_reported",
+        "missed_by_stamps",
+        "rejected",
+        "node_rss_growth_mb",
+        "latency_ms",
+        "node_cpu_share",
+    )
+    summary = {key: result[key] for key in keys}
+    summary["pass"] = bool(result["node_rss_growth_mb"] < 5.0 and result["dropped"] == 0)
+    return {"events": summary}
+
+
 SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
     ("ukf_step", bench_backends),
     ("estimator_step", bench_estimator),
     ("replay", bench_replay),
     ("node", bench_node),
+    ("soak", bench_soak),
 ]
 """Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
 
@@ -257,10 +292,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     names = [name for name, _ in SECTIONS]
     ap.add_argument(
         "--sections",
-        default=",".join(names),
-        help=f"comma-separated subset of {','.join(names)} (default: all)",
+        default=",".join(n for n in names if n != "soak"),
+        help=f"comma-separated subset of {','.join(names)} (default: all but soak)",
+    )
+    ap.add_argument(
+        "--soak-seconds",
+        type=float,
+        default=SOAK_SECONDS,
+        help=f"duration of the soak section, s (default {SOAK_SECONDS:g})",
     )
     args = ap.parse_args(argv)
+    _SOAK["seconds"] = args.soak_seconds
     wanted = args.sections.split(",")
     unknown = sorted(set(wanted) - set(names))
     if unknown:

@@ -42,6 +42,15 @@ def _cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def _rss_mb() -> float:
+    """Resident set size of this process now, MB (Linux /proc; NaN elsewhere)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as stream:
+            return int(stream.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError, IndexError):
+        return math.nan
+
+
 def _node_process(
     domain_id: int,
     executor_name: str,
@@ -72,9 +81,9 @@ def _node_process(
 
     def watch() -> None:  # a thread: the window is exact even while the executor is busy
         measure.wait()
-        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic())
+        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic(), rss0=_rss_mb())
         finished.wait()
-        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic())
+        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic(), rss1=_rss_mb())
         stop.wait()
         stopped.set_result(True)
 
@@ -95,6 +104,9 @@ def _node_process(
                 "published": node.outputs.statistics.published,
                 "step_time_us_p50": 1e6 * float(np.median(stats.step_time_s)),
                 "cpu_share": (cpu1 - window["cpu0"]) / max(wall1 - window["wall0"], 1e-9),
+                "rss_growth_mb": window["rss1"] - window["rss0"],
+                "lost": sum(s.lost for s in stats.inputs.values()),
+                "missed": sum(s.missed for s in stats.inputs.values()),
             }
         )
     finally:
@@ -315,6 +327,9 @@ def _summary(
         "node_cpu_share": round(node["cpu_share"], 3),
         "filter_step_time_us_p50": round(node["step_time_us_p50"], 1),
         "publisher_lag_s": round(sent["publisher_lag_s"], 4),
+        "node_rss_growth_mb": round(node["rss_growth_mb"], 2),
+        "lost_reported": node["lost"],
+        "missed_by_stamps": node["missed"],
         "first_missing_steps": sorted(set(range(n)) - set(k.tolist()))[:5],
     }
 
