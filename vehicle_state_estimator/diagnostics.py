@@ -8,8 +8,8 @@ against ``expected_rate * (1 +- rate_tolerance)``).
 
 Levels: OK; WARN = degraded (a stale, refused, late, dropped or mislabelled input;
 degraded or invalid steps, resets or an inconsistent NIS within the window); ERROR =
-no valid estimate now (the latest step invalid, or no step for longer than
-``sensor_timeout``; an input silent for the whole window); STALE = nothing yet.
+no valid estimate now (the latest step invalid, or no step since the previous
+diagnostics); STALE = nothing yet.
 Everything counted is judged over the window, so a status returns to OK once the
 fault is over.
 
@@ -163,8 +163,9 @@ class DiagnosticsWindow:
         statuses = [
             (lvl, f"{node_name}: {task}", msg, hardware_id, v) for lvl, task, msg, v in statuses
         ]
+        previous = ticks[-2] if len(ticks) > 1 else current
         level, message, values = self._filter_status(
-            statistics, current, oldest, span, now, sensor_timeout
+            statistics, current, oldest, previous, span, sensor_timeout
         )
         statuses.append((level, f"{node_name}: filter", message, hardware_id, values))
         return statuses
@@ -237,8 +238,8 @@ class DiagnosticsWindow:
         statistics: PipelineStatistics,
         current: _Tick,
         oldest: _Tick,
+        previous: _Tick,
         span: float,
-        now: float,
         sensor_timeout: float,
     ) -> tuple[int, str, dict[str, str]]:
         status = statistics.status
@@ -256,8 +257,9 @@ class DiagnosticsWindow:
             level, message = STALE, "no filter step yet"
         elif status.level == INVALID:
             level, message = ERROR, "no valid estimate: " + "; ".join(status.reasons)
-        elif span > 0 and current.steps == oldest.steps:
-            level, message = ERROR, f"no valid estimate: no filter step {window}"
+        elif current.now > previous.now and current.steps == previous.steps:
+            silent = current.now - previous.now
+            level, message = ERROR, f"no valid estimate: no filter step in {silent:.1f} s"
         elif divergences:
             level, message = WARN, f"filter diverged and was re-initialised {divergences}x {window}"
         elif status.reasons:

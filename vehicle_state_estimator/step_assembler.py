@@ -387,8 +387,8 @@ class StepAssembler:
     def _check_ahead(self, name: str, stamp: int, now_ns: int) -> None:
         """``stamp`` is ahead of every accepted stamp by more than the tolerance."""
         ns = self._ns
-        if now_ns > 0 and stamp <= now_ns + ns.ahead:
-            return  # not ahead of the clock: the other inputs are late or silent
+        if now_ns > 0 and abs(stamp - now_ns) <= ns.ahead:
+            return  # on time by the clock (which stamps follow): the others are late or silent
         get = self._last_stamp.get
         reference = max(get(other, -1) for other in ALL_INPUTS if other != name)
         if reference < 0:
