@@ -138,6 +138,16 @@ class VehicleStateEstimatorNode(Node):
         """The configuration in force."""
         return self._config
 
+    def log_summary(self) -> None:
+        """One line of what the node did (logged at shutdown)."""
+        stats = self._pipeline.statistics
+        received = sum(s.received for s in stats.inputs.values())
+        self.get_logger().info(
+            f"stopped: {received} message(s) received, {stats.total_rejected()} refused, "
+            f"{stats.steps} filter step(s), {self._outputs.statistics.published} estimate(s) "
+            f"published ({stats.invalid_steps} withheld as invalid)"
+        )
+
     # ------------------------------------------------------------------ data path
     def _on_input(self, name: str, msg: Any) -> None:
         now_ns = self.get_clock().now().nanoseconds
@@ -327,6 +337,15 @@ def main(args: Sequence[str] | None = None) -> int:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters: {error}")
         rclpy.try_shutdown()
         return 1
+    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError) as error:
+        # SIGINT while the node was being built (the first start compiles the kernels
+        # for 20-40 s): Python raised KeyboardInterrupt, or rclpy's handler shut the
+        # context down so that the next rcl call of the constructor failed. A stop.
+        if not isinstance(error, KeyboardInterrupt) and rclpy.ok():
+            raise
+        rclpy.logging.get_logger(NODE_NAME).info("interrupted while starting")
+        rclpy.try_shutdown()
+        return 0
     executor = EXECUTORS[options.executor]()
     try:
         executor.add_node(node)
@@ -334,6 +353,7 @@ def main(args: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        node.log_summary()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
