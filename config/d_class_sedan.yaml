@@ -259,10 +259,10 @@ vehicle_state_estimator:
       # Can be changed live.
       steering: 1000.0
 
-      # Expected message rate of the wheel forces input(s): diagnostics frequency window, gap
-      # count and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0.
-      # Can be changed live.
-      wheel_forces: 1000.0
+      # Expected message rate of the wheels input(s): diagnostics frequency window, gap count
+      # and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can
+      # be changed live.
+      wheels: 1000.0
 
       # Expected message rate of the velocity sensor input(s): diagnostics frequency window,
       # gap count and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default:
@@ -295,25 +295,23 @@ vehicle_state_estimator:
       # and counted; '' = not checked). Default: "base_link". Can be changed live.
       velocity_sensor: "base_link"
 
-      wheel_forces:
+      wheels:
 
-        # Expected header.frame_id of the wheel forces front left messages (a mismatch is
-        # warned once and counted; '' = not checked). Default: "front_left_wheel". Can be
-        # changed live.
+        # Expected header.frame_id of the wheels front left messages (a mismatch is warned once
+        # and counted; '' = not checked). Default: "front_left_wheel". Can be changed live.
         front_left: "front_left_wheel"
 
-        # Expected header.frame_id of the wheel forces front right messages (a mismatch is
-        # warned once and counted; '' = not checked). Default: "front_right_wheel". Can be
-        # changed live.
+        # Expected header.frame_id of the wheels front right messages (a mismatch is warned
+        # once and counted; '' = not checked). Default: "front_right_wheel". Can be changed
+        # live.
         front_right: "front_right_wheel"
 
-        # Expected header.frame_id of the wheel forces rear left messages (a mismatch is warned
-        # once and counted; '' = not checked). Default: "rear_left_wheel". Can be changed live.
+        # Expected header.frame_id of the wheels rear left messages (a mismatch is warned once
+        # and counted; '' = not checked). Default: "rear_left_wheel". Can be changed live.
         rear_left: "rear_left_wheel"
 
-        # Expected header.frame_id of the wheel forces rear right messages (a mismatch is
-        # warned once and counted; '' = not checked). Default: "rear_right_wheel". Can be
-        # changed live.
+        # Expected header.frame_id of the wheels rear right messages (a mismatch is warned once
+        # and counted; '' = not checked). Default: "rear_right_wheel". Can be changed live.
         rear_right: "rear_right_wheel"
 
     # An estimate with a larger |sideslip| is absurd for a road car: not published, the

@@ -31,7 +31,7 @@ from vehicle_state_estimator.diagnostics import ERROR, WARN  # noqa: E402
 @pytest.fixture
 def harness(make_harness) -> Harness:  # noqa: F811
     # the test driver's frame_ids (imu, front_left ...) are those of its messages
-    frames = {"frame_ids.imu": "imu", **{f"frame_ids.wheel_forces.{w}": w for w in WHEELS_}}
+    frames = {"frame_ids.imu": "imu", **{f"frame_ids.wheels.{w}": w for w in WHEELS_}}
     return make_harness(**frames)
 
 

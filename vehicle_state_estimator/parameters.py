@@ -495,7 +495,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
             minimum=0.1,
             maximum=1e5,
         )
-        for name in ("imu", "twist", "steering", "wheel_forces", "velocity_sensor")
+        for name in ("imu", "twist", "steering", "wheels", "velocity_sensor")
     ),
     ParameterSpec(
         "rate_tolerance",
@@ -526,7 +526,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
             ("twist", "base_link"),
             ("steering", ""),
             ("velocity_sensor", "base_link"),
-            *((f"wheel_forces.{w}", f"{w}_wheel") for w in WHEELS),
+            *((f"wheels.{w}", f"{w}_wheel") for w in WHEELS),
         )
     ),
     ParameterSpec(

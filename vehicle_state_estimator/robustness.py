@@ -50,7 +50,7 @@ RATE_PARAMETER: dict[str, str] = {
     TWIST: "expected_rate.twist",
     STEERING: "expected_rate.steering",
     VELOCITY_SENSOR: "expected_rate.velocity_sensor",
-    **{name: "expected_rate.wheel_forces" for name in WHEEL_INPUTS},
+    **{name: "expected_rate.wheels" for name in WHEEL_INPUTS},
 }
 """Input -> parameter of its expected rate, Hz."""
 
@@ -59,7 +59,7 @@ FRAME_PARAMETER: dict[str, str] = {
     TWIST: "frame_ids.twist",
     STEERING: "frame_ids.steering",
     VELOCITY_SENSOR: "frame_ids.velocity_sensor",
-    **{name: f"frame_ids.wheel_forces.{name[len('wheel_') :]}" for name in WHEEL_INPUTS},
+    **{name: f"frame_ids.wheels.{name[len('wheel_') :]}" for name in WHEEL_INPUTS},
 }
 """Input -> parameter of its expected header.frame_id ("" = not checked)."""
 
