@@ -196,12 +196,12 @@ class Fault:
 
 FAULTS: tuple[Fault, ...] = (
     Fault("wheel_fy_nan", edit(FL, fy=math.nan), duration=1.0),
-    Fault("wheel_silent", drop(FR), duration=1.0, detect_steps=3),
-    Fault("two_wheels_silent", drop(RL, RR), duration=0.5, detect_steps=3),
+    Fault("wheel_silent", drop(FR), duration=1.0, detect_steps=6),
+    Fault("two_wheels_silent", drop(RL, RR), duration=0.5, detect_steps=6),
     Fault("speed_zero_then_reverse", speed_zero_then_reverse, duration=1.0),
-    Fault("twist_silent", drop(TWIST), duration=0.5, detect_steps=3),
-    Fault("steering_silent_short", drop(STEERING), duration=0.1, detect_steps=3),
-    Fault("steering_silent_long", drop(STEERING), duration=0.5, detect_steps=3),
+    Fault("twist_silent", drop(TWIST), duration=0.5, detect_steps=6),
+    Fault("steering_silent_short", drop(STEERING), duration=0.1, detect_steps=6),
+    Fault("steering_silent_long", drop(STEERING), duration=0.5, detect_steps=6),
     Fault("imu_silent", drop(IMU), duration=0.3, detect="gap"),
     Fault("imu_stamp_ahead_0.4s", one_stamp_off(IMU, 0.4), detect="refused"),
     Fault("imu_stamp_ahead_1h", one_stamp_off(IMU, 3600.0), detect="refused"),
@@ -211,10 +211,10 @@ FAULTS: tuple[Fault, ...] = (
     Fault("duplicated_messages", duplicate_all, duration=0.2, detect="refused"),
     Fault("wheel_fy_beyond_limit", edit(FL, fy=4.0e4)),
     Fault("yaw_rate_inf", edit(IMU, yaw_rate=math.inf), detect="refused"),
-    Fault("joints_4_names_2_positions", steering_layout("names4_positions2"), detect_steps=3),
-    Fault("joints_2_names_4_positions", steering_layout("names2_positions4"), detect_steps=3),
-    Fault("joints_swapped", steering_layout("swapped"), duration=0.2, detect_steps=3),
-    Fault("joints_duplicate", steering_layout("duplicate"), detect_steps=3),
+    Fault("joints_4_names_2_positions", steering_layout("names4_positions2"), detect_steps=6),
+    Fault("joints_2_names_4_positions", steering_layout("names2_positions4"), detect_steps=6),
+    Fault("joints_swapped", steering_layout("swapped"), duration=0.2, detect_steps=6),
+    Fault("joints_duplicate", steering_layout("duplicate"), detect_steps=6),
     Fault("malformed_messages", malformed, duration=0.2, detect="refused"),
 )
 

@@ -18,8 +18,7 @@ ROS-free and filter-free: it reads a validated ``Configuration`` and an ``Estima
   - measurement noise       (1e-6 s_i)^2 <= R_ii <= s_i^2 (no sensor resolves a
     millionth of its range, none is noisier than its range);
   - sigma-point spread      n + kappa > 0 (the sigma points are x +- alpha
-    sqrt(n + kappa) sqrt(P) columns);
-  - timing                  sync_window, sensor_timeout <= max_step_dt.
+    sqrt(n + kappa) sqrt(P) columns).
 * ``implausible``: why an estimate must not be published (non-finite, |Vx| beyond
   limits.max_speed, |beta| beyond max_sideslip, a negative variance), or "".
 """
@@ -198,10 +197,6 @@ def check_configuration(config: Configuration) -> None:
             f"ukf.kappa = {settings.ukf.kappa:g} gives n + kappa = {n + settings.ukf.kappa:g} "
             f"<= 0 for the {n} states of {settings.model}: no sigma-point spread"
         )
-    timing = config.timing
-    for name in ("sync_window", "sensor_timeout"):
-        if getattr(timing, name) > timing.max_step_dt:
-            raise ValueError(f"{name} must not exceed max_step_dt ({timing.max_step_dt:g} s)")
 
 
 def implausible(estimate: Estimate, max_speed: float, max_sideslip: float) -> str:

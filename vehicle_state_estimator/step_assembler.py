@@ -11,9 +11,10 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   does not hold the filter up). Messages of one stamp may therefore arrive in any
   order across topics without changing the result.
 * Each input contributes its newest sample stamped at or before t. A sample older
-  than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` nominal periods of its input,
-  when known) is *stale*: that input is NaN for the step (the estimator drops the
-  measurement rows, or holds if an input of the model is missing).
+  than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` nominal periods of its input
+  or ``sync_window``, whichever is longer, when its period is known) is *stale*: that
+  input is NaN for the step (the estimator drops the measurement rows, or holds if an
+  input of the model is missing).
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, stamps must increase. A sample stamped at or before the previous one
   of the same input is rejected (``stamp_not_increasing``); so is one closer to the
@@ -166,9 +167,10 @@ _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_IN
 """Inputs in the order a step reads them (and lists them as stale)."""
 
 STALE_PERIODS = 2.5
-"""A sample older than this many nominal periods of its input (or than sensor_timeout,
-whichever is shorter) is stale: a silent input shows within three steps of its first
-missing message, while a jitter of 1.5 periods is tolerated."""
+"""A sample older than this many nominal periods of its input (or than sync_window if
+longer; at most sensor_timeout) is stale: a silent input shows within a few steps of
+its first missing message, a jitter of 1.5 periods or a lag within the sync window
+is tolerated."""
 
 BUFFER_SAMPLES = 20_000
 """Samples kept per input while they wait for their steps: an input may run ahead of the
@@ -200,7 +202,10 @@ class _TimingNs:
         }
         periods = dict(streams.nominal_periods)
         self.fresh = {
-            name: min(self.sensor_timeout, round(STALE_PERIODS * periods.get(name, math.inf) * 1e9))
+            name: min(
+                self.sensor_timeout,
+                max(round(STALE_PERIODS * periods[name] * 1e9), self.sync_window),
+            )
             if name in periods
             else self.sensor_timeout
             for name in ALL_INPUTS
