@@ -60,12 +60,6 @@ class InputLimits:
     max_lateral_acceleration: float = 30.0
 
 
-def stamp_nanoseconds(header: Any) -> int:
-    """Header stamp (builtin_interfaces/Time) as integer nanoseconds (exact)."""
-    t = header.stamp
-    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
 def _check(name: str, value: float, limit: float) -> float:
     value = float(value)
     if not math.isfinite(value):
@@ -76,8 +70,12 @@ def _check(name: str, value: float, limit: float) -> float:
 
 
 def _stamp(msg: Any) -> int:
-    """``stamp_nanoseconds(msg.header)``, refused unless a positive time (every reader's)."""
-    stamp = stamp_nanoseconds(msg.header)
+    """Header stamp (builtin_interfaces/Time) in integer ns (exact), refused unless positive.
+
+    The one stamp parse of every reader.
+    """
+    t = msg.header.stamp
+    stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
     if stamp <= 0:
         raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
     return stamp

@@ -261,8 +261,12 @@ class EstimationPipeline:
         """What the per-message and per-step paths read of the configuration."""
         robust = self._robust
         self._readers = sample_readers(config)
-        self._periods_ns = {
-            name: round(1e9 / rate) for name, rate in robust.expected_rates.items() if rate > 0
+        periods = {name: round(1e9 / rate) for name, rate in robust.expected_rates.items()}
+        self._periods_ns = {name: periods.get(name, 0) for name in ALL_INPUTS}
+        # a stamp gap longer than 1.5 periods means messages missing
+        self._gaps_ns = {
+            name: period + (period >> 1) if period else 1 << 62
+            for name, period in self._periods_ns.items()
         }
         self._frames = {name: frame for name, frame in robust.frame_ids.items() if frame}
         self._hold_ns = round(robust.input_hold_time * 1e9)
@@ -347,6 +351,7 @@ class EstimationPipeline:
         add = assembler.add
         run = self._run
         periods = self._periods_ns
+        gaps = self._gaps_ns
         frames = self._frames
         malformed = (AttributeError, TypeError, IndexError)
         for name, message in items:
@@ -376,10 +381,9 @@ class EstimationPipeline:
             stats.last_stamp_ns = stamp = sample.stamp_ns
             if previous is None:
                 stats.first_stamp_ns = stamp
-            else:
-                period = periods.get(name, 0)
-                if period and stamp - previous > period + (period >> 1):
-                    stats.missed += (stamp - previous + (period >> 1)) // period - 1
+            elif stamp - previous > gaps[name]:
+                period = periods[name]
+                stats.missed += (stamp - previous + (period >> 1)) // period - 1
             if name in frames:
                 self._check_frame(name, message, stats)
             if assembler.events:
@@ -389,10 +393,13 @@ class EstimationPipeline:
         return estimates
 
     def _check_frame(self, name: str, message: Any, stats: InputStatistics) -> None:
-        # The replay's fast decoders skip frame_id (None here): nothing to check then.
+        # The replay's fast decoders skip frame_id: nothing to check for such a source.
         frame = getattr(message.header, "frame_id", None)
         expected = self._frames[name]
-        if frame is not None and frame != expected:
+        if frame is None:
+            del self._frames[name]  # this source never has one: stop looking
+            return
+        if frame != expected:
             stats.frame_mismatches += 1
             if stats.frame_mismatches == 1:
                 self._notice(
@@ -484,7 +491,7 @@ class EstimationPipeline:
             ):
                 level = self._judge(step, estimate, gated)
             else:
-                absurd = implausible(estimate, max_speed, max_sideslip)
+                absurd = implausible(estimate, max_speed, max_sideslip, False)
                 level = self._absurd(estimate, absurd) if absurd else VALID
                 if level is VALID:
                     stats.valid_steps += 1

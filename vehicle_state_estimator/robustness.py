@@ -199,35 +199,46 @@ def check_configuration(config: Configuration) -> None:
         )
 
 
-def implausible(estimate: Estimate, max_speed: float, max_sideslip: float) -> str:
+def implausible(
+    estimate: Estimate, max_speed: float, max_sideslip: float, variances: bool = True
+) -> str:
     """Why ``estimate`` must not be published, or "" when it is plausible.
 
-    Checks, in order: sideslip and its variance finite and the variance >= 0;
-    |beta| <= max_sideslip; Vx, Vy finite and within max_speed; every state finite;
-    every variance of the covariance's diagonal >= 0; stiffness variances >= 0.
+    Checks what is published: sideslip and its variance finite, the variance >= 0 and
+    |beta| <= max_sideslip; (Vx, Vy, r) finite with |Vx|, |Vy| <= max_speed; with
+    ``variances``, the variances of the velocity and of every stiffness >= 0 and
+    finite and the stiffnesses finite. (Comparisons are written so that NaN fails.)
+    The pipeline skips ``variances`` at a step whose covariance the filter neither
+    repaired nor reset: it keeps the covariance positive semi-definite otherwise.
     """
     beta = estimate.sideslip
     variance = estimate.sideslip_variance
-    if not (abs(beta) <= max_sideslip and variance >= 0.0 and variance < math.inf):
-        if not math.isfinite(beta) or not math.isfinite(variance):
+    if not (abs(beta) <= max_sideslip and 0.0 <= variance < _INF):
+        if not (math.isfinite(beta) and math.isfinite(variance)):
             return f"non-finite sideslip {beta!r} / variance {variance!r}"
         if variance < 0.0:
             return f"negative sideslip variance {variance:g}"
         return (
             f"|sideslip| {math.degrees(abs(beta)):.1f} deg beyond {math.degrees(max_sideslip):.1f}"
         )
-    velocity = estimate.velocity
-    vx, vy = float(velocity[0]), float(velocity[1])
-    if not (abs(vx) <= max_speed and abs(vy) <= max_speed):
-        return f"velocity ({vx:g}, {vy:g}) m/s non-finite or beyond {max_speed:g} m/s"
-    diagonal = estimate.covariance.diagonal()
-    low = float(diagonal.min())
-    if not (low >= 0.0 and math.isfinite(float(estimate.state.sum()) + float(diagonal.sum()))):
-        return "non-finite state or covariance, or a negative variance"
+    vx, vy, r = estimate.velocity.tolist()
+    if not (abs(vx) <= max_speed and abs(vy) <= max_speed and abs(r) < _INF):
+        return f"velocity ({vx:g}, {vy:g}, {r:g}) non-finite or beyond {max_speed:g} m/s"
+    if not variances:
+        return ""
+    a, b, c = estimate.velocity_covariance.diagonal().tolist()
+    if not (0.0 <= a < _INF and 0.0 <= b < _INF and 0.0 <= c < _INF):
+        return f"velocity variances ({a:g}, {b:g}, {c:g}) negative or non-finite"
+    for value in estimate.cornering_stiffness.values():
+        if not abs(value) < _INF:
+            return f"non-finite stiffness {value!r}"
     for value in estimate.cornering_stiffness_variance.values():
-        if not value >= 0.0:
+        if not 0.0 <= value < _INF:
             return f"stiffness variance {value!r}"
     return ""
+
+
+_INF = math.inf
 
 
 __all__ = [

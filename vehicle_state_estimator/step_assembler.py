@@ -196,10 +196,11 @@ class _TimingNs:
         self.sync_window = round(timing.sync_window * 1e9)
         self.max_step_dt = round(timing.max_step_dt * 1e9)
         self.ahead = round(max(streams.future_tolerance, timing.sync_window) * 1e9)
-        self.min_interval = {
+        intervals = {
             name: round(streams.min_interval_fraction * period * 1e9)
             for name, period in streams.nominal_periods
         }
+        self.min_interval = {name: intervals.get(name, 0) for name in ALL_INPUTS}
         periods = dict(streams.nominal_periods)
         self.fresh = {
             name: min(
@@ -269,6 +270,8 @@ class StepAssembler:
         """Cache what the per-sample path reads of the timing and the expected inputs."""
         self._n_expected = len(self._expected)
         self._sync_window_ns = self._ns.sync_window
+        self._ahead_ns = self._ns.ahead
+        self._min_interval = self._ns.min_interval
         expected = self._expected_set
         # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
         timeouts = self._ns.fresh
@@ -350,27 +353,15 @@ class StepAssembler:
         """
         stamp = sample.stamp_ns
         previous = self._last_stamp.get(name)
-        ns = self._ns
-        if previous is not None and stamp <= previous:
-            if stamp >= previous - ns.max_step_dt:
-                raise StampRejected(
-                    "stamp_not_increasing",
-                    f"{name} stamp {stamp} ns is not after the previous {previous} ns",
-                )
-            self._jump_candidate(name, stamp, previous, "back", True)
-        elif stamp > self._newest + ns.ahead and self._newest >= 0:
-            self._check_ahead(name, stamp, now_ns)
-        elif now_ns > 0 and stamp > now_ns + ns.ahead:
-            raise StampRejected(
-                "stamp_ahead",
-                f"{name} stamp is {(stamp - now_ns) * 1e-9:.3f} s ahead of the clock",
-            )
-        elif previous is not None and stamp - previous < ns.min_interval.get(name, 0):
-            raise StampRejected(
-                "too_close",
-                f"{name} stamp {(stamp - previous) * 1e-6:.4f} ms after the previous, below "
-                f"{ns.min_interval[name] * 1e-6:.4f} ms",
-            )
+        newest = self._newest
+        # One test for the common case: after the previous, not ahead, not too close.
+        if (
+            previous is None
+            or stamp - previous < self._min_interval[name]
+            or stamp > newest + self._ahead_ns
+            or now_ns
+        ):
+            self._check_stamp(name, stamp, previous, newest, now_ns)
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
@@ -388,6 +379,32 @@ class StepAssembler:
         if self._count < self._n_expected and self._newest <= head + self._sync_window_ns:
             return []
         return self._release()
+
+    def _check_stamp(
+        self, name: str, stamp: int, previous: int | None, newest: int, now_ns: int
+    ) -> None:
+        """The stream checks of ``add`` (module docstring); raises StampRejected."""
+        ns = self._ns
+        if previous is not None and stamp <= previous:
+            if stamp >= previous - ns.max_step_dt:
+                raise StampRejected(
+                    "stamp_not_increasing",
+                    f"{name} stamp {stamp} ns is not after the previous {previous} ns",
+                )
+            self._jump_candidate(name, stamp, previous, "back", True)
+        elif stamp > newest + ns.ahead and newest >= 0:
+            self._check_ahead(name, stamp, now_ns)
+        elif now_ns > 0 and stamp > now_ns + ns.ahead:
+            raise StampRejected(
+                "stamp_ahead",
+                f"{name} stamp is {(stamp - now_ns) * 1e-9:.3f} s ahead of the clock",
+            )
+        elif previous is not None and stamp - previous < ns.min_interval[name]:
+            raise StampRejected(
+                "too_close",
+                f"{name} stamp {(stamp - previous) * 1e-6:.4f} ms after the previous, below "
+                f"{ns.min_interval[name] * 1e-6:.4f} ms",
+            )
 
     def _check_ahead(self, name: str, stamp: int, now_ns: int) -> None:
         """``stamp`` is ahead of every accepted stamp by more than the tolerance."""
