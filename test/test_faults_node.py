@@ -30,12 +30,7 @@ from vehicle_state_estimator.diagnostics import ERROR, WARN  # noqa: E402
 
 @pytest.fixture
 def harness(make_harness) -> Harness:  # noqa: F811
-    # the test driver's frame_ids (imu, front_left ...) are those of its messages
-    frames = {"frame_ids.imu": "imu", **{f"frame_ids.wheels.{w}": w for w in WHEELS_}}
-    return make_harness(**frames)
-
-
-WHEELS_ = ("front_left", "front_right", "rear_left", "rear_right")
+    return make_harness()
 
 
 def test_a_refused_wheel_degrades_at_once_and_the_filter_keeps_publishing(harness) -> None:
@@ -150,6 +145,6 @@ def test_clean_input_counts_nothing_wrong(harness) -> None:
     assert harness.node.pipeline.statistics.status.level == "valid"
     for name in ("imu", "wheel_front_left", "steering"):
         values = diag[f"input {name}"]["values"]
-        assert values["frame_mismatches"] == "0" and values["rejected"] == "0", values
+        assert values["rejected"] == "0" and values["missed"] == "0", values
         assert float(values["rate_hz"]) == pytest.approx(1000.0, rel=0.01)
     assert diag["filter"]["values"]["validity"] == "valid"

@@ -6,7 +6,7 @@ names ``"<node name>: <task>"``, one hardware_id for all, and per input a freque
 window as its ``FrequencyStatus`` (the rate over the last ``rate_window`` periods
 against ``expected_rate * (1 +- rate_tolerance)``).
 
-Levels: OK; WARN = degraded (a stale, refused, late, dropped or mislabelled input;
+Levels: OK; WARN = degraded (a stale, refused, late or dropped input;
 degraded or invalid steps, resets or an inconsistent NIS within the window); ERROR =
 no valid estimate now (the latest step invalid, or no step since the previous
 diagnostics); STALE = nothing yet.
@@ -54,7 +54,6 @@ class _InputTick:
     rejected: int
     missed: int
     lost: int
-    frame_mismatches: int
 
 
 @dataclass(frozen=True)
@@ -85,7 +84,6 @@ def _tick(statistics: PipelineStatistics, now: float) -> _Tick:
                 sum(s.rejected.values()),
                 s.missed,
                 s.lost,
-                s.frame_mismatches,
             )
             for name, s in statistics.inputs.items()
         },
@@ -198,7 +196,6 @@ class DiagnosticsWindow:
         low, high = expected * (1.0 - tolerance), expected * (1.0 + tolerance)
         refused = new.rejected - old.rejected
         missing = (new.missed - old.missed) + (new.lost - old.lost)
-        frames = new.frame_mismatches - old.frame_mismatches
         if s.received == 0:
             level, message = STALE, "no message yet"
         elif age > sensor_timeout or (span > 0 and received == 0):
@@ -210,8 +207,6 @@ class DiagnosticsWindow:
             level, message = WARN, f"{missing} message(s) missing or lost in {span:.1f} s"
         elif math.isfinite(rate) and not low <= rate <= high:
             level, message = WARN, f"rate {rate:.1f} Hz outside [{low:.1f}, {high:.1f}] Hz"
-        elif frames:
-            level, message = WARN, f"{frames} message(s) with an unexpected frame_id"
         else:
             level, message = OK, "ok"
         values = {
@@ -228,7 +223,6 @@ class DiagnosticsWindow:
             "substituted_steps": str(s.substituted_steps),
             "missed": str(s.missed),
             "lost": str(s.lost),
-            "frame_mismatches": str(s.frame_mismatches),
             **{f"rejected.{reason}": str(count) for reason, count in sorted(s.rejected.items())},
         }
         return level, f"input {name}", message, values

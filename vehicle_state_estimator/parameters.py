@@ -12,10 +12,11 @@ empty list selects the model's default from SPEC.md.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -24,6 +25,7 @@ import yaml
 
 from msg_adapters.inputs import InputLimits
 from vehicle_state_estimator import settings as core
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.signals import WHEELS
 from vehicle_state_estimator.step_assembler import TRIGGER_CHOICES, TimingSettings
 
@@ -59,6 +61,8 @@ class ParameterSpec:
 
 _VEHICLE = core.VehicleParameters()
 _UKF = core.UkfScaling()
+_FILTER = {f.name: f.default for f in fields(core.FilterSettings) if f.default is not MISSING}
+"""Defaults of the FilterSettings scalars (the table takes them from there)."""
 _TIMING = TimingSettings()
 _LIMITS = InputLimits()
 _STEER_JOINTS = [f"{w}_steer" for w in WHEELS]
@@ -71,7 +75,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "four_wheel",
         "Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, "
         "Car]) or 'four_wheel' (two-track, 11 states).",
-        choices=("bicycle", "four_wheel"),
+        choices=model_names(),
         read_only=True,
     ),
     ParameterSpec(
@@ -85,10 +89,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "ukf_backend",
         "string",
-        "numba",
+        _FILTER["backend"],
         "UKF implementation: 'numba' (compiled, for 1 kHz), 'numpy' (vectorised, "
         "readable), 'filterpy' (reference, ~40x slower).",
-        choices=("numba", "numpy", "filterpy"),
+        choices=core.BACKEND_NAMES,
         read_only=True,
     ),
     # Vehicle.
@@ -186,7 +190,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "double_array",
         [],
         "Process noise Q per nominal sample time, in state order: diagonal (n) or "
-        "full row-major (n*n); scaled by dt/nominal_sample_time. [] = SPEC default.",
+        "full row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's "
+        "published default (docs/models.md).",
         "state units^2",
         minimum=0.0,
     ),
@@ -196,7 +201,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         [],
         "Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel "
         "[Vx, r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). "
-        "[] = SPEC default.",
+        "[] = the study's published default (docs/models.md).",
         "measurement units^2",
         minimum=0.0,
     ),
@@ -238,7 +243,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "min_speed",
         "double",
-        1.0,
+        _FILTER["min_speed"],
         "Below this longitudinal speed (or reversing) the filter holds.",
         "m/s",
         minimum=0.1,
@@ -247,7 +252,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "stiffness_min",
         "double",
-        1.0e3,
+        _FILTER["stiffness_min"],
         "Lower clamp of a tyre's cornering stiffness (an axle: twice).",
         "N/rad",
         minimum=1.0,
@@ -256,7 +261,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "stiffness_max",
         "double",
-        1.0e6,
+        _FILTER["stiffness_max"],
         "Upper clamp of a tyre's cornering stiffness (an axle: twice).",
         "N/rad",
         minimum=1.0,
@@ -265,7 +270,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "observability_slip_threshold",
         "double",
-        math.radians(0.2),
+        _FILTER["observability_slip_threshold"],
         "Slip angle every axle must exceed for the stiffness to count as observable.",
         "rad",
         minimum=0.0,
@@ -274,7 +279,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "freeze_unobservable_stiffness",
         "bool",
-        False,
+        _FILTER["freeze_unobservable_stiffness"],
         "While an axle's slip angle is below observability_slip_threshold, zero the "
         "Kalman gain of its stiffness states (they keep their value). Off: on the "
         "simulated crossovers it did not reduce the error.",
@@ -358,14 +363,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.01,
         maximum=1.5,
     ),
-    # Inputs (read-only: they are the node's wiring).
-    ParameterSpec(
-        "topics.imu", "string", "/imu/data", "sensor_msgs/Imu: yaw rate.", read_only=True
-    ),
+    # Inputs (read-only: they are the node's wiring). Relative names resolve in the node's
+    # namespace (``__ns:=/car1`` -> /car1/imu/data); the offline replay reads them in the
+    # root namespace (``root_topic``), as a bag recorded there names them.
+    ParameterSpec("topics.imu", "string", "imu/data", "sensor_msgs/Imu: yaw rate.", read_only=True),
     ParameterSpec(
         "topics.twist",
         "string",
-        "/vehicle/twist",
+        "vehicle/twist",
         "geometry_msgs/TwistStamped: longitudinal speed.",
         read_only=True,
     ),
@@ -373,7 +378,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         ParameterSpec(
             f"topics.wheel_forces.{w}",
             "string",
-            f"/wheel_forces/{w}",
+            f"wheel_forces/{w}",
             f"geometry_msgs/WrenchStamped: {w.replace('_', ' ')} tyre forces, wheel frame.",
             read_only=True,
         )
@@ -382,14 +387,14 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "topics.steering",
         "string",
-        "/steering/joint_states",
+        "steering/joint_states",
         "sensor_msgs/JointState: road-wheel angles.",
         read_only=True,
     ),
     ParameterSpec(
         "topics.velocity_sensor",
         "string",
-        "/vehicle/velocity_sensor",
+        "vehicle/velocity_sensor",
         "geometry_msgs/TwistStamped: CoG velocity (used by measure_velocity only).",
         read_only=True,
     ),
@@ -513,22 +518,6 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=1,
         maximum=100,
     ),
-    *(
-        ParameterSpec(
-            f"frame_ids.{name}",
-            "string",
-            frame,
-            f"Expected header.frame_id of the {name.replace('_', ' ').replace('.', ' ')} "
-            "messages (a mismatch is warned once and counted; '' = not checked).",
-        )
-        for name, frame in (
-            ("imu", "base_link"),
-            ("twist", "base_link"),
-            ("steering", ""),
-            ("velocity_sensor", "base_link"),
-            *((f"wheels.{w}", f"{w}_wheel") for w in WHEELS),
-        )
-    ),
     ParameterSpec(
         "max_sideslip",
         "double",
@@ -546,6 +535,98 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "hardware_id of the diagnostic statuses ('' = the node's fully qualified name).",
     ),
 )
+
+# --- ROS integration (frames of the inputs and of ~/twist) ---------------------------------
+_ROS_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec(
+        "frames.cog_x",
+        "double",
+        0.0,
+        "x of the centre of gravity in the frame_id frame (base_link), positive forward; "
+        "~/twist is the CoG velocity moved there: Vy_bl = Vy - r * cog_x (0: base_link "
+        "is at the CoG, as in the sample bags; e.g. lr when base_link is the rear axle).",
+        "m",
+        minimum=-10.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "frames.imu",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the IMU messages (its z axis parallel to base_link's); "
+        "a different one is counted and warned about once. '' = not checked.",
+    ),
+    ParameterSpec(
+        "frames.twist",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the speed (twist) messages. '' = not checked.",
+    ),
+    ParameterSpec(
+        "frames.velocity_sensor",
+        "string",
+        "base_link",
+        "Expected header.frame_id of the velocity-sensor messages (a CoG velocity). "
+        "'' = not checked.",
+    ),
+    *(
+        ParameterSpec(
+            f"frames.wheel_forces.{w}",
+            "string",
+            f"{w}_wheel",
+            f"Expected header.frame_id of the {w.replace('_', ' ')} wheel-force messages "
+            "(the wheel frame, x along the wheel heading). '' = not checked.",
+        )
+        for w in WHEELS
+    ),
+)
+PARAMETERS = (*PARAMETERS, *_ROS_PARAMETERS)
+
+TOPIC_PARAMETERS: dict[str, str] = {
+    "imu": "topics.imu",
+    "twist": "topics.twist",
+    **{f"wheel_{w}": f"topics.wheel_forces.{w}" for w in WHEELS},
+    "steering": "topics.steering",
+    "velocity_sensor": "topics.velocity_sensor",
+}
+"""Pipeline input name -> the parameter naming its topic."""
+
+FRAME_PARAMETERS: dict[str, str] = {
+    "imu": "frames.imu",
+    "twist": "frames.twist",
+    "velocity_sensor": "frames.velocity_sensor",
+    **{f"wheel_{w}": f"frames.wheel_forces.{w}" for w in WHEELS},
+}
+"""Pipeline input name -> the parameter with its expected header.frame_id (steering: none)."""
+
+_TOPIC_NAME = re.compile(r"^(~/|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+def check_topic_name(parameter: str, topic: str) -> None:
+    """Refuse a topic name ROS would refuse (empty, '//', a trailing '/', a digit first).
+
+    Raises:
+        ValueError: naming ``parameter`` and the value.
+    """
+    if not isinstance(topic, str) or not _TOPIC_NAME.match(topic):
+        raise ValueError(
+            f"{parameter}: {topic!r} is not a valid topic name (e.g. 'imu/data' relative "
+            "to the node's namespace, or '/imu/data' absolute)"
+        )
+
+
+def root_topic(topic: str, node_name: str = "vehicle_state_estimator") -> str:
+    """``topic`` resolved in the root namespace: 'imu/data' -> '/imu/data', '~/x' -> '/node/x'.
+
+    The node resolves its topics in its own namespace (rcl); a bag recorded without a
+    namespace names them like this, so the replay and tools use this form.
+    """
+    if topic.startswith("/"):
+        return topic
+    if topic.startswith("~/"):
+        return f"/{node_name}/{topic[2:]}"
+    return f"/{topic}"
+
 
 SPECS: dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
 
@@ -641,10 +722,7 @@ def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
     if array.size == size:
         return np.diag(array)
     if array.size == size * size:
-        matrix = array.reshape(size, size)
-        if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-12):
-            raise ValueError(f"{name} is not symmetric")
-        return matrix
+        return array.reshape(size, size)  # FilterSettings checks symmetry and definiteness
     raise ValueError(
         f"{name} has {array.size} values; the model needs {size} (diagonal) or "
         f"{size * size} (full matrix)"
@@ -672,6 +750,11 @@ def _measurement_noise(
         r[:, extra[0]] = 0.0
         r[extra[0], extra[0]] = velocity[0]
     return r
+
+
+def _group(cls: Any, prefix: str, v: Mapping[str, Any]) -> Any:
+    """``cls`` built from the parameters ``prefix + field`` (fields without one: default)."""
+    return cls(**{f.name: v[prefix + f.name] for f in fields(cls) if prefix + f.name in SPECS})
 
 
 def build_configuration(values: Mapping[str, Any]) -> Configuration:
@@ -703,59 +786,31 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
     q = _matrix("process_noise", v["process_noise"], n)
     r = _measurement_noise(v, base, base_names, names)
     p0 = _matrix("initial_covariance", v["initial_covariance"], n)
-    if v["stiffness_min"] >= v["stiffness_max"]:
-        raise ValueError("stiffness_min must be below stiffness_max")
     if len(v["steering.joint_names"]) != 4:
         raise ValueError("steering.joint_names needs 4 names (FL, FR, RL, RR)")
     if v["steering.mode"] == "per_wheel" and not all(v["steering.joint_names"][:2]):
         raise ValueError("steering.joint_names: the front joints need names")
 
+    scalars = {  # FilterSettings fields named as their parameter (matrices: above)
+        f.name: v[f.name]
+        for f in fields(core.FilterSettings)
+        if f.name in SPECS and SPECS[f.name].kind != "double_array"
+    }
     filter_settings = core.FilterSettings(
-        model=model,
-        measure_velocity=variant,
-        vehicle=core.VehicleParameters(
-            mass=v["vehicle.mass"],
-            yaw_inertia=v["vehicle.yaw_inertia"],
-            cog_to_front_axle=v["vehicle.cog_to_front_axle"],
-            cog_to_rear_axle=v["vehicle.cog_to_rear_axle"],
-            track_front=v["vehicle.track_front"],
-            track_rear=v["vehicle.track_rear"],
-            relaxation_length=v["vehicle.relaxation_length"],
-        ),
-        ukf=core.UkfScaling(alpha=v["ukf.alpha"], beta=v["ukf.beta"], kappa=v["ukf.kappa"]),
+        **scalars,
+        vehicle=_group(core.VehicleParameters, "vehicle.", v),
+        ukf=_group(core.UkfScaling, "ukf.", v),
         process_noise=base.process_noise if q is None else q,
         measurement_noise=r,
         initial_state=initial_state,
         initial_covariance=base.initial_covariance if p0 is None else p0,
-        min_speed=v["min_speed"],
-        nominal_sample_time=v["nominal_sample_time"],
-        stiffness_min=v["stiffness_min"],
-        stiffness_max=v["stiffness_max"],
-        observability_slip_threshold=v["observability_slip_threshold"],
-        freeze_unobservable_stiffness=v["freeze_unobservable_stiffness"],
         backend=v["ukf_backend"],
     )
-    timing = TimingSettings(
-        trigger=v["trigger"],
-        sensor_timeout=v["sensor_timeout"],
-        sync_window=v["sync_window"],
-        max_step_dt=v["max_step_dt"],
-        nominal_sample_time=v["nominal_sample_time"],
-    )
-    limits = InputLimits(
-        max_yaw_rate=v["limits.max_yaw_rate"],
-        max_speed=v["limits.max_speed"],
-        max_force=v["limits.max_force"],
-        max_vertical_force=v["limits.max_vertical_force"],
-        max_steer_angle=v["limits.max_steer_angle"],
-    )
-    topics = {
-        "imu": v["topics.imu"],
-        "twist": v["topics.twist"],
-        **{f"wheel_{w}": v[f"topics.wheel_forces.{w}"] for w in WHEELS},
-        "steering": v["topics.steering"],
-        "velocity_sensor": v["topics.velocity_sensor"],
-    }
+    timing = _group(TimingSettings, "", v)
+    limits = _group(InputLimits, "limits.", v)
+    for parameter in TOPIC_PARAMETERS.values():
+        check_topic_name(parameter, v[parameter])
+    topics = {name: root_topic(v[parameter]) for name, parameter in TOPIC_PARAMETERS.items()}
     return Configuration(
         filter=filter_settings,
         timing=timing,
@@ -811,35 +866,87 @@ _Yaml12FloatLoader.add_implicit_resolver(
 )
 
 
-def load_yaml(path: str | Path, node_name: str = "vehicle_state_estimator") -> dict[str, Any]:
-    """Read the ``ros__parameters`` of ``node_name`` (or of ``/**``) from a ROS 2 YAML file.
+def _node_key_pattern(key: str) -> re.Pattern[str]:
+    """A parameter-file key as rcl reads it -> regex over fully qualified node names.
+
+    ``/**`` matches every node, ``*`` one name segment, ``**`` any number of segments;
+    a key without a leading '/' is taken from the root (``node`` = ``/node``).
+    """
+    parts = key.strip("/").split("/") if key.strip("/") else []
+    pattern = ""
+    for part in parts:
+        if part == "**":
+            pattern += "(/[^/]+)*"
+        else:
+            pattern += "/" + re.escape(part).replace(r"\*", "[^/]*")
+    return re.compile(f"^{pattern}$")
+
+
+def fully_qualified_name(node_name: str, namespace: str = "/") -> str:
+    """'/car1', 'vse' -> '/car1/vse' (the name rcl matches parameter-file keys against)."""
+    return f"{'/' + namespace.strip('/') if namespace.strip('/') else ''}/{node_name}"
+
+
+def load_yaml(
+    path: str | Path, node_name: str = "vehicle_state_estimator", namespace: str = "/"
+) -> dict[str, Any]:
+    """Read the ``ros__parameters`` that apply to ``namespace/node_name`` from a ROS 2 YAML.
+
+    Every section whose key matches the node applies, in file order (a later one wins),
+    as with ``--params-file``: ``/**``, ``vehicle_state_estimator``,
+    ``/car1/vehicle_state_estimator``, ``/car1/*``, ``/**/vehicle_state_estimator`` ...
 
     Raises:
-        ValueError: the file has no ``ros__parameters`` section for the node.
+        ValueError: no section of the file applies to the node.
     """
     with open(path, encoding="utf-8") as stream:
         document = yaml.load(stream, Loader=_Yaml12FloatLoader) or {}
-    for key in (node_name, f"/{node_name}", "/**"):
-        section = document.get(key)
-        if isinstance(section, Mapping) and "ros__parameters" in section:
-            values = flatten(section["ros__parameters"])
-            values.pop("use_sim_time", None)
-            return values
-    raise ValueError(f"{path}: no '{node_name}: ros__parameters:' section")
+    fqn = fully_qualified_name(node_name, namespace)
+    values: dict[str, Any] = {}
+    found = False
+    for key, section in document.items() if isinstance(document, Mapping) else ():
+        if not isinstance(key, str) or not _node_key_pattern(key).match(fqn):
+            continue
+        if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):
+            values.update(flatten(section["ros__parameters"]))
+            found = True
+    if not found:
+        raise ValueError(
+            f"{path}: no 'ros__parameters' section applies to node {fqn} "
+            "(use the key '/**' for any node, or the node's name)"
+        )
+    values.pop("use_sim_time", None)
+    return values
+
+
+def suggest_names(name: str, limit: int = 3) -> list[str]:
+    """Parameter names close to ``name``: the dotted names ending in it, then difflib's."""
+    ending = [n for n in SPECS if n.split(".")[-1] == name or n.endswith(f".{name}")]
+    close = difflib.get_close_matches(name, list(SPECS), n=limit, cutoff=0.6)
+    leaves = {n.split(".")[-1]: n for n in SPECS}
+    close += [leaves[m] for m in difflib.get_close_matches(name, list(leaves), n=limit)]
+    return list(dict.fromkeys(ending + close))[:limit]
+
+
+def unknown_name_message(name: str) -> str:
+    """'unknown parameter 'mass' (did you mean vehicle.mass?)', for every user-facing check."""
+    suggestions = suggest_names(name)
+    hint = f"; did you mean {' or '.join(suggestions)}?" if suggestions else ""
+    return f"unknown parameter {name!r}{hint} (names are dotted, e.g. vehicle.mass)"
 
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``name=value`` (value in YAML syntax) -> (name, value).
 
     Raises:
-        ValueError: no '=' or unknown name.
+        ValueError: no '=' or unknown name (with the closest names as a hint).
     """
     name, sep, raw = text.partition("=")
     name = name.strip()
     if not sep or not name:
         raise ValueError(f"--set expects name=value, got {text!r}")
     if name not in SPECS:
-        raise ValueError(f"--set: unknown parameter {name!r}")
+        raise ValueError(f"--set: {unknown_name_message(name)}")
     return name, yaml.load(raw, Loader=_Yaml12FloatLoader)
 
 

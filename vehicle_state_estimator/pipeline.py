@@ -56,7 +56,7 @@ RejectCallback = Callable[[str, str, str], None]
 
 NoticeCallback = Callable[[str, str, str], None]
 """Called as (level "info" | "warn" | "error", key, text) for events worth a log line:
-time jumps, filter resets, validity changes, frame_id mismatches, kernel building."""
+time jumps, filter resets, validity changes, kernel building."""
 
 VALID, DEGRADED, INVALID = "valid", "degraded", "invalid"
 
@@ -91,7 +91,6 @@ class InputStatistics:
     """Messages missing by the stamps (gaps longer than 1.5 expected periods)."""
     lost: int = 0
     """Messages the middleware reported lost."""
-    frame_mismatches: int = 0
     last_stamp_ns: int | None = None
     """Stamp of the newest accepted sample, integer ns (None before the first)."""
     first_stamp_ns: int | None = None
@@ -268,7 +267,6 @@ class EstimationPipeline:
             name: period + (period >> 1) if period else 1 << 62
             for name, period in self._periods_ns.items()
         }
-        self._frames = {name: frame for name, frame in robust.frame_ids.items() if frame}
         self._hold_ns = round(robust.input_hold_time * 1e9)
         self._needs_speed = config.filter.model == "bicycle"
         self._expected = frozenset(expected_inputs(config))
@@ -352,7 +350,6 @@ class EstimationPipeline:
         run = self._run
         periods = self._periods_ns
         gaps = self._gaps_ns
-        frames = self._frames
         malformed = (AttributeError, TypeError, IndexError)
         for name, message in items:
             stats = inputs[name]
@@ -384,30 +381,11 @@ class EstimationPipeline:
             elif stamp - previous > gaps[name]:
                 period = periods[name]
                 stats.missed += (stamp - previous + (period >> 1)) // period - 1
-            if name in frames:
-                self._check_frame(name, message, stats)
             if assembler.events:
                 self._drain_events()
             if steps:
                 run(steps, estimates)
         return estimates
-
-    def _check_frame(self, name: str, message: Any, stats: InputStatistics) -> None:
-        # The replay's fast decoders skip frame_id: nothing to check for such a source.
-        frame = getattr(message.header, "frame_id", None)
-        expected = self._frames[name]
-        if frame is None:
-            del self._frames[name]  # this source never has one: stop looking
-            return
-        if frame != expected:
-            stats.frame_mismatches += 1
-            if stats.frame_mismatches == 1:
-                self._notice(
-                    "warn",
-                    f"frame.{name}",
-                    f"{name}: header.frame_id '{frame}' is not the expected '{expected}' "
-                    f"(frame_ids parameter); counted, warned once",
-                )
 
     def _drain_events(self) -> None:
         events = self._assembler.events

@@ -3,7 +3,7 @@
 ROS-free and filter-free: it reads a validated ``Configuration`` and an ``Estimate``.
 
 * ``robustness_settings``: the stream checks and degraded-input policy of the step
-  assembler, the expected input rates and frame_ids, the plausibility limits, all
+  assembler, the expected input rates, the plausibility limits, all
   from the parameters of the "faults" block of the parameter table.
 * ``check_configuration``: bounds that physics gives and a per-value range cannot
   express, checked on the whole set (the node refuses a change that fails, the
@@ -53,15 +53,6 @@ RATE_PARAMETER: dict[str, str] = {
 }
 """Input -> parameter of its expected rate, Hz."""
 
-FRAME_PARAMETER: dict[str, str] = {
-    IMU: "frame_ids.imu",
-    TWIST: "frame_ids.twist",
-    STEERING: "frame_ids.steering",
-    VELOCITY_SENSOR: "frame_ids.velocity_sensor",
-    **{name: f"frame_ids.wheels.{name[len('wheel_') :]}" for name in WHEEL_INPUTS},
-}
-"""Input -> parameter of its expected header.frame_id ("" = not checked)."""
-
 _DEFAULTS: dict[str, Any] = {
     "stamp_tolerance": 0.1,
     "time_jump_confirmations": 3,
@@ -72,7 +63,6 @@ _DEFAULTS: dict[str, Any] = {
     "max_sideslip": 0.5,
     "hardware_id": "",
     **{name: 1000.0 for name in set(RATE_PARAMETER.values())},
-    **{name: "" for name in FRAME_PARAMETER.values()},
 }
 """Used when a configuration lacks a parameter of the faults block (built by hand)."""
 
@@ -86,7 +76,6 @@ class RobustnessSettings:
         expected_rates: input -> expected rate, Hz.
         rate_tolerance: relative band around the expected rate that is OK.
         rate_window: diagnostics periods a rate is measured over.
-        frame_ids: input -> expected header.frame_id ("" = not checked).
         max_sideslip: |beta| beyond which an estimate is absurd, rad.
         max_speed: |Vx|, |Vy| beyond which an estimate is absurd, m/s.
         input_hold_time: longest use of a stale steering / speed value, s.
@@ -97,7 +86,6 @@ class RobustnessSettings:
     expected_rates: Mapping[str, float]
     rate_tolerance: float
     rate_window: int
-    frame_ids: Mapping[str, str]
     max_sideslip: float
     max_speed: float
     input_hold_time: float
@@ -125,7 +113,6 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         expected_rates=rates,
         rate_tolerance=float(_value(values, "rate_tolerance")),
         rate_window=int(_value(values, "rate_window")),
-        frame_ids={name: str(_value(values, p)) for name, p in FRAME_PARAMETER.items()},
         max_sideslip=float(_value(values, "max_sideslip")),
         max_speed=float(config.limits.max_speed),
         input_hold_time=hold,
@@ -243,7 +230,6 @@ _INF = math.inf
 
 __all__ = [
     "ALL_INPUTS",
-    "FRAME_PARAMETER",
     "RATE_PARAMETER",
     "RobustnessSettings",
     "check_configuration",
