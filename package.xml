@@ -39,7 +39,6 @@
   <!-- the truth simulator's commonroad-vehicle-models is optional (pip install .[sim]) -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
