@@ -313,3 +313,25 @@ def compare(
         math.degrees(float(after.max())) if after.size else math.nan,
         faulty.rejected,
     )
+
+
+def main() -> None:
+    """Print every fault's measured outcome for both models (``python test/fault_cases.py``)."""
+    for model in ("four_wheel", "bicycle"):
+        config = configuration(model)
+        items = bag_items(config)
+        t0 = stamp_ns(items[0][1])
+        clean = run(config, items)
+        for fault in FAULTS:
+            faulty = run(config, fault.inject(items, t0, fault.start, fault.start + fault.duration))
+            o = compare(fault, model, clean, faulty, t0, config.limits.max_speed)
+            print(
+                f"{model:10s} {fault.name:27s} published {o.published:4d}/{len(clean.stamps)} "
+                f"absurd {o.absurd!s:5s} not-valid-after-steps {o.detected_after_steps!s:4s} "
+                f"refused {o.rejected:5d} max|dbeta| during+1s {o.max_error_during_deg:.3f} deg, "
+                f"from 1 s after {o.error_1s_after_deg:.4f} deg"
+            )
+
+
+if __name__ == "__main__":
+    main()
