@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Sequence
 from functools import partial
@@ -32,7 +33,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
-from rclpy.exceptions import ParameterException
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -43,7 +45,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters.outputs import diagnostic_array_message
 from vehicle_state_estimator import cli_help
-from vehicle_state_estimator.diagnostics import OK, WARN, diagnostic_statuses
+from vehicle_state_estimator.diagnostics import OK, WARN, DiagnosticsWindow
 from vehicle_state_estimator.parameters import (
     FRAME_PARAMETERS,
     SPECS,
@@ -53,6 +55,7 @@ from vehicle_state_estimator.parameters import (
     read_only_changes,
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.ros import parameters as ros_parameters
 from vehicle_state_estimator.ros.interfaces import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
 from vehicle_state_estimator.ros.outputs import EstimatePublishers, KeyedThrottle
@@ -82,7 +85,15 @@ class VehicleStateEstimatorNode(Node):
         """Recent warning lines, newest last (also logged, throttled per reason)."""
 
         config = self._config
-        self._pipeline = EstimationPipeline(config, on_reject=self._on_reject)
+        self._status_changed = False
+        self._pipeline = EstimationPipeline(
+            config, on_reject=self._on_reject, on_notice=self._on_notice
+        )
+        robust = self._pipeline.robustness
+        self._window = DiagnosticsWindow(robust.rate_window)
+        self._hardware_id = robust.hardware_id or self.get_fully_qualified_name()
+        self._diagnostics_sent = time.monotonic()
+        self._diagnostics_due = self._diagnostics_sent + 1.5 * config.diagnostics_period
         self._outputs = EstimatePublishers(
             self,
             config.filter.model,
@@ -98,6 +109,9 @@ class VehicleStateEstimatorNode(Node):
                 config.values[TOPIC_PARAMETERS[name]],
                 partial(self._on_input, name),
                 qos,
+                event_callbacks=SubscriptionEventCallbacks(
+                    message_lost=partial(self._on_lost, name)
+                ),
             )
             for name in self._pipeline.inputs()
         ]
@@ -113,6 +127,7 @@ class VehicleStateEstimatorNode(Node):
             config.diagnostics_period, self._publish_diagnostics
         )
         self._reset_service = self.create_service(Trigger, "~/reset", self._on_reset)
+        self.add_pre_set_parameters_callback(ros_parameters.coerce_changes)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
@@ -146,6 +161,16 @@ class VehicleStateEstimatorNode(Node):
         """The configuration in force."""
         return self._config
 
+    def log_summary(self) -> None:
+        """One line of what the node did (logged at shutdown)."""
+        stats = self._pipeline.statistics
+        received = sum(s.received for s in stats.inputs.values())
+        self.get_logger().info(
+            f"stopped: {received} message(s) received, {stats.total_rejected()} refused, "
+            f"{stats.steps} filter step(s), {self._outputs.statistics.published} estimate(s) "
+            f"published ({stats.invalid_steps} withheld as invalid)"
+        )
+
     # ------------------------------------------------------------------ data path
     @property
     def topics(self) -> dict[str, str]:
@@ -153,14 +178,40 @@ class VehicleStateEstimatorNode(Node):
         return dict(self._topics)
 
     def _on_input(self, name: str, msg: Any) -> None:
+        now_ns = self.get_clock().now().nanoseconds
         expected = self._expected_frames.get(name)
         if expected is not None and msg.header.frame_id != expected:
             self._frame_mismatch(name, msg.header.frame_id, expected)
         with self._lock:
-            for estimate in self._pipeline.ingest(name, msg):
+            for estimate in self._pipeline.ingest(name, msg, now_ns):
                 self._report_health(estimate)
                 if not self._outputs.publish(estimate):
                     self._warn("non_finite_output", "estimate with a NaN/Inf field not published")
+        # A validity change is shown at once; a flood of callbacks must not starve the timer.
+        now = time.monotonic()
+        if now > self._diagnostics_due or (
+            self._status_changed and now > self._diagnostics_sent + 0.05
+        ):
+            self._publish_diagnostics()
+
+    def _on_lost(self, name: str, info: QoSMessageLostInfo) -> None:
+        with self._lock:
+            self._pipeline.report_lost(name, int(info.total_count_change))
+
+    def _on_notice(self, level: str, key: str, text: str) -> None:
+        """Pipeline events: validity changes, resets, time jumps (logged, throttled per key)."""
+        if key == "status":
+            self._status_changed = True
+        if level == "info":
+            self.get_logger().info(text)
+        elif self._throttle.allow(key):
+            suppressed = self._throttle.suppressed.pop(key, 0)
+            line = f"{text} (+{suppressed} more)" if suppressed else text
+            self.warnings.append(line)
+            if level == "error":
+                self.get_logger().error(line)
+            else:
+                self.get_logger().warning(line)
 
     def _report_health(self, estimate: Estimate) -> None:
         health = estimate.health
@@ -199,13 +250,19 @@ class VehicleStateEstimatorNode(Node):
     def _publish_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
+            self._status_changed = False
+            self._diagnostics_sent = time.monotonic()
+            self._diagnostics_due = self._diagnostics_sent + 1.5 * self._config.diagnostics_period
             config = self._config
-            statuses = diagnostic_statuses(
+            statuses = self._window.statuses(
                 self._pipeline.statistics,
                 now,
                 self._pipeline.inputs(),
                 self._topics,
                 config.timing.sensor_timeout,
+                self._pipeline.robustness,
+                self.get_name(),
+                self._hardware_id,
             )
             skipped = self._outputs.statistics.skipped_non_finite
             name = self.get_name()
@@ -214,7 +271,7 @@ class VehicleStateEstimatorNode(Node):
                     WARN if skipped else OK,
                     f"{name}: outputs",
                     f"{skipped} non-finite estimate(s) not published" if skipped else "ok",
-                    name,
+                    self._hardware_id,
                     self._outputs.status_values(),
                 )
             )
@@ -224,7 +281,7 @@ class VehicleStateEstimatorNode(Node):
                     WARN if mismatched else OK,
                     f"{name}: frames",
                     f"{mismatched} input message(s) in an unexpected frame" if mismatched else "ok",
-                    name,
+                    self._hardware_id,
                     {
                         **{
                             f"expected.{input_name}": frame
@@ -258,15 +315,33 @@ class VehicleStateEstimatorNode(Node):
             return SetParametersResult(successful=True)
         merged = ros_parameters.merged_values(ros_parameters.current_values(self), parameters)
         frozen = read_only_changes(self._config.values, merged)
-        if frozen:
-            return SetParametersResult(
-                successful=False, reason=f"read-only parameter(s): {', '.join(frozen)}"
-            )
-        try:
-            build_configuration(merged)
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+        reason = f"read-only parameter(s): {', '.join(frozen)}" if frozen else ""
+        if not reason:
+            try:
+                check_configuration(build_configuration(merged))
+            except ValueError as error:
+                reason = str(error)
+        if reason:
+            names = ", ".join(p.name for p in parameters)
+            self.get_logger().warning(f"parameter change refused ({names}): {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        self._refuse_undeclared(parameter_list)
+        return super().set_parameters(parameter_list)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        self._refuse_undeclared(parameter_list)
+        return super().set_parameters_atomically(parameter_list)
+
+    def _refuse_undeclared(self, parameters: list[Parameter]) -> None:
+        names = ros_parameters.undeclared_names(self, parameters)
+        if names:
+            self.get_logger().warning(f"parameter change refused: undeclared {', '.join(names)}")
+            raise ParameterNotDeclaredException(names)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         """Put an accepted change in force; the next filter step uses it."""
@@ -285,6 +360,9 @@ class VehicleStateEstimatorNode(Node):
                     config.diagnostics_period, self._publish_diagnostics
                 )
             self._config = config
+            robust = self._pipeline.robustness
+            self._window.size = robust.rate_window
+            self._hardware_id = robust.hardware_id or self.get_fully_qualified_name()
         self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
 
 
@@ -349,6 +427,15 @@ def main(args: Sequence[str] | None = None) -> int:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters: {error}")
         rclpy.try_shutdown()
         return 1
+    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError) as error:
+        # SIGINT while the node was being built (the first start compiles the kernels
+        # for 20-40 s): Python raised KeyboardInterrupt, or rclpy's handler shut the
+        # context down so that the next rcl call of the constructor failed. A stop.
+        if not isinstance(error, KeyboardInterrupt) and rclpy.ok():
+            raise
+        rclpy.logging.get_logger(NODE_NAME).info("interrupted while starting")
+        rclpy.try_shutdown()
+        return 0
     executor = EXECUTORS[options.executor]()
     try:
         executor.add_node(node)
@@ -356,6 +443,7 @@ def main(args: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        node.log_summary()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
