@@ -34,6 +34,10 @@ GENERIC: dict[str, object] = {
     "load_filter_time": 0.05,
     "stiffness_min": 6000.0,
     "stiffness_max": 240000.0,
+    # Innovation gate 5 sigma: on the Ford tuning runs (both noise presets) 4 and 5 change
+    # no sideslip RMS by more than 0.003 deg, 3 costs up to 0.024 deg (bicycle); a wild
+    # 29 kN force sample is then refused instead of moving the sideslip by a degree.
+    "innovation_gate": 5.0,
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_load", "bicycle": "bicycle_load"}
 

@@ -219,10 +219,7 @@ class Estimator:
             return self._failed(s, fy, speed, bool(observable))
         if math.isfinite(speed):
             self._last_speed = speed
-        names = self._used_names.get(bits)
-        if names is None:
-            names = tuple(n for r, n in enumerate(self._mnames) if bits >> r & 1)
-            self._used_names[bits] = names
+        names = self._row_names(bits)
         # The records are built field by field like their __init__ would (same values,
         # all fields set), without the per-field object.__setattr__ of a frozen dataclass.
         hl = _record(
@@ -237,7 +234,7 @@ class Estimator:
                 "measurements_used": names,
                 "stiffness_observable": observable,
                 "innovation_log_det": float(out[lay.O_LOG_DET]),
-                "gated_rows": (),
+                "gated_rows": self._row_names(int(out[lay.O_GATED])),
                 "excitation": float(out[lay.O_EXCITATION]),
             },
         )
@@ -262,6 +259,14 @@ class Estimator:
                 "stamp_ns": s.stamp_ns,
             },
         )
+
+    def _row_names(self, bits: int) -> tuple[str, ...]:
+        """Names of the measurement rows in ``bits`` (bit r = row r), cached per bit set."""
+        names = self._used_names.get(bits)
+        if names is None:
+            names = tuple(n for r, n in enumerate(self._mnames) if bits >> r & 1)
+            self._used_names[bits] = names
+        return names
 
     def _failed(
         self, s: VehicleSignals, fy: FloatArray, speed: float, observable: bool

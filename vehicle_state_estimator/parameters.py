@@ -369,6 +369,26 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=1.0,
     ),
+    ParameterSpec(
+        "innovation_gate",
+        "double",
+        _FILTER["innovation_gate"],
+        "Chi-square gate per measurement row: a row whose innovation exceeds this many "
+        "standard deviations of its predicted innovation (y^2 > gate^2 S_rr) is left out of "
+        "that update, counted in the diagnostics (numba backend). 0 = off.",
+        minimum=0.0,
+        maximum=100.0,
+    ),
+    ParameterSpec(
+        "innovation_gate_max_time",
+        "double",
+        _FILTER["innovation_gate_max_time"],
+        "A row refused by the innovation gate for longer than this is taken again, so a "
+        "filter that drifted away re-converges instead of refusing its measurements for good.",
+        "s",
+        minimum=0.0,
+        maximum=10.0,
+    ),
     # --- end of the accuracy options
     # Timing of the step assembler.
     ParameterSpec(
@@ -564,6 +584,28 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "refused (too_close); 0 disables.",
         minimum=0.0,
         maximum=0.95,
+    ),
+    ParameterSpec(
+        "max_steer_rate",
+        "double",
+        2.5,
+        "Fastest plausible road-wheel steer rate: a steering message whose angles moved from "
+        "the last accepted one by more than this times their stamp difference plus "
+        "steer_step_tolerance is refused (steer_implausible) and the last good value stands "
+        "in; refusals for longer than max_step_dt accept the new level. 0 disables.",
+        "rad/s",
+        minimum=0.0,
+        maximum=100.0,
+    ),
+    ParameterSpec(
+        "steer_step_tolerance",
+        "double",
+        0.02,
+        "Steer-angle change allowed between two steering messages on top of max_steer_rate "
+        "times their stamp difference (sensor noise).",
+        "rad",
+        minimum=0.0,
+        maximum=1.0,
     ),
     ParameterSpec(
         "input_hold_time",

@@ -57,6 +57,8 @@ _DEFAULTS: dict[str, Any] = {
     "stamp_tolerance": 0.1,
     "time_jump_confirmations": 3,
     "min_interval_fraction": 0.5,
+    "max_steer_rate": 2.5,
+    "steer_step_tolerance": 0.02,
     "input_hold_time": 0.2,
     "rate_tolerance": 0.1,
     "rate_window": 5,
@@ -107,6 +109,8 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         min_interval_fraction=float(_value(values, "min_interval_fraction")),
         nominal_periods=tuple((name, 1.0 / rate) for name, rate in rates.items()),
         hold_inputs=(STEERING, TWIST) if config.filter.model == "bicycle" else (STEERING,),
+        max_steer_rate=float(_value(values, "max_steer_rate")),
+        steer_step_tolerance=float(_value(values, "steer_step_tolerance")),
     )
     return RobustnessSettings(
         streams=streams,

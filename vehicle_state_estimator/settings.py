@@ -173,6 +173,11 @@ class FilterSettings:
             the largest factor on R.
         load_filter_time: low-pass time constant of the measured wheel loads the
             load-aware models read, s (0 = raw).
+        innovation_gate: chi-square gate per measurement row, in standard deviations
+            of its predicted innovation (y_r^2 > gate^2 S_rr refuses row r for that
+            update; 0 = off; numba backend only).
+        innovation_gate_max_time: a row refused continuously for longer than this is
+            taken again (s), so that a filter that drifted away re-converges.
     """
 
     model: ModelName
@@ -197,6 +202,8 @@ class FilterSettings:
     adaptive_noise_time_constant: float = 0.0
     adaptive_noise_max_scale: float = 1000.0
     load_filter_time: float = 0.0
+    innovation_gate: float = 0.0
+    innovation_gate_max_time: float = 0.3
 
     def __post_init__(self) -> None:
         if self.model not in model_names():
@@ -283,6 +290,14 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         raise ValueError("adaptive_noise_time_constant > 0 needs ukf_backend 'numba'")
     if not (np.isfinite(s.adaptive_noise_max_scale) and s.adaptive_noise_max_scale >= 1.0):
         raise ValueError("adaptive_noise_max_scale must be finite and >= 1")
+    g = s.innovation_gate
+    if not (np.isfinite(g) and g >= 0.0):
+        raise ValueError(f"innovation_gate must be finite and >= 0, got {g!r}")
+    if g > 0.0 and s.backend != "numba":
+        raise ValueError("innovation_gate > 0 needs ukf_backend 'numba'")
+    t = s.innovation_gate_max_time
+    if not (np.isfinite(t) and t >= 0.0):
+        raise ValueError(f"innovation_gate_max_time must be finite and >= 0, got {t!r}")
 
 
 # --- published defaults (SPEC.md "Tuning published in the study") -----------------

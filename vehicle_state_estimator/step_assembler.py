@@ -24,6 +24,12 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   clock, when the caller gives it) by more than ``future_tolerance`` (at least the
   ``sync_window``) is rejected (``stamp_ahead``) and *not* remembered, so it blocks
   nothing after it.
+* Steering plausibility: a steering sample whose angles moved from the last accepted
+  one by more than ``max_steer_rate`` * (stamp difference) + ``steer_step_tolerance``
+  (any wheel) is rejected (``steer_implausible``): no road wheel turns that fast, so
+  it is a glitch of the sensor or the bus, and the last good value stands in as for a
+  stale input. Such refusals stopping for longer than ``max_step_dt`` re-synchronise:
+  the new level is accepted (a real step of the signal, e.g. a recalibration).
 * A time jump (a bag restarted, a clock reset): stamps out of line by more than
   ``max_step_dt`` (back, or ahead as above) are rejected until ``jump_confirmations``
   of them, from any inputs, agree with each other (within ``max_step_dt``); then
@@ -108,6 +114,10 @@ class StreamSettings:
         hold_inputs: inputs whose last value stands in while stale, for at most
             ``max_step_dt`` (those the model needs as inputs, not as measurements:
             steering; the speed of the bicycle).
+        max_steer_rate: fastest plausible road-wheel steer rate, rad/s (0 disables the
+            steering plausibility check).
+        steer_step_tolerance: change of a steer angle allowed between two samples on
+            top of ``max_steer_rate`` times their stamp difference (sensor noise), rad.
     """
 
     future_tolerance: float = 0.1
@@ -115,8 +125,14 @@ class StreamSettings:
     min_interval_fraction: float = 0.5
     nominal_periods: tuple[tuple[str, float], ...] = ()
     hold_inputs: tuple[str, ...] = (STEERING,)
+    max_steer_rate: float = 0.0
+    steer_step_tolerance: float = 0.02
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_steer_rate) and self.max_steer_rate >= 0.0):
+            raise ValueError(f"max_steer_rate must be finite and >= 0, got {self.max_steer_rate!r}")
+        if not (math.isfinite(self.steer_step_tolerance) and self.steer_step_tolerance >= 0.0):
+            raise ValueError("steer_step_tolerance must be finite and >= 0")
         if not (math.isfinite(self.future_tolerance) and self.future_tolerance > 0.0):
             raise ValueError(
                 f"future_tolerance must be finite and > 0, got {self.future_tolerance!r}"
@@ -257,6 +273,8 @@ class StepAssembler:
         self._ns = _TimingNs(timing, self._streams)
         self._restart_pending = True
         self._jump: list[int] = []  # agreeing out-of-line stamps (a time jump candidate)
+        self._steer_ok: SteeringSample | None = None  # last steering sample accepted
+        self._steer_refused_since: int | None = None  # stamp of the first refusal of a run
         self._jump_expiry = 0
         self.events: list[tuple[str, str]] = []
         """(kind, detail) of notable timing events (``time_jump``), for the caller to drain."""
@@ -319,6 +337,8 @@ class StepAssembler:
         self._restart_pending = True
         self._count_stamp = None
         self._jump.clear()
+        self._steer_ok = None
+        self._steer_refused_since = None
 
     def mark_refused(self, name: str, stamp: int) -> None:
         """A message of ``name`` stamped ``stamp`` was refused for its values.
@@ -362,6 +382,8 @@ class StepAssembler:
             or now_ns
         ):
             self._check_stamp(name, stamp, previous, newest, now_ns)
+        if name == STEERING and self._streams.max_steer_rate > 0.0:
+            self._check_steering(sample)  # type: ignore[arg-type]
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
@@ -405,6 +427,29 @@ class StepAssembler:
                 f"{name} stamp {(stamp - previous) * 1e-6:.4f} ms after the previous, below "
                 f"{ns.min_interval[name] * 1e-6:.4f} ms",
             )
+
+    def _check_steering(self, sample: SteeringSample) -> None:
+        """Steering plausibility (module docstring); raises StampRejected(steer_implausible)."""
+        ok = self._steer_ok
+        stamp = sample.stamp_ns
+        if ok is not None and stamp > ok.stamp_ns:
+            streams = self._streams
+            allowed = (
+                streams.max_steer_rate * (stamp - ok.stamp_ns) * 1e-9 + streams.steer_step_tolerance
+            )
+            moved = max(abs(a - b) for a, b in zip(sample.angles, ok.angles, strict=True))
+            if moved > allowed:
+                since = self._steer_refused_since
+                if since is None:
+                    self._steer_refused_since = since = stamp
+                if stamp - since <= self._ns.max_step_dt:
+                    raise StampRejected(
+                        "steer_implausible",
+                        f"steer angle moved {moved:.4f} rad in {(stamp - ok.stamp_ns) * 1e-3:.0f} "
+                        f"us (at most {allowed:.4f} rad plausible)",
+                    )
+        self._steer_ok = sample
+        self._steer_refused_since = None
 
     def _check_ahead(self, name: str, stamp: int, now_ns: int) -> None:
         """``stamp`` is ahead of every accepted stamp by more than the tolerance."""

@@ -65,13 +65,14 @@ A_FZ = 6  # 4 entries
 A_FZ_INIT = 10
 A_LP_INIT = 11
 A_RING = 12  # 2 * RING entries
-A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts
+A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
+# then mfull innovation-gate times (s each row has been refused) and mfull gate-open flags
 
 
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 2 * mfull
+    return A_RSCALE + 4 * mfull
 
 
 @numba.njit(cache=True)
@@ -82,6 +83,8 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
         aux[A_RSCALE + mfull + r] = 0.0
+        aux[A_RSCALE + 2 * mfull + r] = 0.0
+        aux[A_RSCALE + 3 * mfull + r] = 0.0
 
 
 @numba.njit(cache=True)
@@ -212,3 +215,35 @@ def adapt_measurement_noise(
         target = (y[a] * y[a] - hph) / base
         s += g * (target - s)
         aux[A_RSCALE + r] = min(max(s, 1.0), max_scale)
+
+
+@numba.njit(cache=True)
+def gate_open_flags(aux: FloatArray, mfull: int, max_time: float) -> FloatArray:
+    """Per row 1.0 when the innovation gate must take it this step, else 0.0 (a view of aux).
+
+    A row refused continuously for longer than ``max_time`` (s) is taken again, so a
+    filter whose state drifted away from its measurements re-converges instead of
+    refusing them for good.
+    """
+    t0 = A_RSCALE + 2 * mfull
+    o0 = A_RSCALE + 3 * mfull
+    for r in range(mfull):
+        aux[o0 + r] = 1.0 if aux[t0 + r] > max_time else 0.0
+    return aux[o0 : o0 + mfull]
+
+
+@numba.njit(cache=True)
+def update_gate_times(aux: FloatArray, mfull: int, gated_bits: int, dt: float) -> None:
+    """Refused time per row: + dt for a row in ``gated_bits``, 0 once a row is inside the gate.
+
+    A row taken only because its gate was open (outside the gate, flagged 2.0 by
+    ``ukf.core.gate_rows``) keeps its time, so it stays open until the filter has
+    re-converged to it instead of being refused again at the next step.
+    """
+    t0 = A_RSCALE + 2 * mfull
+    o0 = A_RSCALE + 3 * mfull
+    for r in range(mfull):
+        if gated_bits >> r & 1:
+            aux[t0 + r] += dt
+        elif aux[o0 + r] != 2.0:
+            aux[t0 + r] = 0.0

@@ -48,7 +48,9 @@ def backend_core(backend: UkfBackend) -> Callable[..., tuple[int, float, int, fl
         wc: FloatArray, gamma: float, angle_x: FloatArray, angle_z: FloatArray,
         h_sel: FloatArray, linear_h: bool, lo: FloatArray, hi: FloatArray, freeze: FloatArray,
         mv: bool, fallback: FloatArray, work: FloatArray, xn: FloatArray, Pn: FloatArray,
+        gate: float, gate_open: FloatArray,
     ) -> tuple[int, float, int, float, FloatArray]:  # fmt: skip
+        # gate > 0 is refused for these backends by FilterSettings (numba backend only)
         mask = np.zeros(z.shape[0], dtype=np.bool_)
         mask[idx[:m].astype(np.int64)] = True
         inputs = StepInputs(u.copy(), p.copy(), dt, z.copy(), mask, Q * q_scale, freeze != 0.0)

@@ -139,6 +139,79 @@ def sigma_update_moments(
                 Pxz[j, a] += wx * dz[a]
 
 
+@numba.njit(cache=True)
+def gate_rows(
+    z: FloatArray,
+    idx: FloatArray,
+    m: int,
+    zp: FloatArray,
+    S: FloatArray,
+    Pxz: FloatArray,
+    angle_z: FloatArray,
+    wrap_z: bool,
+    gate: float,
+    gate_open: FloatArray,
+    work: FloatArray,
+    n: int,
+    mfull: int,
+) -> int:
+    """Chi-square gate per row (1 degree of freedom): drop rows with y_r^2 > gate^2 S_rr.
+
+    y_r = z_r - zp_r (wrapped for angle rows) and S_rr its predicted variance (R
+    included). A row with ``gate_open[r]`` != 0 is kept whatever its innovation, and
+    ``gate_open[r]`` is set to 2.0 when it was outside the gate. The
+    kept rows are compacted in place: ``idx``, ``zp`` and, re-laid for the smaller
+    row count m' (the layout of ``work_views(work, n, m', mfull)``), S and Pxz. Reading
+    in increasing order and writing at the same or a lower offset keeps it in place.
+
+    Returns:
+        m', the number of rows kept.
+    """
+    keep = 0
+    for a in range(m):
+        r = int(idx[a])
+        y = z[r] - zp[a]
+        if wrap_z and angle_z[r] != 0.0:
+            y = wrap_angle_scalar(y)
+        inside = y * y <= gate * gate * S[a, a]
+        if gate_open[r] != 0.0 and not inside:
+            gate_open[r] = 2.0  # taken although outside the gate (the caller keeps it open)
+        if inside or gate_open[r] != 0.0:  # a refused row: sign of idx until compaction
+            keep += 1
+        else:
+            idx[a] = -1.0 - idx[a]
+    if keep == m:
+        return m
+    new = work_views(work, n, keep, mfull)
+    S2, Pxz2 = new[11], new[13]
+    a2 = 0
+    for a in range(m):
+        if idx[a] < 0.0:
+            continue
+        b2 = 0
+        for b in range(m):
+            if idx[b] < 0.0:
+                continue
+            S2[a2, b2] = S[a, b]
+            b2 += 1
+        a2 += 1
+    for j in range(n):
+        a2 = 0
+        for a in range(m):
+            if idx[a] < 0.0:
+                continue
+            Pxz2[j, a2] = Pxz[j, a]
+            a2 += 1
+    a2 = 0
+    for a in range(m):
+        if idx[a] < 0.0:
+            continue
+        zp[a2] = zp[a]
+        idx[a2] = idx[a]
+        a2 += 1
+    return keep
+
+
 def ukf_core_ws(
     x: FloatArray,
     P: FloatArray,
@@ -166,8 +239,15 @@ def ukf_core_ws(
     work: FloatArray,
     xn: FloatArray,
     Pn: FloatArray,
+    gate: float,
+    gate_open: FloatArray,
 ) -> tuple[int, float, int, float, FloatArray]:
     """One predict (noise Q * q_scale) + masked update into xn, Pn, no allocation usually.
+
+    Innovation gate (``gate`` > 0, in standard deviations): a row r whose innovation
+    y_r = z_r - zp_r has y_r^2 > gate^2 S_rr (S with R, before the update) is left out of
+    the update unless ``gate_open[r]`` != 0; the rows kept are ``idx[:used]`` on return
+    (``gate_rows``).
 
     The rows used are ``idx[:m]`` (row numbers as floats, increasing); the flags
     ``angle_x``, ``angle_z``, ``freeze`` are 0.0 / 1.0; with ``linear_h`` row r of h
@@ -260,6 +340,19 @@ def ukf_core_ws(
                 xp, L, u, p, gamma, wm, wc, idx, m, angle_x, angle_z, wrap_x,
                 wrap_z, measure_velocity, X, Zfull, Z, zp, dx, dz, S, Pxz,
             )  # fmt: skip
+        if gate > 0.0:
+            kept = gate_rows(
+                z, idx, m, zp, S, Pxz, angle_z, wrap_z, gate, gate_open, work, n, mfull
+            )
+            if kept < m:
+                m = kept
+                L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = (
+                    work_views(work, n, m, mfull)
+                )
+                for a in range(m):
+                    for b in range(m):
+                        Ls[a, b] = 0.0
+    if m > 0:
         if not cholesky_into(S, Ls):
             return 2, np.nan, 0, np.nan, Pp
         log_det = 0.0

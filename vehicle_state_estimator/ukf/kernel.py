@@ -95,14 +95,17 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
 
 
 def _generic_source_hash() -> str:
-    """Hash of the generic kernel sources.
+    """Hash of every source the kernels compile in: the ``ukf`` and ``models`` packages.
 
-    Numba's cache would not see an edit of them in the compiled per-model copies (it
-    keys a function on its own file only).
+    Numba's cache keys a function on its own file only, and a compiled per-model copy
+    inlines what it calls (the adaptation, health and tyre helpers, the model
+    functions' own callees), so an edit of any of them must give a new cache name.
     """
     digest = hashlib.sha1()
-    for module in (core, step, lay, health, pv):
-        digest.update(Path(inspect.getfile(module)).read_bytes())
+    for package in (core, pv):
+        for path in sorted(Path(inspect.getfile(package)).parent.glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
@@ -189,6 +192,8 @@ class StepBuffers:
         header[lay.H_ADAPT_R_TIME] = settings.adaptive_noise_time_constant
         header[lay.H_ADAPT_R_MAX] = settings.adaptive_noise_max_scale
         header[lay.H_LOAD_FILTER_TIME] = settings.load_filter_time
+        header[lay.H_GATE] = settings.innovation_gate
+        header[lay.H_GATE_MAX_TIME] = settings.innovation_gate_max_time
         x0[:] = settings.initial_state
         P0[:] = settings.initial_covariance
         params[:] = pv.parameter_vector(settings.vehicle, 0.0)

@@ -90,7 +90,9 @@ H_EXC_FREEZE_BELOW = 9
 H_ADAPT_R_TIME = 10
 H_ADAPT_R_MAX = 11
 H_LOAD_FILTER_TIME = 12
-HEADER = 13
+H_GATE = 13
+H_GATE_MAX_TIME = 14
+HEADER = 15
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
@@ -98,7 +100,8 @@ O_SIDESLIP_VARIANCE = 1
 O_NIS = 2
 O_LOG_DET = 3
 O_EXCITATION = 4
-OUT_HEAD = 5
+O_GATED = 5  # bits of the rows refused by the innovation gate (bit r = row r), as float
+OUT_HEAD = 6
 
 
 @numba.njit(cache=True, inline="always")

@@ -153,12 +153,22 @@ def estimator_step(
                 freeze[STIFF[k]] = 1.0
     adapt_time = consts[lay.H_ADAPT_R_TIME]
     ad.scaled_noise(Q, R, aux, STIFF, exc, adapt_time > 0.0, Qs, Rs)
+    gate = consts[lay.H_GATE]
+    gate_open = ad.gate_open_flags(aux, mfull, consts[lay.H_GATE_MAX_TIME])
     status, nis, used, log_det, _ = ukf_core_ws(
         x, P, u, p, dt, z, idx, m, Qs, q_scale, Rs, wm, wc, gamma, angle_x, angle_z, h_sel,
-        linear_h, lo, hi, freeze, mv, fallback, work, xn, Pn,
+        linear_h, lo, hi, freeze, mv, fallback, work, xn, Pn, gate, gate_open,
     )  # fmt: skip
     if status == FAILED:
         return STEP_RAN, status, 0, bits, observable
+    gated = 0
+    if gate > 0.0:
+        kept = 0
+        for a in range(used):
+            kept |= 1 << int(idx[a])
+        gated = bits & ~kept
+        bits = kept
+        ad.update_gate_times(aux, mfull, gated, dt)
     if adapt_time > 0.0 and used > 0:
         views = work_views(work, N, used, mfull)
         y, S = views[18], views[11]
@@ -178,6 +188,7 @@ def estimator_step(
     out[lay.O_NIS] = nis
     out[lay.O_LOG_DET] = log_det
     out[lay.O_EXCITATION] = exc if exc_window > 0.0 else math.nan
+    out[lay.O_GATED] = float(gated)
     stiff_out = out[o_stiff : o_stiff + N_STIFF]
     stiff_scale = out[o_var : o_var + N_STIFF]
     stiffness_point(x, u, p, stiff_out, stiff_scale)
@@ -242,7 +253,7 @@ def ukf_step(
     Pn = np.empty((n, n))
     status, nis, used, log_det, which = ukf_core_ws(
         x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, ax, az, h_sel, linear_h,
-        lo, hi, fz, measure_velocity, fallback, work, xn, Pn,
+        lo, hi, fz, measure_velocity, fallback, work, xn, Pn, 0.0, np.zeros(mfull),
     )  # fmt: skip
     if status == 2:
         return x.copy(), which.copy(), 2, np.nan, 0, np.nan
