@@ -158,6 +158,17 @@
     # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
     load_filter_time: 0.05
 
+    # Chi-square gate per measurement row: a row whose innovation exceeds this many
+    # standard deviations of its predicted innovation (y^2 > gate^2 S_rr) is left out of
+    # that update, counted in the diagnostics (numba backend). 0 = off. Range: [0.0,
+    # 100.0]. Default: 0.0. Can be changed live.
+    innovation_gate: 5.0
+
+    # A row refused by the innovation gate for longer than this is taken again, so a filter
+    # that drifted away re-converges instead of refusing its measurements for good. Units:
+    # s. Range: [0.0, 10.0]. Default: 0.1. Can be changed live.
+    innovation_gate_max_time: 0.1
+
     # Input whose header stamps define the filter steps. One of: imu, twist, steering,
     # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:
     # "imu". Can be changed live.
@@ -279,6 +290,18 @@
     # Messages of one input closer than this fraction of its expected period are refused
     # (too_close); 0 disables. Range: [0.0, 0.95]. Default: 0.5. Can be changed live.
     min_interval_fraction: 0.5
+
+    # Fastest plausible road-wheel steer rate: a steering message whose angles moved from
+    # the last accepted one by more than this times their stamp difference plus
+    # steer_step_tolerance is refused (steer_implausible) and the last good value stands
+    # in; refusals for longer than max_step_dt accept the new level. 0 disables. Units:
+    # rad/s. Range: [0.0, 100.0]. Default: 2.0. Can be changed live.
+    max_steer_rate: 2.0
+
+    # Steer-angle change allowed between two steering messages on top of max_steer_rate
+    # times their stamp difference (sensor noise). Units: rad. Range: [0.0, 1.0]. Default:
+    # 0.02. Can be changed live.
+    steer_step_tolerance: 0.02
 
     # Longest use of the last steering / speed value while that input is stale; after it no
     # estimate is published until the input returns. Units: s. Range: [0.0, 5.0]. Default:

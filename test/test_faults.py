@@ -77,21 +77,25 @@ def test_at_least_sixteen_fault_kinds() -> None:
 
 
 GATED_FAULTS = (
-    Fault("wheel_fy_29kN_within_limits", edit(FL, fy=2.9e4)),
-    Fault("steering_step_0.5rad", edit(STEERING, offset=0.5), duration=0.2),
+    # refused by the filter's innovation gate (FilterHealth.gated_rows)
+    (Fault("wheel_fy_29kN_within_limits", edit(FL, fy=2.9e4)), None),
+    # refused by the steering plausibility check (no road wheel turns 0.5 rad in 1 ms)
+    (Fault("steering_step_0.5rad", edit(STEERING, offset=0.5), duration=0.2), "steer_implausible"),
 )
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
-@pytest.mark.parametrize("fault", GATED_FAULTS, ids=[f.name for f in GATED_FAULTS])
-def test_fault_inside_the_limits(fault: Fault, model: str) -> None:
-    """Values inside the input limits: only the filter's innovation gate can refuse them."""
+@pytest.mark.parametrize("fault, reason", GATED_FAULTS, ids=[f.name for f, _ in GATED_FAULTS])
+def test_fault_inside_the_limits(fault: Fault, reason: str | None, model: str) -> None:
+    """Values inside the input limits: the innovation gate or the steering check refuses them."""
     config, items, t0, _ = _baseline(model)
     faulty = fault.inject(items, t0, fault.start, fault.start + fault.duration)
     pipeline = EstimationPipeline(config)
     pipeline.ingest_many(faulty)
-    if not pipeline.statistics.gated:
-        pytest.xfail("the filter refused no row (FilterHealth.gated_rows): no innovation gate yet")
+    if reason is None:
+        assert pipeline.statistics.gated, "the innovation gate refused no row"
+    else:
+        assert pipeline.statistics.inputs["steering"].rejected[reason] > 0
     _check(fault, model)
 
 

@@ -40,7 +40,7 @@ def _sig(k: int, fy0: float = 600.0) -> VehicleSignals:
     )
 
 
-def _estimators(model: str, gate: float, max_time: float = 0.3) -> tuple[Estimator, Estimator]:
+def _estimators(model: str, gate: float, max_time: float = 0.1) -> tuple[Estimator, Estimator]:
     s = dataclasses.replace(
         default_settings(model), innovation_gate=gate, innovation_gate_max_time=max_time
     )
@@ -87,11 +87,11 @@ def _steering(assembler: StepAssembler, k: int, angle: float) -> None:
 
 def test_a_steering_jump_no_wheel_can_make_is_refused_then_resynchronised() -> None:
     timing = TimingSettings()  # max_step_dt 0.5 s: the re-synchronisation time
-    streams = StreamSettings(max_steer_rate=2.5, steer_step_tolerance=0.02)
+    streams = StreamSettings(max_steer_rate=2.0, steer_step_tolerance=0.02)
     assembler = StepAssembler(timing, (STEERING,), streams)
-    for k in range(100):  # 2 rad/s, the simulator's servo limit: plausible
-        _steering(assembler, k, 0.002 * k)
-    level = 0.002 * 99
+    for k in range(100):  # 1.9 rad/s, near the simulator's servo limit: plausible
+        _steering(assembler, k, 0.0019 * k)
+    level = 0.0019 * 99
     with pytest.raises(StampRejected, match="steer_implausible"):
         _steering(assembler, 100, level + 0.5)
     refused = 0
@@ -100,8 +100,8 @@ def test_a_steering_jump_no_wheel_can_make_is_refused_then_resynchronised() -> N
             _steering(assembler, k, level + 0.5)
         except StampRejected:
             refused += 1
-    # refused while 2.5 rad/s could not have made 0.5 rad (~0.19 s), then accepted
-    assert 150 <= refused <= 200
+    # refused while 2 rad/s could not have made 0.5 rad (0.24 s), then accepted
+    assert 230 <= refused <= 250
     _steering(assembler, 701, level + 0.5)  # the new level stands
 
 

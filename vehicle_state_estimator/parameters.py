@@ -588,7 +588,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "max_steer_rate",
         "double",
-        2.5,
+        2.0,
         "Fastest plausible road-wheel steer rate: a steering message whose angles moved from "
         "the last accepted one by more than this times their stamp difference plus "
         "steer_step_tolerance is refused (steer_implausible) and the last good value stands "

@@ -57,7 +57,7 @@ _DEFAULTS: dict[str, Any] = {
     "stamp_tolerance": 0.1,
     "time_jump_confirmations": 3,
     "min_interval_fraction": 0.5,
-    "max_steer_rate": 2.5,
+    "max_steer_rate": 2.0,
     "steer_step_tolerance": 0.02,
     "input_hold_time": 0.2,
     "rate_tolerance": 0.1,

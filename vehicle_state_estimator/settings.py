@@ -203,7 +203,7 @@ class FilterSettings:
     adaptive_noise_max_scale: float = 1000.0
     load_filter_time: float = 0.0
     innovation_gate: float = 0.0
-    innovation_gate_max_time: float = 0.3
+    innovation_gate_max_time: float = 0.1
 
     def __post_init__(self) -> None:
         if self.model not in model_names():

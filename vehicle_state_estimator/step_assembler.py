@@ -443,6 +443,7 @@ class StepAssembler:
                 if since is None:
                     self._steer_refused_since = since = stamp
                 if stamp - since <= self._ns.max_step_dt:
+                    self.mark_refused(STEERING, stamp)  # its values, not its stamp, are wrong
                     raise StampRejected(
                         "steer_implausible",
                         f"steer angle moved {moved:.4f} rad in {(stamp - ok.stamp_ns) * 1e-3:.0f} "
