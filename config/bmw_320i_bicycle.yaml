@@ -78,7 +78,7 @@
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's published default
     # (docs/models.md). Units: state units^2. Range: [0.0, None]. Default: []. Can be
     # changed live.
-    process_noise: [1.0e-12, 1.53e-07, 0.01, 0.01]
+    process_noise: [1.0e-12, 1.53e-06, 0.01, 0.01]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = the study's

@@ -266,6 +266,69 @@
     # be changed live.
     diagnostics_period: 1.0
 
+    # A stamp ahead of the node's clock or of the other inputs by more than this (at least
+    # sync_window) is refused without blocking the messages after it. Units: s. Range:
+    # [0.001, 10.0]. Default: 0.1. Can be changed live.
+    stamp_tolerance: 0.1
+
+    # Agreeing out-of-line stamps (> max_step_dt) that make a time jump, which restarts
+    # timing and re-initialises the filter; fewer are refused. Range: [2, 100]. Default: 3.
+    # Can be changed live.
+    time_jump_confirmations: 3
+
+    # Messages of one input closer than this fraction of its expected period are refused
+    # (too_close); 0 disables. Range: [0.0, 0.95]. Default: 0.5. Can be changed live.
+    min_interval_fraction: 0.5
+
+    # Longest use of the last steering / speed value while that input is stale; after it no
+    # estimate is published until the input returns. Units: s. Range: [0.0, 5.0]. Default:
+    # 0.2. Can be changed live.
+    input_hold_time: 0.2
+
+    expected_rate:
+
+      # Expected message rate of the imu input(s): diagnostics frequency window, gap count
+      # and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can
+      # be changed live.
+      imu: 1000.0
+
+      # Expected message rate of the twist input(s): diagnostics frequency window, gap count
+      # and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can
+      # be changed live.
+      twist: 1000.0
+
+      # Expected message rate of the steering input(s): diagnostics frequency window, gap
+      # count and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0.
+      # Can be changed live.
+      steering: 1000.0
+
+      # Expected message rate of the wheels input(s): diagnostics frequency window, gap count
+      # and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can
+      # be changed live.
+      wheels: 1000.0
+
+      # Expected message rate of the velocity sensor input(s): diagnostics frequency window,
+      # gap count and the too_close interval. Units: Hz. Range: [0.1, 100000.0]. Default:
+      # 1000.0. Can be changed live.
+      velocity_sensor: 1000.0
+
+    # Relative band around expected_rate that is OK in the diagnostics. Range: [0.0, 1.0].
+    # Default: 0.1. Can be changed live.
+    rate_tolerance: 0.1
+
+    # Diagnostics periods the rates, refusals and NIS are judged over. Range: [1, 100].
+    # Default: 5. Can be changed live.
+    rate_window: 5
+
+    # An estimate with a larger |sideslip| is absurd for a road car: not published, the
+    # filter is reset (ERROR). Units: rad. Range: [0.05, 1.5]. Default: 0.5. Can be changed
+    # live.
+    max_sideslip: 0.5
+
+    # hardware_id of the diagnostic statuses ('' = the node's fully qualified name).
+    # Default: "". Can be changed live.
+    hardware_id: ""
+
     frames:
 
       # x of the centre of gravity in the frame_id frame (base_link), positive forward;

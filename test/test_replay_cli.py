@@ -189,7 +189,7 @@ def test_an_empty_bag_among_good_ones_reports_the_good_ones(tmp_path, capsys):
     assert [Path(e["bag"]).name for e in document["failed"]] == ["empty.mcap"]
     run = document["run"]
     assert run["params"] == str(PARAMS) and run["set"] == ["vehicle.mass=1093"]
-    assert run["model"] == "four_wheel" and run["backend"] == "numba"
+    assert run["model"] == "four_wheel_load" and run["backend"] == "numba"
     assert run["package_version"] not in ("", None)
     assert all(not e["diverged"] and e["invalid_steps"] == 0 for e in document["bags"])
 
@@ -198,7 +198,9 @@ def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
     """Fy noise variance 1 N^2 (the sensors' is 6346): the NIS is thousands of times too high."""
     report = tmp_path / "r.json"
     args = [str(BAG), "--params", str(PARAMS), "--report", str(report), "--quiet"]
-    assert main([*args, "--set", "measurement_noise=[1e-3, 1e-3, 1, 1, 1, 1]"]) == 1
+    wrong_r = ["--set", "measurement_noise=[1e-3, 1e-3, 1, 1, 1, 1]"]
+    # with R fixed: the adaptive R of the BMW config would raise it to the innovations
+    assert main([*args, *wrong_r, "--set", "adaptive_noise_time_constant=0"]) == 1
     assert "dlc_80kmh.mcap: diverged: NIS inconsistent" in capsys.readouterr().err
     entry = json.loads(report.read_text())["bags"][0]
     assert entry["diverged"] and entry["nis_mean_per_dof"] > 100

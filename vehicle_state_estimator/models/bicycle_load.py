@@ -180,9 +180,10 @@ MODEL = ModelSpec(
     slip_point=bi.slip_point,
     pack_estimate=bi.pack_estimate,
     stiffness_point=stiffness_point,
-    # SPEC Q except r (x0.1, as the tuned bicycle configs) and c: 1e-2 (1/rad)^2 per ms
+    # SPEC Q (r: 1.53e-7 was better on the steady phases but recovers slowly after a
+    # 0.5 s speed or yaw-rate outage) and c: 1e-2 (1/rad)^2 per ms
     # (chosen on the Ford Escort runs).
-    default_process_noise=(1e-12, 1.53e-7, 1e-2, 1e-2),
+    default_process_noise=(1e-12, 1.53e-6, 1e-2, 1e-2),
     default_measurement_noise=bi.MODEL.default_measurement_noise,
     default_initial_state=(0.0, 0.0, 20.0, 20.0),
     # beta 1 deg, r 0.1 rad/s, c sigma 5 1/rad (25 % of the guess)

@@ -35,7 +35,10 @@ measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
     s_r clipped to [1, adaptive_noise_max_scale],
 
 k the number of updates of the row so far (so the first steps average, as a
-bias-corrected moving average, instead of starting from s = 1 and taking several T),
+bias-corrected moving average, instead of starting from s = 1 and taking several T);
+the adaptation starts ``ADAPT_WARMUP`` s after (re-)initialisation (the first
+innovations carry the initial-state error, not the sensor noise) and uses at most
+``ADAPT_MAX_DT`` of a step's dt (a step after an outage does not jump),
 
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
@@ -54,6 +57,10 @@ RING = 500
 """Ring entries of the excitation window (10 ms each: windows up to 5 s)."""
 RING_PERIOD = 0.01
 """Ring sample period, s."""
+ADAPT_WARMUP = 0.5
+"""Time after (re-)initialisation before R adapts, s."""
+ADAPT_MAX_DT = 0.02
+"""Largest dt one step contributes to the R adaptation, s."""
 
 # aux memory layout (see aux_size)
 A_EXC = 0
@@ -71,7 +78,7 @@ A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 2 * mfull
+    return A_RSCALE + 2 * mfull + 1
 
 
 @numba.njit(cache=True)
@@ -82,6 +89,7 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
         aux[A_RSCALE + mfull + r] = 0.0
+    aux[A_RSCALE + 2 * mfull] = 0.0  # time since (re-)initialisation, s
 
 
 @numba.njit(cache=True)
@@ -201,11 +209,15 @@ def adapt_measurement_noise(
     (R already scaled), ``idx[:m]`` the row numbers.
     """
     mfull = R.shape[0]
+    step = min(dt, ADAPT_MAX_DT)
+    aux[A_RSCALE + 2 * mfull] += step
+    if aux[A_RSCALE + 2 * mfull] < ADAPT_WARMUP:
+        return
     for a in range(m):
         r = int(idx[a])
         count = aux[A_RSCALE + mfull + r] + 1.0
         aux[A_RSCALE + mfull + r] = count
-        g = min(max(dt / time_constant, 1.0 / count), 1.0)
+        g = min(max(step / time_constant, 1.0 / count), 1.0)
         s = aux[A_RSCALE + r]
         base = R[r, r]
         hph = S[a, a] - s * base
