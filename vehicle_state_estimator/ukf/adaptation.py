@@ -36,9 +36,8 @@ measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
 
 k the number of updates of the row so far (so the first steps average, as a
 bias-corrected moving average, instead of starting from s = 1 and taking several T);
-the adaptation starts ``ADAPT_WARMUP`` s after (re-)initialisation (the first
-innovations carry the initial-state error, not the sensor noise) and uses at most
-``ADAPT_MAX_DT`` of a step's dt (a step after an outage does not jump),
+a step contributes at most ``ADAPT_MAX_DT`` of its dt (a step after an outage does
+not jump),
 
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
@@ -57,8 +56,6 @@ RING = 500
 """Ring entries of the excitation window (10 ms each: windows up to 5 s)."""
 RING_PERIOD = 0.01
 """Ring sample period, s."""
-ADAPT_WARMUP = 0.5
-"""Time after (re-)initialisation before R adapts, s."""
 ADAPT_MAX_DT = 0.02
 """Largest dt one step contributes to the R adaptation, s."""
 
@@ -78,7 +75,7 @@ A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 2 * mfull + 1
+    return A_RSCALE + 2 * mfull
 
 
 @numba.njit(cache=True)
@@ -89,7 +86,6 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
         aux[A_RSCALE + mfull + r] = 0.0
-    aux[A_RSCALE + 2 * mfull] = 0.0  # time since (re-)initialisation, s
 
 
 @numba.njit(cache=True)
@@ -210,9 +206,6 @@ def adapt_measurement_noise(
     """
     mfull = R.shape[0]
     step = min(dt, ADAPT_MAX_DT)
-    aux[A_RSCALE + 2 * mfull] += step
-    if aux[A_RSCALE + 2 * mfull] < ADAPT_WARMUP:
-        return
     for a in range(m):
         r = int(idx[a])
         count = aux[A_RSCALE + mfull + r] + 1.0
