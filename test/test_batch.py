@@ -1,0 +1,192 @@
+"""The batch replay (decode once, one compiled loop) against the per-message replay."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehicle_state_estimator.bag_writer import BagWriter
+from vehicle_state_estimator.parameters import build_configuration, load_yaml
+from vehicle_state_estimator.replay import arrays_cache
+from vehicle_state_estimator.replay.arrays import decode_bag
+from vehicle_state_estimator.replay.batch import replay_bag_batch, run_compiled, run_reference
+from vehicle_state_estimator.replay.run import replay_bag
+
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = sorted((ROOT / "bags").glob("*.mcap"))
+CONFIGS = {
+    "four_wheel": ROOT / "config/bmw_320i.yaml",
+    "bicycle": ROOT / "config/bmw_320i_bicycle.yaml",
+}
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VSE_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def _config(model: str, measure_velocity: bool, **extra):
+    values = load_yaml(CONFIGS[model])
+    values["measure_velocity"] = measure_velocity
+    values.update(extra)
+    return build_configuration(values)
+
+
+def _assert_same_estimates(expected: dict, actual: dict, tolerance: float) -> None:
+    assert set(expected) == set(actual)
+    for key, value in expected.items():
+        a = np.asarray(value, dtype=float)
+        b = np.asarray(actual[key], dtype=float)
+        assert a.shape == b.shape, key
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        finite = np.isfinite(a)
+        if finite.any():
+            assert np.max(np.abs(a[finite] - b[finite])) <= tolerance, key
+
+
+def _assert_same_counters(expected, actual) -> None:
+    assert actual.steps == expected.steps > 0
+    assert dict(actual.held) == dict(expected.held)
+    assert actual.resets == expected.resets
+    assert actual.covariance_repairs == expected.covariance_repairs
+    assert actual.total_rejected() == expected.total_rejected()
+
+
+@pytest.mark.parametrize("measure_velocity", [False, True])
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+@pytest.mark.parametrize("bag", BAGS, ids=[b.stem for b in BAGS])
+def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity):
+    config = _config(model, measure_velocity)
+    expected = replay_bag(bag, config)
+    actual = replay_bag_batch(bag, config)
+    _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
+    _assert_same_counters(expected.statistics, actual.statistics)
+    assert actual.report()["sideslip_rms_deg"] == pytest.approx(
+        expected.report()["sideslip_rms_deg"], rel=1e-9
+    )
+    assert np.array_equal(actual.steer, expected.steer)
+
+
+def _faulty_bag(source: Path, target: Path) -> None:
+    """The first 3 s of ``source`` with a 0.8 s gap, NaN and absurd inputs, a slow stretch."""
+    from rosbags.rosbag2 import Reader
+
+    from vehicle_state_estimator.bag_writer import TYPESTORE
+
+    with Reader(source) as reader, BagWriter(target) as writer:
+        start = None
+        for connection, log_time, raw in reader.messages():
+            start = log_time if start is None else start
+            t = (log_time - start) * 1e-9
+            if t > 3.0:
+                break
+            if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
+                continue
+            message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+            k = round(t * 1000)
+            if connection.topic == "/imu/data" and k % 97 == 0:
+                message.angular_velocity.z = float("nan")  # rejected: non_finite
+            if connection.topic == "/wheel_forces/front_left" and k % 89 == 0:
+                message.wrench.force.y = 1e6  # rejected: out_of_range
+            if connection.topic == "/vehicle/twist" and 2.2 <= t < 2.3:
+                message.twist.linear.x = 0.4  # below min_speed: held steps
+            writer.write(connection.topic, log_time, message)
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_batch_equals_per_message_on_a_faulty_bag(tmp_path, model):
+    bag = tmp_path / "faulty.mcap"
+    _faulty_bag(ROOT / "bags/dlc_80kmh.mcap", bag)
+    config = _config(model, False)
+    expected = replay_bag(bag, config)
+    actual = replay_bag_batch(bag, config)
+    stats = expected.statistics
+    assert stats.total_rejected() > 20 and sum(stats.held.values()) > 50 and stats.resets >= 1
+    _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
+    _assert_same_counters(expected.statistics, actual.statistics)
+
+
+def test_reference_loop_is_the_per_message_replay_exactly():
+    config = _config("four_wheel", True)
+    bag = ROOT / "bags/sine_80kmh.mcap"
+    expected = replay_bag(bag, config)
+    reference = run_reference(decode_bag(bag, config), config.filter)
+    _assert_same_estimates(expected.estimates, reference.estimates, 0.0)
+
+
+def test_cache_serves_the_same_arrays_without_decoding(tmp_path, monkeypatch):
+    config = _config("four_wheel", False)
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    first = arrays_cache.load_arrays(bag, config)
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 1
+
+    def no_decoding(*_):
+        raise AssertionError("decoded although cached")
+
+    monkeypatch.setattr(arrays_cache, "decode_bag", no_decoding)
+    second = arrays_cache.load_arrays(bag, config)
+    for name in ("stamp_ns", "dt", "speed", "yaw_rate", "steer", "fx", "fy", "fz"):
+        assert np.array_equal(getattr(first, name), getattr(second, name), equal_nan=True)
+    assert second.truth.keys() == first.truth.keys() and len(second.truth) > 5
+    assert second.inputs["imu"].accepted == first.inputs["imu"].accepted == 7000
+    # Another decoding configuration, or other bytes, is another key.
+    other = _config("four_wheel", True)
+    assert arrays_cache.cache_key("a", config) != arrays_cache.cache_key("a", other)
+    assert arrays_cache.cache_key("a", config) != arrays_cache.cache_key("b", config)
+    copy = tmp_path / "copy.mcap"
+    copy.write_bytes(bag.read_bytes() + b"\0")
+    assert arrays_cache.content_hash(copy) != arrays_cache.content_hash(bag)
+
+
+def test_unreadable_cache_file_is_decoded_again(tmp_path):
+    config = _config("bicycle", False)
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    arrays_cache.load_arrays(bag, config)
+    (path,) = (tmp_path / "cache").glob("*.npz")
+    path.write_bytes(b"not a zip")
+    again = arrays_cache.load_arrays(bag, config)
+    assert len(again) == 7000
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_innovation_log_det_against_an_independent_recomputation(model):
+    """log det S of the compiled loop = log det of S recomputed in numpy from the prior."""
+    from vehicle_state_estimator.estimator import Estimator
+    from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
+    from vehicle_state_estimator.ukf.backend import UkfProblem
+    from vehicle_state_estimator.ukf.sigma_points import sigma_points
+
+    config = _config(model, True)
+    settings = config.filter
+    arrays = decode_bag(ROOT / "bags/dlc_80kmh.mcap", config)
+    run = run_compiled(arrays, settings)
+    pb = UkfProblem.from_settings(settings)
+    wm, wc, gamma = pb.weights
+    estimator = Estimator(settings)
+    checked = 0
+    for k in range(1200):
+        prior = estimator.step(arrays.signals(k))
+        if k not in (300, 700, 1199):
+            continue
+        s = arrays.signals(k + 1)
+        x, P = np.array(prior.state), np.array(prior.covariance)
+        if model == "bicycle":
+            u = np.array([s.steer[:2].mean(), s.steer[2:].mean(), s.fx[:2].sum(), s.fx[2:].sum()])
+        else:
+            u = np.concatenate([s.steer, s.fx])
+        p = parameter_vector(settings.vehicle, 0.0)
+        p[SPEED] = s.speed
+        chi_f = pb.spec.process(sigma_points(x, np.linalg.cholesky(P), gamma), u, p, s.dt)
+        xp = wm @ chi_f
+        d = chi_f - xp
+        Pp = (d.T * wc) @ d + settings.process_noise * (s.dt / settings.nominal_sample_time)
+        zeta = pb.spec.measure(sigma_points(xp, np.linalg.cholesky(Pp), gamma), u, p, True)
+        dz = zeta - wm @ zeta
+        S = (dz.T * wc) @ dz + pb.R
+        assert run.log_det[k + 1] == pytest.approx(np.linalg.slogdet(S)[1], abs=1e-6)
+        checked += 1
+    assert checked == 3
+    ran = np.isfinite(run.log_det)
+    assert ran.sum() == len(arrays) and np.all(run.estimates["nis"][ran] > 0)

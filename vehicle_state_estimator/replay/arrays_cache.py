@@ -1,0 +1,207 @@
+"""On-disk cache of decoded bags (``StepArrays``), keyed by the bag's content.
+
+Key = SHA-256 of: the bag's bytes (every file of a rosbag2 directory, by name),
+the configuration values the decoding depends on (topics, limits, steering,
+timing, measure_velocity, Ackermann geometry), and the source of the modules that
+decode (reader, adapters, assembler, pipeline), so that a change of any of them
+decodes anew instead of serving stale arrays. One ``.npz`` per key under the
+cache directory: ``$VSE_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME`` (or
+``~/.cache``) ``/vehicle_state_estimator/arrays``. A cache file that cannot be read
+is decoded again and rewritten (never an error).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.replay.arrays import (
+    SCALAR_COLUMNS,
+    WHEEL_COLUMNS,
+    InputCounts,
+    StepArrays,
+    decode_bag,
+)
+from vehicle_state_estimator.replay.bag_source import BagError
+
+FORMAT_VERSION = 1
+_PACKAGE = Path(__file__).resolve().parents[1]
+_DECODING_SOURCES: tuple[Path, ...] = (
+    _PACKAGE.parent / "msg_adapters" / "inputs.py",
+    _PACKAGE.parent / "msg_adapters" / "samples.py",
+    _PACKAGE / "step_assembler.py",
+    _PACKAGE / "pipeline.py",
+    _PACKAGE / "replay" / "bag_source.py",
+    _PACKAGE / "replay" / "cdr_fields.py",
+    _PACKAGE / "replay" / "mcap_reader.py",
+    _PACKAGE / "replay" / "truth.py",
+    _PACKAGE / "replay" / "arrays.py",
+)
+_DECODING_PARAMETERS = ("measure_velocity", "trigger", "sensor_timeout", "sync_window")
+_DECODING_PREFIXES = ("topics.", "limits.", "steering.")
+
+
+def cache_dir() -> Path:
+    """The cache directory (see the module docstring); not created here."""
+    explicit = os.environ.get("VSE_CACHE_DIR")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "vehicle_state_estimator" / "arrays"
+
+
+def bag_files(bag: Path) -> list[Path]:
+    """The files whose bytes make up ``bag`` (a file, or every file of a directory)."""
+    if bag.is_dir():
+        return sorted(p for p in bag.rglob("*") if p.is_file())
+    return [bag]
+
+
+def content_hash(bag: Path) -> str:
+    """SHA-256 of the bag's bytes (files of a directory by relative name, in order).
+
+    Raises:
+        BagError: the bag does not exist or cannot be read.
+    """
+    if not bag.exists():
+        raise BagError(f"{bag}: no such bag (file or directory)")
+    digest = hashlib.sha256()
+    try:
+        for path in bag_files(bag):
+            digest.update(str(path.relative_to(bag) if bag.is_dir() else path.name).encode())
+            with path.open("rb") as handle:
+                for block in iter(lambda: handle.read(1 << 20), b""):
+                    digest.update(block)
+    except OSError as error:
+        raise BagError(f"{bag}: cannot be read ({error})") from error
+    return digest.hexdigest()
+
+
+def decoding_values(config: Configuration) -> dict[str, Any]:
+    """The configuration values the decoded arrays depend on."""
+    values = config.values
+    keep = {
+        name: value
+        for name, value in values.items()
+        if name in _DECODING_PARAMETERS
+        or name.startswith(_DECODING_PREFIXES)
+        or (name == "max_step_dt" or name == "nominal_sample_time")
+    }
+    if values.get("steering.mode") == "ackermann":
+        for name in (
+            "vehicle.cog_to_front_axle",
+            "vehicle.cog_to_rear_axle",
+            "vehicle.track_front",
+        ):
+            keep[name] = values[name]
+    return keep
+
+
+def _source_hash(paths: Iterable[Path]) -> str:
+    digest = hashlib.sha256()
+    for path in paths:
+        digest.update(path.read_bytes() if path.exists() else b"")
+    return digest.hexdigest()
+
+
+_SOURCE_HASH = _source_hash(_DECODING_SOURCES)
+
+
+def cache_key(bag_hash: str, config: Configuration) -> str:
+    """Cache key of a bag (by content hash) decoded under ``config``."""
+    text = json.dumps(
+        {
+            "format": FORMAT_VERSION,
+            "bag": bag_hash,
+            "config": decoding_values(config),
+            "source": _SOURCE_HASH,
+        },
+        sort_keys=True,
+        default=str,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def load_arrays(
+    bag: Path, config: Configuration, directory: Path | None = None, use_cache: bool = True
+) -> StepArrays:
+    """The decoded arrays of ``bag``: from the cache, or decoded once and stored.
+
+    Raises:
+        BagError: as ``decode_bag``.
+    """
+    if not use_cache:
+        return decode_bag(bag, config)
+    directory = cache_dir() if directory is None else directory
+    path = directory / f"{cache_key(content_hash(bag), config)}.npz"
+    if path.exists():
+        try:
+            return read_npz(path)
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable (partial write of another version): decode anew
+    arrays = decode_bag(bag, config)
+    try:
+        write_npz(arrays, path)
+    except OSError:
+        pass  # a read-only cache only costs speed
+    return arrays
+
+
+def write_npz(arrays: StepArrays, path: Path) -> None:
+    """Store ``arrays`` at ``path`` atomically (write to a temporary file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload: dict[str, np.ndarray] = {
+        "stamp_ns": arrays.stamp_ns,
+        "reset_before": arrays.reset_before,
+        "steer_time": arrays.steer_time,
+        "steer_positions": arrays.steer_positions,
+    }
+    for name in (*SCALAR_COLUMNS, *WHEEL_COLUMNS):
+        payload[name] = getattr(arrays, name)
+    keys = list(arrays.truth)
+    for i, key in enumerate(keys):
+        payload[f"truth_time_{i}"], payload[f"truth_value_{i}"] = arrays.truth[key]
+    meta = {
+        "truth_keys": keys,
+        "inputs": {name: vars(counts) for name, counts in arrays.inputs.items()},
+        "first_log_ns": arrays.first_log_ns,
+        "last_log_ns": arrays.last_log_ns,
+    }
+    payload["meta"] = np.array(json.dumps(meta))
+    handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            np.savez(out, **payload)
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def read_npz(path: Path) -> StepArrays:
+    """The ``StepArrays`` stored by ``write_npz``."""
+    with np.load(path, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+        columns = {name: data[name] for name in (*SCALAR_COLUMNS, *WHEEL_COLUMNS)}
+        return StepArrays(
+            stamp_ns=data["stamp_ns"],
+            reset_before=data["reset_before"],
+            **columns,
+            inputs={name: InputCounts(**counts) for name, counts in meta["inputs"].items()},
+            truth={
+                key: (data[f"truth_time_{i}"], data[f"truth_value_{i}"])
+                for i, key in enumerate(meta["truth_keys"])
+            },
+            steer_time=data["steer_time"],
+            steer_positions=data["steer_positions"],
+            first_log_ns=meta["first_log_ns"],
+            last_log_ns=meta["last_log_ns"],
+        )

@@ -1,0 +1,247 @@
+"""The batch replay: the estimator over a decoded bag (``StepArrays``), all steps at once.
+
+Two drivers with the same result:
+
+- ``run_reference``: a plain loop calling ``Estimator.step`` on each row's
+  ``VehicleSignals`` (any backend; the reference the compiled one is tested
+  against, and equal to the per-message replay by construction);
+- ``run_compiled``: one numba call over all steps (``batch_kernel.run_steps``;
+  numba backend only), which also yields log det S of every update for the
+  innovation likelihood.
+
+Both return a ``BatchRun``: the estimate arrays of ``EstimateLog.arrays()`` (what
+the report, the plot and the output bag read) and the pipeline's step counters.
+``replay_bag_batch`` is ``replay.run.replay_bag`` on this path (decode from the
+cache, then ``run_batch``).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vehicle_state_estimator.estimator import Estimator
+from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.pipeline import InputStatistics, PipelineStatistics
+from vehicle_state_estimator.replay import batch_kernel as bk
+from vehicle_state_estimator.replay.arrays import StepArrays
+from vehicle_state_estimator.replay.arrays_cache import load_arrays
+from vehicle_state_estimator.replay.estimate_log import EstimateLog
+from vehicle_state_estimator.replay.run import ReplayResult
+from vehicle_state_estimator.settings import FilterSettings
+from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf import health
+
+
+@dataclass
+class BatchRun:
+    """Estimates and counters of one batch run.
+
+    Attributes:
+        estimates: ``EstimateLog.arrays()`` keys (stamp s, sideslip rad, ...,
+            ``stiffness/<tyre>`` N/rad).
+        log_det: log det S of each step's update (NaN when no update ran).
+        steps: steps run or held.
+        held: held steps by reason (the estimator's reason texts).
+        resets: estimator resets (pipeline restarts and numerical resets).
+        covariance_repairs: steps whose covariance was repaired.
+    """
+
+    estimates: dict[str, FloatArray]
+    log_det: FloatArray
+    steps: int = 0
+    held: Counter[str] = field(default_factory=Counter)
+    resets: int = 0
+    covariance_repairs: int = 0
+
+    def innovation_nll(self) -> float:
+        """Sum over updates of log det S + v' S^-1 v (the rows present), unitless.
+
+        Twice the negative log-likelihood of the innovations up to the constant
+        m log(2 pi) per update: the maximum-likelihood criterion for Q and R.
+        """
+        ran = np.isfinite(self.log_det)
+        return float(np.sum(self.log_det[ran]) + np.sum(self.estimates["nis"][ran]))
+
+
+def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
+    """``Estimator.step`` row after row, with the pipeline's resets and counters."""
+    estimator = Estimator(settings)
+    log = EstimateLog()
+    run = BatchRun(estimates={}, log_det=np.full(len(arrays), math.nan))
+    isfinite = math.isfinite
+    for k in range(len(arrays)):
+        if arrays.reset_before[k]:
+            estimator.reset()
+            run.resets += 1
+        estimate = estimator.step(arrays.signals(k))
+        hl = estimate.health
+        run.steps += 1
+        if hl.held:
+            run.held[hl.hold_reason or "held"] += 1
+        if hl.covariance_repaired:
+            run.covariance_repairs += 1
+        if hl.reset:
+            run.resets += 1
+        log_det = getattr(hl, "innovation_log_det", math.nan)
+        if hl.nis_dof > 0 and isfinite(log_det):
+            run.log_det[k] = log_det
+        log.append(estimate)
+    run.estimates = log.arrays()
+    return run
+
+
+class CompiledRunner:
+    """``run_compiled`` with the estimator's constants built once per settings."""
+
+    def __init__(self, settings: FilterSettings) -> None:
+        """Build the fused constants of ``settings`` (numba backend only).
+
+        Raises:
+            ValueError: the settings' backend is not numba.
+        """
+        if settings.backend != "numba":
+            raise ValueError(
+                f"the compiled batch path needs the numba backend, not {settings.backend}"
+            )
+        from vehicle_state_estimator.estimator import _FusedStep
+
+        spec = get_model(settings.model)
+        stiff = np.array(spec.stiffness_states, dtype=np.int64)
+        axle = np.array(spec.axle_of_stiffness, dtype=np.int64)
+        self._fused = _FusedStep(settings, stiff, axle)
+        self._settings = settings
+        self._keys = spec.stiffness_keys
+
+    def run(self, arrays: StepArrays) -> BatchRun:
+        """All steps of ``arrays`` in one compiled call, from a fresh filter."""
+        fused, st = self._fused, self._settings
+        mem = fused.mem.copy()
+        mem[: fused.n] = st.initial_state
+        mem[fused.n : fused.n + fused.n * fused.n] = np.asarray(st.initial_covariance).ravel()
+        steps = len(arrays)
+        k = len(self._keys)
+        est = np.empty((steps, bk.estimate_columns(k)))
+        code = np.empty(steps, dtype=np.int64)
+        check = np.empty(steps)
+        status = np.empty(steps, dtype=np.int64)
+        dof = np.empty(steps, dtype=np.int64)
+        observable = np.empty(steps, dtype=np.bool_)
+        log_det = np.empty(steps)
+        bk.run_steps(
+            fused.consts, mem, float(st.min_speed), arrays.dt, arrays.speed, arrays.yaw_rate,
+            arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx, arrays.fy,
+            arrays.reset_before, est, code, check, status, dof, observable, log_det,
+        )  # fmt: skip
+        held = code != bk.RAN
+        failed = status == health.FAILED
+        o = 3 + 2 * k
+        estimates: dict[str, FloatArray] = {
+            "stamp": arrays.stamp_ns * 1e-9,
+            "sideslip": est[:, 0].copy(),
+            "sideslip_variance": est[:, 1].copy(),
+            "velocity": est[:, o : o + 3].copy(),
+            "velocity_covariance": est[:, o + 3 : o + 12].reshape(-1, 3, 3).copy(),
+            "held": held,
+            "nis": np.where(held | failed, math.nan, est[:, 2]),
+            "nis_dof": dof,
+            "observable": observable & ~held,
+        }
+        for j, key in enumerate(self._keys):
+            estimates[f"stiffness/{key}"] = est[:, 3 + j].copy()
+        run = BatchRun(estimates=estimates, log_det=log_det, steps=steps)
+        run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
+        run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
+        for i in np.flatnonzero(held):
+            run.held[_hold_reason(int(code[i]), float(arrays.dt[i]), float(check[i]), st)] += 1
+        return run
+
+
+def _hold_reason(code: int, dt: float, check: float, settings: FilterSettings) -> str:
+    """The estimator's hold_reason text of a ``batch_kernel`` hold code."""
+    if code == bk.HOLD_INPUT:
+        return "non-finite input (steer or fx)"
+    if code == bk.HOLD_DT:
+        return f"dt must be finite and > 0, got {dt!r}"
+    if code == bk.HOLD_NO_SPEED:
+        return "no finite speed measurement (bicycle model needs Vx)"
+    if code == bk.HOLD_NO_INIT_SPEED:
+        return "no finite speed measurement to initialise Vx"
+    return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"
+
+
+def run_compiled(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
+    """All steps in one compiled call (numba backend)."""
+    return CompiledRunner(settings).run(arrays)
+
+
+def run_batch(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
+    """``run_compiled`` for the numba backend, ``run_reference`` for the others."""
+    if settings.backend == "numba":
+        return run_compiled(arrays, settings)
+    return run_reference(arrays, settings)
+
+
+def statistics(arrays: StepArrays, run: BatchRun) -> PipelineStatistics:
+    """The pipeline counters a per-message replay of the same bag ends with."""
+    stats = PipelineStatistics()
+    for name, counts in arrays.inputs.items():
+        stats.inputs[name] = InputStatistics(
+            received=counts.received,
+            accepted=counts.accepted,
+            rejected=Counter(counts.rejected),
+            stale_steps=counts.stale_steps,
+        )
+    stats.steps = run.steps
+    stats.held = Counter(run.held)
+    stats.resets = run.resets
+    stats.covariance_repairs = run.covariance_repairs
+    stats.observable_steps = int(np.count_nonzero(run.estimates["observable"]))
+    if run.steps:
+        stats.last_stamp = float(run.estimates["stamp"][-1])
+        stats.last_observable = bool(run.estimates["observable"][-1])
+    return stats
+
+
+def replay_bag_batch(bag: Path, config: Configuration, use_cache: bool = True) -> ReplayResult:
+    """``replay_bag`` on the batch path: decode once (cached), then ``run_batch``.
+
+    Raises:
+        BagError: missing, empty or corrupt bag, or a needed topic is absent.
+    """
+    gc_was_enabled = gc.isenabled()
+    gc.disable()  # as replay_bag: many short-lived objects while decoding, no cycles
+    try:
+        started = time.perf_counter()
+        arrays = load_arrays(bag, config, use_cache=use_cache)
+        setup_started = time.perf_counter()
+        runner = CompiledRunner(config.filter) if config.filter.backend == "numba" else None
+        setup = time.perf_counter() - setup_started
+        run = runner.run(arrays) if runner is not None else run_reference(arrays, config.filter)
+        wall = time.perf_counter() - started
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    truth = arrays.truth_collector()
+    t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
+    return ReplayResult(
+        bag=bag,
+        estimates=run.estimates,
+        truth=truth,
+        statistics=statistics(arrays, run),
+        state_names=get_model(config.filter.model).state_names,
+        wall_s=wall,
+        setup_s=setup,
+        duration_s=arrays.duration_s,
+        steer_time=arrays.steer_time,
+        steer=arrays.steer_positions,
+        lateral_acceleration_time=t_ay,
+        lateral_acceleration=ay,
+    )
