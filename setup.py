@@ -34,6 +34,7 @@ setup(
             f"vse-replay = {package_name}.replay.cli:main",
             f"vse-play = {package_name}.player:main",
             f"vse-benchmark = {package_name}.benchmark:main",
+            f"vse-tune = {package_name}.tune.cli:main",
         ],
     },
 )

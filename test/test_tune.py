@@ -1,0 +1,280 @@
+"""vse-tune end to end: recovering good noise settings, shared studies, resume, errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+
+from vehicle_state_estimator.bag_writer import BagWriter
+from vehicle_state_estimator.parameters import build_configuration, load_yaml
+from vehicle_state_estimator.replay.run import replay_bag
+from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "config/bmw_320i.yaml"
+TRAIN = [ROOT / "bags/dlc_75kmh.mcap", ROOT / "bags/sine_80kmh.mcap"]
+TEST = ROOT / "bags/dlc_80kmh.mcap"
+STIFFNESS = slice(7, 11)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """One decode cache for the module (each bag is decoded once)."""
+    directory = tmp_path_factory.mktemp("cache")
+    saved = os.environ.get("VSE_CACHE_DIR")
+    os.environ["VSE_CACHE_DIR"] = str(directory)
+    yield directory
+    if saved is None:
+        os.environ.pop("VSE_CACHE_DIR")
+    else:
+        os.environ["VSE_CACHE_DIR"] = saved
+
+
+@pytest.fixture(scope="module")
+def wrong_base(tmp_path_factory) -> Path:
+    """The shipped four-wheel config with R x100 and the stiffness Q /100."""
+    from vehicle_state_estimator.config_file import render
+
+    values = load_yaml(SHIPPED)
+    q = np.array(values["process_noise"], dtype=float)
+    q[STIFFNESS] /= 100.0
+    values["process_noise"] = q.tolist()
+    values["measurement_noise"] = (np.array(values["measurement_noise"]) * 100.0).tolist()
+    path = tmp_path_factory.mktemp("base") / "wrong.yaml"
+    path.write_text(render(values, ["R x100, stiffness Q /100"]))
+    return path
+
+
+@pytest.fixture(scope="module")
+def stripped(tmp_path_factory) -> list[Path]:
+    """The training bags without any ground-truth topic."""
+    directory = tmp_path_factory.mktemp("stripped")
+    out = []
+    for bag in TRAIN:
+        target = directory / bag.name
+        with Reader(bag) as reader, BagWriter(target) as writer:
+            for connection, log_time, raw in reader.messages():
+                if not connection.topic.startswith("/ground_truth/"):
+                    writer.write_serialized(connection.topic, connection.msgtype, log_time, raw)
+        out.append(target)
+    return out
+
+
+@pytest.fixture(scope="module")
+def shipped_rms() -> float:
+    """Sideslip RMS of the shipped config on the test bag (per-message replay)."""
+    return replay_bag(TEST, build_configuration(load_yaml(SHIPPED))).report()["sideslip_rms_deg"]
+
+
+def _tune(tmp_path, bags, base, objective, trials, *extra, name="tuned"):
+    output, report = tmp_path / f"{name}.yaml", tmp_path / f"{name}.json"
+    code = main(
+        [*map(str, bags), "--params", str(base), "--objective", objective,
+         "--trials", str(trials), "--output", str(output), "--report", str(report),
+         "--quiet", *extra],
+    )  # fmt: skip
+    return code, output, report
+
+
+def _replayed_rms(params: Path, bag: Path = TEST) -> float:
+    config = build_configuration(load_yaml(params))
+    return replay_bag(bag, config).report()["sideslip_rms_deg"]
+
+
+def test_truth_tuning_recovers_the_shipped_accuracy(tmp_path, cache, wrong_base, shipped_rms):
+    code, output, report = _tune(
+        tmp_path, TRAIN, wrong_base, "truth", 40, "--test", str(TEST), "--plot",
+        str(tmp_path / "tune.png"),
+    )  # fmt: skip
+    assert code == 0
+    result = json.loads(report.read_text())
+    base_rms = _replayed_rms(wrong_base)
+    tuned_rms = _replayed_rms(output)  # the YAML as vse-replay / the node load it
+    assert tuned_rms <= 1.2 * shipped_rms < base_rms / 3
+    test_part = result["tuned"]["test"]["parts"][TEST.name]
+    assert test_part["sideslip_rms_deg"] == pytest.approx(tuned_rms, rel=1e-9)
+    assert result["base"]["test"]["parts"][TEST.name]["sideslip_rms_deg"] == pytest.approx(
+        base_rms, rel=1e-9
+    )
+    assert len(result["trials"]) == 40 == result["trials_completed"]
+    assert all(set(t["params"]) == {d["name"] for d in result["space"]} for t in result["trials"])
+    assert min(t["score"] for t in result["trials"]) == result["tuned"]["train"]["score"]
+    assert (tmp_path / "tune.png").read_bytes()[:4] == b"\x89PNG"
+    assert result["warnings"] == []
+    # The commented format of config/*.yaml, with the tuned values.
+    text = output.read_text()
+    assert text.startswith("# vehicle_state_estimator parameters tuned by vse-tune")
+    assert "# Process noise Q per nominal sample time" in text
+
+
+def test_innovation_tuning_without_truth(tmp_path, cache, wrong_base, stripped, shipped_rms):
+    code, output, report = _tune(
+        tmp_path, stripped, wrong_base, "innovation", 120, "--test", str(TEST)
+    )
+    assert code == 0
+    result = json.loads(report.read_text())
+    base_rms = _replayed_rms(wrong_base)
+    tuned_rms = _replayed_rms(output)
+    assert tuned_rms <= 1.5 * shipped_rms
+    assert base_rms >= 2.0 * tuned_rms
+    assert result["sideslip_rms_deg_at_innovation_optimum"] == {
+        TEST.name: pytest.approx(tuned_rms, rel=1e-9)
+    }
+    assert "sideslip_rms_deg" not in result["tuned"]["train"]["parts"][TRAIN[0].name]
+    base_nll = result["base"]["test"]["score"]
+    assert result["tuned"]["test"]["score"] < base_nll
+
+
+def test_truth_objective_needs_truth(tmp_path, cache, wrong_base, stripped, capsys):
+    code, output, _ = _tune(tmp_path, stripped[:1], wrong_base, "truth", 2)
+    assert code == 2 and not output.exists()
+    err = capsys.readouterr().err
+    assert "dlc_75kmh.mcap" in err and "/ground_truth/sideslip_angle" in err
+    assert "Traceback" not in err
+
+
+def test_bag_without_the_needed_topics_is_a_clear_error(tmp_path, cache, capsys):
+    bag = tmp_path / "no_wheels.mcap"
+    with Reader(TEST) as reader, BagWriter(bag) as writer:
+        for connection, log_time, raw in reader.messages():
+            if not connection.topic.startswith("/wheel_forces/"):
+                writer.write_serialized(connection.topic, connection.msgtype, log_time, raw)
+    code, _, _ = _tune(tmp_path, [bag], SHIPPED, "innovation", 2)
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "no_wheels.mcap" in err and "/wheel_forces/" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("space", "message"),
+    [
+        ("q.stiffness=10:1", "low bound 10.0 must be below high bound 1.0"),
+        ("r.force=0:10", "low bound 0.0 must be finite and > 0"),
+        ("r.force=-1:10", "must be finite and > 0"),
+        ("vehicle.mass=1e-3:10", "below its minimum"),
+        ("q.stiffness=1:inf", "must be finite"),
+        ("nonsense=1:2", "not a parameter nor a family"),
+        ("sync_window=0.001:0.01", "decoded"),
+        ("r.velocity=1:2", "has no entry of this family"),
+        ("q.stiffness", "expected name=low:high"),
+        ("q.stiffness=a:b", "bounds must be numbers"),
+    ],
+)
+def test_bad_search_space_is_a_clear_error(tmp_path, cache, capsys, space, message):
+    code, _, _ = _tune(tmp_path, [TEST], SHIPPED, "truth", 2, "--space", space)
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and space.split("=")[0] in err and "Traceback" not in err
+
+
+def test_resume_continues_the_trial_count(tmp_path, cache):
+    args = ("--split", "0.3", "--seed", "3")
+    assert _tune(tmp_path, [TEST], SHIPPED, "truth", 4, *args)[0] == 0
+    code, output, report = _tune(tmp_path, [TEST], SHIPPED, "truth", 7, *args)
+    assert code == 0
+    result = json.loads(report.read_text())
+    assert [t["number"] for t in result["trials"]] == list(range(7))
+    assert result["train_parts"] == ["dlc_80kmh.mcap[0:0.3]"]
+    assert result["test_parts"] == ["dlc_80kmh.mcap[0.3:1]"]
+    params = [tuple(t["params"].values()) for t in result["trials"]]
+    assert len(set(params)) == 7  # the resumed sampler does not redraw the first points
+    # The same command again: nothing more to do, same outputs.
+    assert _tune(tmp_path, [TEST], SHIPPED, "truth", 7, *args)[0] == 0
+    assert len(json.loads(report.read_text())["trials"]) == 7
+
+
+def _command(tmp_path, name, trials, *extra):
+    return [
+        sys.executable, "-m", "vehicle_state_estimator.tune.cli", str(TEST), "--params",
+        str(SHIPPED), "--objective", "innovation", "--trials", str(trials), "--split", "0.3",
+        "--output", str(tmp_path / f"{name}.yaml"), "--report", str(tmp_path / f"{name}.json"),
+        "--quiet", *extra,
+    ]  # fmt: skip
+
+
+def _completed(storage: str, name: str) -> list:
+    return st.scored_trials(st.open_study(storage, name))
+
+
+@pytest.mark.parametrize("kind", ["sqlite", "journal"])
+def test_two_workers_on_one_storage_finish_one_study(tmp_path, cache, kind):
+    storage = (
+        f"sqlite:///{tmp_path / 'study.db'}"
+        if kind == "sqlite"
+        else f"journal:{tmp_path / 'j.log'}"
+    )
+    shared = ("--storage", storage, "--study", "fleet")
+    workers = [
+        subprocess.Popen(_command(tmp_path, f"w{i}", 16, *shared, "--seed", str(i)),
+                         stderr=subprocess.PIPE, text=True)
+        for i in range(2)
+    ]  # fmt: skip
+    errors = [w.communicate(timeout=600)[1] for w in workers]
+    assert [w.returncode for w in workers] == [0, 0], errors
+    study = st.open_study(storage, "fleet")
+    trials = study.get_trials(deepcopy=False)
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    assert len(complete) == 16
+    assert sorted(t.number for t in complete) == sorted({t.number for t in complete})
+    surplus = [t for t in trials if t.user_attrs.get("surplus")]
+    assert len(trials) == 16 + len(surplus) and all(t.state.name == "PRUNED" for t in surplus)
+    assert len({tuple(t.params.values()) for t in complete}) == 16
+    for i in range(2):  # both reports see the whole study
+        report = json.loads((tmp_path / f"w{i}.json").read_text())
+        assert report["trials_completed"] == 16 and len(report["trials"]) == 16
+
+
+def test_jobs_run_worker_processes_on_the_default_journal(tmp_path, cache):
+    code = subprocess.run(_command(tmp_path, "jobs", 10, "--jobs", "2"), timeout=600).returncode
+    assert code == 0
+    report = json.loads((tmp_path / "jobs.json").read_text())
+    assert report["storage"].startswith("journal:") and (tmp_path / "jobs.optuna.log").exists()
+    assert report["trials_completed"] == 10
+    assert sorted(t["number"] for t in report["trials"]) == list(range(10))
+
+
+def test_ctrl_c_keeps_the_finished_trials_and_rerun_resumes(tmp_path, cache):
+    storage = f"journal:{tmp_path / 'ctrl_c.log'}"
+    command = _command(tmp_path, "c", 100_000, "--storage", storage, "--study", "c")
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        if (tmp_path / "ctrl_c.log").exists() and len(_completed(storage, "c")) >= 3:
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    err = process.communicate(timeout=120)[1]
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "rerun the same command" in err
+    done = len(_completed(storage, "c"))
+    report = json.loads((tmp_path / "c.json").read_text())
+    assert report["trials_completed"] == done >= 3
+    assert (tmp_path / "c.yaml").exists()
+    command = _command(tmp_path, "c", done + 2, "--storage", storage, "--study", "c")
+    assert subprocess.run(command, timeout=600).returncode == 0
+    numbers = [t.number for t in _completed(storage, "c")]
+    assert len(numbers) == done + 2 and max(numbers) >= done + 1
+
+
+def test_warns_and_still_writes_when_tuned_is_worse_on_test(tmp_path, cache, capsys):
+    # A space that excludes the base: the best trial cannot match the shipped config.
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "truth", 3, "--split", "0.5", "--space", "q.stiffness=1e-3:1e-2"
+    )
+    assert code == 0 and output.exists()
+    result = json.loads(report.read_text())
+    assert result["tuned"]["test"]["score"] > result["base"]["test"]["score"]
+    assert (
+        len(result["warnings"]) == 1 and "worse than the base on the test" in result["warnings"][0]
+    )
+    assert "warning: the tuned parameters score worse" in capsys.readouterr().err

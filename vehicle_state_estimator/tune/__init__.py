@@ -1,0 +1,7 @@
+"""``vse-tune``: noise parameters from logs (Optuna over the batch replay).
+
+Modules: ``space`` (the searched dimensions and how a point becomes parameter
+values), ``objective`` (truth and innovation scores of one parameter set on the
+decoded bags), ``study`` (Optuna storage, sampler, worker loop), ``report``
+(TUNE.json, TUNED.yaml, TUNE.png), ``cli`` (the command line).
+"""

@@ -1,0 +1,342 @@
+"""``vse-tune``: Q and R (and any named parameter) from a team's own logs.
+
+    vse-tune BAG... --params BASE.yaml [--model bicycle|four_wheel] [--set NAME=VALUE ...]
+        --objective truth|innovation --trials N [--jobs N] [--storage URL] [--study NAME]
+        [--test BAG... | --split FRACTION] [--space NAME=LOW:HIGH ...] [--sampler tpe|cmaes]
+        --output TUNED.yaml --report TUNE.json [--plot TUNE.png]
+
+Each bag is decoded once (cached on disk by content); every trial runs the
+compiled estimator over the decoded steps. The study lives in ``--storage``
+(default: a journal file beside ``--output``); rerunning the same command resumes
+it, Ctrl-C keeps the finished trials and still writes the outputs. Exit status 0
+on success, 2 on a usage, parameter, search-space or bag error (a message naming
+it), 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from vehicle_state_estimator.parameters import Configuration, build_configuration
+from vehicle_state_estimator.replay.arrays_cache import content_hash, decoding_values, load_arrays
+from vehicle_state_estimator.replay.bag_source import BagError
+from vehicle_state_estimator.replay.cli import configuration_from_args
+from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
+from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, evaluate, make_part
+from vehicle_state_estimator.tune.report import write_outputs
+from vehicle_state_estimator.tune.space import SearchSpace, SpaceError, build_space
+
+_STIFFNESS_WEIGHT = 0.1
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vse-tune",
+        description="Tune the estimator's noise parameters on bags (Optuna study).",
+    )
+    parser.add_argument(
+        "bags", nargs="+", type=Path, help="training bags (rosbag2 dir, .mcap, .db3)"
+    )
+    parser.add_argument("--params", type=Path, required=True, help="base parameter YAML")
+    parser.add_argument("--model", choices=("bicycle", "four_wheel"), help="override model")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
+    )
+    parser.add_argument("--objective", choices=OBJECTIVES, required=True, help="what to minimise")
+    parser.add_argument("--trials", type=int, required=True, help="completed trials of the study")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes on this machine")
+    parser.add_argument("--storage", help="Optuna storage URL (default: journal beside --output)")
+    parser.add_argument("--study", help="study name (default: derived from the command)")
+    split = parser.add_mutually_exclusive_group()
+    split.add_argument("--test", nargs="+", type=Path, metavar="BAG", help="test bags")
+    split.add_argument(
+        "--split", type=float, metavar="FRACTION", help="train on this first part of each bag"
+    )
+    parser.add_argument(
+        "--space",
+        action="append",
+        default=[],
+        metavar="NAME=LOW:HIGH",
+        help="search a parameter, or re-bound a family (q.lateral, q.yaw_rate, q.force, "
+        "q.stiffness, q.speed, r.speed, r.yaw_rate, r.force, r.velocity)",
+    )
+    parser.add_argument("--sampler", choices=st.SAMPLERS, default="tpe", help="Optuna sampler")
+    parser.add_argument("--seed", type=int, default=0, help="sampler seed")
+    parser.add_argument(
+        "--stiffness-weight",
+        type=float,
+        default=_STIFFNESS_WEIGHT,
+        help="truth objective: deg added per unit of stiffness relative RMS (default 0.1)",
+    )
+    parser.add_argument("--output", type=Path, required=True, help="TUNED.yaml")
+    parser.add_argument("--report", type=Path, required=True, help="TUNE.json")
+    parser.add_argument("--plot", type=Path, help="TUNE.png: score per trial")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+@dataclass
+class Setup:
+    """Everything a trial and the report need, built from the command line."""
+
+    args: argparse.Namespace
+    config: Configuration
+    space: SearchSpace
+    train: list[Part]
+    test: list[Part]
+    worker: st.WorkerSettings
+
+    def evaluate(self, point: dict[str, float]) -> tuple[float, dict[str, Any]]:
+        """Score of ``point`` on the training parts (``study.Evaluate``)."""
+        settings = self.settings_of(point)
+        value, metrics = evaluate(
+            self.train, settings, self.args.objective, self.args.stiffness_weight
+        )
+        return value, {name: _compact(m) for name, m in metrics.items()}
+
+    def settings_of(self, point: dict[str, float]) -> Any:
+        """Validated filter settings of ``point`` (numba backend for the compiled loop)."""
+        try:
+            config = build_configuration(self.space.values(point, self.config))
+        except ValueError as error:
+            raise st.InvalidTrial(str(error)) from error
+        return replace(config.filter, backend="numba")
+
+
+def _compact(metrics: dict[str, Any]) -> dict[str, float]:
+    keys = ("innovation_nll_per_update", "sideslip_rms_deg", "stiffness_relative_rms_mean")
+    return {k: metrics[k] for k in keys if k in metrics}
+
+
+class UsageError(Exception):
+    """A problem of the command line or its inputs (printed, exit status 2)."""
+
+
+def build_setup(args: argparse.Namespace) -> Setup:
+    """Configuration, space, decoded parts and study settings of the command line.
+
+    Raises:
+        UsageError: anything the user has to fix (the message names it).
+    """
+    if args.trials < 1:
+        raise UsageError("--trials must be at least 1")
+    if args.jobs < 1:
+        raise UsageError("--jobs must be at least 1")
+    if args.split is not None and not 0.0 < args.split < 1.0:
+        raise UsageError(f"--split {args.split}: must be a fraction in (0, 1)")
+    args.backend = None
+    try:
+        config = configuration_from_args(args)
+    except (OSError, ValueError) as error:
+        raise UsageError(str(error)) from error
+    try:
+        space = build_space(config, args.space, tuple(decoding_values(config)))
+    except SpaceError as error:
+        raise UsageError(str(error)) from error
+    train, test, hashes = _parts(args, config)
+    if args.objective == "truth":
+        for part in train:
+            if not part.has_truth:
+                raise UsageError(
+                    f"{part.name}: no ground truth ({SIDESLIP_TOPIC}); --objective truth needs "
+                    "it (use --objective innovation for bags without truth)"
+                )
+    storage = args.storage or st.default_storage(args.output)
+    key = {
+        "objective": args.objective,
+        "bags": hashes,
+        "split": args.split,
+        "space": [d.as_dict() for d in space.dimensions],
+        "base": {k: v for k, v in config.values.items()},
+        "stiffness_weight": args.stiffness_weight if args.objective == "truth" else None,
+        "sampler": args.sampler,
+    }
+    name = args.study or st.default_study_name(key)
+    worker = st.WorkerSettings(
+        storage, name, args.sampler, args.seed, args.trials, shared=args.storage is not None
+    )
+    return Setup(args, config, space, train, test, worker)
+
+
+def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part], list[Part], list]:
+    train: list[Part] = []
+    test: list[Part] = []
+    hashes = []
+    for bag in args.bags:
+        arrays, digest = _decode(bag, config)
+        hashes.append(digest)
+        if args.split is not None:
+            train.append(make_part(f"{bag.name}[0:{args.split:g}]", arrays.head(args.split)))
+            test.append(make_part(f"{bag.name}[{args.split:g}:1]", arrays.tail(args.split)))
+        else:
+            train.append(make_part(bag.name, arrays))
+    for bag in args.test or ():
+        arrays, _ = _decode(bag, config)
+        test.append(make_part(bag.name, arrays))
+    return train, test, hashes
+
+
+def _decode(bag: Path, config: Configuration) -> tuple[Any, str]:
+    try:
+        arrays = load_arrays(bag, config)
+        digest = content_hash(bag)
+    except BagError as error:
+        raise UsageError(str(error)) from error
+    if len(arrays) == 0:
+        raise UsageError(f"{bag}: no filter step could be assembled from its inputs")
+    return arrays, digest
+
+
+class _Interrupt:
+    """Ctrl-C handling: the first stops after the running trial, the second aborts it."""
+
+    def __init__(self, announce: bool) -> None:
+        self.requested = False
+        self._announce = announce
+
+    def install(self) -> None:
+        """Handle SIGINT in this process (main thread only)."""
+        signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        del signum, frame
+        self.requested = True
+        st.request_stop()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if self._announce:
+            print(
+                "\nvse-tune: stopping after the running trial (Ctrl-C again to abort it)",
+                file=sys.stderr,
+            )
+
+
+def _worker_process(argv: list[str], index: int) -> int:
+    """Entry point of a ``--jobs`` worker process (re-reads the cached arrays)."""
+    _Interrupt(announce=False).install()
+    try:
+        setup = build_setup(_parser().parse_args(argv))
+        return st.run_worker(setup.worker, setup.space, setup.evaluate, index)
+    except KeyboardInterrupt:  # the running trial is recorded as failed by Optuna
+        return 0
+
+
+def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
+    """Run the study to its budget, or until Ctrl-C (``interrupt.requested``)."""
+    args = setup.args
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=args.trials, unit="trial", desc="vse-tune", file=sys.stderr)
+    study = st.open_study(setup.worker.storage, setup.worker.study_name)
+
+    def show() -> None:
+        if bar is None:
+            return
+        trials = st.scored_trials(study)
+        bar.n = min(len(trials), args.trials)
+        best = st.best_trial(study)
+        if best is not None:
+            bar.set_postfix_str(f"best {best.value:.5g} (#{best.number})", refresh=False)
+        bar.refresh()
+
+    processes: list[Any] = []
+    try:
+        show()
+        if args.jobs == 1:
+            st.run_worker(setup.worker, setup.space, setup.evaluate, 0, lambda _t: show())
+        else:
+            context = multiprocessing.get_context("spawn")
+            processes = [
+                context.Process(target=_worker_process, args=(argv, i)) for i in range(args.jobs)
+            ]
+            for process in processes:
+                process.start()
+            _watch(processes, interrupt, show)
+        while not interrupt.requested and st.others_running(study, args.trials):
+            show()  # a shared study: wait for the last trials of the other workers
+            time.sleep(0.5)
+        show()
+    except KeyboardInterrupt:  # second Ctrl-C: the running trial was recorded as failed
+        interrupt.requested = True
+        for process in processes:
+            if process.is_alive() and process.pid is not None:
+                os.kill(process.pid, signal.SIGINT)
+        for process in processes:
+            process.join()
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _watch(processes: list[Any], interrupt: _Interrupt, show: Any) -> None:
+    """Wait for the worker processes; pass a Ctrl-C on to those that did not get it."""
+    forwarded_at: float | None = None
+    while any(p.is_alive() for p in processes):
+        show()
+        time.sleep(0.5)
+        if interrupt.requested and forwarded_at is None:
+            forwarded_at = time.monotonic()
+        elif forwarded_at is not None and time.monotonic() - forwarded_at > 2.0:
+            # A terminal's Ctrl-C reaches the whole process group; a kill -INT of this
+            # process reaches only it: forward it once.
+            for process in processes:
+                if process.is_alive() and process.pid is not None:
+                    os.kill(process.pid, signal.SIGINT)
+            forwarded_at = math.inf
+    for process in processes:
+        process.join()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``vse-tune``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = _parser().parse_args(argv)
+    try:
+        setup = build_setup(args)
+        study = st.open_study(setup.worker.storage, setup.worker.study_name)
+    except (UsageError, ValueError) as error:
+        print(f"vse-tune: error: {error}", file=sys.stderr)
+        return 2
+    interrupt = _Interrupt(announce=not args.quiet)
+    previous = signal.getsignal(signal.SIGINT)
+    st.request_stop(False)
+    interrupt.install()
+    try:
+        _run_workers(setup, argv, interrupt)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        warnings = write_outputs(setup, study)
+    except KeyboardInterrupt:
+        print("vse-tune: interrupted while writing the outputs", file=sys.stderr)
+        return 130
+    except ValueError as error:
+        print(f"vse-tune: error: {error}", file=sys.stderr)
+        return 2
+    for warning in warnings:
+        print(f"vse-tune: warning: {warning}", file=sys.stderr)
+    if interrupt.requested:
+        done = len(st.scored_trials(study))
+        print(
+            f"vse-tune: interrupted after {done} completed trials (kept in "
+            f"{setup.worker.storage}); rerun the same command to continue",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""The outputs of ``vse-tune``: TUNE.json, TUNED.yaml (commented config format), TUNE.png.
+
+TUNE.json::
+
+    {"objective", "model", "measure_velocity", "study", "storage", "sampler",
+     "space": [{name, low, high, log, kind, base}],
+     "train_parts": [...], "test_parts": [...],
+     "base":  {"params", "train": {"score", "parts": {part: figures}}, "test": {...}},
+     "tuned": {... the same for the best trial ..., "trial": number},
+     "sideslip_rms_deg_at_innovation_optimum": {part: deg}   (innovation, parts with truth)
+     "trials": [{number, state, params, score}],  "warnings": [...]}
+
+Per-part figures: steps, updates, innovation NLL (total and per update) and,
+with truth, sideslip RMS (deg), its truth RMS and the stiffness relative RMS per
+tyre. Non-finite numbers are written as null.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from vehicle_state_estimator.config_file import render
+from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.objective import Part, evaluate, score
+
+if TYPE_CHECKING:
+    import optuna
+
+    from vehicle_state_estimator.tune.cli import Setup
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def _scores(setup: Setup, point: dict[str, float], parts: list[Part]) -> dict[str, Any]:
+    if not parts:
+        return {"score": None, "parts": {}}
+    _, metrics = evaluate(
+        parts, setup.settings_of(point), setup.args.objective, setup.args.stiffness_weight
+    )
+    values = list(metrics.values())
+    usable = setup.args.objective == "innovation" or all(p.has_truth for p in parts)
+    value = score(setup.args.objective, values, setup.args.stiffness_weight) if usable else None
+    return {"score": value, "parts": metrics}
+
+
+def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
+    """Write TUNE.json, TUNED.yaml and the plot; return the warnings to print."""
+    args = setup.args
+    warnings: list[str] = []
+    best = st.best_trial(study)
+    base_point = setup.space.base_point()
+    report: dict[str, Any] = {
+        "objective": args.objective,
+        "model": setup.config.filter.model,
+        "measure_velocity": setup.config.filter.measure_velocity,
+        "study": setup.worker.study_name,
+        "storage": setup.worker.storage,
+        "sampler": args.sampler,
+        "trials_requested": args.trials,
+        "trials_completed": len(st.scored_trials(study)),
+        "space": [d.as_dict() for d in setup.space.dimensions],
+        "train_parts": [p.name for p in setup.train],
+        "test_parts": [p.name for p in setup.test],
+        "base": {
+            "params": base_point,
+            "train": _scores(setup, base_point, setup.train),
+            "test": _scores(setup, base_point, setup.test),
+        },
+    }
+    if best is None:
+        warnings.append(f"no completed trial yet: {args.output} not written")
+    else:
+        point = dict(best.params)
+        tuned = {
+            "trial": best.number,
+            "params": point,
+            "train": _scores(setup, point, setup.train),
+            "test": _scores(setup, point, setup.test),
+        }
+        report["tuned"] = tuned
+        if args.objective == "innovation":
+            report["sideslip_rms_deg_at_innovation_optimum"] = {
+                name: figures["sideslip_rms_deg"]
+                for part in ("train", "test")
+                for name, figures in tuned[part]["parts"].items()
+                if "sideslip_rms_deg" in figures
+            }
+        base_test, tuned_test = report["base"]["test"]["score"], tuned["test"]["score"]
+        if base_test is not None and tuned_test is not None and tuned_test > base_test:
+            warnings.append(
+                f"the tuned parameters score worse than the base on the test part "
+                f"({tuned_test:.6g} > {base_test:.6g}, {args.objective}); "
+                f"{args.output} is written anyway"
+            )
+        _write_yaml(setup, point, best.number, tuned, report, args.output)
+    report["trials"] = st.trial_records(study)
+    report["warnings"] = warnings
+    args.report.parent.mkdir(parents=True, exist_ok=True)
+    args.report.write_text(json.dumps(_clean(report), indent=2) + "\n")
+    if args.plot is not None:
+        _plot(study, args.plot, args.objective)
+    return warnings
+
+
+def _write_yaml(
+    setup: Setup,
+    point: dict[str, float],
+    number: int,
+    tuned: dict[str, Any],
+    report: dict[str, Any],
+    output: Path,
+) -> None:
+    args = setup.args
+    base = report["base"]
+    values = setup.space.values(point, setup.config)
+
+    def fmt(value: Any) -> str:
+        return "n/a" if value is None else f"{value:.6g}"
+
+    title = [
+        f"vehicle_state_estimator parameters tuned by vse-tune (objective: {args.objective}).",
+        f"Training bags: {', '.join(b.name for b in args.bags)}"
+        + (f" (first {args.split:g} of each)" if args.split is not None else "")
+        + ".",
+        f"Best of {report['trials_completed']} trials: trial {number}; "
+        f"score train {fmt(base['train']['score'])} -> {fmt(tuned['train']['score'])}, "
+        f"test {fmt(base['test']['score'])} -> {fmt(tuned['test']['score'])}.",
+        "Factors on the base configuration: "
+        + ", ".join(f"{name} {value:.4g}" for name, value in point.items())
+        + ".",
+        "",
+    ]
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(render(values, title))
+
+
+def _plot(study: optuna.Study, path: Path, objective: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = st.summaries(st.scored_trials(study))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if points:
+        numbers, values = zip(*points, strict=True)
+        best = [min(values[: i + 1]) for i in range(len(values))]
+        ax.plot(numbers, values, ".", label="trial")
+        ax.plot(numbers, best, "-", label="best so far")
+        if objective == "truth":
+            ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("sideslip RMS [deg]" if objective == "truth" else "innovation NLL per update")
+    ax.legend(loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,273 @@
+"""The Optuna study of ``vse-tune``: storage, sampler, and the worker loop.
+
+Storage: a journal file by default (``journal:PATH``, or a path ending in
+``.log``/``.journal``: embedded, nothing to start, safe for several processes of
+one machine); any other URL is an Optuna RDB URL (``sqlite:///study.db``,
+``postgresql://user:pass@host/db``), which workers on many machines can share.
+RDB storages run a heartbeat, so the trial of a worker that died is marked failed
+after ``GRACE_S`` and its slot is run again by another worker.
+
+Budget: ``trials`` is the number of *completed* trials the study should hold.
+Each worker asks for a trial, and runs it only if fewer than ``trials`` trials
+numbered before it are complete or running; otherwise the trial is recorded as
+pruned with the user attribute ``surplus`` (never scored, left out of reports)
+and the worker stops. A trial left running by a process that was killed (not
+interrupted) counts as running for ``STALE_S`` after its start (RDB storages fail
+it after ``GRACE_S`` through the heartbeat). So concurrent workers finish a study with exactly
+``trials`` completed trials, none run twice; a rerun with the same command finds
+them done, or continues the count where an interrupted run stopped.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import os
+import socket
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from vehicle_state_estimator.tune.space import SearchSpace
+
+SAMPLERS = ("tpe", "cmaes")
+HEARTBEAT_S = 10
+GRACE_S = 60
+_COUNTED = (TrialState.COMPLETE, TrialState.RUNNING)
+STALE_S = 3600.0
+optuna.logging.set_verbosity(optuna.logging.ERROR)  # progress bar and report instead
+_STOP = {"requested": False}
+
+
+def request_stop(requested: bool = True) -> None:
+    """Make every worker of this process stop after its running trial (Ctrl-C); False clears."""
+    _STOP["requested"] = requested
+
+
+class InvalidTrial(Exception):
+    """The trial's parameters do not form a valid configuration (recorded as failed)."""
+
+
+def default_storage(output: Path) -> str:
+    """The embedded journal beside ``output`` (``TUNED.yaml`` -> ``TUNED.optuna.log``)."""
+    return f"journal:{output.with_name(output.stem + '.optuna.log')}"
+
+
+def make_storage(url: str) -> optuna.storages.BaseStorage:
+    """The storage of ``url`` (see the module docstring).
+
+    Raises:
+        ValueError: the URL cannot be opened (the message names it).
+    """
+    from optuna.storages.journal import JournalFileBackend
+
+    path: str | None = None
+    if url.startswith("journal:"):
+        path = url[len("journal:") :]
+    elif url.endswith((".log", ".journal")) and "://" not in url:
+        path = url
+    try:
+        if path is not None:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            return optuna.storages.JournalStorage(JournalFileBackend(path))
+        return _rdb_storage(url)
+    except Exception as error:  # optuna / sqlalchemy raise many types for a bad URL
+        raise ValueError(f"--storage {url}: cannot be opened ({error})") from error
+
+
+def _rdb_storage(url: str, attempts: int = 5) -> optuna.storages.RDBStorage:
+    """An RDB storage with a heartbeat; retried while another worker creates the schema."""
+    engine: dict[str, Any] = {}
+    if url.startswith("sqlite"):
+        engine = {"connect_args": {"timeout": 60}}
+    for attempt in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return optuna.storages.RDBStorage(
+                    url, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S
+                )
+        except Exception:
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.5 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
+def default_study_name(key: dict[str, Any]) -> str:
+    """A study name derived from what defines the study (same command -> same study)."""
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+    return f"vse-tune-{key.get('objective', 'study')}-{digest[:12]}"
+
+
+def make_sampler(
+    name: str, seed: int, space: SearchSpace, n_trials: int
+) -> optuna.samplers.BaseSampler:
+    """TPE (multivariate, default) or CMA-ES started at the base point."""
+    if name == "cmaes":
+        x0 = {d.name: min(max(d.base, d.low), d.high) for d in space.dimensions}
+        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, warn_independent_sampling=False)
+    startup = min(10, max(2, n_trials // 3))
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=startup)
+
+
+def open_study(
+    storage: str, study_name: str, sampler: optuna.samplers.BaseSampler | None = None
+) -> optuna.Study:
+    """Create the study or load it (resume); the direction is minimise."""
+    return optuna.create_study(
+        storage=make_storage(storage),
+        study_name=study_name,
+        sampler=sampler,
+        direction="minimize",
+        load_if_exists=True,
+    )
+
+
+def scored_trials(study: optuna.Study) -> list[FrozenTrial]:
+    """Completed trials (the study's results), by number."""
+    trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    return sorted(trials, key=lambda t: t.number)
+
+
+def best_trial(study: optuna.Study) -> FrozenTrial | None:
+    """The completed trial of lowest score (None before the first)."""
+    trials = scored_trials(study)
+    return min(trials, key=lambda t: t.value) if trials else None  # type: ignore[arg-type,return-value]
+
+
+@dataclass
+class WorkerSettings:
+    """What a worker process needs (picklable)."""
+
+    storage: str
+    study_name: str
+    sampler: str
+    seed: int
+    trials: int
+    shared: bool = False
+    """The storage was given (--storage): other commands may run the same study."""
+
+
+def worker_seed(seed: int, worker_index: int, existing: int, shared: bool) -> int:
+    """The sampler seed of a worker: distinct per worker, per resume, and per process if shared.
+
+    A run on its own storage is reproducible for a given ``--seed`` (the seed mixes
+    the worker index and the number of trials already in the study, so a resumed
+    sampler does not redraw the first points). On a shared storage, identical
+    commands on several machines must not draw the same points, so the host name
+    and process id are mixed in as well.
+    """
+    words = [seed, worker_index, existing]
+    if shared:
+        words += [
+            os.getpid(),
+            int.from_bytes(hashlib.sha256(socket.gethostname().encode()).digest()[:4]),
+        ]
+    return int(np.random.SeedSequence(words).generate_state(1)[0])
+
+
+Evaluate = Callable[[dict[str, float]], tuple[float, dict[str, Any]]]
+"""point -> (score, per-part figures); raises InvalidTrial for an invalid point."""
+
+
+def run_worker(
+    settings: WorkerSettings,
+    space: SearchSpace,
+    evaluate: Evaluate,
+    worker_index: int = 0,
+    on_trial: Callable[[FrozenTrial], None] | None = None,
+) -> int:
+    """Run trials until the study holds ``settings.trials`` completed ones.
+
+    Returns the number of trials this worker completed. KeyboardInterrupt
+    propagates after the running trial is recorded as failed (Optuna's optimize).
+    """
+    probe = open_study(settings.storage, settings.study_name)
+    existing = len(probe.get_trials(deepcopy=False))
+    seed = worker_seed(settings.seed, worker_index, existing, settings.shared)
+    sampler = make_sampler(settings.sampler, seed, space, settings.trials)
+    study = open_study(settings.storage, settings.study_name, sampler)
+    if len(scored_trials(study)) >= settings.trials or _STOP["requested"]:
+        return 0
+    done = 0
+
+    def objective(trial: optuna.Trial) -> float:
+        if _ahead(study, trial.number) >= settings.trials:
+            trial.set_user_attr("surplus", True)
+            study.stop()
+            raise optuna.TrialPruned("budget reached by other workers")
+        point = {
+            d.name: trial.suggest_float(d.name, d.low, d.high, log=True) for d in space.dimensions
+        }
+        try:
+            value, parts = evaluate(point)
+        except InvalidTrial as error:
+            trial.set_user_attr("error", str(error))
+            raise
+        trial.set_user_attr("parts", parts)
+        return value
+
+    def after(study_: optuna.Study, trial: FrozenTrial) -> None:
+        nonlocal done
+        if trial.state == TrialState.COMPLETE:
+            done += 1
+            if on_trial is not None:
+                on_trial(trial)
+        if _STOP["requested"] or len(scored_trials(study_)) >= settings.trials:
+            study_.stop()
+
+    study.optimize(objective, callbacks=[after], catch=(InvalidTrial,), gc_after_trial=False)
+    return done
+
+
+def _ahead(study: optuna.Study, number: int) -> int:
+    """Trials numbered before ``number`` that are complete, or running and not stale."""
+    now = datetime.datetime.now()
+    count = 0
+    for t in study.get_trials(deepcopy=False, states=_COUNTED):
+        if t.number >= number:
+            continue
+        if t.state == TrialState.RUNNING and t.datetime_start is not None:
+            if (now - t.datetime_start).total_seconds() > STALE_S:
+                continue
+        count += 1
+    return count
+
+
+def others_running(study: optuna.Study, trials: int) -> bool:
+    """True while the budget is not complete and other workers still run trials of it."""
+    if len(scored_trials(study)) >= trials:
+        return False
+    return _ahead(study, 1 << 62) > len(scored_trials(study))
+
+
+def trial_records(study: optuna.Study) -> list[dict[str, Any]]:
+    """Every trial of the report: number, state, params, score (surplus ones left out)."""
+    records = []
+    for trial in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+        if trial.user_attrs.get("surplus"):
+            continue
+        records.append(
+            {
+                "number": trial.number,
+                "state": trial.state.name,
+                "params": dict(trial.params),
+                "score": trial.value,
+                **({"error": trial.user_attrs["error"]} if "error" in trial.user_attrs else {}),
+            }
+        )
+    return records
+
+
+def summaries(trials: Sequence[FrozenTrial]) -> list[tuple[int, float]]:
+    """(number, score) of completed trials, by number (for the plot)."""
+    return [(t.number, float(t.value)) for t in trials if t.value is not None]  # type: ignore[arg-type]
