@@ -9,6 +9,20 @@ CORE_STIFFNESS = {"bicycle": (9.0e4, 1.6e5), "four_wheel": (4.5e4, 4.5e4, 8.0e4,
 """True stiffness of the generated runs, N/rad (30..50 % away from the initial guesses)."""
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _decode_cache(tmp_path_factory):
+    """Decoded bags of the batch replay go to a per-session cache, not the user's."""
+    import os
+
+    saved = os.environ.get("VSE_CACHE_DIR")
+    os.environ["VSE_CACHE_DIR"] = str(tmp_path_factory.mktemp("vse_cache"))
+    yield
+    if saved is None:
+        os.environ.pop("VSE_CACHE_DIR", None)
+    else:
+        os.environ["VSE_CACHE_DIR"] = saved
+
+
 @pytest.fixture(scope="session")
 def core_sine_runs() -> dict[str, Manoeuvre]:
     """8 s sine steer (2 deg, 0.5 Hz) at 80 km/h per model, SPEC noise, seed 1."""

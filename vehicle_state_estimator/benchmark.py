@@ -30,6 +30,7 @@ from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
 from vehicle_state_estimator.models.synthetic import generate, sine_steer
+from vehicle_state_estimator.replay.benchmark_batch import bench_batch
 from vehicle_state_estimator.settings import FilterSettings, default_settings
 from vehicle_state_estimator.ukf.backend import make_backend
 
@@ -212,6 +213,7 @@ SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
     ("estimator_step", bench_estimator),
     ("replay", bench_replay),
     ("node", bench_node),
+    ("batch", bench_batch),
 ]
 """Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
 

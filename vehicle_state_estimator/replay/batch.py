@@ -21,6 +21,7 @@ import gc
 import math
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -210,8 +211,15 @@ def statistics(arrays: StepArrays, run: BatchRun) -> PipelineStatistics:
     return stats
 
 
-def replay_bag_batch(bag: Path, config: Configuration, use_cache: bool = True) -> ReplayResult:
+def replay_bag_batch(
+    bag: Path,
+    config: Configuration,
+    progress: Callable[[int], None] | None = None,
+    use_cache: bool = True,
+) -> ReplayResult:
     """``replay_bag`` on the batch path: decode once (cached), then ``run_batch``.
+
+    ``progress`` is called once, with the number of steps, when they are done.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
@@ -226,6 +234,8 @@ def replay_bag_batch(bag: Path, config: Configuration, use_cache: bool = True) -
         setup = time.perf_counter() - setup_started
         run = runner.run(arrays) if runner is not None else run_reference(arrays, config.filter)
         wall = time.perf_counter() - started
+        if progress is not None:
+            progress(len(arrays))
     finally:
         if gc_was_enabled:
             gc.enable()

@@ -89,13 +89,18 @@ def _run_one(
 
     progress = None
     bar = None
+    run = replay_bag
+    if config.filter.backend == "numba":  # the batch path: decoded once (cached), compiled loop
+        from vehicle_state_estimator.replay.batch import replay_bag_batch as run
+
+        show_progress = False
     if show_progress:
         from tqdm import tqdm
 
         bar = tqdm(total=count_messages(bag, config), unit="msg", desc=bag.name, leave=False)
         progress = bar.update
     try:
-        result = replay_bag(bag, config, progress)
+        result = run(bag, config, progress)
     finally:
         if bar is not None:
             bar.close()
