@@ -95,8 +95,7 @@ def _write_bag(path, compression):
 def test_many_chunks_out_of_order(tmp_path, compression):
     path = tmp_path / "chunks.mcap"
     _write_bag(path, compression)
-    with Reader(path) as reader:
-        assert len(reader.storage.chunks) > 5
+    assert len(mcap_reader.read_summary(path).chunk_indexes) > 5
     _check(path)
 
 
@@ -112,8 +111,7 @@ def test_corrupt_chunk_raises_bag_error_naming_it(tmp_path):
     source = tmp_path / "chunks.mcap"
     _write_bag(source, CompressionType.NONE)
     data = bytearray(source.read_bytes())
-    with Reader(source) as reader:
-        chunk = reader.storage.chunks[0]
+    chunk = mcap_reader.read_summary(source).chunk_indexes[0]
     # Zero the CRC (so the corruption is not caught there) and break the first record length.
     base = chunk.chunk_start_offset + 9
     data[base + 24 : base + 28] = b"\0\0\0\0"
@@ -161,3 +159,18 @@ def test_read_contents_fast_path_equals_the_generic_path(tmp_path):
     for (topic, a), (_, b) in zip(fast.messages[::997], slow.messages[::997], strict=True):
         for path_ in FIELDS[required[topic]]:
             assert same_value(get_path(a, path_), get_path(b, path_)), (topic, path_)
+
+
+def test_the_bulk_reader_uses_no_rosbags_internals():
+    """Only public interfaces (mcap's summary reader, the MCAP spec), no rosbags storage."""
+    import ast
+
+    tree = ast.parse(Path(mcap_reader.__file__).read_text())
+    modules = {
+        alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for alias in node.names
+    } | {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert not any(m and m.startswith("rosbags") for m in modules), modules
+    assert "mcap.reader" in modules

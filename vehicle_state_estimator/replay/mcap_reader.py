@@ -2,11 +2,13 @@
 
 rosbags' reader costs ~2 us a message in Python (a BytesIO and a tuple per record,
 then a heap merge), about as much as the estimator itself at 1 kHz. This reader
-keeps rosbags for everything that is not per message (opening the file, the
-summary: channels, chunk indexes, statistics) and replaces the per-message loop:
+uses only public interfaces: the summary section (channels, schemas, chunk
+indexes) through the ``mcap`` library's reader, the chunk records as the MCAP
+specification lays them out, zstandard / lz4 for decompression; and replaces the
+per-message loop:
 
-1. the chunks rosbags would read are decompressed and CRC-checked with rosbags'
-   own ``decompress`` and concatenated into one uint8 buffer;
+1. the chunks rosbags would read (those whose message index lists a wanted
+   channel) are decompressed, CRC-checked and concatenated into one uint8 buffer;
 2. a numba scan of the records of each chunk yields (channel id, log time, data
    offset, length) of the wanted Message records;
 3. the messages are ordered exactly as rosbags' ``heapq.merge`` of per-chunk
@@ -16,18 +18,23 @@ summary: channels, chunk indexes, statistics) and replaces the per-message loop:
 
 Files this does not handle the same way rosbags does (no chunk index, chunks
 without message indexes) are read by rosbags' reader instead; ``read_mcap``
-returns None for them.
+returns None for them. ``test_mcap_reader`` checks that the order and bytes are
+rosbags' own, on the sample bags and on files with many out-of-order chunks.
 """
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Collection, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import lz4.frame
 import numba
 import numpy as np
-from rosbags.rosbag2.storage_mcap import McapReader, decompress
+import zstandard
+from mcap.reader import make_reader
 
 from vehicle_state_estimator.replay.cdr_fields import decode_many, decode_values
 
@@ -104,37 +111,84 @@ class McapFormatError(ValueError):
     """The chunk data of an .mcap file is truncated or corrupt (``offset`` in the chunk)."""
 
 
+@dataclass(frozen=True)
+class Channel:
+    """One MCAP channel of a wanted topic: id, topic and ROS message type (schema name)."""
+
+    id: int
+    topic: str
+    msgtype: str
+
+
+def read_summary(path: Path) -> Any:
+    """The file's summary section (mcap's public reader), or None without one."""
+    with path.open("rb") as stream:
+        return make_reader(stream).get_summary()
+
+
+def _decompress(data: bytes, compression: str, size: int, crc: int) -> bytes:
+    """A chunk's records: decompressed (zstd, lz4 or none) and CRC-32 checked (crc 0: none).
+
+    Raises:
+        McapFormatError: unknown compression, wrong size or CRC.
+    """
+    if compression == "zstd":
+        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    elif compression == "lz4":
+        out = lz4.frame.decompress(data)
+    elif compression == "":
+        out = data
+    else:
+        raise McapFormatError(f"unknown chunk compression {compression!r}")
+    if len(out) != size:
+        raise McapFormatError(f"chunk decompresses to {len(out)} bytes, expected {size}")
+    if crc and zlib.crc32(out) != crc:
+        raise McapFormatError("chunk CRC mismatch")
+    return out
+
+
 def _scan(
     reader: Any, path: Path, wanted: Mapping[str, str]
-) -> tuple[np.ndarray, list[Any], np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """(buffer, connections, channel, log time, start, length) of the wanted messages, ordered.
+) -> tuple[np.ndarray, list[Channel], np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(buffer, channels, channel, log time, start, length) of the wanted messages, ordered.
 
-    None when the reader is not a single indexed .mcap file handled identically.
+    ``reader`` (the opened rosbags reader) is not used: the file's own summary is
+    read with mcap's public API. None when the file has no chunk index or a chunk
+    without message indexes (then rosbags' reader orders the messages itself).
     """
-    storage = getattr(reader, "storage", None)
-    if not isinstance(storage, McapReader) or not storage.chunks:
+    del reader
+    summary = read_summary(path)
+    if summary is None or not summary.chunk_indexes:
         return None
-    if any(not chunk.message_index_offsets for chunk in storage.chunks):
+    chunk_indexes = summary.chunk_indexes
+    if any(not chunk.message_index_offsets for chunk in chunk_indexes):
         return None
-    connections = [c for c in reader.connections if c.topic in wanted]
+    connections = [
+        Channel(c.id, c.topic, summary.schemas[c.schema_id].name)
+        for c in summary.channels.values()
+        if c.topic in wanted and c.schema_id in summary.schemas
+    ]
     ids = {c.id for c in connections}
     if not ids or max(ids) > 0xFFFF:
         return None
-    # rosbags reads only chunks whose message index lists a wanted channel.
+    # Only the chunks whose message index lists a wanted channel (as rosbags reads them).
     chunks = sorted(
-        (c for c in storage.chunks if any(c.channel_count.get(i, 0) for i in ids)),
+        (c for c in chunk_indexes if any(i in c.message_index_offsets for i in ids)),
         key=lambda c: c.chunk_start_offset,
     )
     data = path.read_bytes()
     parts = []
     for chunk in chunks:
-        base = chunk.chunk_start_offset + 9  # opcode u8 + record length u64
+        # Chunk record (MCAP spec): opcode u8, length u64, then message_start_time u64,
+        # message_end_time u64, uncompressed_size u64, uncompressed_crc u32,
+        # compression (u32 length + chars), records length u64, records.
+        base = chunk.chunk_start_offset + 9
         crc = int.from_bytes(data[base + 24 : base + 28], "little")
         begin = base + 40 + len(chunk.compression)
         compressed = data[begin : begin + chunk.compressed_size]
         if len(compressed) != chunk.compressed_size:
             raise McapFormatError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
-        parts.append(decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
+        parts.append(_decompress(compressed, chunk.compression, chunk.uncompressed_size, crc))
     buf = np.frombuffer(b"".join(parts), dtype=np.uint8)
     wanted_mask = np.zeros(0x10000, dtype=np.bool_)
     wanted_mask[list(ids)] = True
