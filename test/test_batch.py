@@ -136,6 +136,8 @@ def test_cache_serves_the_same_arrays_without_decoding(tmp_path, monkeypatch):
     assert arrays_cache.cache_key("a", config) != arrays_cache.cache_key("a", other)
     assert arrays_cache.cache_key("a", config) != arrays_cache.cache_key("b", config)
     copy = tmp_path / "copy.mcap"
+    copy.write_bytes(bag.read_bytes())
+    assert arrays_cache.content_hash(copy) == arrays_cache.content_hash(bag)  # content, not name
     copy.write_bytes(bag.read_bytes() + b"\0")
     assert arrays_cache.content_hash(copy) != arrays_cache.content_hash(bag)
 
@@ -190,3 +192,11 @@ def test_innovation_log_det_against_an_independent_recomputation(model):
     assert checked == 3
     ran = np.isfinite(run.log_det)
     assert ran.sum() == len(arrays) and np.all(run.estimates["nis"][ran] > 0)
+
+
+def test_warm_cache_decodes_several_bags_in_processes(tmp_path):
+    config = _config("bicycle", False)
+    bags = [ROOT / "bags/dlc_80kmh.mcap", ROOT / "bags/sine_80kmh.mcap"]
+    arrays_cache.warm_cache(bags, config, jobs=2)
+    assert all(arrays_cache.cache_path(bag, config).exists() for bag in bags)
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 2

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +67,10 @@ def bag_files(bag: Path) -> list[Path]:
     return [bag]
 
 
+_HASHES: dict[tuple, str] = {}
+"""(files, sizes, mtimes) -> content hash: a bag is hashed once per process."""
+
+
 def content_hash(bag: Path) -> str:
     """SHA-256 of the bag's bytes (files of a directory by relative name, in order).
 
@@ -73,10 +79,24 @@ def content_hash(bag: Path) -> str:
     """
     if not bag.exists():
         raise BagError(f"{bag}: no such bag (file or directory)")
+    try:
+        stamp = tuple(
+            (str(p.resolve()), p.stat().st_size, p.stat().st_mtime_ns) for p in bag_files(bag)
+        )
+    except OSError as error:
+        raise BagError(f"{bag}: cannot be read ({error})") from error
+    known = _HASHES.get(stamp)
+    if known is None:
+        known = _HASHES[stamp] = _hash_files(bag)
+    return known
+
+
+def _hash_files(bag: Path) -> str:
     digest = hashlib.sha256()
     try:
         for path in bag_files(bag):
-            digest.update(str(path.relative_to(bag) if bag.is_dir() else path.name).encode())
+            if bag.is_dir():  # a file's name is not content; a directory's layout is
+                digest.update(str(path.relative_to(bag)).encode())
             with path.open("rb") as handle:
                 for block in iter(lambda: handle.read(1 << 20), b""):
                     digest.update(block)
@@ -130,6 +150,30 @@ def cache_key(bag_hash: str, config: Configuration) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+def cache_path(bag: Path, config: Configuration, directory: Path | None = None) -> Path:
+    """Where the arrays of ``bag`` decoded under ``config`` are (or will be) cached."""
+    directory = cache_dir() if directory is None else directory
+    return directory / f"{cache_key(content_hash(bag), config)}.npz"
+
+
+def _warm_one(bag: Path, config: Configuration) -> None:
+    load_arrays(bag, config)
+
+
+def warm_cache(bags: Sequence[Path], config: Configuration, jobs: int) -> None:
+    """Decode the bags not yet cached, in up to ``jobs`` processes (one bag each).
+
+    Raises:
+        BagError: as ``decode_bag`` (the first failing bag).
+    """
+    todo = [bag for bag in bags if not cache_path(bag, config).exists()]
+    if jobs < 2 or len(todo) < 2:
+        return
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
+        list(pool.map(_warm_one, todo, [config] * len(todo)))
+
+
 def load_arrays(
     bag: Path, config: Configuration, directory: Path | None = None, use_cache: bool = True
 ) -> StepArrays:
@@ -140,8 +184,7 @@ def load_arrays(
     """
     if not use_cache:
         return decode_bag(bag, config)
-    directory = cache_dir() if directory is None else directory
-    path = directory / f"{cache_key(content_hash(bag), config)}.npz"
+    path = cache_path(bag, config, directory)
     if path.exists():
         try:
             return read_npz(path)

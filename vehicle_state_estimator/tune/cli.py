@@ -28,7 +28,12 @@ from pathlib import Path
 from typing import Any
 
 from vehicle_state_estimator.parameters import Configuration, build_configuration
-from vehicle_state_estimator.replay.arrays_cache import content_hash, decoding_values, load_arrays
+from vehicle_state_estimator.replay.arrays_cache import (
+    content_hash,
+    decoding_values,
+    load_arrays,
+    warm_cache,
+)
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.cli import configuration_from_args
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
@@ -173,6 +178,10 @@ def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part],
     train: list[Part] = []
     test: list[Part] = []
     hashes = []
+    try:
+        warm_cache([*args.bags, *(args.test or ())], config, args.jobs)
+    except BagError as error:
+        raise UsageError(str(error)) from error
     for bag in args.bags:
         arrays, digest = _decode(bag, config)
         hashes.append(digest)
