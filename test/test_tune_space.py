@@ -1,0 +1,88 @@
+"""The search space of vse-tune: families, factors on Q and R, parameters, bounds."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehicle_state_estimator import parameters
+from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.parameters import ParameterSpec, build_configuration, load_yaml
+from vehicle_state_estimator.tune import space as sp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _config(path: str, **extra):
+    values = load_yaml(ROOT / path)
+    values.update(extra)
+    return build_configuration(values)
+
+
+@pytest.mark.parametrize("measure_velocity", [False, True])
+@pytest.mark.parametrize("path", ["config/bmw_320i.yaml", "config/bmw_320i_bicycle.yaml"])
+def test_every_state_and_row_belongs_to_one_family(path, measure_velocity):
+    config = _config(path, measure_velocity=measure_velocity)
+    model = get_model(config.filter.model)
+    for kind, names in (
+        ("process", model.state_names),
+        ("measurement", model.measurement_names(measure_velocity)),
+    ):
+        owners = [
+            [f.name for f in sp.FAMILIES if f.matrix == kind and i in f.indices(names)]
+            for i in range(len(names))
+        ]
+        assert all(len(o) == 1 for o in owners), dict(zip(names, owners, strict=True))
+    space = sp.build_space(config)
+    expected = {"q.lateral", "q.yaw_rate", "q.stiffness", "r.yaw_rate", "r.force"}
+    if config.filter.model == "four_wheel":
+        expected |= {"q.force", "r.speed"}
+    if measure_velocity:
+        expected |= {"r.velocity"}
+    assert set(space.names()) == expected
+
+
+def test_factors_scale_the_family_entries_and_keep_correlations():
+    config = _config("config/bmw_320i.yaml", measure_velocity=True)
+    q = np.diag(np.array(config.filter.process_noise).diagonal()).copy()
+    q[1, 2] = q[2, 1] = 0.5 * np.sqrt(q[1, 1] * q[2, 2])  # a Vy-r correlation
+    values = dict(config.values)
+    values["process_noise"] = q.ravel().tolist()
+    config = build_configuration(values)
+    space = sp.build_space(config)
+    point = {**space.base_point(), "q.lateral": 4.0, "q.stiffness": 9.0, "r.force": 0.01}
+    point["r.velocity"] = 25.0
+    tuned = build_configuration(space.values(point, config)).filter
+    expected_q = q.copy()
+    d = np.ones(11)
+    d[1], d[7:11] = 2.0, 3.0
+    expected_q = d[:, None] * expected_q * d[None, :]
+    assert np.allclose(tuned.process_noise, expected_q, rtol=1e-12, atol=0)
+    r0 = np.diag(config.filter.measurement_noise)
+    r1 = np.diag(tuned.measurement_noise)
+    # rows [vx, vy, r, fy x4]: forces x0.01, the velocity-sensor row x25, the rest kept
+    assert np.allclose(r1, r0 * np.array([1, 25, 1, 0.01, 0.01, 0.01, 0.01]), rtol=1e-12)
+    assert np.allclose(space.values(space.base_point(), config)["process_noise"], q.ravel())
+
+
+def test_a_named_parameter_is_searched_as_its_value():
+    config = _config("config/bmw_320i.yaml")
+    space = sp.build_space(config, ["vehicle.relaxation_length=0.01:1", "q.stiffness=1:1e4"])
+    dims = {d.name: d for d in space.dimensions}
+    assert (dims["q.stiffness"].low, dims["q.stiffness"].high) == (1.0, 1e4)
+    assert dims["vehicle.relaxation_length"].family is None
+    values = space.values({**space.base_point(), "vehicle.relaxation_length": 0.3}, config)
+    assert build_configuration(values).filter.vehicle.relaxation_length == 0.3
+
+
+def test_adaptation_parameters_join_the_default_space(monkeypatch):
+    spec = ParameterSpec("adaptation.window", "double", 0.5, "test", "s", 0.05, 5.0)
+    monkeypatch.setitem(parameters.SPECS, spec.name, spec)
+    config = _config("config/bmw_320i.yaml")
+    config = replace(config, values={**config.values, spec.name: 0.5})
+    dims = {d.name: d for d in sp.build_space(config).dimensions}
+    assert (dims["adaptation.window"].low, dims["adaptation.window"].high) == (0.05, 5.0)
+    assert dims["adaptation.window"].base == 0.5
