@@ -86,3 +86,13 @@ def test_adaptation_parameters_join_the_default_space(monkeypatch):
     dims = {d.name: d for d in sp.build_space(config).dimensions}
     assert (dims["adaptation.window"].low, dims["adaptation.window"].high) == (0.05, 5.0)
     assert dims["adaptation.window"].base == 0.5
+
+
+def test_storage_passwords_are_masked_in_messages_and_reports():
+    from vehicle_state_estimator.tune.study import masked
+
+    assert masked("postgresql://tuner:secret@db.example.org/vse") == (
+        "postgresql://tuner:***@db.example.org/vse"
+    )
+    assert masked("sqlite:///study.db") == "sqlite:///study.db"
+    assert masked("journal:out/TUNED.optuna.log") == "journal:out/TUNED.optuna.log"

@@ -318,6 +318,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError) as error:
         print(f"vse-tune: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("vse-tune: interrupted before the first trial", file=sys.stderr)
+        return 130
     interrupt = _Interrupt(announce=not args.quiet)
     previous = signal.getsignal(signal.SIGINT)
     st.request_stop(False)
@@ -340,7 +343,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         done = len(st.scored_trials(study))
         print(
             f"vse-tune: interrupted after {done} completed trials (kept in "
-            f"{setup.worker.storage}); rerun the same command to continue",
+            f"{st.masked(setup.worker.storage)}); rerun the same command to continue",
             file=sys.stderr,
         )
         return 130

@@ -65,7 +65,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
         "model": setup.config.filter.model,
         "measure_velocity": setup.config.filter.measure_velocity,
         "study": setup.worker.study_name,
-        "storage": setup.worker.storage,
+        "storage": st.masked(setup.worker.storage),
         "sampler": args.sampler,
         "trials_requested": args.trials,
         "trials_completed": len(st.scored_trials(study)),

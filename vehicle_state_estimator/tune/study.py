@@ -24,6 +24,7 @@ import datetime
 import hashlib
 import json
 import os
+import re
 import socket
 import time
 import warnings
@@ -61,6 +62,11 @@ def default_storage(output: Path) -> str:
     return f"journal:{output.with_name(output.stem + '.optuna.log')}"
 
 
+def masked(url: str) -> str:
+    """``url`` with a password replaced by *** (for messages and reports)."""
+    return re.sub(r"(://[^:/@]+):[^@]*@", r"\1:***@", url)
+
+
 def make_storage(url: str) -> optuna.storages.BaseStorage:
     """The storage of ``url`` (see the module docstring).
 
@@ -80,7 +86,7 @@ def make_storage(url: str) -> optuna.storages.BaseStorage:
             return optuna.storages.JournalStorage(JournalFileBackend(path))
         return _rdb_storage(url)
     except Exception as error:  # optuna / sqlalchemy raise many types for a bad URL
-        raise ValueError(f"--storage {url}: cannot be opened ({error})") from error
+        raise ValueError(f"--storage {masked(url)}: cannot be opened ({error})") from error
 
 
 def _rdb_storage(url: str, attempts: int = 5) -> optuna.storages.RDBStorage:
