@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from vehicle_state_estimator.bag_writer import BagWriter
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
-from vehicle_state_estimator.replay import arrays_cache
+from vehicle_state_estimator.replay import arrays_cache, batch
 from vehicle_state_estimator.replay.arrays import decode_bag
 from vehicle_state_estimator.replay.batch import replay_bag_batch, run_compiled, run_reference
 from vehicle_state_estimator.replay.run import replay_bag
@@ -46,6 +47,19 @@ def _assert_same_estimates(expected: dict, actual: dict, tolerance: float) -> No
             assert np.max(np.abs(a[finite] - b[finite])) <= tolerance, key
 
 
+def _batch_replay(bag, config, monkeypatch):
+    """``replay_bag_batch`` on the compiled path (arrays cached first, decoding forbidden)."""
+    arrays_cache.load_arrays(bag, config)
+
+    def no_decoding(*_args, **_kwargs):
+        raise AssertionError("the batch replay decoded instead of using the cached arrays")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(batch, "decode_replay", no_decoding)
+        patch.setattr(batch, "decode_and_store", no_decoding)
+        return replay_bag_batch(bag, config)
+
+
 def _assert_same_counters(expected, actual) -> None:
     assert actual.steps == expected.steps > 0
     assert dict(actual.held) == dict(expected.held)
@@ -57,10 +71,10 @@ def _assert_same_counters(expected, actual) -> None:
 @pytest.mark.parametrize("measure_velocity", [False, True])
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
 @pytest.mark.parametrize("bag", BAGS, ids=[b.stem for b in BAGS])
-def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity):
+def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity, monkeypatch):
     config = _config(model, measure_velocity)
     expected = replay_bag(bag, config)
-    actual = replay_bag_batch(bag, config)
+    actual = _batch_replay(bag, config, monkeypatch)
     _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
     _assert_same_counters(expected.statistics, actual.statistics)
     assert actual.report()["sideslip_rms_deg"] == pytest.approx(
@@ -96,12 +110,16 @@ def _faulty_bag(source: Path, target: Path) -> None:
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
-def test_batch_equals_per_message_on_a_faulty_bag(tmp_path, model):
+def test_batch_equals_per_message_on_a_faulty_bag(tmp_path, model, monkeypatch):
     bag = tmp_path / "faulty.mcap"
     _faulty_bag(ROOT / "bags/dlc_80kmh.mcap", bag)
     config = _config(model, False)
     expected = replay_bag(bag, config)
-    actual = replay_bag_batch(bag, config)
+    actual = _batch_replay(bag, config, monkeypatch)
+    # A compiled run with other noise settings replays the same recorded steps.
+    arrays = arrays_cache.load_arrays(bag, config)
+    other = replace(config.filter, process_noise=config.filter.process_noise * 4.0)
+    assert len(run_compiled(arrays, other).estimates["stamp"]) == len(expected.estimates["stamp"])
     stats = expected.statistics
     assert stats.total_rejected() > 20 and sum(stats.held.values()) > 50 and stats.resets >= 1
     _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
@@ -125,12 +143,14 @@ def test_cache_serves_the_same_arrays_without_decoding(tmp_path, monkeypatch):
     def no_decoding(*_):
         raise AssertionError("decoded although cached")
 
-    monkeypatch.setattr(arrays_cache, "decode_bag", no_decoding)
+    monkeypatch.setattr(arrays_cache, "decode_replay", no_decoding)
     second = arrays_cache.load_arrays(bag, config)
     for name in ("stamp_ns", "dt", "speed", "yaw_rate", "steer", "fx", "fy", "fz"):
         assert np.array_equal(getattr(first, name), getattr(second, name), equal_nan=True)
     assert second.truth.keys() == first.truth.keys() and len(second.truth) > 5
-    assert second.inputs["imu"].accepted == first.inputs["imu"].accepted == 7000
+    stats = second.statistics
+    assert stats.inputs["imu"].accepted == first.statistics.inputs["imu"].accepted == 7000
+    assert second.recorded_with == arrays_cache.config_hash(config) and second.published.all()
     # Another decoding configuration, or other bytes, is another key.
     other = _config("four_wheel", True)
     assert arrays_cache.cache_key("a", config) != arrays_cache.cache_key("a", other)
@@ -200,3 +220,20 @@ def test_warm_cache_decodes_several_bags_in_processes(tmp_path):
     arrays_cache.warm_cache(bags, config, jobs=2)
     assert all(arrays_cache.cache_path(bag, config).exists() for bag in bags)
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 2
+
+
+def test_batch_replay_with_other_settings_than_recorded_is_the_per_message_replay(monkeypatch):
+    """Cached arrays recorded with other parameters: the replay decodes (exact) and re-caches."""
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    recorded = _config("four_wheel", False)
+    arrays_cache.load_arrays(bag, recorded)
+    config = _config("four_wheel", False, min_speed=2.0)
+    assert arrays_cache.cache_key("x", config) == arrays_cache.cache_key("x", recorded)
+    calls = []
+    real = batch.decode_and_store
+    monkeypatch.setattr(batch, "decode_and_store", lambda *a: calls.append(a) or real(*a))
+    result = replay_bag_batch(bag, config)
+    assert len(calls) == 1
+    _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 0.0)
+    again = arrays_cache.cached_arrays(bag, config)
+    assert again is not None and again.recorded_with == arrays_cache.config_hash(config)

@@ -1,17 +1,24 @@
 """A bag decoded once into the arrays of everything the estimator is fed (``StepArrays``).
 
-The per-message path (bag reader -> ``msg_adapters`` readers -> ``StepAssembler``
--> ``VehicleSignals``) is run once over the bag with the estimator replaced by a
-recorder; every ``VehicleSignals`` it would have handed to ``Estimator.step`` is
-kept as one row of the arrays, together with the restart flag of its step. A
-batch driver (``replay.batch``) then replays the estimator over the rows with any
-filter settings, and gets the estimates the per-message path gets, because the
-estimator sees the same numbers in the same order.
+The per-message replay (``replay.run.replay_bag``: bag reader -> ``msg_adapters``
+readers -> ``StepAssembler`` -> pipeline -> ``Estimator.step``) runs once over the
+bag with its estimator observed: the ``VehicleSignals`` of every estimator step
+become one row of the arrays, with the resets the pipeline made before it and
+whether the pipeline published its estimate; the pipeline's statistics and the
+ground truth are kept beside them. A batch driver (``replay.batch``) then replays
+the estimator over the rows, and gets the estimates of the per-message path
+because the estimator sees the same numbers in the same order.
 
-What the decoding depends on (and so what keys the cache, ``arrays_cache``):
-the bag's bytes and the topics, limits, steering, timing and ``measure_velocity``
-of the configuration; not Q, R, the vehicle or the UKF scaling (except the
-Ackermann geometry, which the steering reader uses).
+The pipeline's own decisions (resets, which estimates it publishes) are recorded
+for the configuration of the decoding (``recorded_with``): a batch run with that
+configuration is the per-message replay; with other noise settings (a tuning
+trial) it reuses them, which is exact as long as those decisions do not depend on
+the estimates (true of the pipeline's timing and message checks).
+
+What the signals depend on (and so what keys the cache, ``arrays_cache``): the
+bag's bytes and the topics, limits, steering, timing and ``measure_velocity`` of
+the configuration; not Q, R, the vehicle or the UKF scaling (except the Ackermann
+geometry, which the steering reader uses).
 """
 
 from __future__ import annotations
@@ -23,42 +30,20 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.pipeline import EstimationPipeline
-from vehicle_state_estimator.replay.bag_source import read_contents
-from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
-from vehicle_state_estimator.signals import FilterHealth, FloatArray, VehicleSignals
-from vehicle_state_estimator.step_assembler import STEERING, VELOCITY_SENSOR
-
-INPUT_TYPES: dict[str, str] = {
-    "imu": "sensor_msgs/msg/Imu",
-    "twist": "geometry_msgs/msg/TwistStamped",
-    STEERING: "sensor_msgs/msg/JointState",
-    VELOCITY_SENSOR: "geometry_msgs/msg/TwistStamped",
-    **{
-        f"wheel_{w}": "geometry_msgs/msg/WrenchStamped"
-        for w in ("front_left", "front_right", "rear_left", "rear_right")
-    },
-}
-"""Input name -> message type (as ``replay.run.INPUT_TYPES``)."""
+from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
+from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
+from vehicle_state_estimator.replay.truth import TruthCollector, TruthSeries
+from vehicle_state_estimator.signals import Estimate, FloatArray, VehicleSignals
 
 SCALAR_COLUMNS: tuple[str, ...] = ("dt", "speed", "yaw_rate", "sensor_vx", "sensor_vy")
 WHEEL_COLUMNS: tuple[str, ...] = ("steer", "fx", "fy", "fz")
 
 
 @dataclass
-class InputCounts:
-    """Message counters of one input over the bag (as ``pipeline.InputStatistics``)."""
-
-    received: int = 0
-    accepted: int = 0
-    rejected: dict[str, int] = field(default_factory=dict)
-    stale_steps: int = 0
-
-
-@dataclass
 class StepArrays:
-    """One row per filter step of a bag: what ``Estimator.step`` receives there.
+    """One row per estimator step of a bag: what ``Estimator.step`` receives there.
 
     Attributes:
         stamp_ns: header stamp of the step (trigger), int64 ns.
@@ -71,14 +56,14 @@ class StepArrays:
         fx: (n, 4) wheel-frame Fx, N.
         fy: (n, 4) wheel-frame Fy, N.
         fz: (n, 4) Fz, N.
-        reset_before: the pipeline resets the estimator before this step (the step
-            assembler restarted timing here, and it is not the first step).
-        inputs: per-input message counters of the decode.
+        reset_before: the pipeline reset the estimator before this step.
+        published: the pipeline published this step's estimate.
+        statistics: the pipeline's statistics at the end of the decoding replay.
+        recorded_with: ``arrays_cache.config_hash`` of the decoding configuration.
         truth: truth series key (``TruthCollector`` keys) -> (time s, value).
         steer_time: log time of every steering message, s (for the plot).
         steer_positions: (k, 4) ``position[:4]`` of those messages, rad.
-        first_log_ns: log time of the first message read (None: none).
-        last_log_ns: log time of the last message read (None: none).
+        duration_s: log-time span of the messages read, s.
     """
 
     stamp_ns: np.ndarray
@@ -92,30 +77,28 @@ class StepArrays:
     fy: FloatArray
     fz: FloatArray
     reset_before: np.ndarray
-    inputs: dict[str, InputCounts] = field(default_factory=dict)
+    published: np.ndarray
+    statistics: PipelineStatistics | None = None
+    recorded_with: str = ""
     truth: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
     steer_time: FloatArray = field(default_factory=lambda: np.zeros(0))
     steer_positions: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
-    first_log_ns: int | None = None
-    last_log_ns: int | None = None
+    duration_s: float = 0.0
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
-
-    @property
-    def duration_s(self) -> float:
-        """Log-time span of the messages read, s (0 when empty)."""
-        return ((self.last_log_ns or 0) - (self.first_log_ns or 0)) * 1e-9
 
     def truth_collector(self) -> TruthCollector:
         """The truth series as the per-message replay collects them."""
         collector = TruthCollector()
         for key, (time, value) in self.truth.items():
-            collector.series[key] = _series(time, value)
+            collector.series[key] = TruthSeries(
+                np.asarray(time, dtype=float), np.asarray(value, dtype=float)
+            )
         return collector
 
     def signals(self, k: int) -> VehicleSignals:
-        """Row ``k`` as the ``VehicleSignals`` the step assembler built."""
+        """Row ``k`` as the ``VehicleSignals`` the estimator received."""
         stamp = int(self.stamp_ns[k])
         return VehicleSignals(
             stamp=stamp * 1e-9,
@@ -149,23 +132,23 @@ class StepArrays:
             key: (time[(time >= t0) & (time <= t1)], value[(time >= t0) & (time <= t1)])
             for key, (time, value) in self.truth.items()
         }
+        columns = {name: getattr(self, name)[rows].copy() for name in _ROW_FIELDS}
         return StepArrays(
-            stamp_ns=self.stamp_ns[rows].copy(),
-            dt=self.dt[rows].copy(),
-            speed=self.speed[rows].copy(),
-            yaw_rate=self.yaw_rate[rows].copy(),
-            sensor_vx=self.sensor_vx[rows].copy(),
-            sensor_vy=self.sensor_vy[rows].copy(),
-            steer=self.steer[rows].copy(),
-            fx=self.fx[rows].copy(),
-            fy=self.fy[rows].copy(),
-            fz=self.fz[rows].copy(),
-            reset_before=self.reset_before[rows].copy(),
-            inputs=self.inputs,
+            **columns,
+            recorded_with=self.recorded_with,
             truth=truth,
-            first_log_ns=int(self.stamp_ns[begin]) if end > begin else None,
-            last_log_ns=int(self.stamp_ns[end - 1]) if end > begin else None,
+            duration_s=float(t1 - t0) if end > begin else 0.0,
         )
+
+
+_ROW_FIELDS: tuple[str, ...] = (
+    "stamp_ns",
+    *SCALAR_COLUMNS,
+    *WHEEL_COLUMNS,
+    "reset_before",
+    "published",
+)
+"""The per-step fields (sliced by ``head`` / ``tail``)."""
 
 
 def _split_index(n: int, fraction: float) -> int:
@@ -174,85 +157,104 @@ def _split_index(n: int, fraction: float) -> int:
     return int(round(n * fraction))
 
 
-def _series(time: FloatArray, value: FloatArray) -> Any:
-    from vehicle_state_estimator.replay.truth import TruthSeries
+class _RecordingEstimator:
+    """The pipeline's estimator, wrapped: every step's signals and every reset are kept."""
 
-    return TruthSeries(np.asarray(time, dtype=float), np.asarray(value, dtype=float))
-
-
-_RECORDED_HEALTH = FilterHealth()
-
-
-class _Recorded:
-    """What the recorder returns for a step: the pipeline reads only these fields."""
-
-    __slots__ = ("health", "stamp", "stamp_ns")
-
-    def __init__(self, signals: VehicleSignals) -> None:
-        self.stamp_ns = signals.stamp_ns
-        self.stamp = signals.stamp
-        self.health = _RECORDED_HEALTH
-
-
-class _SignalRecorder:
-    """Stands in for the estimator inside the pipeline: keeps each step's signals."""
-
-    def __init__(self) -> None:
+    def __init__(self, estimator: Estimator) -> None:
+        self._estimator = estimator
         self.signals: list[VehicleSignals] = []
         self.reset_before: list[bool] = []
+        self.estimate_ids: list[int] = []
         self._reset_pending = False
 
-    def step(self, signals: VehicleSignals) -> _Recorded:
+    def __getattr__(self, name: str) -> Any:  # names, settings, retune: the real one's
+        return getattr(self._estimator, name)
+
+    def step(self, signals: VehicleSignals) -> Estimate:
         self.signals.append(signals)
         self.reset_before.append(self._reset_pending)
         self._reset_pending = False
-        return _Recorded(signals)
+        estimate = self._estimator.step(signals)
+        self.estimate_ids.append(id(estimate))
+        return estimate
 
     def reset(self) -> None:
         self._reset_pending = True
+        self._estimator.reset()
 
 
-class _RecordingPipeline(EstimationPipeline):
-    """The node's pipeline (adapters, assembler, counters) with a signal recorder as estimator."""
+class RecordingPipeline(EstimationPipeline):
+    """The node's pipeline with its estimator observed (``_RecordingEstimator``).
+
+    The estimates the pipeline publishes (returns) are matched to the steps that
+    made them, so that a batch run can publish the same rows.
+    """
 
     def __init__(self, config: Configuration) -> None:
         super().__init__(config)
-        self.recorder = _SignalRecorder()
+        self.recorder = _RecordingEstimator(self._estimator)
         self._estimator = self.recorder  # type: ignore[assignment]
+        self._published: set[int] = set()
+        self._kept: list[Estimate] = []  # keeps the ids unique while the run lasts
+
+    def _mark(self, estimates: list[Estimate]) -> list[Estimate]:
+        self._kept.extend(estimates)
+        self._published.update(id(e) for e in estimates)
+        return estimates
+
+    def ingest(self, name: str, message: Any, *args: Any, **kwargs: Any) -> list[Estimate]:
+        """``EstimationPipeline.ingest``, noting the estimates it publishes."""
+        return self._mark(super().ingest(name, message, *args, **kwargs))
+
+    def ingest_many(self, items: Any, *args: Any, **kwargs: Any) -> list[Estimate]:
+        """``EstimationPipeline.ingest_many``, noting the estimates it publishes."""
+        return self._mark(super().ingest_many(items, *args, **kwargs))
+
+    def flush(self) -> list[Estimate]:
+        """``EstimationPipeline.flush``, noting the estimates it publishes."""
+        return self._mark(super().flush())
+
+    def published(self) -> np.ndarray:
+        """Per recorded step: its estimate was published."""
+        ids = self._published
+        return np.array([i in ids for i in self.recorder.estimate_ids], dtype=np.bool_)
 
 
-def decode_bag(bag: Path, config: Configuration) -> StepArrays:
-    """Run the per-message path over ``bag`` once and keep what the estimator would get.
+def decode_replay(bag: Path, config: Configuration) -> tuple[StepArrays, ReplayResult]:
+    """The per-message replay of ``bag`` (``replay_bag``), with what its estimator received.
+
+    Returns the arrays of every estimator step (signals, resets, published flags,
+    truth, the pipeline's statistics) and the replay's own result.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
     """
-    pipeline = _RecordingPipeline(config)
-    topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
-    required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
-    contents = read_contents(bag, required, TRUTH_TOPICS)
-    truth = TruthCollector()
-    for topic, log_times in contents.log_times.items():
-        if topic in contents.values:
-            truth.add_arrays(topic, log_times, contents.values[topic])
-    pipeline.ingest_many((topic_to_input[topic], message) for topic, message in contents.messages)
-    pipeline.flush()
+    made: list[RecordingPipeline] = []
+
+    def factory(cfg: Configuration) -> RecordingPipeline:
+        made.append(RecordingPipeline(cfg))
+        return made[-1]
+
+    result = replay_bag(bag, config, pipeline_factory=factory)
+    pipeline = made[0]
     recorder = pipeline.recorder
-    steer_topic = config.topics[STEERING]
-    steer = [message.position[:4] for topic, message in contents.messages if topic == steer_topic]
-    steer_ns = contents.log_times.get(steer_topic, np.zeros(0, dtype=np.int64))
     arrays = _stack(recorder.signals, recorder.reset_before)
-    arrays.inputs = {
-        name: InputCounts(s.received, s.accepted, dict(s.rejected), s.stale_steps)
-        for name, s in pipeline.statistics.inputs.items()
-    }
-    arrays.truth = {key: series.arrays() for key, series in truth.series.items()}
-    arrays.steer_time = steer_ns * 1e-9
-    arrays.steer_positions = (
-        np.asarray(steer, dtype=float).reshape(-1, 4) if steer else np.zeros((0, 4))
-    )
-    arrays.first_log_ns, arrays.last_log_ns = contents.first_log_ns, contents.last_log_ns
-    return arrays
+    arrays.published = pipeline.published()
+    arrays.statistics = result.statistics
+    arrays.truth = {key: result.truth.get(key) for key in result.truth.series}
+    arrays.steer_time = np.asarray(result.steer_time, dtype=float)
+    arrays.steer_positions = np.asarray(result.steer, dtype=float).reshape(-1, 4)
+    arrays.duration_s = float(result.duration_s)
+    return arrays, result
+
+
+def decode_bag(bag: Path, config: Configuration) -> StepArrays:
+    """``decode_replay``'s arrays.
+
+    Raises:
+        BagError: missing, empty or corrupt bag, or a needed topic is absent.
+    """
+    return decode_replay(bag, config)[0]
 
 
 def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArrays:
@@ -276,4 +278,5 @@ def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArray
         fy=np.ascontiguousarray(wheels[:, 8:12]),
         fz=np.ascontiguousarray(wheels[:, 12:16]),
         reset_before=np.array(reset_before, dtype=np.bool_),
+        published=np.ones(n, dtype=np.bool_),
     )

@@ -16,6 +16,7 @@ import hashlib
 import json
 import multiprocessing
 import os
+import pickle
 import tempfile
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -28,13 +29,12 @@ from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.arrays import (
     SCALAR_COLUMNS,
     WHEEL_COLUMNS,
-    InputCounts,
     StepArrays,
-    decode_bag,
+    decode_replay,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 _PACKAGE = Path(__file__).resolve().parents[1]
 _DECODING_SOURCES: tuple[Path, ...] = (
     _PACKAGE.parent / "msg_adapters" / "inputs.py",
@@ -46,6 +46,7 @@ _DECODING_SOURCES: tuple[Path, ...] = (
     _PACKAGE / "replay" / "mcap_reader.py",
     _PACKAGE / "replay" / "truth.py",
     _PACKAGE / "replay" / "arrays.py",
+    _PACKAGE / "replay" / "run.py",
 )
 _DECODING_PARAMETERS = ("measure_velocity", "trigger", "sensor_timeout", "sync_window")
 _DECODING_PREFIXES = ("topics.", "limits.", "steering.")
@@ -133,6 +134,20 @@ def _source_hash(paths: Iterable[Path]) -> str:
 
 
 _SOURCE_HASH = _source_hash(_DECODING_SOURCES)
+_PACKAGE_HASH = _source_hash(
+    sorted([*_PACKAGE.rglob("*.py"), *(_PACKAGE.parent / "msg_adapters").glob("*.py")])
+)
+
+
+def config_hash(config: Configuration) -> str:
+    """Hash of the whole configuration and of the package's code (``recorded_with``).
+
+    Arrays recorded with this hash hold the pipeline's decisions and statistics of
+    exactly this configuration and code: a batch replay with them is the
+    per-message replay.
+    """
+    text = json.dumps({"values": config.values, "code": _PACKAGE_HASH}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
 def cache_key(bag_hash: str, config: Configuration) -> str:
@@ -174,38 +189,79 @@ def warm_cache(bags: Sequence[Path], config: Configuration, jobs: int) -> None:
         list(pool.map(_warm_one, todo, [config] * len(todo)))
 
 
+def cached_arrays(
+    bag: Path, config: Configuration, directory: Path | None = None
+) -> StepArrays | None:
+    """The cached arrays of ``bag`` under ``config``'s decoding, or None (absent, unreadable).
+
+    Raises:
+        BagError: the bag does not exist or cannot be read.
+    """
+    path = cache_path(bag, config, directory)
+    if not path.exists():
+        return None
+    try:
+        return read_npz(path)
+    except (OSError, ValueError, KeyError, pickle.UnpicklingError, EOFError, AttributeError):
+        return None  # unreadable (a partial write, another version): decode anew
+
+
+def store_arrays(
+    arrays: StepArrays, bag: Path, config: Configuration, directory: Path | None = None
+) -> None:
+    """Cache ``arrays`` of ``bag`` (a read-only cache only costs speed)."""
+    try:
+        write_npz(arrays, cache_path(bag, config, directory))
+    except OSError:
+        pass
+
+
+def decode_and_store(
+    bag: Path, config: Configuration, directory: Path | None = None
+) -> tuple[StepArrays, Any]:
+    """``decode_replay`` of ``bag``, the arrays stored in the cache; (arrays, ReplayResult).
+
+    Raises:
+        BagError: as ``decode_replay``.
+    """
+    arrays, result = decode_replay(bag, config)
+    arrays.recorded_with = config_hash(config)
+    store_arrays(arrays, bag, config, directory)
+    return arrays, result
+
+
 def load_arrays(
     bag: Path, config: Configuration, directory: Path | None = None, use_cache: bool = True
 ) -> StepArrays:
     """The decoded arrays of ``bag``: from the cache, or decoded once and stored.
 
     Raises:
-        BagError: as ``decode_bag``.
+        BagError: as ``decode_replay``.
     """
-    if not use_cache:
-        return decode_bag(bag, config)
-    path = cache_path(bag, config, directory)
-    if path.exists():
-        try:
-            return read_npz(path)
-        except (OSError, ValueError, KeyError):
-            pass  # unreadable (partial write of another version): decode anew
-    arrays = decode_bag(bag, config)
-    try:
-        write_npz(arrays, path)
-    except OSError:
-        pass  # a read-only cache only costs speed
+    if use_cache:
+        arrays = cached_arrays(bag, config, directory)
+        if arrays is not None:
+            return arrays
+        return decode_and_store(bag, config, directory)[0]
+    arrays = decode_replay(bag, config)[0]
+    arrays.recorded_with = config_hash(config)
     return arrays
 
 
 def write_npz(arrays: StepArrays, path: Path) -> None:
-    """Store ``arrays`` at ``path`` atomically (write to a temporary file, then rename)."""
+    """Store ``arrays`` at ``path`` atomically (write to a temporary file, then rename).
+
+    The pipeline statistics are pickled (an object of this package, in the user's
+    own cache directory); everything else is plain arrays and JSON.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     payload: dict[str, np.ndarray] = {
         "stamp_ns": arrays.stamp_ns,
         "reset_before": arrays.reset_before,
+        "published": arrays.published,
         "steer_time": arrays.steer_time,
         "steer_positions": arrays.steer_positions,
+        "statistics": np.frombuffer(pickle.dumps(arrays.statistics), dtype=np.uint8),
     }
     for name in (*SCALAR_COLUMNS, *WHEEL_COLUMNS):
         payload[name] = getattr(arrays, name)
@@ -214,9 +270,8 @@ def write_npz(arrays: StepArrays, path: Path) -> None:
         payload[f"truth_time_{i}"], payload[f"truth_value_{i}"] = arrays.truth[key]
     meta = {
         "truth_keys": keys,
-        "inputs": {name: vars(counts) for name, counts in arrays.inputs.items()},
-        "first_log_ns": arrays.first_log_ns,
-        "last_log_ns": arrays.last_log_ns,
+        "recorded_with": arrays.recorded_with,
+        "duration_s": arrays.duration_s,
     }
     payload["meta"] = np.array(json.dumps(meta))
     handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
@@ -237,14 +292,15 @@ def read_npz(path: Path) -> StepArrays:
         return StepArrays(
             stamp_ns=data["stamp_ns"],
             reset_before=data["reset_before"],
+            published=data["published"],
             **columns,
-            inputs={name: InputCounts(**counts) for name, counts in meta["inputs"].items()},
+            statistics=pickle.loads(data["statistics"].tobytes()),
+            recorded_with=meta["recorded_with"],
             truth={
                 key: (data[f"truth_time_{i}"], data[f"truth_value_{i}"])
                 for i, key in enumerate(meta["truth_keys"])
             },
             steer_time=data["steer_time"],
             steer_positions=data["steer_positions"],
-            first_log_ns=meta["first_log_ns"],
-            last_log_ns=meta["last_log_ns"],
+            duration_s=float(meta["duration_s"]),
         )

@@ -30,10 +30,9 @@ import numpy as np
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.pipeline import InputStatistics, PipelineStatistics
 from vehicle_state_estimator.replay import batch_kernel as bk
-from vehicle_state_estimator.replay.arrays import StepArrays
-from vehicle_state_estimator.replay.arrays_cache import load_arrays
+from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay
+from vehicle_state_estimator.replay.arrays_cache import cached_arrays, config_hash, decode_and_store
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.run import ReplayResult
 from vehicle_state_estimator.settings import FilterSettings
@@ -95,8 +94,16 @@ def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
         if hl.nis_dof > 0 and isfinite(log_det):
             run.log_det[k] = log_det
         log.append(estimate)
-    run.estimates = log.arrays()
+    run.estimates = _published(log.arrays(), arrays)
     return run
+
+
+def _published(estimates: dict[str, FloatArray], arrays: StepArrays) -> dict[str, FloatArray]:
+    """The rows of the estimates the pipeline published (all, in a run without faults)."""
+    mask = arrays.published
+    if mask.all():
+        return estimates
+    return {key: value[mask] for key, value in estimates.items()}
 
 
 class CompiledRunner:
@@ -157,7 +164,7 @@ class CompiledRunner:
         }
         for j, key in enumerate(self._keys):
             estimates[f"stiffness/{key}"] = est[:, 3 + j].copy()
-        run = BatchRun(estimates=estimates, log_det=log_det, steps=steps)
+        run = BatchRun(estimates=_published(estimates, arrays), log_det=log_det, steps=steps)
         run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
@@ -190,62 +197,56 @@ def run_batch(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
     return run_reference(arrays, settings)
 
 
-def statistics(arrays: StepArrays, run: BatchRun) -> PipelineStatistics:
-    """The pipeline counters a per-message replay of the same bag ends with."""
-    stats = PipelineStatistics()
-    for name, counts in arrays.inputs.items():
-        stats.inputs[name] = InputStatistics(
-            received=counts.received,
-            accepted=counts.accepted,
-            rejected=Counter(counts.rejected),
-            stale_steps=counts.stale_steps,
-        )
-    stats.steps = run.steps
-    stats.held = Counter(run.held)
-    stats.resets = run.resets
-    stats.covariance_repairs = run.covariance_repairs
-    stats.observable_steps = int(np.count_nonzero(run.estimates["observable"]))
-    if run.steps:
-        stats.last_stamp = float(run.estimates["stamp"][-1])
-        stats.last_observable = bool(run.estimates["observable"][-1])
-    return stats
-
-
 def replay_bag_batch(
     bag: Path,
     config: Configuration,
     progress: Callable[[int], None] | None = None,
     use_cache: bool = True,
 ) -> ReplayResult:
-    """``replay_bag`` on the batch path: decode once (cached), then ``run_batch``.
+    """``replay_bag`` on the batch path: the compiled loop over the cached arrays.
 
-    ``progress`` is called once, with the number of steps, when they are done.
+    When the cache holds no arrays of ``bag`` recorded with exactly this
+    configuration and code (``arrays_cache.config_hash``), or the backend is not
+    numba, this is the per-message replay itself (``decode_replay``), whose arrays
+    are then cached; otherwise the compiled loop replays the recorded steps, and
+    the statistics are those the per-message replay recorded. ``progress`` is
+    called once, with the number of steps.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
     """
-    gc_was_enabled = gc.isenabled()
-    gc.disable()  # as replay_bag: many short-lived objects while decoding, no cycles
-    try:
-        started = time.perf_counter()
-        arrays = load_arrays(bag, config, use_cache=use_cache)
-        setup_started = time.perf_counter()
-        runner = CompiledRunner(config.filter) if config.filter.backend == "numba" else None
-        setup = time.perf_counter() - setup_started
-        run = runner.run(arrays) if runner is not None else run_reference(arrays, config.filter)
-        wall = time.perf_counter() - started
+    started = time.perf_counter()
+    arrays = cached_arrays(bag, config) if use_cache else None
+    exact = arrays is not None and arrays.recorded_with == config_hash(config)
+    if not exact or config.filter.backend != "numba":
+        if use_cache:
+            arrays, result = decode_and_store(bag, config)
+        else:
+            arrays, result = decode_replay(bag, config)
         if progress is not None:
             progress(len(arrays))
+        return result
+    assert arrays is not None
+    gc_was_enabled = gc.isenabled()
+    gc.disable()  # as replay_bag
+    try:
+        setup_started = time.perf_counter()
+        runner = CompiledRunner(config.filter)
+        setup = time.perf_counter() - setup_started
+        run = runner.run(arrays)
+        wall = time.perf_counter() - started
     finally:
         if gc_was_enabled:
             gc.enable()
+    if progress is not None:
+        progress(len(arrays))
     truth = arrays.truth_collector()
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
     return ReplayResult(
         bag=bag,
         estimates=run.estimates,
         truth=truth,
-        statistics=statistics(arrays, run),
+        statistics=arrays.statistics,
         state_names=get_model(config.filter.model).state_names,
         wall_s=wall,
         setup_s=setup,

@@ -83,6 +83,7 @@ def replay_bag(
     bag: Path,
     config: Configuration,
     progress: Callable[[int], None] | None = None,
+    pipeline_factory: Callable[[Configuration], EstimationPipeline] = EstimationPipeline,
 ) -> ReplayResult:
     """Run ``config``'s estimator over ``bag``.
 
@@ -90,6 +91,7 @@ def replay_bag(
         bag: rosbag2 directory, .mcap or .db3.
         config: the validated configuration.
         progress: called with the number of messages handled since the last call.
+        pipeline_factory: builds the pipeline (a subclass may observe the estimator).
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
@@ -99,7 +101,7 @@ def replay_bag(
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        return _replay(bag, config, progress)
+        return _replay(bag, config, progress, pipeline_factory)
     finally:
         if gc_was_enabled:
             gc.enable()
@@ -109,10 +111,11 @@ def _replay(
     bag: Path,
     config: Configuration,
     progress: Callable[[int], None] | None,
+    pipeline_factory: Callable[[Configuration], EstimationPipeline],
 ) -> ReplayResult:
     """``replay_bag`` with the garbage collector off."""
     started = time.perf_counter()
-    pipeline = EstimationPipeline(config)
+    pipeline = pipeline_factory(config)
     setup = time.perf_counter() - started
     topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
     required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
