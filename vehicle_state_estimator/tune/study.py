@@ -119,6 +119,8 @@ def make_sampler(
 ) -> optuna.samplers.BaseSampler:
     """TPE (multivariate, default) or CMA-ES started at the base point."""
     if name == "cmaes":
+        import cmaes  # noqa: F401 - Optuna's CmaEsSampler needs it: fail here, not mid-study
+
         x0 = {d.name: min(max(d.base, d.low), d.high) for d in space.dimensions}
         return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, warn_independent_sampling=False)
     startup = min(10, max(2, n_trials // 3))
