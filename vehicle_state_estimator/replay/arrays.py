@@ -164,7 +164,9 @@ class _RecordingEstimator:
         self._estimator = estimator
         self.signals: list[VehicleSignals] = []
         self.reset_before: list[bool] = []
-        self.estimate_ids: list[int] = []
+        self.published: list[bool] = []
+        self.pending: list[tuple[int, Estimate]] = []
+        """(step index, estimate) since the pipeline last returned: alive, so ids are unique."""
         self._reset_pending = False
 
     def __getattr__(self, name: str) -> Any:  # names, settings, retune: the real one's
@@ -175,7 +177,8 @@ class _RecordingEstimator:
         self.reset_before.append(self._reset_pending)
         self._reset_pending = False
         estimate = self._estimator.step(signals)
-        self.estimate_ids.append(id(estimate))
+        self.pending.append((len(self.published), estimate))
+        self.published.append(False)
         return estimate
 
     def reset(self) -> None:
@@ -194,12 +197,14 @@ class RecordingPipeline(EstimationPipeline):
         super().__init__(config)
         self.recorder = _RecordingEstimator(self._estimator)
         self._estimator = self.recorder  # type: ignore[assignment]
-        self._published: set[int] = set()
-        self._kept: list[Estimate] = []  # keeps the ids unique while the run lasts
 
     def _mark(self, estimates: list[Estimate]) -> list[Estimate]:
-        self._kept.extend(estimates)
-        self._published.update(id(e) for e in estimates)
+        recorder = self.recorder
+        ids = {id(e) for e in estimates}
+        for index, estimate in recorder.pending:
+            if id(estimate) in ids:
+                recorder.published[index] = True
+        recorder.pending.clear()
         return estimates
 
     def ingest(self, name: str, message: Any, *args: Any, **kwargs: Any) -> list[Estimate]:
@@ -216,8 +221,7 @@ class RecordingPipeline(EstimationPipeline):
 
     def published(self) -> np.ndarray:
         """Per recorded step: its estimate was published."""
-        ids = self._published
-        return np.array([i in ids for i in self.recorder.estimate_ids], dtype=np.bool_)
+        return np.array(self.recorder.published, dtype=np.bool_)
 
 
 def decode_replay(bag: Path, config: Configuration) -> tuple[StepArrays, ReplayResult]:
