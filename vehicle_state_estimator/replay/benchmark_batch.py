@@ -7,7 +7,9 @@ process, median of ``repeats`` warm runs each:
   ``Estimator.step`` per step), decoding included: today's path;
 - ``trial``: one ``CompiledRunner.run`` over the decoded arrays (what a
   ``vse-tune`` trial costs per bag, setup of the constants included);
-- ``replay_cold``: ``replay_bag_batch`` without the cache (decoding included);
+- ``replay_cold``: ``replay_bag_batch`` without the cache: the per-message replay
+  with its estimator recorded (what ``vse-replay`` costs on a bag it has not seen
+  with these parameters);
 - ``replay_cached``: ``replay_bag_batch`` with the arrays in the cache (what
   ``vse-replay`` costs on a bag it has seen, hashing the bag included).
 
