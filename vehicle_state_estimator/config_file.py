@@ -16,6 +16,7 @@ import numpy as np
 
 from vehicle_state_estimator import cli_help
 from vehicle_state_estimator import settings as core
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import PARAMETERS, ParameterSpec, defaults
 
 
@@ -97,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--model",
         default="four_wheel",
-        choices=("bicycle", "four_wheel"),
+        choices=model_names(),
         help="model whose explicit Q, R, x0 and P0 are written",
     )
     parser.add_argument(

@@ -24,6 +24,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +39,7 @@ from vehicle_state_estimator.replay.run import ReplayResult
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
+from vehicle_state_estimator.ukf.kernel import StepBuffers
 
 
 @dataclass
@@ -110,7 +112,7 @@ class CompiledRunner:
     """``run_compiled`` with the estimator's constants built once per settings."""
 
     def __init__(self, settings: FilterSettings) -> None:
-        """Build the fused constants of ``settings`` (numba backend only).
+        """Build the kernel constants of ``settings`` and the model's compiled loop.
 
         Raises:
             ValueError: the settings' backend is not numba.
@@ -119,67 +121,78 @@ class CompiledRunner:
             raise ValueError(
                 f"the compiled batch path needs the numba backend, not {settings.backend}"
             )
-        from vehicle_state_estimator.estimator import _FusedStep
-
-        spec = get_model(settings.model)
-        stiff = np.array(spec.stiffness_states, dtype=np.int64)
-        axle = np.array(spec.axle_of_stiffness, dtype=np.int64)
-        self._fused = _FusedStep(settings, stiff, axle)
+        model = get_model(settings.model)
+        self._buffers = StepBuffers(settings)
+        self._run_steps = bk.runner(model)
         self._settings = settings
-        self._keys = spec.stiffness_keys
+        self._model = model
+        self._keys = model.stiffness_keys
+        self._x0 = np.ascontiguousarray(settings.initial_state, dtype=float)
+        self._P0 = np.ascontiguousarray(settings.initial_covariance, dtype=float)
 
     def run(self, arrays: StepArrays) -> BatchRun:
         """All steps of ``arrays`` in one compiled call, from a fresh filter."""
-        fused, st = self._fused, self._settings
-        mem = fused.mem.copy()
-        mem[: fused.n] = st.initial_state
-        mem[fused.n : fused.n + fused.n * fused.n] = np.asarray(st.initial_covariance).ravel()
+        buffers, st = self._buffers, self._settings
+        mem = buffers.mem.copy()
+        n = buffers.n
+        mem[:n] = self._x0
+        mem[n : n + n * n] = self._P0.ravel()
         steps = len(arrays)
         k = len(self._keys)
-        est = np.empty((steps, bk.estimate_columns(k)))
+        est = np.empty((steps, bk.columns(k)))
         code = np.empty(steps, dtype=np.int64)
         check = np.empty(steps)
         status = np.empty(steps, dtype=np.int64)
         dof = np.empty(steps, dtype=np.int64)
         observable = np.empty(steps, dtype=np.bool_)
-        log_det = np.empty(steps)
-        bk.run_steps(
-            fused.consts, mem, float(st.min_speed), arrays.dt, arrays.speed, arrays.yaw_rate,
-            arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx, arrays.fy,
-            arrays.reset_before, est, code, check, status, dof, observable, log_det,
+        self._run_steps(
+            buffers.consts, mem, buffers.new_out(), self._x0, self._P0,
+            bool(st.measure_velocity), float(st.min_speed), arrays.dt, arrays.speed,
+            arrays.yaw_rate, arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx,
+            arrays.fy, arrays.reset_before, est, code, check, status, dof, observable,
         )  # fmt: skip
         held = code != bk.RAN
         failed = status == health.FAILED
-        o = 3 + 2 * k
+        o_stiff, o_var, o_vel, o_vcov = (
+            buffers.o_stiff,
+            buffers.o_var,
+            buffers.o_vel,
+            buffers.o_vcov,
+        )
         estimates: dict[str, FloatArray] = {
             "stamp": arrays.stamp_ns * 1e-9,
-            "sideslip": est[:, 0].copy(),
-            "sideslip_variance": est[:, 1].copy(),
-            "velocity": est[:, o : o + 3].copy(),
-            "velocity_covariance": est[:, o + 3 : o + 12].reshape(-1, 3, 3).copy(),
+            "sideslip": est[:, bk.O_SIDESLIP].copy(),
+            "sideslip_variance": est[:, bk.O_SIDESLIP_VARIANCE].copy(),
+            "velocity": est[:, o_vel : o_vel + 3].copy(),
+            "velocity_covariance": est[:, o_vcov : o_vcov + 9].reshape(-1, 3, 3).copy(),
             "held": held,
-            "nis": np.where(held | failed, math.nan, est[:, 2]),
+            "nis": np.where(held | failed, math.nan, est[:, bk.O_NIS]),
             "nis_dof": dof,
             "observable": observable & ~held,
         }
         for j, key in enumerate(self._keys):
-            estimates[f"stiffness/{key}"] = est[:, 3 + j].copy()
+            estimates[f"stiffness/{key}"] = est[:, o_stiff + j].copy()
+        del o_var
+        log_det = np.where(held | failed | (dof == 0), math.nan, est[:, bk.O_LOG_DET])
         run = BatchRun(estimates=_published(estimates, arrays), log_det=log_det, steps=steps)
         run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
-            run.held[_hold_reason(int(code[i]), float(arrays.dt[i]), float(check[i]), st)] += 1
+            reason = _hold_reason(
+                int(code[i]), float(arrays.dt[i]), float(check[i]), st, self._model
+            )
+            run.held[reason] += 1
         return run
 
 
-def _hold_reason(code: int, dt: float, check: float, settings: FilterSettings) -> str:
+def _hold_reason(code: int, dt: float, check: float, settings: FilterSettings, model: Any) -> str:
     """The estimator's hold_reason text of a ``batch_kernel`` hold code."""
     if code == bk.HOLD_INPUT:
         return "non-finite input (steer or fx)"
     if code == bk.HOLD_DT:
         return f"dt must be finite and > 0, got {dt!r}"
     if code == bk.HOLD_NO_SPEED:
-        return "no finite speed measurement (bicycle model needs Vx)"
+        return f"no finite speed measurement ({model.name} model needs Vx)"
     if code == bk.HOLD_NO_INIT_SPEED:
         return "no finite speed measurement to initialise Vx"
     return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"

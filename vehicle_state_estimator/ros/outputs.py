@@ -31,8 +31,9 @@ from std_msgs.msg import Float64
 
 from msg_adapters.outputs import float64_message, time_message, twist_with_covariance_message
 from vehicle_state_estimator.frames import cog_to_base_link
+from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.ros.interfaces import OUTPUT_QOS, OUTPUT_TYPES
-from vehicle_state_estimator.signals import AXLES, WHEELS, Estimate
+from vehicle_state_estimator.signals import Estimate
 
 SUBSCRIBER_CHECK_PERIOD = 200
 """Estimates between two looks at the subscriber count of the with_variance topics."""
@@ -40,7 +41,7 @@ SUBSCRIBER_CHECK_PERIOD = 200
 
 def tyre_names(model: str) -> tuple[str, ...]:
     """Tyres whose stiffness ``model`` estimates (keys of ``Estimate.cornering_stiffness``)."""
-    return AXLES if model == "bicycle" else WHEELS
+    return get_model(model).stiffness_keys
 
 
 def is_finite(estimate: Estimate) -> bool:

@@ -1,7 +1,7 @@
 """Backend "filterpy": filterpy.kalman.UnscentedKalmanFilter on the same models.
 
-Used as the independent reference (tests, benchmark). Same f and h (the numpy
-model functions, called per sigma point as filterpy does), same Merwe scaling,
+Used as the independent reference (tests, benchmark). Same f and h (the model's
+numba functions, called per sigma point as filterpy does), same Merwe scaling,
 same Q (the caller's already dt-scaled Q), same masking (the reduced h and
 R[rows, rows] are handed to ``update`` per step), same health rules: the
 sigma-point square root symmetrises and, on failure, repairs like the other
@@ -17,7 +17,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import StepResult, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
 
 
 class FilterpyUkf:
@@ -92,19 +92,9 @@ class FilterpyUkf:
         x[self._pb.angle_x] = health.wrap_angle(x[self._pb.angle_x])
         return x
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One filterpy predict + update on the masked rows."""
+        u, p, dt, z, mask, Q, freeze = inputs
         pb = self._pb
         ukf = self._ukf
         self._repaired = False
@@ -113,6 +103,7 @@ class FilterpyUkf:
         ukf.Q = Q
         used = int(mask.sum())
         nis = np.nan
+        log_det = np.nan
         try:
             with np.errstate(all="ignore"):
                 ukf.predict(dt=dt, u=u, p=p)
@@ -120,6 +111,7 @@ class FilterpyUkf:
                     self._angle_z = pb.angle_z[mask]
                     ukf.update(z[mask], R=pb.R[np.ix_(mask, mask)], u=u, p=p, mask=mask)
                     nis = float(ukf.y @ ukf.SI @ ukf.y)
+                    log_det = float(np.linalg.slogdet(ukf.S)[1])
                     if freeze.any():
                         K = ukf.K.copy()
                         pxz = ukf.K @ ukf.S
@@ -137,4 +129,4 @@ class FilterpyUkf:
         if not (np.all(np.isfinite(xn)) and np.all(np.isfinite(Pn))):
             return StepResult(np.array(x, dtype=float), Pn, health.FAILED, np.nan, 0)
         status = health.REPAIRED if self._repaired else health.OK
-        return StepResult(xn, Pn, status, nis, used)
+        return StepResult(xn, Pn, status, nis, used, log_det)

@@ -20,7 +20,7 @@ import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf.backend import StepResult, UkfProblem
+from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
 from vehicle_state_estimator.ukf.sigma_points import sigma_points
 
 
@@ -44,7 +44,7 @@ class NumpyUkf:
 
     def __init__(self, problem: UkfProblem) -> None:
         self._pb = problem
-        self._f = problem.spec.process
+        self._f = problem.spec.process  # the model's numba f and h, over all sigma points
         self._h = problem.spec.measure
 
     def _dx(self, a: FloatArray, b: FloatArray) -> FloatArray:
@@ -53,19 +53,9 @@ class NumpyUkf:
             d[..., self._pb.angle_x] = health.wrap_angle(d[..., self._pb.angle_x])
         return d
 
-    def step(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        u: FloatArray,
-        p: FloatArray,
-        dt: float,
-        z: FloatArray,
-        mask: np.ndarray,
-        Q: FloatArray,
-        freeze: np.ndarray,
-    ) -> StepResult:
+    def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One predict + masked update (see the module docstring)."""
+        u, p, dt, z, mask, Q, freeze = inputs
         pb = self._pb
         wm, wc, gamma = pb.weights
         with np.errstate(all="ignore"):
@@ -81,7 +71,7 @@ class NumpyUkf:
             status = max(st0, st1)
             if low is None:
                 return StepResult(x.copy(), Pp, health.FAILED, np.nan, 0)
-            xn, Pn, nis, used = xp, Pp, np.nan, int(mask.sum())
+            xn, Pn, nis, used, log_det = xp, Pp, np.nan, int(mask.sum()), np.nan
             if used:
                 chi = sigma_points(xp, low, gamma)
                 zeta = self._h(chi, u, p, pb.measure_velocity)[:, mask]
@@ -99,6 +89,7 @@ class NumpyUkf:
                 y[angle_z] = health.wrap_angle(y[angle_z])
                 w = np.linalg.solve(ls, y)
                 nis = float(w @ w)
+                log_det = 2.0 * float(np.sum(np.log(np.diag(ls))))
                 if freeze.any():
                     K[freeze, :] = 0.0
                     Pn = Pp - K @ Pxz.T - Pxz @ K.T + K @ S @ K.T
@@ -111,4 +102,4 @@ class NumpyUkf:
             Pn = health.symmetrise(Pn)
         if not (np.all(np.isfinite(xn)) and np.all(np.isfinite(Pn))):
             return StepResult(x.copy(), Pn, health.FAILED, np.nan, 0)
-        return StepResult(xn, Pn, status, nis, used)
+        return StepResult(xn, Pn, status, nis, used, log_det)
