@@ -217,7 +217,7 @@ SECTIONS: list[tuple[str, Callable[[int], dict]]] = [
     ("estimator_step", bench_estimator),
     ("replay", bench_replay),
     ("node", bench_node),
-    ("batch", bench_batch),
+    ("batch", lambda steps: bench_batch(steps, REPLAY_BAG, REPLAY_CONFIGS)),
 ]
 """Benchmark sections: (name, function(steps) -> JSON-able dict). Append to add one."""
 

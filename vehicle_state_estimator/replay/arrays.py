@@ -267,9 +267,14 @@ def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArray
     scalars = np.array(
         [(s.dt, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy) for s in signals], dtype=float
     ).reshape(n, 5)
-    wheels = np.array(
-        [np.concatenate((s.steer, s.fx, s.fy, s.fz)) for s in signals], dtype=float
-    ).reshape(n, 16)
+
+    def wheels(name: str) -> FloatArray:
+        if n == 0:
+            return np.zeros((0, 4))
+        return np.ascontiguousarray(
+            np.stack([np.asarray(getattr(s, name), dtype=float) for s in signals])
+        )
+
     return StepArrays(
         stamp_ns=np.array([s.stamp_ns for s in signals], dtype=np.int64),
         dt=np.ascontiguousarray(scalars[:, 0]),
@@ -277,10 +282,10 @@ def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArray
         yaw_rate=np.ascontiguousarray(scalars[:, 2]),
         sensor_vx=np.ascontiguousarray(scalars[:, 3]),
         sensor_vy=np.ascontiguousarray(scalars[:, 4]),
-        steer=np.ascontiguousarray(wheels[:, 0:4]),
-        fx=np.ascontiguousarray(wheels[:, 4:8]),
-        fy=np.ascontiguousarray(wheels[:, 8:12]),
-        fz=np.ascontiguousarray(wheels[:, 12:16]),
+        steer=wheels("steer"),
+        fx=wheels("fx"),
+        fy=wheels("fy"),
+        fz=wheels("fz"),
         reset_before=np.array(reset_before, dtype=np.bool_),
         published=np.ones(n, dtype=np.bool_),
     )

@@ -1,6 +1,6 @@
 """``vse-benchmark`` section ``batch``: the batch path against the per-message replay.
 
-On ``benchmark.REPLAY_BAG`` (a 1 kHz four-wheel-sensor bag) per model, in one
+On a 1 kHz four-wheel-sensor bag (``benchmark.REPLAY_BAG``) per model, in one
 process, median of ``repeats`` warm runs each:
 
 - ``per_message``: ``replay.run.replay_bag`` (reader -> adapters -> assembler ->
@@ -68,21 +68,22 @@ def _figures(bag: Path, config: Any, repeats: int) -> dict[str, float]:
     }
 
 
-def bench_batch(steps: int, repeats: int = 5) -> dict[str, dict]:
-    """The section (``steps`` is not used: the bag fixes the work)."""
-    from vehicle_state_estimator.benchmark import REPLAY_BAG, REPLAY_CONFIGS
+def bench_batch(
+    steps: int, bag: Path, configs: dict[str, Path], repeats: int = 5
+) -> dict[str, dict]:
+    """The section on ``bag`` with each model's parameter file (``steps`` is not used)."""
     from vehicle_state_estimator.parameters import build_configuration, load_yaml
 
     del steps
-    if not REPLAY_BAG.exists():
-        return {"skipped": f"{REPLAY_BAG} not found"}
+    if not bag.exists():
+        return {"skipped": f"{bag} not found"}
     saved = os.environ.get("VSE_CACHE_DIR")
     with tempfile.TemporaryDirectory() as cache:
         os.environ["VSE_CACHE_DIR"] = cache
         try:
             return {
-                model: _figures(Path(REPLAY_BAG), build_configuration(load_yaml(path)), repeats)
-                for model, path in REPLAY_CONFIGS.items()
+                model: _figures(bag, build_configuration(load_yaml(path)), repeats)
+                for model, path in configs.items()
             }
         finally:
             if saved is None:

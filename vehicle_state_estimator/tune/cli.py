@@ -23,11 +23,10 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from vehicle_state_estimator.parameters import Configuration, build_configuration
+from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.arrays_cache import (
     content_hash,
     decoding_values,
@@ -38,9 +37,10 @@ from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.cli import configuration_from_args
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.tune import study as st
-from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, evaluate, make_part
+from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, make_part
 from vehicle_state_estimator.tune.report import write_outputs
-from vehicle_state_estimator.tune.space import SearchSpace, SpaceError, build_space
+from vehicle_state_estimator.tune.space import SpaceError, build_space
+from vehicle_state_estimator.tune.trial import Setup
 
 _STIFFNESS_WEIGHT = 0.1
 
@@ -89,39 +89,6 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--plot", type=Path, help="TUNE.png: score per trial")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
-
-
-@dataclass
-class Setup:
-    """Everything a trial and the report need, built from the command line."""
-
-    args: argparse.Namespace
-    config: Configuration
-    space: SearchSpace
-    train: list[Part]
-    test: list[Part]
-    worker: st.WorkerSettings
-
-    def evaluate(self, point: dict[str, float]) -> tuple[float, dict[str, Any]]:
-        """Score of ``point`` on the training parts (``study.Evaluate``)."""
-        settings = self.settings_of(point)
-        value, metrics = evaluate(
-            self.train, settings, self.args.objective, self.args.stiffness_weight
-        )
-        return value, {name: _compact(m) for name, m in metrics.items()}
-
-    def settings_of(self, point: dict[str, float]) -> Any:
-        """Validated filter settings of ``point`` (numba backend for the compiled loop)."""
-        try:
-            config = build_configuration(self.space.values(point, self.config))
-        except ValueError as error:
-            raise st.InvalidTrial(str(error)) from error
-        return replace(config.filter, backend="numba")
-
-
-def _compact(metrics: dict[str, Any]) -> dict[str, float]:
-    keys = ("innovation_nll_per_update", "sideslip_rms_deg", "stiffness_relative_rms_mean")
-    return {k: metrics[k] for k in keys if k in metrics}
 
 
 class UsageError(Exception):

@@ -29,7 +29,7 @@ from vehicle_state_estimator.tune.objective import Part, evaluate, score
 if TYPE_CHECKING:
     import optuna
 
-    from vehicle_state_estimator.tune.cli import Setup
+    from vehicle_state_estimator.tune.trial import Setup
 
 
 def _clean(value: Any) -> Any:

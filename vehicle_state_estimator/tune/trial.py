@@ -1,0 +1,45 @@
+"""One ``vse-tune`` run's setup: configuration, space, decoded parts, and the trial function."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, replace
+from typing import Any
+
+from vehicle_state_estimator.parameters import Configuration, build_configuration
+from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.objective import Part, evaluate
+from vehicle_state_estimator.tune.space import SearchSpace
+
+
+@dataclass
+class Setup:
+    """Everything a trial and the report need, built from the command line."""
+
+    args: argparse.Namespace
+    config: Configuration
+    space: SearchSpace
+    train: list[Part]
+    test: list[Part]
+    worker: st.WorkerSettings
+
+    def evaluate(self, point: dict[str, float]) -> tuple[float, dict[str, Any]]:
+        """Score of ``point`` on the training parts (``study.Evaluate``)."""
+        settings = self.settings_of(point)
+        value, metrics = evaluate(
+            self.train, settings, self.args.objective, self.args.stiffness_weight
+        )
+        return value, {name: _compact(m) for name, m in metrics.items()}
+
+    def settings_of(self, point: dict[str, float]) -> Any:
+        """Validated filter settings of ``point`` (numba backend for the compiled loop)."""
+        try:
+            config = build_configuration(self.space.values(point, self.config))
+        except ValueError as error:
+            raise st.InvalidTrial(str(error)) from error
+        return replace(config.filter, backend="numba")
+
+
+def _compact(metrics: dict[str, Any]) -> dict[str, float]:
+    keys = ("innovation_nll_per_update", "sideslip_rms_deg", "stiffness_relative_rms_mean")
+    return {k: metrics[k] for k in keys if k in metrics}
