@@ -211,7 +211,11 @@ def test_innovation_log_det_against_an_independent_recomputation(model):
         checked += 1
     assert checked == 3
     ran = np.isfinite(run.log_det)
-    assert ran.sum() == len(arrays) and np.all(run.estimates["nis"][ran] > 0)
+    assert ran.sum() == len(arrays) and np.all(run.nis[ran] > 0)
+    # The estimator's own FilterHealth.innovation_log_det agrees (the reference loop).
+    reference = run_reference(arrays, settings)
+    assert np.max(np.abs(reference.log_det - run.log_det)) <= 1e-9
+    assert reference.innovation_nll() == pytest.approx(run.innovation_nll(), rel=1e-12)
 
 
 def test_warm_cache_decodes_several_bags_in_processes(tmp_path):

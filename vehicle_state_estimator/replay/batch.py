@@ -50,6 +50,8 @@ class BatchRun:
         estimates: ``EstimateLog.arrays()`` keys (stamp s, sideslip rad, ...,
             ``stiffness/<tyre>`` N/rad).
         log_det: log det S of each step's update (NaN when no update ran).
+        nis: v' S^-1 v of each step's update (NaN when no update ran); like
+            ``log_det`` one entry per estimator step, published or not.
         steps: steps run or held.
         held: held steps by reason (the estimator's reason texts).
         resets: estimator resets (pipeline restarts and numerical resets).
@@ -58,6 +60,7 @@ class BatchRun:
 
     estimates: dict[str, FloatArray]
     log_det: FloatArray
+    nis: FloatArray = field(default_factory=lambda: np.zeros(0))
     steps: int = 0
     held: Counter[str] = field(default_factory=Counter)
     resets: int = 0
@@ -70,14 +73,16 @@ class BatchRun:
         m log(2 pi) per update: the maximum-likelihood criterion for Q and R.
         """
         ran = np.isfinite(self.log_det)
-        return float(np.sum(self.log_det[ran]) + np.sum(self.estimates["nis"][ran]))
+        return float(np.sum(self.log_det[ran]) + np.sum(self.nis[ran]))
 
 
 def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
     """``Estimator.step`` row after row, with the pipeline's resets and counters."""
     estimator = Estimator(settings)
     log = EstimateLog()
-    run = BatchRun(estimates={}, log_det=np.full(len(arrays), math.nan))
+    run = BatchRun(
+        estimates={}, log_det=np.full(len(arrays), math.nan), nis=np.full(len(arrays), math.nan)
+    )
     isfinite = math.isfinite
     for k in range(len(arrays)):
         if arrays.reset_before[k]:
@@ -95,6 +100,7 @@ def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
         log_det = getattr(hl, "innovation_log_det", math.nan)
         if hl.nis_dof > 0 and isfinite(log_det):
             run.log_det[k] = log_det
+            run.nis[k] = hl.nis
         log.append(estimate)
     run.estimates = _published(log.arrays(), arrays)
     return run
@@ -174,7 +180,12 @@ class CompiledRunner:
             estimates[f"stiffness/{key}"] = est[:, o_stiff + j].copy()
         del o_var
         log_det = np.where(held | failed | (dof == 0), math.nan, est[:, bk.O_LOG_DET])
-        run = BatchRun(estimates=_published(estimates, arrays), log_det=log_det, steps=steps)
+        run = BatchRun(
+            estimates=_published(estimates, arrays),
+            log_det=log_det,
+            nis=np.where(np.isfinite(log_det), est[:, bk.O_NIS], math.nan),
+            steps=steps,
+        )
         run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
