@@ -278,3 +278,13 @@ def test_warns_and_still_writes_when_tuned_is_worse_on_test(tmp_path, cache, cap
         len(result["warnings"]) == 1 and "worse than the base on the test" in result["warnings"][0]
     )
     assert "warning: the tuned parameters score worse" in capsys.readouterr().err
+
+
+def test_cma_es_sampler_runs_the_study(tmp_path, cache):
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "innovation", 4, "--sampler", "cmaes", "--split", "0.3"
+    )
+    assert code == 0 and output.exists()
+    result = json.loads(report.read_text())
+    assert result["sampler"] == "cmaes" and result["trials_completed"] == 4
+    assert len({tuple(t["params"].values()) for t in result["trials"]}) == 4

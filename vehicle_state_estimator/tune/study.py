@@ -117,12 +117,12 @@ def default_study_name(key: dict[str, Any]) -> str:
 def make_sampler(
     name: str, seed: int, space: SearchSpace, n_trials: int
 ) -> optuna.samplers.BaseSampler:
-    """TPE (multivariate, default) or CMA-ES started at the base point."""
+    """TPE (multivariate, default) or CMA-ES (from the centre of the log-scaled box)."""
     if name == "cmaes":
         import cmaes  # noqa: F401 - Optuna's CmaEsSampler needs it: fail here, not mid-study
 
-        x0 = {d.name: min(max(d.base, d.low), d.high) for d in space.dimensions}
-        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, warn_independent_sampling=False)
+        # Starts at the centre of the (log) box: factor 1, the base, for the families.
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     startup = min(10, max(2, n_trials // 3))
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=startup)
 
