@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
@@ -264,28 +265,19 @@ def decode_bag(bag: Path, config: Configuration) -> StepArrays:
 def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArrays:
     """Rows of the recorded signals and the pipeline's resets before them."""
     n = len(signals)
-    scalars = np.array(
-        [(s.dt, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy) for s in signals], dtype=float
-    ).reshape(n, 5)
+
+    def column(name: str) -> FloatArray:
+        return np.fromiter(map(attrgetter(name), signals), dtype=float, count=n)
 
     def wheels(name: str) -> FloatArray:
         if n == 0:
             return np.zeros((0, 4))
-        return np.ascontiguousarray(
-            np.stack([np.asarray(getattr(s, name), dtype=float) for s in signals])
-        )
+        return np.array(list(map(attrgetter(name), signals)), dtype=float).reshape(n, 4)
 
     return StepArrays(
-        stamp_ns=np.array([s.stamp_ns for s in signals], dtype=np.int64),
-        dt=np.ascontiguousarray(scalars[:, 0]),
-        speed=np.ascontiguousarray(scalars[:, 1]),
-        yaw_rate=np.ascontiguousarray(scalars[:, 2]),
-        sensor_vx=np.ascontiguousarray(scalars[:, 3]),
-        sensor_vy=np.ascontiguousarray(scalars[:, 4]),
-        steer=wheels("steer"),
-        fx=wheels("fx"),
-        fy=wheels("fy"),
-        fz=wheels("fz"),
+        stamp_ns=np.fromiter(map(attrgetter("stamp_ns"), signals), dtype=np.int64, count=n),
+        **{name: column(name) for name in SCALAR_COLUMNS},
+        **{name: wheels(name) for name in WHEEL_COLUMNS},
         reset_before=np.array(reset_before, dtype=np.bool_),
         published=np.ones(n, dtype=np.bool_),
     )
