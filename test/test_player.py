@@ -152,7 +152,9 @@ def test_play_recorded_timing_with_clock(context, bag: Path) -> None:
     rec, result = play_in_process(context, bag)
     check_content(rec)
     assert result.total == 2 * N
-    assert 0.25 < result.wall_time_s < 1.5  # the bag spans 0.3 s
+    # Paced: the bag spans 0.3 s and cannot be played faster (load only slows it down).
+    assert result.wall_time_s > 0.25
+    assert result.pacing_waits > 0
     clock = rec.clock
     assert len(clock) >= 25  # 100 Hz of bag time over 0.3 s
     assert all(b > a for a, b in zip(clock, clock[1:], strict=False))
@@ -164,7 +166,7 @@ def test_play_topics_filter_and_max_speed(context, bag: Path) -> None:
     rec, result = play_in_process(context, bag, topics=["/vehicle/twist"], max_speed=True)
     assert result.published == {"/vehicle/twist": N}
     assert not rec.imu and len(rec.twist) == N
-    assert result.wall_time_s < 0.25
+    assert result.pacing_waits == 0  # no wall-clock bound: timings are noisy on a loaded machine
 
 
 def test_unknown_topic_is_refused(context, bag: Path) -> None:

@@ -161,6 +161,7 @@ class PlaybackResult:
         first_log_time_ns: log time of the first message, ns (0 when the bag was empty).
         last_log_time_ns: log time of the last message, ns.
         wall_time_s: duration of the playback, s.
+        pacing_waits: waits issued to keep the recorded timing (0 with ``max_speed``).
     """
 
     published: dict[str, int] = field(default_factory=dict)
@@ -168,6 +169,7 @@ class PlaybackResult:
     first_log_time_ns: int = 0
     last_log_time_ns: int = 0
     wall_time_s: float = 0.0
+    pacing_waits: int = 0
 
     @property
     def total(self) -> int:
@@ -290,6 +292,7 @@ class BagPlayer:
                 due = started + (stamp - first) * 1e-9 / self.rate
                 wait = due - time.monotonic()
                 if wait > 2e-4:
+                    result.pacing_waits += 1
                     sleep(wait)
             if self.clock_period_ns and (
                 last_clock is None or stamp - last_clock >= self.clock_period_ns
