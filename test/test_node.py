@@ -690,3 +690,18 @@ def test_unexpected_input_frame_is_counted_and_warned_once(make_harness) -> None
     assert frames["values"]["mismatches.imu"] == "30"
     assert frames["values"]["expected.imu"] == "base_link"
     assert frames["level"] == 1  # WARN
+
+
+def test_frames_status_returns_to_ok_once_the_frames_are_right(make_harness) -> None:
+    """Mismatches are judged over the diagnostics window, as every other count."""
+    h = make_harness(diagnostics_period=0.05, rate_window=3)
+
+    def edit(k: int, m: dict) -> None:
+        m["imu"].header.frame_id = "imu_link"
+
+    h.send(20, edit=edit)
+    assert h.diagnostics()["frames"]["level"] == 1  # WARN
+    h.send(20)  # the expected frames again: after a whole window the status is OK
+    levels = [h.diagnostics()["frames"]["level"] for _ in range(4)]
+    assert levels[-1] == 0
+    assert h.node.frame_mismatches == {"imu": 20}  # the lifetime count stays in the values

@@ -123,6 +123,8 @@ class VehicleStateEstimatorNode(Node):
         self._expected_frames = expected_frames(config)
         self.frame_mismatches: dict[str, int] = {}
         """Input name -> messages whose header.frame_id differs from its frames.* parameter."""
+        self._frame_mismatch_totals: deque[int] = deque([0], maxlen=robust.rate_window + 1)
+        """Sum of ``frame_mismatches`` at each diagnostics message of the window."""
         self._diagnostics_timer = self.create_timer(
             config.diagnostics_period, self._publish_diagnostics
         )
@@ -275,12 +277,18 @@ class VehicleStateEstimatorNode(Node):
                     self._outputs.status_values(),
                 )
             )
-            mismatched = sum(self.frame_mismatches.values())
+            # Judged over the diagnostics window like every other count, so the status
+            # returns to OK once the inputs carry the expected frames again.
+            total = sum(self.frame_mismatches.values())
+            mismatched = total - self._frame_mismatch_totals[0]
+            self._frame_mismatch_totals.append(total)
             statuses.append(
                 (
                     WARN if mismatched else OK,
                     f"{name}: frames",
-                    f"{mismatched} input message(s) in an unexpected frame" if mismatched else "ok",
+                    f"{mismatched} input message(s) in an unexpected frame within the window"
+                    if mismatched
+                    else "ok",
                     self._hardware_id,
                     {
                         **{
