@@ -33,7 +33,7 @@ INSTALL_REQUIRES = [
 EXTRAS_REQUIRE = {
     # The truth plant of the simulator and the sample bags (BSD-3).
     "sim": ["commonroad-vehicle-models==3.0.2"],
-    "test": ["pytest"],
+    "test": ["pytest", "hypothesis"],
     # ROS 2 Jazzy from PyPI, for a machine without a ROS installation.
     "ros": [
         "ros-jazzy-rclpy[fastrtps]",
