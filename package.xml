@@ -36,6 +36,10 @@
   <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-zstandard-pip</exec_depend>
+  <exec_depend>python3-lz4-pip</exec_depend>
+  <exec_depend>python3-optuna-pip</exec_depend>
+  <exec_depend>python3-cmaes-pip</exec_depend>
   <!-- the truth simulator's commonroad-vehicle-models is optional (pip install .[sim]) -->
 
   <test_depend>python3-pytest</test_depend>

@@ -1,6 +1,6 @@
 """ament_python package of vehicle_state_estimator (also installable with pip).
 
-    pip install .            the node, vse-replay, vse-play, vse-benchmark (rclpy from ROS)
+    pip install .            the node, vse-replay, vse-tune, vse-play, vse-benchmark (rclpy: ROS)
     pip install .[sim]       + the truth simulator (vse-simulate, vse-make-sample-bags)
     pip install .[sim,test]  + pytest
     pip install .[ros]       + rclpy and the message packages from PyPI (no ROS installed)
@@ -22,9 +22,13 @@ INSTALL_REQUIRES = [
     "filterpy==2.0.0",
     "numba",
     "mcap",
+    "zstandard",
+    "lz4",
     "rosbags",
     "matplotlib",
     "tqdm",
+    "optuna",
+    "cmaes",
 ]
 EXTRAS_REQUIRE = {
     # The truth plant of the simulator and the sample bags (BSD-3).
@@ -70,6 +74,7 @@ setup(
             f"vse-replay = {package_name}.replay.cli:main",
             f"vse-play = {package_name}.ros.player:main",
             f"vse-benchmark = {package_name}.benchmark:main",
+            f"vse-tune = {package_name}.tune.cli:main",
         ],
     },
 )

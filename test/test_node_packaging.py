@@ -26,9 +26,13 @@ IMPORT_TO_DISTRIBUTION = {
     "filterpy": "filterpy",
     "numba": "numba",
     "mcap": "mcap",
+    "zstandard": "zstandard",
+    "lz4": "lz4",
     "rosbags": "rosbags",
     "matplotlib": "matplotlib",
     "tqdm": "tqdm",
+    "optuna": "optuna",
+    "cmaes": "cmaes",
     "vehiclemodels": "commonroad-vehicle-models",
 }
 """Top-level module -> the PyPI distribution that provides it."""
@@ -40,6 +44,10 @@ DISTRIBUTION_TO_ROSDEP = {
     "filterpy": "python3-filterpy-pip",
     "numba": "python3-numba-pip",
     "mcap": "python3-mcap-pip",
+    "zstandard": "python3-zstandard-pip",
+    "lz4": "python3-lz4-pip",
+    "optuna": "python3-optuna-pip",
+    "cmaes": "python3-cmaes-pip",
     "rosbags": "python3-rosbags-pip",
     "matplotlib": "python3-matplotlib",
     "tqdm": "python3-tqdm",
@@ -168,6 +176,10 @@ def test_rosdep_keys_resolve_on_noble() -> None:
         "python3-numba-pip",
         "python3-mcap-pip",
         "python3-rosbags-pip",
+        "python3-zstandard-pip",
+        "python3-lz4-pip",
+        "python3-optuna-pip",
+        "python3-cmaes-pip",
     }
     assert check.resolve({"ubuntu": {"bionic": ["python3-numba"], "focal": ["x"]}}) is None
     assert check.resolve({"ubuntu": {"*": ["python3-tqdm"], "xenial": None}}) == "apt: python3-tqdm"
@@ -179,6 +191,7 @@ COMMANDS = (
     "vse-replay",
     "vse-play",
     "vse-benchmark",
+    "vse-tune",
     "vse-simulate",
     "vse-make-sample-bags",
 )

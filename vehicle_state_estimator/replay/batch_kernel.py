@@ -1,0 +1,227 @@
+"""One compiled loop over all the steps of a decoded bag (``run_steps``): no Python per step.
+
+It is ``Estimator.step`` step after step, with the pipeline's resets in between:
+the same hold decisions in the same order (dt, speed, then the input check of the
+kernel), the model's compiled estimator step (``ukf.kernel.make_kernel``) for the
+numbers, the same re-initialisation after a failed step (the model's
+``init_point``), and the Estimate numbers of held steps packed by the model's
+``pack_estimate``, as the estimator packs them.
+
+``run_steps`` is a template: ``runner(model)`` binds the model's compiled step,
+functions and sizes into a copy (``ukf.kernel.specialise``), compiled once per
+model and cached on disk like the kernel itself.
+
+Output columns of ``est`` per step: the head of the kernel's ``out`` up to the
+velocity covariance (``ukf.layout``: sideslip (rad), its variance, NIS, log det S,
+the k stiffnesses (N/rad), their variances, velocity (Vx, Vy, r) and its 3x3
+covariance row-major); NIS and log det S are NaN where no update ran.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from vehicle_state_estimator.models import ModelSpec
+from vehicle_state_estimator.ukf import layout as lay
+from vehicle_state_estimator.ukf.kernel import make_kernel, model_tag, specialise
+from vehicle_state_estimator.ukf.step import FAILED, STEP_HOLD_INPUT
+
+RAN = 0
+HOLD_INPUT = 1
+HOLD_DT = 2
+HOLD_NO_SPEED = 3
+"""A model without a speed state and no finite speed measurement."""
+HOLD_NO_INIT_SPEED = 4
+"""A model with a speed state, not yet initialised, without a finite speed measurement."""
+HOLD_SLOW = 5
+
+O_SIDESLIP = lay.O_SIDESLIP
+O_SIDESLIP_VARIANCE = lay.O_SIDESLIP_VARIANCE
+O_NIS = lay.O_NIS
+O_LOG_DET = lay.O_LOG_DET
+O_STIFF = lay.OUT_HEAD
+
+# --- bound per model by ``runner``
+N = 1
+N_STIFF = 1
+STIFF = (0,)
+SPEED_STATE = -1
+
+
+def _unbound(*args: object) -> Any:
+    raise NotImplementedError("bound per model by batch_kernel.runner")
+
+
+estimator_step = _unbound
+init_point = _unbound
+pack_estimate = _unbound
+
+
+def columns(n_stiff: int) -> int:
+    """Columns of ``est``: the kernel's out head up to the velocity covariance."""
+    return lay.out_offsets(1, n_stiff)[3] + 9
+
+
+def _pack_row(x: np.ndarray, P: np.ndarray, speed: float, row: np.ndarray) -> None:
+    """Estimate numbers of (x, P) into ``row`` (the estimator's ``_estimate``), no update."""
+    o_vel = O_STIFF + 2 * N_STIFF
+    vel = row[o_vel : o_vel + 3]
+    vcov = row[o_vel + 3 : o_vel + 12].reshape((3, 3))
+    sideslip, svar = pack_estimate(x, P, speed, vel, vcov)
+    row[O_SIDESLIP] = sideslip
+    row[O_SIDESLIP_VARIANCE] = svar
+    row[O_NIS] = math.nan
+    row[O_LOG_DET] = math.nan
+    for j in range(N_STIFF):
+        i = STIFF[j]
+        row[O_STIFF + j] = x[i]
+        row[O_STIFF + N_STIFF + j] = P[i, i]
+
+
+def run_steps(
+    consts: np.ndarray,
+    mem: np.ndarray,
+    out: np.ndarray,
+    x0: np.ndarray,
+    P0: np.ndarray,
+    measure_velocity: bool,
+    min_speed: float,
+    dt: np.ndarray,
+    speed: np.ndarray,
+    yaw_rate: np.ndarray,
+    sensor_vx: np.ndarray,
+    sensor_vy: np.ndarray,
+    steer: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
+    reset_before: np.ndarray,
+    est: np.ndarray,
+    code: np.ndarray,
+    check: np.ndarray,
+    status: np.ndarray,
+    dof: np.ndarray,
+    observable: np.ndarray,
+) -> None:
+    """Run every step (see the module docstring); outputs are filled row by row.
+
+    Args:
+        consts: the kernel's constants (``StepBuffers.consts``).
+        mem: its memory, starting with the state x, P of a fresh estimator.
+        out: its scratch output (``StepBuffers.new_out()``).
+        x0: initial state of the settings.
+        P0: initial covariance of the settings.
+        measure_velocity: the variant (for ``init_point``).
+        min_speed: the hold threshold, m/s.
+        dt: ``StepArrays.dt``, s.
+        speed: ``StepArrays.speed``, m/s.
+        yaw_rate: ``StepArrays.yaw_rate``, rad/s.
+        sensor_vx: ``StepArrays.sensor_vx``, m/s.
+        sensor_vy: ``StepArrays.sensor_vy``, m/s.
+        steer: ``StepArrays.steer`` (steps, 4), rad.
+        fx: ``StepArrays.fx`` (steps, 4), N.
+        fy: ``StepArrays.fy`` (steps, 4), N.
+        reset_before: the pipeline resets the estimator before these steps.
+        est: (steps, ``columns``) Estimate numbers.
+        code: RAN or the HOLD_* reason of each step.
+        check: the speed compared with min_speed (HOLD_SLOW), m/s.
+        status: UKF health status (0 ok, 1 repaired, 2 failed: reset) of run steps.
+        dof: measurement rows used (0 when held or reset).
+        observable: stiffness observability of run steps.
+    """
+    x = mem[0:N]
+    P = mem[N : N + N * N].reshape((N, N))
+    width = est.shape[1]
+    initialised = False
+    last_speed = math.nan
+    for k in range(dt.shape[0]):
+        if reset_before[k]:
+            for j in range(N):
+                x[j] = x0[j]
+                for i in range(N):
+                    P[j, i] = P0[j, i]
+            initialised = False
+        dtk = dt[k]
+        sp = speed[k]
+        c = RAN
+        check[k] = math.nan
+        status[k] = 0
+        dof[k] = 0
+        observable[k] = False
+        if not (math.isfinite(dtk) and dtk > 0.0):
+            c = HOLD_DT
+        else:
+            tested = sp
+            if not math.isfinite(sp):
+                if SPEED_STATE < 0:
+                    c = HOLD_NO_SPEED
+                elif initialised:
+                    tested = x[max(SPEED_STATE, 0)]
+                else:
+                    c = HOLD_NO_INIT_SPEED
+            if c == RAN and not tested >= min_speed:
+                c = HOLD_SLOW
+                check[k] = tested
+            if c != RAN:
+                for i in range(4):
+                    if not (math.isfinite(steer[k, i]) and math.isfinite(fx[k, i])):
+                        c = HOLD_INPUT
+        if c == RAN:
+            result, st, used, _, obs = estimator_step(
+                initialised, steer[k], fx[k], fy[k], sp, yaw_rate[k], sensor_vx[k],
+                sensor_vy[k], dtk, consts, mem, out,
+            )  # fmt: skip
+            if result == STEP_HOLD_INPUT:
+                c = HOLD_INPUT
+            else:
+                initialised = True
+                status[k] = st
+                observable[k] = obs
+                if st == FAILED:
+                    p_speed = sp if math.isfinite(sp) else x[max(SPEED_STATE, 0)]
+                    for j in range(N):
+                        x[j] = x0[j]
+                        for i in range(N):
+                            P[j, i] = P0[j, i]
+                    init_point(
+                        x, sp if math.isfinite(sp) else last_speed, yaw_rate[k], sensor_vx[k],
+                        sensor_vy[k], fy[k], measure_velocity,
+                    )  # fmt: skip
+                    if math.isfinite(sp):
+                        last_speed = sp
+                    _pack_row(x, P, p_speed, est[k])
+                else:
+                    if math.isfinite(sp):
+                        last_speed = sp
+                    for j in range(width):
+                        est[k, j] = out[j]
+                    dof[k] = used
+        code[k] = c
+        if c != RAN:
+            _pack_row(x, P, sp if math.isfinite(sp) else last_speed, est[k])
+
+
+_RUNNERS: dict[int, tuple[ModelSpec, Any]] = {}
+
+
+def runner(model: ModelSpec) -> Any:
+    """``run_steps`` compiled for ``model`` (once per model; numba's disk cache keeps it)."""
+    hit = _RUNNERS.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    bind = {
+        "estimator_step": make_kernel(model).estimator_step,
+        "init_point": model.init_point,
+        "pack_estimate": model.pack_estimate,
+        "N": model.n_state,
+        "N_STIFF": len(model.stiffness_states),
+        "STIFF": tuple(int(i) for i in model.stiffness_states),
+        "SPEED_STATE": int(model.speed_state),
+    }
+    tag = model_tag(model)
+    pack = specialise(_pack_row, tag, **bind)
+    compiled = specialise(run_steps, tag, _pack_row=pack, **bind)
+    _RUNNERS[id(model)] = (model, compiled)
+    return compiled
