@@ -27,3 +27,31 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+python3-zstandard-pip:
+  debian:
+    pip:
+      packages: [zstandard]
+  ubuntu:
+    pip:
+      packages: [zstandard]
+python3-lz4-pip:
+  debian:
+    pip:
+      packages: [lz4]
+  ubuntu:
+    pip:
+      packages: [lz4]
+python3-optuna-pip:
+  debian:
+    pip:
+      packages: [optuna]
+  ubuntu:
+    pip:
+      packages: [optuna]
+python3-cmaes-pip:
+  debian:
+    pip:
+      packages: [cmaes]
+  ubuntu:
+    pip:
+      packages: [cmaes]
