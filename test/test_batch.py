@@ -180,7 +180,12 @@ def test_innovation_log_det_against_an_independent_recomputation(model):
     from vehicle_state_estimator.ukf.backend import UkfProblem
     from vehicle_state_estimator.ukf.sigma_points import sigma_points
 
-    config = _config(model, True)
+    # the study's models without adaptation (the frozen configs of the golden test): the
+    # recomputation below is the plain UKF (no load input, no scaled Q or R, no gate)
+    golden = {"four_wheel": "bmw_320i.yaml", "bicycle": "bmw_320i_bicycle.yaml"}[model]
+    values = load_yaml(ROOT / "test" / "golden" / golden)
+    values["measure_velocity"] = True
+    config = build_configuration(values)
     settings = config.filter
     arrays = decode_bag(ROOT / "bags/dlc_80kmh.mcap", config)
     run = run_compiled(arrays, settings)

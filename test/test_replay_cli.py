@@ -199,8 +199,10 @@ def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
     report = tmp_path / "r.json"
     args = [str(BAG), "--params", str(PARAMS), "--report", str(report), "--quiet"]
     wrong_r = ["--set", "measurement_noise=[1e-3, 1e-3, 1, 1, 1, 1]"]
-    # with R fixed: the adaptive R of the BMW config would raise it to the innovations
-    assert main([*args, *wrong_r, "--set", "adaptive_noise_time_constant=0"]) == 1
+    # with R fixed and every row taken: the adaptive R of the BMW config would raise R to the
+    # innovations, and its innovation gate would refuse the rows that show the error
+    fixed = ["--set", "adaptive_noise_time_constant=0", "--set", "innovation_gate=0"]
+    assert main([*args, *wrong_r, *fixed]) == 1
     assert "dlc_80kmh.mcap: diverged: NIS inconsistent" in capsys.readouterr().err
     entry = json.loads(report.read_text())["bags"][0]
     assert entry["diverged"] and entry["nis_mean_per_dof"] > 100

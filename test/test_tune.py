@@ -21,7 +21,11 @@ from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "config/bmw_320i.yaml"
+# The study's plain four-wheel filter as shipped before the adaptive configurations (the
+# golden test's frozen copy): its accuracy depends on Q and R alone. The shipped
+# config/bmw_320i.yaml adapts R online and gates outliers, so a base 100x wrong in R is
+# barely worse there and could not show what the tuner recovers.
+SHIPPED = ROOT / "test" / "golden" / "bmw_320i.yaml"
 TRAIN = [ROOT / "bags/dlc_75kmh.mcap", ROOT / "bags/sine_80kmh.mcap"]
 TEST = ROOT / "bags/dlc_80kmh.mcap"
 STIFFNESS = slice(7, 11)

@@ -38,7 +38,7 @@ def test_every_state_and_row_belongs_to_one_family(path, measure_velocity):
         assert all(len(o) == 1 for o in owners), dict(zip(names, owners, strict=True))
     space = sp.build_space(config)
     expected = {"q.lateral", "q.yaw_rate", "q.stiffness", "r.yaw_rate", "r.force"}
-    if config.filter.model == "four_wheel":
+    if any(n.startswith("fy_") for n in model.state_names):  # the two-track models
         expected |= {"q.force", "r.speed"}
     if measure_velocity:
         expected |= {"r.velocity"}

@@ -155,7 +155,8 @@ class CompiledRunner:
             buffers.consts, mem, buffers.new_out(), self._x0, self._P0,
             bool(st.measure_velocity), float(st.min_speed), arrays.dt, arrays.speed,
             arrays.yaw_rate, arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx,
-            arrays.fy, arrays.reset_before, est, code, check, status, dof, observable,
+            arrays.fy, arrays.fz, arrays.reset_before, est, code, check, status, dof,
+            observable,
         )  # fmt: skip
         held = code != bk.RAN
         failed = status == health.FAILED
@@ -175,6 +176,8 @@ class CompiledRunner:
             "nis": np.where(held | failed, math.nan, est[:, bk.O_NIS]),
             "nis_dof": dof,
             "observable": observable & ~held,
+            # FilterHealth.excitation: NaN on held and reset steps (their health has none)
+            "excitation": np.where(held | failed, math.nan, est[:, bk.O_EXCITATION]),
         }
         for j, key in enumerate(self._keys):
             estimates[f"stiffness/{key}"] = est[:, o_stiff + j].copy()

@@ -42,6 +42,7 @@ O_SIDESLIP = lay.O_SIDESLIP
 O_SIDESLIP_VARIANCE = lay.O_SIDESLIP_VARIANCE
 O_NIS = lay.O_NIS
 O_LOG_DET = lay.O_LOG_DET
+O_EXCITATION = lay.O_EXCITATION
 O_STIFF = lay.OUT_HEAD
 
 # --- bound per model by ``runner``
@@ -97,6 +98,7 @@ def run_steps(
     steer: np.ndarray,
     fx: np.ndarray,
     fy: np.ndarray,
+    fz: np.ndarray,
     reset_before: np.ndarray,
     est: np.ndarray,
     code: np.ndarray,
@@ -123,6 +125,7 @@ def run_steps(
         steer: ``StepArrays.steer`` (steps, 4), rad.
         fx: ``StepArrays.fx`` (steps, 4), N.
         fy: ``StepArrays.fy`` (steps, 4), N.
+        fz: ``StepArrays.fz`` (steps, 4), N (the load-aware models read it).
         reset_before: the pipeline resets the estimator before these steps.
         est: (steps, ``columns``) Estimate numbers.
         code: RAN or the HOLD_* reason of each step.
@@ -170,7 +173,7 @@ def run_steps(
                         c = HOLD_INPUT
         if c == RAN:
             result, st, used, _, obs = estimator_step(
-                initialised, steer[k], fx[k], fy[k], sp, yaw_rate[k], sensor_vx[k],
+                initialised, steer[k], fx[k], fy[k], fz[k], sp, yaw_rate[k], sensor_vx[k],
                 sensor_vy[k], dtk, consts, mem, out,
             )  # fmt: skip
             if result == STEP_HOLD_INPUT:
