@@ -1,6 +1,6 @@
 """``vse-replay``: run the estimator over bags offline, with a report, a table and a plot.
 
-    vse-replay BAG... --params config/FILE.yaml [--model bicycle|four_wheel]
+    vse-replay BAG... --params config/FILE.yaml [--model MODEL]
         [--set name=value ...] [--backend filterpy] [--output OUT.mcap]
         [--report REPORT.json] [--plot REPORT.png] [--jobs N]
 
@@ -29,6 +29,7 @@ from typing import Any
 import yaml
 
 from vehicle_state_estimator import cli_help
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
     build_configuration,
@@ -37,6 +38,7 @@ from vehicle_state_estimator.parameters import (
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.robustness import check_configuration
+from vehicle_state_estimator.settings import BACKEND_NAMES
 
 EXIT_DIVERGED, EXIT_ERROR = 1, 2
 
@@ -55,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--model",
-        choices=("bicycle", "four_wheel"),
+        choices=model_names(),
         help="model instead of the YAML's (its Q, R, x0, P0 then take the model's defaults)",
     )
     parser.add_argument(
@@ -63,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--backend",
-        choices=("numba", "numpy", "filterpy"),
+        choices=BACKEND_NAMES,
         help="UKF backend instead of the YAML's ukf_backend",
     )
     parser.add_argument(
