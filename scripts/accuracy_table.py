@@ -53,15 +53,7 @@ BEFORE = {
 
 def vehicle_block(car: str) -> dict[str, float]:
     """The ``vehicle.*`` values of ``car`` (commonroad rigid-body parameters)."""
-    v = estimator_parameters(car)
-    return {
-        "vehicle.mass": v.mass,
-        "vehicle.yaw_inertia": v.yaw_inertia,
-        "vehicle.cog_to_front_axle": v.lf,
-        "vehicle.cog_to_rear_axle": v.lr,
-        "vehicle.track_front": v.track_front,
-        "vehicle.track_rear": v.track_rear,
-    }
+    return estimator_parameters(car).parameter_values()
 
 
 def config_values(model: str, car: str, which: str) -> dict[str, object]:

@@ -48,23 +48,11 @@ STEADY = [n for n, s in SCENARIOS.items() if s.kind == "steady"]
 NOISY = ("step", "circle")
 
 
-def _vehicle(car: str) -> dict[str, float]:
-    v = estimator_parameters(car)
-    return {
-        "vehicle.mass": v.mass,
-        "vehicle.yaw_inertia": v.yaw_inertia,
-        "vehicle.cog_to_front_axle": v.lf,
-        "vehicle.cog_to_rear_axle": v.lr,
-        "vehicle.track_front": v.track_front,
-        "vehicle.track_rear": v.track_rear,
-    }
-
-
 @functools.cache
 def result(scenario: str, car: str, model: str, noise: str = "spec", which: str = "after") -> Score:
     """Score of one replay (each computed once per session)."""
     base = load_yaml(GENERIC[model]) if which == "after" else PREVIOUS[model]
-    config = build_configuration({**base, **_vehicle(car)})
+    config = build_configuration({**base, **estimator_parameters(car).parameter_values()})
     replay = replay_bag(bag(scenario, car, noise), config)
     return score(replay, SCENARIOS[scenario])
 

@@ -58,6 +58,17 @@ class EstimatorParameters:
     track_front: float
     track_rear: float
 
+    def parameter_values(self) -> dict[str, float]:
+        """The ``vehicle.*`` block of the estimator's parameters for this vehicle."""
+        return {
+            "vehicle.mass": self.mass,
+            "vehicle.yaw_inertia": self.yaw_inertia,
+            "vehicle.cog_to_front_axle": self.lf,
+            "vehicle.cog_to_rear_axle": self.lr,
+            "vehicle.track_front": self.track_front,
+            "vehicle.track_rear": self.track_rear,
+        }
+
 
 def static_wheel_load(p: VehicleParameters) -> float:
     """Mean static wheel load m g / 4 of a parameter set, N."""
