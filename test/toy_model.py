@@ -1,7 +1,8 @@
 """A small linear toy model, declared and registered the way a new model module is.
 
-Everything the filter needs is in ``MODEL`` (one ``ModelSpec``) and the one line
-``register(MODEL)``; nothing in the package knows this model. Linear so that the
+Everything the filter needs is declared once in this module (names, units and the
+model functions under the names ``ModelSpec.of_module`` reads, the rest in ``MODEL``)
+and the one line ``register(MODEL)``; nothing in the package knows this model. Linear so that the
 UKF must equal a textbook Kalman filter:
 
   x_k = A x + B u,  z = H x (+ x[3] with the velocity variant),
@@ -16,7 +17,14 @@ import numba
 import numpy as np
 
 from vehicle_state_estimator.models import MODELS, register
-from vehicle_state_estimator.models.base import ModelSpec
+from vehicle_state_estimator.models.base import (
+    SIG_FX,
+    SIG_FY,
+    SIG_SENSOR_VY,
+    SIG_STEER,
+    SIG_YAW_RATE,
+    ModelSpec,
+)
 
 A = np.array([[1.0, 0.01, 0, 0], [-0.02, 0.99, 0.001, 0], [0, 0, 1, 0], [0, 0, 0.003, 1]])
 B = np.array([[0.0, 0.1], [0.05, 0], [0, 0], [0.01, 0.02]])
@@ -46,20 +54,20 @@ def measure_point(x, u, p, mv, out):
 
 
 @numba.njit(cache=True)
-def step_inputs(steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z):
-    u[0] = steer[0]
-    u[1] = fx[0] / 1000.0
-    z[0] = yaw_rate
-    z[1] = fy[0]
-    z[2] = fy[1]
+def step_inputs(sig, mv, u, z):
+    u[0] = sig[SIG_STEER]
+    u[1] = sig[SIG_FX] / 1000.0
+    z[0] = sig[SIG_YAW_RATE]
+    z[1] = sig[SIG_FY]
+    z[2] = sig[SIG_FY + 1]
     if mv:
-        z[3] = sensor_vy
+        z[3] = sig[SIG_SENSOR_VY]
 
 
 @numba.njit(cache=True)
-def init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv):
-    if math.isfinite(yaw_rate):
-        x[0] = yaw_rate
+def init_point(x, sig, mv):
+    if math.isfinite(sig[SIG_YAW_RATE]):
+        x[0] = sig[SIG_YAW_RATE]
 
 
 @numba.njit(cache=True)
@@ -89,15 +97,17 @@ def stiffness_point(x, u, p, out, scale):
     scale[0] = 1.0
 
 
-MODEL = ModelSpec(
+STATE_NAMES = ("s0", "s1", "s2", "s3")
+STATE_UNITS = ("1", "1", "rad", "N/rad")
+INPUT_NAMES = ("steer", "force")
+INPUT_UNITS = ("rad", "kN")
+MEASUREMENT_NAMES = ("z0", "z1", "z2")
+MEASUREMENT_NAMES_VELOCITY = ("z0", "z1", "z2", "z3")
+MEASUREMENT_UNITS = {"z0": "1", "z1": "1", "z2": "1", "z3": "1"}
+
+MODEL = ModelSpec.of_module(
+    globals(),
     name=NAME,
-    state_names=("s0", "s1", "s2", "s3"),
-    state_units=("1", "1", "rad", "N/rad"),
-    input_names=("steer", "force"),
-    input_units=("rad", "kN"),
-    measurement_names_base=("z0", "z1", "z2"),
-    measurement_names_velocity=("z0", "z1", "z2", "z3"),
-    measurement_units={"z0": "1", "z1": "1", "z2": "1", "z3": "1"},
     angle_states=(),
     angle_measurements_velocity=(),
     stiffness_states=(3,),
@@ -107,13 +117,6 @@ MODEL = ModelSpec(
     speed_state=-1,
     measured_states_base=None,
     measured_states_velocity=None,
-    process_points=process_points,
-    measure_point=measure_point,
-    step_inputs=step_inputs,
-    init_point=init_point,
-    slip_point=slip_point,
-    pack_estimate=pack_estimate,
-    stiffness_point=stiffness_point,
     default_process_noise=(1e-4, 2e-4, 1e-5, 3e-4),
     default_measurement_noise=lambda mv: (0.04, 0.09, 0.01, 0.01)[: 4 if mv else 3],
     default_initial_state=(0.0, 0.0, 0.0, 5.0e4),

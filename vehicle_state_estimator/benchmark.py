@@ -28,6 +28,7 @@ import numpy as np
 from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.models.base import pack_signals
 from vehicle_state_estimator.models.parameters import SPEED, parameter_vector
 from vehicle_state_estimator.models.synthetic import generate, sine_steer
 from vehicle_state_estimator.replay.benchmark_batch import bench_batch
@@ -61,9 +62,7 @@ def _backend_inputs(settings: FilterSettings, steps: int) -> list[tuple]:
         p = parameter_vector(settings.vehicle, s.speed)
         u = np.empty(spec.n_input)
         z = np.empty(m)
-        spec.step_inputs(
-            s.steer, s.fx, s.fy, s.fz, s.speed, s.yaw_rate, s.sensor_vx, s.sensor_vy, False, u, z
-        )
+        spec.step_inputs(pack_signals(s), False, u, z)
         out.append((u, p, z, np.ones(z.size, dtype=np.bool_)))
     return out
 

@@ -53,7 +53,7 @@ from vehicle_state_estimator.signals import (
 from vehicle_state_estimator.signals import record_from_fields as _record
 from vehicle_state_estimator.ukf import health
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.backends import make_step
+from vehicle_state_estimator.ukf.backends import make_reinitialise, make_step
 from vehicle_state_estimator.ukf.kernel import StepBuffers
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT
 
@@ -113,6 +113,7 @@ class Estimator:
         """Constants, memory and step function of ``settings``; the state is kept if given."""
         buffers = StepBuffers(settings)
         self._kernel = make_step(settings, buffers)
+        self._reinitialise = make_reinitialise(settings)
         if state is None:
             buffers.x[:] = settings.initial_state
             buffers.P[:] = settings.initial_covariance
@@ -216,7 +217,7 @@ class Estimator:
             return self._hold(s, "non-finite input (steer or fx)")
         self._initialised = True
         if status == health.FAILED:
-            return self._failed(s, fy, speed, bool(observable))
+            return self._failed(s, speed, bool(observable))
         if math.isfinite(speed):
             self._last_speed = speed
         names = self._row_names(bits)
@@ -268,14 +269,14 @@ class Estimator:
             self._used_names[bits] = names
         return names
 
-    def _failed(
-        self, s: VehicleSignals, fy: FloatArray, speed: float, observable: bool
-    ) -> Estimate:
-        """The UKF failed: reset and re-initialise from this step's measurements."""
+    def _failed(self, s: VehicleSignals, speed: float, observable: bool) -> Estimate:
+        """The UKF failed: back to x0, P0, re-initialised from this step's measurements."""
         finite = math.isfinite(speed)
         p_speed = speed if finite else float(self._x[max(self._model.speed_state, 0)])
-        self.reset()
-        self._initialise(speed if finite else self._last_speed, s, fy)
+        buffers = self._buffers
+        self._reinitialise(buffers.consts, buffers.mem, speed if finite else self._last_speed)
+        self._x, self._P = buffers.x, buffers.P
+        self._initialised = True
         if finite:
             self._last_speed = speed
         hl = FilterHealth(reset=True, stiffness_observable=observable)
@@ -288,22 +289,6 @@ class Estimator:
         if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
             return self._hold(s, "non-finite input (steer or fx)")
         return self._hold(s, reason)
-
-    def _initialise(self, speed: float, s: VehicleSignals, fy: FloatArray) -> None:
-        """Initial state with the measurable states taken from the measurements (model)."""
-        x = np.array(self._settings.initial_state, dtype=float)
-        self._model.init_point(
-            x,
-            speed,
-            float(s.yaw_rate),
-            float(s.sensor_vx),
-            float(s.sensor_vy),
-            np.asarray(fy, dtype=float),
-            self._settings.measure_velocity,
-        )
-        self._x = x
-        self._P = np.array(self._settings.initial_covariance, dtype=float)
-        self._initialised = True
 
     def _hold(self, s: VehicleSignals, reason: str) -> Estimate:
         speed = float(s.speed) if math.isfinite(float(s.speed)) else self._last_speed

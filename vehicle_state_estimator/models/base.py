@@ -11,11 +11,10 @@ variant flag:
 
 - ``process_points(X, u, p, dt, out)``: f for every row of X into the rows of out.
 - ``measure_point(x, u, p, mv, out)``: h of one state into out (full variant rows).
-- ``step_inputs(steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)``:
-  the step's signals (per wheel, SI; fz the wheel loads, NaN where missing) into u
-  and z (NaN where a signal is missing).
-- ``init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)``: overwrite the
-  measurable states of the initial state x from the first measurements (where finite).
+- ``step_inputs(sig, mv, u, z)``: the step's signals (``sig``, packed as below; per
+  wheel, SI; NaN where missing) into u and z (NaN where a signal is missing).
+- ``init_point(x, sig, mv)``: overwrite the measurable states of the initial state x
+  from the first measurements (where finite).
 - ``slip_point(x, u, p, out)``: the axle slip angles (front, rear), rad, into out (2,).
 - ``pack_estimate(x, P, speed, velocity, vcov)``: (Vx, Vy, r) and its 3x3 covariance
   into velocity/vcov; returns (sideslip, sideslip variance).
@@ -26,13 +25,70 @@ variant flag:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.signals import FloatArray, VehicleSignals
+
+# --- the packed signals ``sig`` of one step (float64, SIG_SIZE entries; named offsets)
+SIG_STEER = 0
+"""Road-wheel steer, 4 entries (FL, FR, RL, RR), rad."""
+SIG_FX = 4
+"""Longitudinal tyre forces, wheel frame, 4 entries, N."""
+SIG_FY = 8
+"""Lateral tyre forces, wheel frame, 4 entries, N."""
+SIG_FZ = 12
+"""Wheel loads, 4 entries, N (NaN where missing; low-passed by the step when configured)."""
+SIG_SPEED = 16
+"""Measured longitudinal speed Vx, m/s."""
+SIG_YAW_RATE = 17
+"""Yaw rate r, rad/s."""
+SIG_SENSOR_VX = 18
+"""Velocity sensor Vx, m/s."""
+SIG_SENSOR_VY = 19
+"""Velocity sensor Vy, m/s."""
+SIG_SIZE = 20
+
+
+def pack_signals(s: VehicleSignals, out: FloatArray | None = None) -> FloatArray:
+    """``s`` as the packed ``sig`` of the model functions (into ``out`` when given)."""
+    sig = np.empty(SIG_SIZE) if out is None else out
+    sig[SIG_STEER : SIG_STEER + 4] = s.steer
+    sig[SIG_FX : SIG_FX + 4] = s.fx
+    sig[SIG_FY : SIG_FY + 4] = s.fy
+    sig[SIG_FZ : SIG_FZ + 4] = s.fz
+    sig[SIG_SPEED] = s.speed
+    sig[SIG_YAW_RATE] = s.yaw_rate
+    sig[SIG_SENSOR_VX] = s.sensor_vx
+    sig[SIG_SENSOR_VY] = s.sensor_vy
+    return sig
+
+
+FUNCTION_NAMES: tuple[str, ...] = (
+    "process_points",
+    "measure_point",
+    "step_inputs",
+    "init_point",
+    "slip_point",
+    "pack_estimate",
+    "stiffness_point",
+)
+"""The model functions, by the names a model module defines them under (module docstring)."""
+
+MODULE_NAMES: dict[str, str] = {
+    "state_names": "STATE_NAMES",
+    "state_units": "STATE_UNITS",
+    "input_names": "INPUT_NAMES",
+    "input_units": "INPUT_UNITS",
+    "measurement_names_base": "MEASUREMENT_NAMES",
+    "measurement_names_velocity": "MEASUREMENT_NAMES_VELOCITY",
+    "measurement_units": "MEASUREMENT_UNITS",
+    **{name: name for name in FUNCTION_NAMES},
+}
+"""``ModelSpec`` field -> the name a model module declares it under (``ModelSpec.of_module``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +148,16 @@ class ModelSpec:
     default_measurement_noise: Callable[[bool], tuple[float, ...]]
     default_initial_state: tuple[float, ...]
     default_initial_covariance: tuple[float, ...]
+
+    @classmethod
+    def of_module(cls, namespace: Mapping[str, Any], **fields: Any) -> ModelSpec:
+        """The spec of a model module: its ``MODULE_NAMES`` declarations plus ``fields``.
+
+        ``namespace`` is the module's ``globals()``; a model module declares its names,
+        units and functions once, under the names of ``MODULE_NAMES``.
+        """
+        declared = {field: namespace[name] for field, name in MODULE_NAMES.items()}
+        return cls(**declared, **fields)
 
     def __post_init__(self) -> None:
         n = len(self.state_names)

@@ -28,8 +28,17 @@ import math
 import numba
 import numpy as np
 
+from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
-from vehicle_state_estimator.models.base import ModelSpec
+from vehicle_state_estimator.models.base import (
+    SIG_FX,
+    SIG_FY,
+    SIG_SENSOR_VX,
+    SIG_SENSOR_VY,
+    SIG_STEER,
+    SIG_YAW_RATE,
+    ModelSpec,
+)
 from vehicle_state_estimator.signals import AXLES, FloatArray
 
 # state indices
@@ -42,6 +51,9 @@ DELTA_FRONT = 0
 DELTA_REAR = 1
 FX_FRONT = 2
 FX_REAR = 3
+# input indices of the axle loads, N (the load-aware variant ``bicycle_load`` only)
+FZ_FRONT = 4
+FZ_REAR = 5
 
 STATE_NAMES: tuple[str, ...] = ("beta", "r", "c_front", "c_rear")
 STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "N/rad", "N/rad")
@@ -52,9 +64,31 @@ MEASUREMENT_NAMES_VELOCITY: tuple[str, ...] = ("beta", "r", "fy_front", "fy_rear
 MEASUREMENT_UNITS: dict[str, str] = {"beta": "rad", "r": "rad/s", "fy_front": "N", "fy_rear": "N"}
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def axle_forces(
+    beta: float, r: float, c_front: float, c_rear: float, u: FloatArray, p: FloatArray
+) -> tuple[float, float]:
+    """Axle lateral forces (Fyf, Fyr), N, wheel frame, of one state.
+
+    Linear tyre Fy = C alpha or, when u carries the axle loads u[FZ_FRONT],
+    u[FZ_REAR] (the ``bicycle_load`` input layout), the force-peak tyre of
+    ``load_tyre`` with the C states read as the coefficients c.
+    """
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
+    alpha_f = u[DELTA_FRONT] - beta - lf * r / vx
+    alpha_r = u[DELTA_REAR] - beta + lr * r / vx
+    if u.shape[0] > FZ_REAR:
+        mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
+        return (
+            lt.force(alpha_f, u[FZ_FRONT], c_front, mu, cs),
+            lt.force(alpha_r, u[FZ_REAR], c_rear, mu, cs),
+        )
+    return c_front * alpha_f, c_rear * alpha_r
+
+
 @numba.njit(cache=True, fastmath=False)
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """F for every row of X (sigma points, (N, 4)) into the rows of ``out``.
+    """F for every row of X (sigma points, (N, 4)) into the rows of ``out`` (``axle_forces``).
 
     The steer cos/sin are the same for every point, so they are computed once.
     """
@@ -65,8 +99,7 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
     mvx = m * vx
     for k in range(X.shape[0]):
         beta, r, caf, car = X[k, BETA], X[k, R], X[k, C_FRONT], X[k, C_REAR]
-        fyf = caf * (df - beta - lf * r / vx)
-        fyr = car * (dr - beta + lr * r / vx)
+        fyf, fyr = axle_forces(beta, r, caf, car, u, p)
         ff = fyf * cf + u[FX_FRONT] * sf
         fr = fyr * cr + u[FX_REAR] * sr
         out[k, BETA] = beta + dt * ((ff + fr) / mvx - r)
@@ -79,44 +112,31 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
-    """H of one state into ``out``: [beta,] r, Caf alpha_f, Car alpha_r."""
+    """H of one state into ``out``: [beta,] r, Fyf, Fyr (tyre as ``axle_forces``)."""
     beta, r = x[BETA], x[R]
-    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
     k = 0
     if measure_velocity:
         out[0] = beta
         k = 1
     out[k] = r
-    out[k + 1] = x[C_FRONT] * (u[DELTA_FRONT] - beta - lf * r / vx)
-    out[k + 2] = x[C_REAR] * (u[DELTA_REAR] - beta + lr * r / vx)
+    out[k + 1], out[k + 2] = axle_forces(beta, r, x[C_FRONT], x[C_REAR], u, p)
 
 
 @numba.njit(cache=True, fastmath=False)
-def step_inputs(
-    steer: FloatArray,
-    fx: FloatArray,
-    fy: FloatArray,
-    fz: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    sensor_vx: float,
-    sensor_vy: float,
-    measure_velocity: bool,
-    u: FloatArray,
-    z: FloatArray,
-) -> None:
-    """Axle input u and measurement z (NaN where missing) from per-wheel signals."""
-    u[DELTA_FRONT] = 0.5 * (steer[0] + steer[1])
-    u[DELTA_REAR] = 0.5 * (steer[2] + steer[3])
-    u[FX_FRONT] = fx[0] + fx[1]
-    u[FX_REAR] = fx[2] + fx[3]
+def step_inputs(sig: FloatArray, measure_velocity: bool, u: FloatArray, z: FloatArray) -> None:
+    """Axle input u and measurement z (NaN where missing) from the packed signals."""
+    steer, fx, fy = SIG_STEER, SIG_FX, SIG_FY
+    u[DELTA_FRONT] = 0.5 * (sig[steer] + sig[steer + 1])
+    u[DELTA_REAR] = 0.5 * (sig[steer + 2] + sig[steer + 3])
+    u[FX_FRONT] = sig[fx] + sig[fx + 1]
+    u[FX_REAR] = sig[fx + 2] + sig[fx + 3]
     k = 0
     if measure_velocity:
-        z[0] = math.atan2(sensor_vy, sensor_vx)
+        z[0] = math.atan2(sig[SIG_SENSOR_VY], sig[SIG_SENSOR_VX])
         k = 1
-    z[k] = yaw_rate
-    z[k + 1] = fy[0] + fy[1]
-    z[k + 2] = fy[2] + fy[3]
+    z[k] = sig[SIG_YAW_RATE]
+    z[k + 1] = sig[fy] + sig[fy + 1]
+    z[k + 2] = sig[fy + 2] + sig[fy + 3]
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -129,20 +149,13 @@ def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> 
 
 
 @numba.njit(cache=True, fastmath=False)
-def init_point(
-    x: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    sensor_vx: float,
-    sensor_vy: float,
-    fy: FloatArray,
-    measure_velocity: bool,
-) -> None:
+def init_point(x: FloatArray, sig: FloatArray, measure_velocity: bool) -> None:
     """Overwrite r (and beta in the velocity variant) of the initial state where finite."""
+    yaw_rate = sig[SIG_YAW_RATE]
     if math.isfinite(yaw_rate):
         x[R] = yaw_rate
     if measure_velocity:
-        beta = math.atan2(sensor_vy, sensor_vx)
+        beta = math.atan2(sig[SIG_SENSOR_VY], sig[SIG_SENSOR_VX])
         if math.isfinite(beta):
             x[BETA] = beta
 
@@ -189,15 +202,9 @@ def stiffness_point(
     scale[1] = 1.0
 
 
-MODEL = ModelSpec(
+MODEL = ModelSpec.of_module(
+    globals(),
     name="bicycle",
-    state_names=STATE_NAMES,
-    state_units=STATE_UNITS,
-    input_names=INPUT_NAMES,
-    input_units=INPUT_UNITS,
-    measurement_names_base=MEASUREMENT_NAMES,
-    measurement_names_velocity=MEASUREMENT_NAMES_VELOCITY,
-    measurement_units=MEASUREMENT_UNITS,
     angle_states=(BETA,),
     angle_measurements_velocity=(0,),
     stiffness_states=(C_FRONT, C_REAR),
@@ -207,13 +214,6 @@ MODEL = ModelSpec(
     speed_state=-1,
     measured_states_base=None,
     measured_states_velocity=None,
-    process_points=process_points,
-    measure_point=measure_point,
-    step_inputs=step_inputs,
-    init_point=init_point,
-    slip_point=slip_point,
-    pack_estimate=pack_estimate,
-    stiffness_point=stiffness_point,
     default_process_noise=(1e-12, 1.53e-6, 1.5e5, 1.1e5),
     default_measurement_noise=_measurement_noise,
     default_initial_state=(0.0, 0.0, 2 * pv.DEFAULT_TYRE_STIFFNESS, 2 * pv.DEFAULT_TYRE_STIFFNESS),

@@ -21,6 +21,7 @@ Published cornering stiffness: the secant Fy(alpha)/alpha per axle, N/rad.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numba
 import numpy as np
@@ -28,82 +29,24 @@ import numpy as np
 from vehicle_state_estimator.models import bicycle as bi
 from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
-from vehicle_state_estimator.models.base import ModelSpec
-from vehicle_state_estimator.signals import AXLES, FloatArray
+from vehicle_state_estimator.models.base import SIG_FZ
+from vehicle_state_estimator.signals import FloatArray
 
 BETA, R, C_FRONT, C_REAR = bi.BETA, bi.R, bi.C_FRONT, bi.C_REAR
-DELTA_FRONT, DELTA_REAR, FX_FRONT, FX_REAR = (
-    bi.DELTA_FRONT, bi.DELTA_REAR, bi.FX_FRONT, bi.FX_REAR,
-)  # fmt: skip
-FZ_FRONT = 4
-FZ_REAR = 5
-
-STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "1/rad", "1/rad")
-INPUT_NAMES: tuple[str, ...] = (*bi.INPUT_NAMES, "fz_front", "fz_rear")
-INPUT_UNITS: tuple[str, ...] = (*bi.INPUT_UNITS, "N", "N")
+DELTA_FRONT, DELTA_REAR, FZ_FRONT, FZ_REAR = bi.DELTA_FRONT, bi.DELTA_REAR, bi.FZ_FRONT, bi.FZ_REAR
 
 
 @numba.njit(cache=True, fastmath=False)
-def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
-    """F for every row of X (sigma points, (N, 4)) into the rows of ``out``."""
-    df, dr = u[DELTA_FRONT], u[DELTA_REAR]
-    m, iz, lf, lr, vx = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR], p[pv.SPEED]
-    mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
-    fzf, fzr = u[FZ_FRONT], u[FZ_REAR]
-    cf, sf = math.cos(df), math.sin(df)
-    cr, sr = math.cos(dr), math.sin(dr)
-    mvx = m * vx
-    for k in range(X.shape[0]):
-        beta, r = X[k, BETA], X[k, R]
-        fyf = lt.force(df - beta - lf * r / vx, fzf, X[k, C_FRONT], mu, cs)
-        fyr = lt.force(dr - beta + lr * r / vx, fzr, X[k, C_REAR], mu, cs)
-        ff = fyf * cf + u[FX_FRONT] * sf
-        fr = fyr * cr + u[FX_REAR] * sr
-        out[k, BETA] = beta + dt * ((ff + fr) / mvx - r)
-        out[k, R] = r + dt * (lf * ff - lr * fr) / iz
-        out[k, C_FRONT] = X[k, C_FRONT]
-        out[k, C_REAR] = X[k, C_REAR]
-
-
-@numba.njit(cache=True, fastmath=False)
-def measure_point(
-    x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
-) -> None:
-    """H of one state into ``out``: [beta,] r, Fyf, Fyr (``load_tyre.force``)."""
-    beta, r = x[BETA], x[R]
-    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
-    mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
-    k = 0
-    if measure_velocity:
-        out[0] = beta
-        k = 1
-    out[k] = r
-    out[k + 1] = lt.force(u[DELTA_FRONT] - beta - lf * r / vx, u[FZ_FRONT], x[C_FRONT], mu, cs)
-    out[k + 2] = lt.force(u[DELTA_REAR] - beta + lr * r / vx, u[FZ_REAR], x[C_REAR], mu, cs)
-
-
-@numba.njit(cache=True, fastmath=False)
-def step_inputs(
-    steer: FloatArray,
-    fx: FloatArray,
-    fy: FloatArray,
-    fz: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    sensor_vx: float,
-    sensor_vy: float,
-    measure_velocity: bool,
-    u: FloatArray,
-    z: FloatArray,
-) -> None:
+def step_inputs(sig: FloatArray, measure_velocity: bool, u: FloatArray, z: FloatArray) -> None:
     """``bicycle.step_inputs`` plus the axle loads u[4:6] (NaN wheel loads: filled in f/h)."""
-    bi.step_inputs(steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, measure_velocity, u, z)
-    u[FZ_FRONT] = fz[0] + fz[1]
-    u[FZ_REAR] = fz[2] + fz[3]
+    bi.step_inputs(sig, measure_velocity, u, z)
+    fz = SIG_FZ
+    u[FZ_FRONT] = sig[fz] + sig[fz + 1]
+    u[FZ_REAR] = sig[fz + 2] + sig[fz + 3]
     # a missing wheel load: keep the wheel-load fallback for the kernel (marked NaN here,
     # replaced by the static load in ``_with_loads``)
     for i in range(4):
-        if not math.isfinite(fz[i]):
+        if not math.isfinite(sig[fz + i]):
             u[FZ_FRONT if i < 2 else FZ_REAR] = math.nan
 
 
@@ -124,16 +67,16 @@ def _with_loads(u: FloatArray, p: FloatArray) -> FloatArray:
 def process_points_loads(
     X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
 ) -> None:
-    """``process_points`` with missing loads replaced by the static ones."""
-    process_points(X, _with_loads(u, p), p, dt, out)
+    """F of every row of X, force-peak tyre, missing loads replaced by the static ones."""
+    bi.process_points(X, _with_loads(u, p), p, dt, out)
 
 
 @numba.njit(cache=True, fastmath=False)
 def measure_point_loads(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
-    """``measure_point`` with missing loads replaced by the static ones."""
-    measure_point(x, _with_loads(u, p), p, measure_velocity, out)
+    """H of one state, force-peak tyre, missing loads replaced by the static ones."""
+    bi.measure_point(x, _with_loads(u, p), p, measure_velocity, out)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -153,38 +96,23 @@ def stiffness_point(
     scale[1] = out[1] / x[C_REAR] if x[C_REAR] != 0.0 else v[FZ_REAR]
 
 
-MODEL = ModelSpec(
+MODEL = replace(
+    bi.MODEL,
     name="bicycle_load",
-    state_names=bi.STATE_NAMES,
-    state_units=STATE_UNITS,
-    input_names=INPUT_NAMES,
-    input_units=INPUT_UNITS,
-    measurement_names_base=bi.MEASUREMENT_NAMES,
-    measurement_names_velocity=bi.MEASUREMENT_NAMES_VELOCITY,
-    measurement_units=bi.MEASUREMENT_UNITS,
-    angle_states=(BETA,),
-    angle_measurements_velocity=(0,),
-    stiffness_states=(C_FRONT, C_REAR),
-    stiffness_keys=AXLES,
-    axle_of_stiffness=(0, 1),
+    state_units=("rad", "rad/s", "1/rad", "1/rad"),
+    input_names=(*bi.INPUT_NAMES, "fz_front", "fz_rear"),
+    input_units=(*bi.INPUT_UNITS, "N", "N"),
     # the per-tyre limits (N/rad) at the nominal load; an axle coefficient is per
     # newton of axle load like a tyre's, so the same limits apply
     stiffness_per_tyre=1.0 / lt.NOMINAL_LOAD,
-    speed_state=-1,
-    measured_states_base=None,
-    measured_states_velocity=None,
     process_points=process_points_loads,
     measure_point=measure_point_loads,
     step_inputs=step_inputs,
-    init_point=bi.init_point,
-    slip_point=bi.slip_point,
-    pack_estimate=bi.pack_estimate,
     stiffness_point=stiffness_point,
     # SPEC Q (r: 1.53e-7 was better on the steady phases but recovers slowly after a
     # 0.5 s speed or yaw-rate outage) and c: 1e-2 (1/rad)^2 per ms
     # (chosen on the Ford Escort runs).
     default_process_noise=(1e-12, 1.53e-6, 1e-2, 1e-2),
-    default_measurement_noise=bi.MODEL.default_measurement_noise,
     default_initial_state=(0.0, 0.0, 20.0, 20.0),
     # beta 1 deg, r 0.1 rad/s, c sigma 5 1/rad (25 % of the guess)
     default_initial_covariance=(float(np.deg2rad(1.0) ** 2), 0.1**2, 5.0**2, 5.0**2),

@@ -31,8 +31,17 @@ import math
 import numba
 import numpy as np
 
+from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
-from vehicle_state_estimator.models.base import ModelSpec
+from vehicle_state_estimator.models.base import (
+    SIG_FX,
+    SIG_FY,
+    SIG_SENSOR_VY,
+    SIG_SPEED,
+    SIG_STEER,
+    SIG_YAW_RATE,
+    ModelSpec,
+)
 from vehicle_state_estimator.signals import WHEELS, FloatArray
 
 # state indices (FY + i, C + i for wheel i of WHEELS)
@@ -44,6 +53,8 @@ C = 7
 # input indices (DELTA + i, FX + i)
 DELTA = 0
 FX = 4
+FZ = 8
+"""Input index of the first wheel load, N (the load-aware variant ``four_wheel_load`` only)."""
 
 STATE_NAMES: tuple[str, ...] = (
     "vx",
@@ -57,6 +68,17 @@ INPUT_NAMES: tuple[str, ...] = (*(f"delta_{w}" for w in WHEELS), *(f"fx_{w}" for
 INPUT_UNITS: tuple[str, ...] = (*("rad",) * 4, *("N",) * 4)
 MEASUREMENT_NAMES: tuple[str, ...] = ("vx", "r", *(f"fy_{w}" for w in WHEELS))
 MEASUREMENT_NAMES_VELOCITY: tuple[str, ...] = ("vx", "vy", "r", *(f"fy_{w}" for w in WHEELS))
+MEASURED_STATES: tuple[int, ...] = (VX, R, *(FY + i for i in range(4)))
+"""State of each measurement row (h(x) = x[MEASURED_STATES])."""
+MEASURED_STATES_VELOCITY: tuple[int, ...] = (VX, VY, R, *(FY + i for i in range(4)))
+MEASURED_SIGNALS: tuple[int, ...] = (SIG_SPEED, SIG_YAW_RATE, *(SIG_FY + i for i in range(4)))
+"""Packed signal (``models.base.SIG_*``) of each measurement row: z = sig[MEASURED_SIGNALS]."""
+MEASURED_SIGNALS_VELOCITY: tuple[int, ...] = (
+    SIG_SPEED,
+    SIG_SENSOR_VY,
+    SIG_YAW_RATE,
+    *(SIG_FY + i for i in range(4)),
+)
 MEASUREMENT_UNITS: dict[str, str] = {
     "vx": "m/s",
     "vy": "m/s",
@@ -69,11 +91,15 @@ MEASUREMENT_UNITS: dict[str, str] = {
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
     """F for every row of X (sigma points, (N, 11)) into the rows of ``out``.
 
-    The steer cos/sin and the wheel positions are the same for every point, so they
-    are computed once.
+    Tyre target C alpha, or, when u carries the wheel loads u[FZ + i] (the
+    ``four_wheel_load`` input layout), the force-peak tyre of ``load_tyre`` with
+    state C read as the coefficient c. The steer cos/sin and the wheel positions
+    are the same for every point, so they are computed once.
     """
+    load = u.shape[0] > FZ
     m, iz, lf, lr = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR]
     hf, hr, sigma = 0.5 * p[pv.TRACK_FRONT], 0.5 * p[pv.TRACK_REAR], p[pv.RELAXATION_LENGTH]
+    mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
     xs = (lf, lf, -lr, -lr)
     ys = (hf, -hf, hr, -hr)
     cd = np.empty(4)
@@ -103,7 +129,10 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
             sfy += fby
             mz += xi * fby - yi * fbx
             alpha = u[DELTA + i] - math.atan((vy + xi * r) / (vx - yi * r))
-            target = x[C + i] * alpha
+            if load:
+                target = lt.force(alpha, u[FZ + i], x[C + i], mu, cs)
+            else:
+                target = x[C + i] * alpha
             if relax:
                 o[FY + i] = fy + gain * (target - fy)
             else:
@@ -114,47 +143,38 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
         o[R] = r + dt * mz / iz
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def _select(
+    v: FloatArray,
+    measure_velocity: bool,
+    rows: tuple[int, ...],
+    rows_velocity: tuple[int, ...],
+    out: FloatArray,
+) -> None:
+    """out[r] = v[rows[r]] for every row r of the variant (``rows_velocity`` with velocity)."""
+    if measure_velocity:
+        for r in range(len(rows_velocity)):
+            out[r] = v[rows_velocity[r]]
+    else:
+        for r in range(len(rows)):
+            out[r] = v[rows[r]]
+
+
 @numba.njit(cache=True, fastmath=False)
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
     """H of one state into ``out``: [Vx, (Vy,) r, Fy x4] (the ``MEASURED_STATES`` entries)."""
-    out[0] = x[VX]
-    k = 1
-    if measure_velocity:
-        out[1] = x[VY]
-        k = 2
-    out[k] = x[R]
-    for i in range(4):
-        out[k + 1 + i] = x[FY + i]
+    _select(x, measure_velocity, MEASURED_STATES, MEASURED_STATES_VELOCITY, out)
 
 
 @numba.njit(cache=True, fastmath=False)
-def step_inputs(
-    steer: FloatArray,
-    fx: FloatArray,
-    fy: FloatArray,
-    fz: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    sensor_vx: float,
-    sensor_vy: float,
-    measure_velocity: bool,
-    u: FloatArray,
-    z: FloatArray,
-) -> None:
-    """Input u = [steer, Fx] and measurement z (NaN where missing) of one step."""
+def step_inputs(sig: FloatArray, measure_velocity: bool, u: FloatArray, z: FloatArray) -> None:
+    """Input u = [steer, Fx] and measurement z (NaN where missing) from the packed signals."""
     for i in range(4):
-        u[DELTA + i] = steer[i]
-        u[FX + i] = fx[i]
-    z[0] = speed
-    k = 1
-    if measure_velocity:
-        z[1] = sensor_vy
-        k = 2
-    z[k] = yaw_rate
-    for i in range(4):
-        z[k + 1 + i] = fy[i]
+        u[DELTA + i] = sig[SIG_STEER + i]
+        u[FX + i] = sig[SIG_FX + i]
+    _select(sig, measure_velocity, MEASURED_SIGNALS, MEASURED_SIGNALS_VELOCITY, z)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -172,24 +192,18 @@ def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> 
 
 
 @numba.njit(cache=True, fastmath=False)
-def init_point(
-    x: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    sensor_vx: float,
-    sensor_vy: float,
-    fy: FloatArray,
-    measure_velocity: bool,
-) -> None:
+def init_point(x: FloatArray, sig: FloatArray, measure_velocity: bool) -> None:
     """Overwrite Vx, Vy (= 0), r and the Fy states of the initial state (where finite)."""
+    yaw_rate, speed = sig[SIG_YAW_RATE], sig[SIG_SPEED]
     if math.isfinite(yaw_rate):
         x[R] = yaw_rate
     if math.isfinite(speed):
         x[VX] = speed
     x[VY] = 0.0
     for i in range(4):
-        if math.isfinite(fy[i]):
-            x[FY + i] = fy[i]
+        fy = sig[SIG_FY + i]
+        if math.isfinite(fy):
+            x[FY + i] = fy
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -233,15 +247,9 @@ def stiffness_point(
         scale[i] = 1.0
 
 
-MODEL = ModelSpec(
+MODEL = ModelSpec.of_module(
+    globals(),
     name="four_wheel",
-    state_names=STATE_NAMES,
-    state_units=STATE_UNITS,
-    input_names=INPUT_NAMES,
-    input_units=INPUT_UNITS,
-    measurement_names_base=MEASUREMENT_NAMES,
-    measurement_names_velocity=MEASUREMENT_NAMES_VELOCITY,
-    measurement_units=MEASUREMENT_UNITS,
     angle_states=(),
     angle_measurements_velocity=(),
     stiffness_states=tuple(C + i for i in range(4)),
@@ -249,15 +257,8 @@ MODEL = ModelSpec(
     axle_of_stiffness=(0, 0, 1, 1),
     stiffness_per_tyre=1.0,
     speed_state=VX,
-    measured_states_base=(VX, R, *(FY + i for i in range(4))),
-    measured_states_velocity=(VX, VY, R, *(FY + i for i in range(4))),
-    process_points=process_points,
-    measure_point=measure_point,
-    step_inputs=step_inputs,
-    init_point=init_point,
-    slip_point=slip_point,
-    pack_estimate=pack_estimate,
-    stiffness_point=stiffness_point,
+    measured_states_base=MEASURED_STATES,
+    measured_states_velocity=MEASURED_STATES_VELOCITY,
     default_process_noise=(5.55e-5, 1e-13, 1.53e-5, *[1e-4] * 4, *[8.53e4] * 4),
     default_measurement_noise=_measurement_noise,
     default_initial_state=(20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *[pv.DEFAULT_TYRE_STIFFNESS] * 4),

@@ -3,8 +3,8 @@
 It is ``Estimator.step`` step after step, with the pipeline's resets in between:
 the same hold decisions in the same order (dt, speed, then the input check of the
 kernel), the model's compiled estimator step (``ukf.kernel.make_kernel``) for the
-numbers, the same re-initialisation after a failed step (the model's
-``init_point``), and the Estimate numbers of held steps packed by the model's
+numbers, the same re-initialisation after a failed step (the kernel's
+``reinitialise``), and the Estimate numbers of held steps packed by the model's
 ``pack_estimate``, as the estimator packs them.
 
 ``run_steps`` is a template: ``runner(model)`` binds the model's compiled step,
@@ -57,7 +57,7 @@ def _unbound(*args: object) -> Any:
 
 
 estimator_step = _unbound
-init_point = _unbound
+reinitialise = _unbound
 pack_estimate = _unbound
 
 
@@ -115,7 +115,7 @@ def run_steps(
         out: its scratch output (``StepBuffers.new_out()``).
         x0: initial state of the settings.
         P0: initial covariance of the settings.
-        measure_velocity: the variant (for ``init_point``).
+        measure_velocity: the variant (unused: the compiled step reads it from ``consts``).
         min_speed: the hold threshold, m/s.
         dt: ``StepArrays.dt``, s.
         speed: ``StepArrays.speed``, m/s.
@@ -184,14 +184,7 @@ def run_steps(
                 observable[k] = obs
                 if st == FAILED:
                     p_speed = sp if math.isfinite(sp) else x[max(SPEED_STATE, 0)]
-                    for j in range(N):
-                        x[j] = x0[j]
-                        for i in range(N):
-                            P[j, i] = P0[j, i]
-                    init_point(
-                        x, sp if math.isfinite(sp) else last_speed, yaw_rate[k], sensor_vx[k],
-                        sensor_vy[k], fy[k], measure_velocity,
-                    )  # fmt: skip
+                    reinitialise(consts, mem, sp if math.isfinite(sp) else last_speed)
                     if math.isfinite(sp):
                         last_speed = sp
                     _pack_row(x, P, p_speed, est[k])
@@ -216,7 +209,7 @@ def runner(model: ModelSpec) -> Any:
         return hit[1]
     bind = {
         "estimator_step": make_kernel(model).estimator_step,
-        "init_point": model.init_point,
+        "reinitialise": make_kernel(model).reinitialise,
         "pack_estimate": model.pack_estimate,
         "N": model.n_state,
         "N_STIFF": len(model.stiffness_states),

@@ -15,9 +15,15 @@ import numpy as np
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf import health
+from vehicle_state_estimator.ukf import health, step
 from vehicle_state_estimator.ukf.backend import StepInputs, UkfBackend, UkfProblem
-from vehicle_state_estimator.ukf.kernel import StepBuffers, make_kernel, python_estimator_step
+from vehicle_state_estimator.ukf.kernel import (
+    StepBuffers,
+    make_kernel,
+    model_constants,
+    python_estimator_step,
+    specialise,
+)
 
 
 def make_backend(settings: FilterSettings) -> UkfBackend:
@@ -88,3 +94,12 @@ def make_step(settings: FilterSettings, buffers: StepBuffers) -> Callable[..., t
         buffers.new_out(),
     )  # fmt: skip  (compilation / cache load now, on scratch state)
     return fn
+
+
+def make_reinitialise(settings: FilterSettings) -> Callable[[FloatArray, FloatArray, float], None]:
+    """``ukf.step.reinitialise`` of ``settings``'s model: compiled (numba) or as Python."""
+    model = get_model(settings.model)
+    if settings.backend == "numba":
+        return make_kernel(model).reinitialise
+    bind = model_constants(model)
+    return specialise(step.reinitialise, model.name, jit=False, **bind)

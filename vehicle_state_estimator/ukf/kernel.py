@@ -34,6 +34,7 @@ import numpy as np
 
 from vehicle_state_estimator.models import ModelSpec, get_model
 from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.base import FUNCTION_NAMES
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import adaptation, core, health, step
@@ -48,6 +49,7 @@ class Kernel(NamedTuple):
     ukf_step: Any
     estimator_step: Any
     sigma_update_moments: Any
+    reinitialise: Any
 
 
 def _fingerprint(value: Any) -> str:
@@ -86,11 +88,7 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
         "STIFF": tuple(int(i) for i in model.stiffness_states),
         "STIFF_AXLE": tuple(int(a) for a in model.axle_of_stiffness),
         "SPEED_STATE": int(model.speed_state),
-        "step_inputs": model.step_inputs,
-        "init_point": model.init_point,
-        "slip_point": model.slip_point,
-        "pack_estimate": model.pack_estimate,
-        "stiffness_point": model.stiffness_point,
+        **{name: getattr(model, name) for name in FUNCTION_NAMES},
     }
 
 
@@ -112,8 +110,6 @@ def _generic_source_hash() -> str:
 def model_tag(model: ModelSpec) -> str:
     """Model name + hash of its functions, constants and the generic sources (cache names)."""
     bound = model_constants(model)
-    bound["process_points"] = model.process_points
-    bound["measure_point"] = model.measure_point
     # called as module globals (not bound): fingerprinted so an edit recompiles
     for name in ("aux_reset", "filter_loads", "update_excitation", "scaled_noise",
                  "adapt_measurement_noise"):  # fmt: skip
@@ -143,16 +139,16 @@ def make_kernel(model: ModelSpec) -> Kernel:
     estimator_step = specialise(
         step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
     )
-    kernel = Kernel(ukf_core_ws, ukf_step, estimator_step, moments)
+    reinitialise = specialise(step.reinitialise, tag, **model_constants(model))
+    kernel = Kernel(ukf_core_ws, ukf_step, estimator_step, moments, reinitialise)
     _KERNELS[id(model)] = (model, kernel)
     return kernel
 
 
 def python_estimator_step(model: ModelSpec, core_ws: Callable) -> Callable:
     """``ukf.step.estimator_step`` as Python with ``core_ws`` as the UKF (reference backends)."""
-    return specialise(
-        step.estimator_step, model.name, jit=False, ukf_core_ws=core_ws, **model_constants(model)
-    )
+    bind = model_constants(model)
+    return specialise(step.estimator_step, model.name, jit=False, ukf_core_ws=core_ws, **bind)
 
 
 class StepBuffers:

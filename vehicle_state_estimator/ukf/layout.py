@@ -13,6 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from vehicle_state_estimator.models.base import SIG_SIZE
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.adaptation import aux_size
 
@@ -177,7 +178,11 @@ def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> t
 
 @numba.njit(cache=True)
 def aux_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
-    """(aux, Qs (n, n), Rs (mfull, mfull), fz (4,), end): ``ukf.adaptation`` memory of ``mem``."""
+    """(aux, Qs (n, n), Rs (mfull, mfull), sig, end) of ``mem`` after ``mem_views``.
+
+    aux, Qs, Rs: the ``ukf.adaptation`` memory; sig: the step's packed signals
+    (``models.base.SIG_*``).
+    """
     o = mem_views(mem, n, mfull, npar, n_input)[-1]
     na = aux_size(mfull)
     aux = mem[o : o + na]
@@ -186,9 +191,9 @@ def aux_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> t
     o += n * n
     Rs = mem[o : o + mfull * mfull].reshape((mfull, mfull))
     o += mfull * mfull
-    fz = mem[o : o + 4]
-    o += 4
-    return aux, Qs, Rs, fz, o
+    sig = mem[o : o + SIG_SIZE]
+    o += SIG_SIZE
+    return aux, Qs, Rs, sig, o
 
 
 @numba.njit(cache=True)
@@ -210,7 +215,10 @@ def out_offsets(n: int, nstiff: int) -> tuple[int, int, int, int, int, int, int]
 def sizes(n: int, mfull: int, npar: int, n_input: int) -> tuple[int, int]:
     """(len of consts, len of mem), the end offsets of the views (on a large scratch)."""
     big = np.zeros(
-        HEADER + 8 * (n + mfull + npar + n_input + 4) ** 2 + work_size(n, mfull) + aux_size(mfull)
+        HEADER
+        + 8 * (n + mfull + npar + n_input + SIG_SIZE) ** 2
+        + work_size(n, mfull)
+        + aux_size(mfull)
     )
     return int(const_views(big, n, mfull, npar)[-1]), int(
         aux_views(big, n, mfull, npar, n_input)[-1]

@@ -24,6 +24,16 @@ import math
 import numpy as np
 
 from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.base import (
+    SIG_FX,
+    SIG_FY,
+    SIG_FZ,
+    SIG_SENSOR_VX,
+    SIG_SENSOR_VY,
+    SIG_SPEED,
+    SIG_STEER,
+    SIG_YAW_RATE,
+)
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import adaptation as ad
 from vehicle_state_estimator.ukf import layout as lay
@@ -104,11 +114,19 @@ def estimator_step(
     q_scale = dt / consts[lay.H_NOMINAL_SAMPLE_TIME]
     linear_h = consts[lay.H_LINEAR_H] != 0.0
     x, P, xn, Pn, u, z, idx, p, slip, freeze, work, _ = mem_views(mem, N, mfull, NPAR, N_INPUT)
-    aux, Qs, Rs, fz_used, _ = aux_views(mem, N, mfull, NPAR, N_INPUT)
+    aux, Qs, Rs, sig, _ = aux_views(mem, N, mfull, NPAR, N_INPUT)
     if not initialised:
         ad.aux_reset(aux, mfull)
-    ad.filter_loads(aux, fz, dt, consts[lay.H_LOAD_FILTER_TIME], fz_used)
-    step_inputs(steer, fx, fy, fz_used, speed, yaw_rate, sensor_vx, sensor_vy, mv, u, z)
+    for i in range(4):
+        sig[SIG_STEER + i] = steer[i]
+        sig[SIG_FX + i] = fx[i]
+        sig[SIG_FY + i] = fy[i]
+    ad.filter_loads(aux, fz, dt, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
+    sig[SIG_SPEED] = speed
+    sig[SIG_YAW_RATE] = yaw_rate
+    sig[SIG_SENSOR_VX] = sensor_vx
+    sig[SIG_SENSOR_VY] = sensor_vy
+    step_inputs(sig, mv, u, z)
     bits = 0
     m = 0
     for r in range(mfull):
@@ -123,7 +141,7 @@ def estimator_step(
             x[j] = x0[j]
             for k in range(N):
                 P[j, k] = P0[j, k]
-        init_point(x, speed, yaw_rate, sensor_vx, sensor_vy, fy, mv)
+        init_point(x, sig, mv)
     for j in range(NPAR):
         p[j] = params[j]
     if math.isfinite(speed) or SPEED_STATE < 0:
@@ -201,6 +219,25 @@ def estimator_step(
         for k in range(N):
             out[o_cov + j * N + k] = P[j, k]
     return STEP_RAN, status, used, bits, observable
+
+
+def reinitialise(consts: FloatArray, mem: FloatArray, speed: float) -> None:
+    """After a failed step: x, P = x0, P0, then the model's ``init_point`` with ``speed``.
+
+    The other signals are those of the last ``estimator_step`` (kept in ``mem``);
+    ``speed`` is the speed to initialise from (the step's, or the last finite one).
+    """
+    mv = consts[lay.H_MEASURE_VELOCITY] != 0.0
+    mfull = M_VELOCITY if mv else M_BASE
+    x0, P0 = const_views(consts, N, mfull, NPAR)[1:3]
+    x, P = mem_views(mem, N, mfull, NPAR, N_INPUT)[:2]
+    sig = aux_views(mem, N, mfull, NPAR, N_INPUT)[3]
+    for j in range(N):
+        x[j] = x0[j]
+        for k in range(N):
+            P[j, k] = P0[j, k]
+    sig[SIG_SPEED] = speed
+    init_point(x, sig, mv)
 
 
 def ukf_step(
