@@ -51,10 +51,17 @@ from vehicle_state_estimator.signals import (
     VehicleSignals,
 )
 from vehicle_state_estimator.signals import record_from_fields as _record
-from vehicle_state_estimator.ukf import health
-from vehicle_state_estimator.ukf import layout as lay
 from vehicle_state_estimator.ukf.backends import make_reinitialise, make_step
+from vehicle_state_estimator.ukf.health import FAILED, REPAIRED
 from vehicle_state_estimator.ukf.kernel import StepBuffers
+from vehicle_state_estimator.ukf.layout import (
+    O_EXCITATION,
+    O_GATED,
+    O_LOG_DET,
+    O_NIS,
+    O_SIDESLIP,
+    O_SIDESLIP_VARIANCE,
+)
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT
 
 
@@ -70,6 +77,7 @@ class Estimator:
     def __init__(self, settings: FilterSettings) -> None:
         """Build the step (JIT compiled or loaded from cache and warmed here)."""
         self._model = get_model(settings.model)
+        self._state_names = self._model.state_names
         self._mnames = self._model.measurement_names(settings.measure_velocity)
         self._keys = self._model.stiffness_keys
         self._used_names: dict[int, tuple[str, ...]] = {}
@@ -123,9 +131,8 @@ class Estimator:
         self._settings = settings
         self._buffers = buffers
         self._x, self._P = buffers.x, buffers.P
-        n = buffers.n
-        self._shape_nxn = (n, n)
         self._head_size = buffers.o_vel
+        self._out_block = _OutBlock(buffers)
         self._stiffness_dicts = _stiffness_dicts(self._keys, buffers.o_stiff, buffers.o_var)
 
     def reset(self) -> None:
@@ -150,77 +157,60 @@ class Estimator:
             )
 
     def _step(self, s: VehicleSignals) -> Estimate:
-        st = self._settings
+        steer, fx, fy, fz = s.steer, s.fx, s.fy, s.fz
         # np.asarray(a, dtype=float), skipped for the float64 arrays the assembler builds
-        steer = s.steer
-        if type(steer) is not _ndarray or steer.dtype is not _FLOAT64:
-            steer = np.asarray(steer, dtype=float)
-        fx = s.fx
-        if type(fx) is not _ndarray or fx.dtype is not _FLOAT64:
-            fx = np.asarray(fx, dtype=float)
-        fy = s.fy
-        if type(fy) is not _ndarray or fy.dtype is not _FLOAT64:
-            fy = np.asarray(fy, dtype=float)
-        fz = s.fz
-        if type(fz) is not _ndarray or fz.dtype is not _FLOAT64:
-            fz = np.asarray(fz, dtype=float)
-        if fz.shape != (4,):  # loads are optional: a malformed set counts as missing
+        if not (
+            type(steer) is type(fx) is type(fy) is type(fz) is _ndarray
+            and steer.dtype is fx.dtype is fy.dtype is fz.dtype is _FLOAT64
+        ):
+            steer, fx, fy, fz = (np.asarray(a, dtype=float) for a in (steer, fx, fy, fz))
+        if fz.shape != _SHAPE_4:  # loads are optional: a malformed set counts as missing
             fz = _NO_LOADS
         speed = float(s.speed)
         dt = float(s.dt)
-        if steer.shape != (4,) or fx.shape != (4,) or fy.shape != (4,):
+        if steer.shape != _SHAPE_4 or fx.shape != _SHAPE_4 or fy.shape != _SHAPE_4:
             return self._hold(s, "steer, fx and fy must each have 4 entries (FL, FR, RL, RR)")
         if not (math.isfinite(dt) and dt > 0.0):
             return self._hold(s, f"dt must be finite and > 0, got {dt!r}")
-        speed_state = self._model.speed_state
         if math.isfinite(speed):
             check = speed
-        elif speed_state < 0:
-            return self._input_or_speed_hold(
-                s,
-                steer,
-                fx,
-                f"no finite speed measurement ({self._model.name} model needs Vx)",
-            )
-        elif self._initialised:
-            check = float(self._x[speed_state])
         else:
+            check = self._speed_without_measurement(s, steer, fx)
+            if type(check) is not float:
+                return check
+        min_speed = self._settings.min_speed
+        if not check >= min_speed:
             return self._input_or_speed_hold(
-                s, steer, fx, "no finite speed measurement to initialise Vx"
-            )
-        if not check >= st.min_speed:
-            return self._input_or_speed_hold(
-                s, steer, fx, f"speed {check:.3f} m/s below min_speed {st.min_speed} m/s"
+                s, steer, fx, f"speed {check:.3f} m/s below min_speed {min_speed} m/s"
             )
         buffers = self._buffers
         if self._x is not buffers.x or self._P is not buffers.P:  # state rebound: take it in
             buffers.x[:] = self._x
             buffers.P[:] = self._P
             self._x, self._P = buffers.x, buffers.P
-        out = np.empty(buffers.out_size)
+        out_block = self._out_block
+        if out_block.used == _OUT_ROWS:
+            out_block = self._out_block = _OutBlock(buffers)
+        row = out_block.used
+        out_block.used = row + 1
+        out = out_block.rows[row]
         code, status, used, bits, observable = self._kernel(
-            self._initialised,
-            steer,
-            fx,
-            fy,
-            fz,
-            speed,
-            float(s.yaw_rate),
-            float(s.sensor_vx),
-            float(s.sensor_vy),
-            dt,
-            buffers.consts,
-            buffers.mem,
-            out,
-        )
+            self._initialised, steer, fx, fy, fz, speed, float(s.yaw_rate),
+            float(s.sensor_vx), float(s.sensor_vy), dt, buffers.consts, buffers.mem, out,
+        )  # fmt: skip
         if code == STEP_HOLD_INPUT:
             return self._hold(s, "non-finite input (steer or fx)")
         self._initialised = True
-        if status == health.FAILED:
+        if status == FAILED:
             return self._failed(s, speed, bool(observable))
         if math.isfinite(speed):
             self._last_speed = speed
-        names = self._row_names(bits)
+        head = out[: self._head_size].tolist()
+        row_names = self._used_names
+        names = row_names.get(bits)
+        if names is None:
+            names = self._row_names(bits)
+        gated = head[O_GATED]
         # The records are built field by field like their __init__ would (same values,
         # all fields set), without the per-field object.__setattr__ of a frozen dataclass.
         hl = _record(
@@ -228,38 +218,48 @@ class Estimator:
             {
                 "held": False,
                 "hold_reason": "",
-                "covariance_repaired": status == health.REPAIRED,
+                "covariance_repaired": status == REPAIRED,
                 "reset": False,
-                "nis": float(out[lay.O_NIS]),
+                "nis": head[O_NIS],
                 "nis_dof": used,
                 "measurements_used": names,
                 "stiffness_observable": observable,
-                "innovation_log_det": float(out[lay.O_LOG_DET]),
-                "gated_rows": self._row_names(int(out[lay.O_GATED])),
-                "excitation": float(out[lay.O_EXCITATION]),
+                "innovation_log_det": head[O_LOG_DET],
+                "gated_rows": () if gated == 0.0 else self._row_names(int(gated)),
+                "excitation": head[O_EXCITATION],
             },
         )
-        out.setflags(write=False)  # the views below inherit it
-        head = out[: self._head_size].tolist()
         stiffness, stiffness_variance = self._stiffness_dicts(head)
-        o_vcov, o_state, o_cov = buffers.o_vcov, buffers.o_state, buffers.o_cov
         return _record(
             Estimate,
             {
                 "stamp": float(s.stamp),
-                "sideslip": head[lay.O_SIDESLIP],
-                "sideslip_variance": head[lay.O_SIDESLIP_VARIANCE],
-                "velocity": out[self._head_size : o_vcov],
-                "velocity_covariance": out[o_vcov:o_state].reshape(_SHAPE_3X3),
+                "sideslip": head[O_SIDESLIP],
+                "sideslip_variance": head[O_SIDESLIP_VARIANCE],
+                "velocity": out_block.velocity[row],
+                "velocity_covariance": out_block.velocity_covariance[row],
                 "cornering_stiffness": stiffness,
                 "cornering_stiffness_variance": stiffness_variance,
-                "state": out[o_state:o_cov],
-                "covariance": out[o_cov:].reshape(self._shape_nxn),
-                "state_names": self._model.state_names,
+                "state": out_block.state[row],
+                "covariance": out_block.covariance[row],
+                "state_names": self._state_names,
                 "health": hl,
                 "stamp_ns": s.stamp_ns,
             },
         )
+
+    def _speed_without_measurement(
+        self, s: VehicleSignals, steer: FloatArray, fx: FloatArray
+    ) -> float | Estimate:
+        """The speed to test against min_speed when none is measured, or the hold."""
+        speed_state = self._model.speed_state
+        if speed_state < 0:
+            reason = f"no finite speed measurement ({self._model.name} model needs Vx)"
+        elif self._initialised:
+            return float(self._x[speed_state])
+        else:
+            reason = "no finite speed measurement to initialise Vx"
+        return self._input_or_speed_hold(s, steer, fx, reason)
 
     def _row_names(self, bits: int) -> tuple[str, ...]:
         """Names of the measurement rows in ``bits`` (bit r = row r), cached per bit set."""
@@ -323,9 +323,38 @@ class Estimator:
 
 _ndarray = np.ndarray
 _FLOAT64 = np.dtype(np.float64)
-_SHAPE_3X3 = (3, 3)
-_NAN = float("nan")
+_SHAPE_4 = (4,)
 _NO_LOADS = np.full(4, np.nan)
+
+_OUT_ROWS = 64
+"""Steps per ``_OutBlock``."""
+
+
+class _OutBlock:
+    """The kernel's ``out`` of ``_OUT_ROWS`` steps in one allocation, with read-only views.
+
+    Step k writes row k (``rows[k]``) once; its Estimate's arrays are views of row k
+    through a read-only view of the block (cheaper per step than a fresh ``out`` with
+    its slices and reshapes, and the Estimate stays immutable).
+    """
+
+    def __init__(self, buffers: StepBuffers) -> None:
+        n = buffers.n
+        self.rows = np.empty((_OUT_ROWS, buffers.out_size))
+        read_only = self.rows.view()
+        read_only.setflags(write=False)
+        o_vel, o_vcov, o_state, o_cov = (
+            buffers.o_vel,
+            buffers.o_vcov,
+            buffers.o_state,
+            buffers.o_cov,
+        )
+        self.velocity = read_only[:, o_vel:o_vcov]
+        self.velocity_covariance = read_only[:, o_vcov:o_state].reshape((_OUT_ROWS, 3, 3))
+        self.state = read_only[:, o_state:o_cov]
+        self.covariance = read_only[:, o_cov:].reshape((_OUT_ROWS, n, n))
+        self.used = 0
+
 
 StiffnessDicts = Callable[[list[float]], tuple[dict[str, float], dict[str, float]]]
 

@@ -24,6 +24,12 @@ BACKEND_NAMES: tuple[str, ...] = ("numba", "numpy", "filterpy")
 """The UKF backends: compiled kernels, readable numpy reference, filterpy reference."""
 
 
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` naming the choices unless ``value`` is one of them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class VehicleParameters:
     """Rigid-body and geometry parameters of the vehicle.
@@ -206,10 +212,8 @@ class FilterSettings:
     innovation_gate_max_time: float = 0.1
 
     def __post_init__(self) -> None:
-        if self.model not in model_names():
-            raise ValueError(f"model must be one of {model_names()}, got {self.model!r}")
-        if self.backend not in BACKEND_NAMES:
-            raise ValueError(f"backend must be one of {BACKEND_NAMES}, got {self.backend!r}")
+        check_choice("model", self.model, model_names())
+        check_choice("backend", self.backend, BACKEND_NAMES)
         if not isinstance(self.measure_velocity, bool | np.bool_):
             raise ValueError(f"measure_velocity must be a bool, got {self.measure_velocity!r}")
         if not isinstance(self.freeze_unobservable_stiffness, bool | np.bool_):

@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
@@ -87,6 +86,20 @@ MEASUREMENT_UNITS: dict[str, str] = {
 }
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def wheel_positions(p: FloatArray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Wheel positions (x of FL FR RL RR, y of FL FR RL RR) relative to the CoG, m."""
+    lf, lr = p[pv.LF], p[pv.LR]
+    hf, hr = 0.5 * p[pv.TRACK_FRONT], 0.5 * p[pv.TRACK_REAR]
+    return (lf, lf, -lr, -lr), (hf, -hf, hr, -hr)
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def wheel_slip(delta: float, vx: float, vy: float, r: float, xi: float, yi: float) -> float:
+    """Slip angle of the wheel at (xi, yi), rad: delta - atan((Vy + xi r) / (Vx - yi r))."""
+    return delta - math.atan((vy + xi * r) / (vx - yi * r))
+
+
 @numba.njit(cache=True, fastmath=False)
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
     """F for every row of X (sigma points, (N, 11)) into the rows of ``out``.
@@ -97,21 +110,27 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
     are the same for every point, so they are computed once.
     """
     load = u.shape[0] > FZ
-    m, iz, lf, lr = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR]
-    hf, hr, sigma = 0.5 * p[pv.TRACK_FRONT], 0.5 * p[pv.TRACK_REAR], p[pv.RELAXATION_LENGTH]
+    m, iz, sigma = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.RELAXATION_LENGTH]
     mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
-    xs = (lf, lf, -lr, -lr)
-    ys = (hf, -hf, hr, -hr)
-    cd = np.empty(4)
-    sd = np.empty(4)
-    for i in range(4):
-        cd[i] = math.cos(u[DELTA + i])
-        sd[i] = math.sin(u[DELTA + i])
+    xs, ys = wheel_positions(p)
+    d = (u[DELTA], u[DELTA + 1], u[DELTA + 2], u[DELTA + 3])
+    cd = (math.cos(d[0]), math.cos(d[1]), math.cos(d[2]), math.cos(d[3]))
+    sd = (math.sin(d[0]), math.sin(d[1]), math.sin(d[2]), math.sin(d[3]))
+    # The slip angles depend on (Vx, Vy, r) only: the rows with those of row 0 (the
+    # sigma points that move only force or stiffness states) reuse row 0's.
+    vx0, vy0, r0 = X[0, VX], X[0, VY], X[0, R]
+    alpha0 = (
+        wheel_slip(d[0], vx0, vy0, r0, xs[0], ys[0]),
+        wheel_slip(d[1], vx0, vy0, r0, xs[1], ys[1]),
+        wheel_slip(d[2], vx0, vy0, r0, xs[2], ys[2]),
+        wheel_slip(d[3], vx0, vy0, r0, xs[3], ys[3]),
+    )
     relax = sigma > 0.0
     for k in range(X.shape[0]):
         x = X[k]
         o = out[k]
         vx, vy, r = x[VX], x[VY], x[R]
+        kinematic_as_row0 = vx == vx0 and vy == vy0 and r == r0
         sfx = 0.0
         sfy = 0.0
         mz = 0.0
@@ -128,7 +147,10 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
             sfx += fbx
             sfy += fby
             mz += xi * fby - yi * fbx
-            alpha = u[DELTA + i] - math.atan((vy + xi * r) / (vx - yi * r))
+            if kinematic_as_row0:
+                alpha = alpha0[i]
+            else:
+                alpha = wheel_slip(d[i], vx, vy, r, xi, yi)
             if load:
                 target = lt.force(alpha, u[FZ + i], x[C + i], mu, cs)
             else:
@@ -180,13 +202,12 @@ def step_inputs(sig: FloatArray, measure_velocity: bool, u: FloatArray, z: Float
 @numba.njit(cache=True, fastmath=False)
 def slip_point(x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray) -> None:
     """Axle slip angles (mean of the two wheels of the front, rear axle) into ``out``, rad."""
-    lf, lr = p[pv.LF], p[pv.LR]
-    hf, hr = p[pv.TRACK_FRONT] / 2, p[pv.TRACK_REAR] / 2
+    xs, ys = wheel_positions(p)
     vx, vy, r = x[VX], x[VY], x[R]
-    a0 = u[DELTA] - math.atan((vy + lf * r) / (vx - hf * r))
-    a1 = u[DELTA + 1] - math.atan((vy + lf * r) / (vx + hf * r))
-    a2 = u[DELTA + 2] - math.atan((vy - lr * r) / (vx - hr * r))
-    a3 = u[DELTA + 3] - math.atan((vy - lr * r) / (vx + hr * r))
+    a0 = wheel_slip(u[DELTA], vx, vy, r, xs[0], ys[0])
+    a1 = wheel_slip(u[DELTA + 1], vx, vy, r, xs[1], ys[1])
+    a2 = wheel_slip(u[DELTA + 2], vx, vy, r, xs[2], ys[2])
+    a3 = wheel_slip(u[DELTA + 3], vx, vy, r, xs[3], ys[3])
     out[0] = 0.5 * (a0 + a1)
     out[1] = 0.5 * (a2 + a3)
 

@@ -73,14 +73,11 @@ def stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
     """Published stiffness per tyre: the secant Fy/alpha of the estimate, N/rad; scale = it / c."""
-    lf, lr = p[pv.LF], p[pv.LR]
-    hf, hr = 0.5 * p[pv.TRACK_FRONT], 0.5 * p[pv.TRACK_REAR]
-    xs = (lf, lf, -lr, -lr)
-    ys = (hf, -hf, hr, -hr)
+    xs, ys = fw.wheel_positions(p)
     loads = np.empty(4)
     _loads(u, p, loads)
     for i in range(4):
-        alpha = u[i] - math.atan((x[1] + xs[i] * x[2]) / (x[0] - ys[i] * x[2]))
+        alpha = fw.wheel_slip(u[fw.DELTA + i], x[fw.VX], x[fw.VY], x[fw.R], xs[i], ys[i])
         c = x[C + i]
         out[i] = lt.secant(alpha, loads[i], c, p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE])
         scale[i] = out[i] / c if c != 0.0 else loads[i]

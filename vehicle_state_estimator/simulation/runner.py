@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vehicle_state_estimator.settings import check_choice
 from vehicle_state_estimator.simulation.maneuvers import (
     DoubleLaneChange,
     DriverView,
@@ -97,8 +98,7 @@ class SimulationConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
-        if self.maneuver not in MANEUVERS:
-            raise ValueError(f"unknown manoeuvre {self.maneuver!r}; choose from {MANEUVERS}")
+        check_choice("maneuver", self.maneuver, tuple(MANEUVERS))
         if self.speed_kmh < 10.0:
             raise ValueError("speed must be at least 10 km/h")
         if self.duration <= 0.0 or self.rate_hz <= 0.0 or self.settle_time < 0.0:

@@ -79,6 +79,7 @@ class UkfProblem:
         lo / hi: clamp of each state (+-inf except the stiffness states), N/rad.
         fallback_variance: diag(P0), used when repair meets a non-positive variance.
         params_template: the kernel parameter vector with speed 0.
+        settings: the settings these constants come from.
     """
 
     spec: ModelSpec
@@ -97,6 +98,7 @@ class UkfProblem:
     hi: FloatArray
     fallback_variance: FloatArray
     params_template: FloatArray
+    settings: FilterSettings
 
     @classmethod
     def from_settings(cls, settings: FilterSettings) -> UkfProblem:
@@ -132,6 +134,7 @@ class UkfProblem:
             hi=hi,
             fallback_variance=np.diag(settings.initial_covariance).copy(),
             params_template=parameter_vector(settings.vehicle, 0.0),
+            settings=settings,
         )
 
 

@@ -1,7 +1,9 @@
-"""The UKF predict + update as numba code, generic over the model (templates).
+"""The UKF predict + update as numba code, generic over the model (template).
 
-``ukf_core_ws`` and ``sigma_update_moments`` call the model's ``process_points``
-and ``measure_point`` as globals; ``ukf.kernel.make_kernel``
+``ukf_core_ws`` (predict, update, clamp) calls the model's ``process_points`` and
+``unscented.sigma_update_moments`` (the model's ``measure_point``) as globals;
+the sigma points are in ``ukf.unscented``, the innovation gate in ``ukf.gate``.
+``ukf.kernel.make_kernel``
 binds them per model and compiles one kernel per model (sizes and functions known
 at compile time, no dispatch on a model number). Same maths as ``numpy_ukf`` (see
 there for the equations).
@@ -32,184 +34,22 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.ukf.gate import gate_rows
 from vehicle_state_estimator.ukf.health import cholesky_into, sqrt_or_repair, wrap_angle_scalar
 from vehicle_state_estimator.ukf.layout import work_views
+from vehicle_state_estimator.ukf.unscented import (
+    residual_into,
+    sigma_points_into,
+    sigma_update_moments,
+)
 
 
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
     """Slot: the model's f over sigma points (bound by ``ukf.kernel.make_kernel``)."""
     raise NotImplementedError("bound per model by ukf.kernel.make_kernel")
-
-
-def measure_point(x: FloatArray, u: FloatArray, p: FloatArray, mv: bool, out: FloatArray) -> None:
-    """Slot: the model's h of one state (bound by ``ukf.kernel.make_kernel``)."""
-    raise NotImplementedError("bound per model by ukf.kernel.make_kernel")
-
-
-@numba.njit(cache=True)
-def sigma_points_into(x: FloatArray, L: FloatArray, gamma: float, X: FloatArray) -> None:
-    """Merwe sigma points X_0 = x, X_k = x + gamma L_k, X_(n+k) = x - gamma L_k (rows of X)."""
-    n = x.shape[0]
-    for i in range(2 * n + 1):
-        for j in range(n):
-            X[i, j] = x[j]
-    for k in range(n):
-        for j in range(n):
-            d = gamma * L[j, k]
-            X[1 + k, j] += d
-            X[1 + n + k, j] -= d
-
-
-@numba.njit(cache=True)
-def residual_into(
-    a: FloatArray, b: FloatArray, wrap: bool, angle: FloatArray, out: FloatArray
-) -> None:
-    """Residual a - b into out, the entries flagged in ``angle`` wrapped (when ``wrap``)."""
-    for j in range(out.shape[0]):
-        out[j] = a[j] - b[j]
-    if wrap:
-        for j in range(out.shape[0]):
-            if angle[j] != 0.0:
-                out[j] = wrap_angle_scalar(out[j])
-
-
-def sigma_update_moments(
-    xp: FloatArray,
-    L: FloatArray,
-    u: FloatArray,
-    p: FloatArray,
-    gamma: float,
-    wm: FloatArray,
-    wc: FloatArray,
-    idx: FloatArray,
-    m: int,
-    angle_x: FloatArray,
-    angle_z: FloatArray,
-    wrap_x: bool,
-    wrap_z: bool,
-    mv: bool,
-    X: FloatArray,
-    Zfull: FloatArray,
-    Z: FloatArray,
-    zp: FloatArray,
-    dx: FloatArray,
-    dz: FloatArray,
-    S: FloatArray,
-    Pxz: FloatArray,
-) -> None:
-    """Fresh sigma points of the prior (xp, L L^T) through h: zp, S += Pzz, Pxz (rows idx[:m]).
-
-    S must hold R[idx, idx] on entry (template: ``measure_point`` bound per model).
-    """
-    n = xp.shape[0]
-    ns = 2 * n + 1
-    sigma_points_into(xp, L, gamma, X)
-    for i in range(ns):
-        measure_point(X[i], u, p, mv, Zfull)
-        for c in range(m):
-            Z[i, c] = Zfull[int(idx[c])]
-    for c in range(m):
-        zp[c] = 0.0
-    for i in range(ns):
-        for c in range(m):
-            zp[c] += wm[i] * Z[i, c]
-    for j in range(n):
-        for a in range(m):
-            Pxz[j, a] = 0.0
-    for i in range(ns):
-        for c in range(m):
-            dz[c] = Z[i, c] - zp[c]
-        if wrap_z:
-            for c in range(m):
-                if angle_z[int(idx[c])] != 0.0:
-                    dz[c] = wrap_angle_scalar(dz[c])
-        residual_into(X[i], xp, wrap_x, angle_x, dx)
-        w = wc[i]
-        for a in range(m):
-            wa = w * dz[a]
-            for b in range(m):
-                S[a, b] += wa * dz[b]
-        for j in range(n):
-            wx = w * dx[j]
-            for a in range(m):
-                Pxz[j, a] += wx * dz[a]
-
-
-@numba.njit(cache=True)
-def gate_rows(
-    z: FloatArray,
-    idx: FloatArray,
-    m: int,
-    zp: FloatArray,
-    S: FloatArray,
-    Pxz: FloatArray,
-    angle_z: FloatArray,
-    wrap_z: bool,
-    gate: float,
-    gate_open: FloatArray,
-    work: FloatArray,
-    n: int,
-    mfull: int,
-) -> int:
-    """Chi-square gate per row (1 degree of freedom): drop rows with y_r^2 > gate^2 S_rr.
-
-    y_r = z_r - zp_r (wrapped for angle rows) and S_rr its predicted variance (R
-    included). A row with ``gate_open[r]`` != 0 is kept whatever its innovation, and
-    ``gate_open[r]`` is set to 2.0 when it was outside the gate. The
-    kept rows are compacted in place: ``idx``, ``zp`` and, re-laid for the smaller
-    row count m' (the layout of ``work_views(work, n, m', mfull)``), S and Pxz. Reading
-    in increasing order and writing at the same or a lower offset keeps it in place.
-
-    Returns:
-        m', the number of rows kept.
-    """
-    keep = 0
-    for a in range(m):
-        r = int(idx[a])
-        y = z[r] - zp[a]
-        if wrap_z and angle_z[r] != 0.0:
-            y = wrap_angle_scalar(y)
-        inside = y * y <= gate * gate * S[a, a]
-        if gate_open[r] != 0.0 and not inside:
-            gate_open[r] = 2.0  # taken although outside the gate (the caller keeps it open)
-        if inside or gate_open[r] != 0.0:  # a refused row: sign of idx until compaction
-            keep += 1
-        else:
-            idx[a] = -1.0 - idx[a]
-    if keep == m:
-        return m
-    new = work_views(work, n, keep, mfull)
-    S2, Pxz2 = new[11], new[13]
-    a2 = 0
-    for a in range(m):
-        if idx[a] < 0.0:
-            continue
-        b2 = 0
-        for b in range(m):
-            if idx[b] < 0.0:
-                continue
-            S2[a2, b2] = S[a, b]
-            b2 += 1
-        a2 += 1
-    for j in range(n):
-        a2 = 0
-        for a in range(m):
-            if idx[a] < 0.0:
-                continue
-            Pxz2[j, a2] = Pxz[j, a]
-            a2 += 1
-    a2 = 0
-    for a in range(m):
-        if idx[a] < 0.0:
-            continue
-        zp[a2] = zp[a]
-        idx[a2] = idx[a]
-        a2 += 1
-    return keep
 
 
 def ukf_core_ws(

@@ -32,14 +32,14 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from vehicle_state_estimator.models import ModelSpec, get_model
+from vehicle_state_estimator.models import ModelSpec
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import FUNCTION_NAMES
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
-from vehicle_state_estimator.ukf import adaptation, core, health, step
+from vehicle_state_estimator.ukf import adaptation, core, health, step, unscented
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.sigma_points import merwe_weights
+from vehicle_state_estimator.ukf.backend import UkfProblem
 
 
 class Kernel(NamedTuple):
@@ -107,6 +107,11 @@ def _generic_source_hash() -> str:
     return digest.hexdigest()
 
 
+_SOURCE_HASH = _generic_source_hash()
+"""Taken at import, with the code this process compiles (a later edit of a source must
+not name a cache entry of the code loaded before it)."""
+
+
 def model_tag(model: ModelSpec) -> str:
     """Model name + hash of its functions, constants and the generic sources (cache names)."""
     bound = model_constants(model)
@@ -115,7 +120,7 @@ def model_tag(model: ModelSpec) -> str:
                  "adapt_measurement_noise"):  # fmt: skip
         bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
-    text += "|" + _generic_source_hash()
+    text += "|" + _SOURCE_HASH
     return f"{model.name}_{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 
@@ -128,14 +133,14 @@ def make_kernel(model: ModelSpec) -> Kernel:
     if hit is not None and hit[0] is model:
         return hit[1]
     tag = model_tag(model)
-    moments = specialise(core.sigma_update_moments, tag, measure_point=model.measure_point)
+    moments = specialise(unscented.sigma_update_moments, tag, measure_point=model.measure_point)
     ukf_core_ws = specialise(
         core.ukf_core_ws,
         tag,
         process_points=model.process_points,
         sigma_update_moments=moments,
     )
-    ukf_step = specialise(step.ukf_step, tag, ukf_core_ws=ukf_core_ws)
+    ukf_step = specialise(step.ukf_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model))
     estimator_step = specialise(
         step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
     )
@@ -154,15 +159,17 @@ def python_estimator_step(model: ModelSpec, core_ws: Callable) -> Callable:
 class StepBuffers:
     """``consts``, ``mem`` and the ``out`` layout of ``estimator_step`` for one settings.
 
+    The UKF constants (R, weights, flags, clamps, fallback variances) are those of the
+    settings' ``UkfProblem`` (``ukf.backend``), written once there.
+
     ``x`` and ``P`` are views of ``mem`` (the filter state the kernel updates in place).
     """
 
-    def __init__(self, settings: FilterSettings) -> None:
-        model = get_model(settings.model)
-        mv = settings.measure_velocity
-        n = model.n_state
-        names = model.measurement_names(mv)
-        mfull = len(names)
+    def __init__(self, settings: FilterSettings, problem: UkfProblem | None = None) -> None:
+        """The buffers of ``settings``; the UKF constants from ``problem`` when given."""
+        pb = UkfProblem.from_settings(settings) if problem is None else problem
+        model = pb.spec
+        n, mfull = pb.n, pb.m
         self.model = model
         self.n = n
         self.mfull = mfull
@@ -170,17 +177,15 @@ class StepBuffers:
         n_consts, n_mem = lay.sizes(n, mfull, pv.SIZE, model.n_input)
         self.consts = np.zeros(n_consts)
         self.mem = np.zeros(n_mem)
-        weights = merwe_weights(n, settings.ukf)
-        sel = model.measured_states(mv)
         (header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = (
             lay.const_views(self.consts, n, mfull, pv.SIZE)
         )
-        header[lay.H_MEASURE_VELOCITY] = float(mv)
+        header[lay.H_MEASURE_VELOCITY] = float(pb.measure_velocity)
         header[lay.H_FREEZE_UNOBSERVABLE] = float(settings.freeze_unobservable_stiffness)
         header[lay.H_SLIP_THRESHOLD] = settings.observability_slip_threshold
-        header[lay.H_GAMMA] = weights.gamma
+        header[lay.H_GAMMA] = pb.weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
-        header[lay.H_LINEAR_H] = float(sel is not None)
+        header[lay.H_LINEAR_H] = float(pb.linear_h)
         header[lay.H_EXC_WINDOW] = settings.excitation_window
         header[lay.H_EXC_REFERENCE] = settings.excitation_reference
         header[lay.H_EXC_FILTER_TIME] = settings.excitation_filter_time
@@ -192,20 +197,17 @@ class StepBuffers:
         header[lay.H_GATE_MAX_TIME] = settings.innovation_gate_max_time
         x0[:] = settings.initial_state
         P0[:] = settings.initial_covariance
-        params[:] = pv.parameter_vector(settings.vehicle, 0.0)
+        params[:] = pb.params_template
         Q[:] = settings.process_noise
-        R[:] = settings.measurement_noise
-        wm[:] = weights.wm
-        wc[:] = weights.wc
-        angle_x[list(model.angle_states)] = 1.0
-        angle_z[list(model.angle_measurements(mv))] = 1.0
-        h_sel[:] = sel if sel is not None else -1.0
-        lo[:] = -np.inf
-        hi[:] = np.inf
-        stiff = list(model.stiffness_states)
-        lo[stiff] = settings.stiffness_min * model.stiffness_per_tyre
-        hi[stiff] = settings.stiffness_max * model.stiffness_per_tyre
-        fallback[:] = np.diag(settings.initial_covariance)
+        R[:] = pb.R
+        wm[:] = pb.weights.wm
+        wc[:] = pb.weights.wc
+        angle_x[:] = pb.angle_x
+        angle_z[:] = pb.angle_z
+        h_sel[:] = pb.h_sel
+        lo[:] = pb.lo
+        hi[:] = pb.hi
+        fallback[:] = pb.fallback_variance
         views = lay.mem_views(self.mem, n, mfull, pv.SIZE, model.n_input)
         self.x: FloatArray = views[0]
         self.P: FloatArray = views[1]

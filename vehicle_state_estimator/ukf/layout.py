@@ -11,19 +11,53 @@ stored as floats.
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from vehicle_state_estimator.models.base import SIG_SIZE
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.adaptation import aux_size
 
 
+@numba.njit(cache=True, inline="always")
+def _start(parts: tuple, k: int) -> int:
+    """Offset of block k of a buffer laid out as ``parts`` ((count, size) per block)."""
+    o = 0
+    for i in range(k):
+        o += parts[i][0] * parts[i][1]
+    return o
+
+
+@numba.njit(cache=True, inline="always")
+def _block(buf: FloatArray, parts: tuple, k: int) -> FloatArray:
+    """Block k of ``buf`` (layout ``parts``) as a (count, size) view: row i is part i."""
+    o = _start(parts, k)
+    count, size = parts[k]
+    return buf[o : o + count * size].reshape((count, size))
+
+
+@numba.njit(cache=True, inline="always")
+def _shaped(part: FloatArray, rows: int, cols: int) -> FloatArray:
+    """The first rows x cols entries of a part as a (rows, cols) view."""
+    return part[: rows * cols].reshape((rows, cols))
+
+
+@numba.njit(cache=True, inline="always")
+def _work_parts(n: int, mfull: int) -> tuple:
+    """The work buffer, declared once: (count, size) of its blocks of same-size parts.
+
+    Blocks: n x n (L, Pc, Pp, T1); ns x n (X, Xf), ns = 2n + 1; n (xp, dx); mfull
+    (Zfull, zp, dz, tmp, y); ns x mfull (Z); mfull x mfull (S, Ls); n x mfull (Pxz, K, KS).
+    """
+    ns = 2 * n + 1
+    return (
+        (4, n * n), (2, ns * n), (2, n), (5, mfull), (1, ns * mfull), (2, mfull * mfull),
+        (3, n * mfull),
+    )  # fmt: skip
+
+
 @numba.njit(cache=True)
 def work_size(n: int, mfull: int) -> int:
     """Length of the float64 work buffer of ``ukf.core.ukf_core_ws`` (n states, mfull rows)."""
-    ns = 2 * n + 1
-    mm = 2 * mfull * mfull + 3 * n * mfull + 6 * mfull
-    return 8 * n * n + 2 * ns * n + 4 * n + ns * mfull + mm
+    return _start(_work_parts(n, mfull), 7)
 
 
 @numba.njit(cache=True, inline="always")
@@ -33,47 +67,16 @@ def work_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
     Returns (L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y).
     """
     ns = 2 * n + 1
-    nn = n * n
-    o = 0
-    L = work[o : o + nn].reshape((n, n))
-    o += nn
-    Pc = work[o : o + nn].reshape((n, n))
-    o += nn
-    Pp = work[o : o + nn].reshape((n, n))
-    o += nn
-    T1 = work[o : o + nn].reshape((n, n))
-    o += nn
-    o += 2 * nn  # spare (work_size kept)
-    X = work[o : o + ns * n].reshape((ns, n))
-    o += ns * n
-    Xf = work[o : o + ns * n].reshape((ns, n))
-    o += ns * n
-    xp = work[o : o + n]
-    o += n
-    dx = work[o : o + n]
-    o += n
-    Zfull = work[o : o + mfull]
-    o += mfull
-    Z = work[o : o + ns * m].reshape((ns, m))
-    o += ns * mfull
-    zp = work[o : o + m]
-    o += mfull
-    S = work[o : o + m * m].reshape((m, m))
-    o += mfull * mfull
-    Ls = work[o : o + m * m].reshape((m, m))
-    o += mfull * mfull
-    Pxz = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    K = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    KS = work[o : o + n * m].reshape((n, m))
-    o += n * mfull
-    dz = work[o : o + m]
-    o += mfull
-    tmp = work[o : o + m]
-    o += mfull
-    y = work[o : o + m]
-    return L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y
+    parts = _work_parts(n, mfull)
+    sq = _block(work, parts, 0).reshape((4, n, n))
+    pts, xs, zs = _block(work, parts, 1), _block(work, parts, 2), _block(work, parts, 3)
+    zpts, mm, nm = _block(work, parts, 4), _block(work, parts, 5), _block(work, parts, 6)
+    return (
+        sq[0], sq[1], sq[2], sq[3], _shaped(pts[0], ns, n), _shaped(pts[1], ns, n),
+        xs[0], xs[1], zs[0], _shaped(zpts[0], ns, m), zs[1][:m], _shaped(mm[0], m, m),
+        _shaped(mm[1], m, m), _shaped(nm[0], n, m), _shaped(nm[1], n, m), _shaped(nm[2], n, m),
+        zs[2][:m], zs[3][:m], zs[4][:m],
+    )  # fmt: skip
 
 
 # consts header (its first HEADER entries)
@@ -106,94 +109,74 @@ OUT_HEAD = 6
 
 
 @numba.njit(cache=True, inline="always")
+def _const_parts(n: int, mfull: int, npar: int) -> tuple:
+    """``consts``, declared once: (count, size) of its blocks (``const_views``)."""
+    return (
+        (1, HEADER), (5, n), (2, n * n), (1, npar), (1, mfull * mfull), (2, 2 * n + 1),
+        (2, mfull),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
 def const_views(consts: FloatArray, n: int, mfull: int, npar: int) -> tuple:
-    """(header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, end)."""
-    ns = 2 * n + 1
-    nn = n * n
-    o = 0
-    header = consts[o : o + HEADER]
-    o += HEADER
-    x0 = consts[o : o + n]
-    o += n
-    P0 = consts[o : o + nn].reshape((n, n))
-    o += nn
-    params = consts[o : o + npar]
-    o += npar
-    Q = consts[o : o + nn].reshape((n, n))
-    o += nn
-    R = consts[o : o + mfull * mfull].reshape((mfull, mfull))
-    o += mfull * mfull
-    wm = consts[o : o + ns]
-    o += ns
-    wc = consts[o : o + ns]
-    o += ns
-    angle_x = consts[o : o + n]
-    o += n
-    angle_z = consts[o : o + mfull]
-    o += mfull
-    h_sel = consts[o : o + mfull]
-    o += mfull
-    lo = consts[o : o + n]
-    o += n
-    hi = consts[o : o + n]
-    o += n
-    fallback = consts[o : o + n]
-    o += n
-    return header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, o
+    """(header, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, end).
+
+    x0, angle_x, lo, hi, fallback per state; P0, Q (n, n); R (mfull, mfull); wm, wc
+    per sigma point; angle_z, h_sel per measurement row.
+    """
+    parts = _const_parts(n, mfull, npar)
+    header, vs, sq = _block(consts, parts, 0), _block(consts, parts, 1), _block(consts, parts, 2)
+    params, r, w = _block(consts, parts, 3), _block(consts, parts, 4), _block(consts, parts, 5)
+    rows = _block(consts, parts, 6)
+    return (
+        header[0], vs[0], _shaped(sq[0], n, n), params[0], _shaped(sq[1], n, n),
+        _shaped(r[0], mfull, mfull), w[0], w[1], vs[1], rows[0], rows[1], vs[2], vs[3], vs[4],
+        _start(parts, 7),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _mem_parts(n: int, mfull: int, npar: int, n_input: int) -> tuple:
+    """``mem``, declared once: (count, size) of its blocks (``mem_views``, ``aux_views``).
+
+    The filter state x, P comes first (x at 0, P row-major at n), then xn, Pn.
+    """
+    return (
+        (2, n + n * n), (1, n_input), (2, mfull), (1, npar), (1, 2), (1, n),
+        (1, work_size(n, mfull)), (1, aux_size(mfull)), (1, n * n), (1, mfull * mfull),
+        (1, SIG_SIZE),
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
 def mem_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
     """(x, P, xn, Pn, u, z, idx, p, slip, freeze, work, end) of ``mem``.
 
-    After ``end``: the adaptation memory (``aux_views``).
+    After ``end``: the adaptation memory and the packed signals (``aux_views``).
     """
-    nn = n * n
-    o = 0
-    x = mem[o : o + n]
-    o += n
-    P = mem[o : o + nn].reshape((n, n))
-    o += nn
-    xn = mem[o : o + n]
-    o += n
-    Pn = mem[o : o + nn].reshape((n, n))
-    o += nn
-    u = mem[o : o + n_input]
-    o += n_input
-    z = mem[o : o + mfull]
-    o += mfull
-    idx = mem[o : o + mfull]
-    o += mfull
-    p = mem[o : o + npar]
-    o += npar
-    slip = mem[o : o + 2]
-    o += 2
-    freeze = mem[o : o + n]
-    o += n
-    ws = work_size(n, mfull)
-    work = mem[o : o + ws]
-    o += ws
-    return x, P, xn, Pn, u, z, idx, p, slip, freeze, work, o
+    parts = _mem_parts(n, mfull, npar, n_input)
+    state, u, rows = _block(mem, parts, 0), _block(mem, parts, 1), _block(mem, parts, 2)
+    p, slip, freeze = _block(mem, parts, 3), _block(mem, parts, 4), _block(mem, parts, 5)
+    return (
+        state[0][:n], _shaped(state[0][n:], n, n), state[1][:n], _shaped(state[1][n:], n, n),
+        u[0], rows[0], rows[1], p[0], slip[0], freeze[0], _block(mem, parts, 6)[0],
+        _start(parts, 7),
+    )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def aux_views(mem: FloatArray, n: int, mfull: int, npar: int, n_input: int) -> tuple:
     """(aux, Qs (n, n), Rs (mfull, mfull), sig, end) of ``mem`` after ``mem_views``.
 
     aux, Qs, Rs: the ``ukf.adaptation`` memory; sig: the step's packed signals
-    (``models.base.SIG_*``).
+    (``models.base.SIG_*``); end: the length of ``mem``.
     """
-    o = mem_views(mem, n, mfull, npar, n_input)[-1]
-    na = aux_size(mfull)
-    aux = mem[o : o + na]
-    o += na
-    Qs = mem[o : o + n * n].reshape((n, n))
-    o += n * n
-    Rs = mem[o : o + mfull * mfull].reshape((mfull, mfull))
-    o += mfull * mfull
-    sig = mem[o : o + SIG_SIZE]
-    o += SIG_SIZE
-    return aux, Qs, Rs, sig, o
+    parts = _mem_parts(n, mfull, npar, n_input)
+    aux, qs, rs = _block(mem, parts, 7), _block(mem, parts, 8), _block(mem, parts, 9)
+    return (
+        aux[0], _shaped(qs[0], n, n), _shaped(rs[0], mfull, mfull), _block(mem, parts, 10)[0],
+        _start(parts, 11),
+    )  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -213,15 +196,9 @@ def out_offsets(n: int, nstiff: int) -> tuple[int, int, int, int, int, int, int]
 
 
 def sizes(n: int, mfull: int, npar: int, n_input: int) -> tuple[int, int]:
-    """(len of consts, len of mem), the end offsets of the views (on a large scratch)."""
-    big = np.zeros(
-        HEADER
-        + 8 * (n + mfull + npar + n_input + SIG_SIZE) ** 2
-        + work_size(n, mfull)
-        + aux_size(mfull)
-    )
-    return int(const_views(big, n, mfull, npar)[-1]), int(
-        aux_views(big, n, mfull, npar, n_input)[-1]
+    """(len of consts, len of mem)."""
+    return int(_start(_const_parts(n, mfull, npar), 7)), int(
+        _start(_mem_parts(n, mfull, npar, n_input), 11)
     )
 
 

@@ -1,4 +1,4 @@
-"""Backend "numba": the model's compiled ``ukf_step`` (``ukf.kernel``) with the constants bound."""
+"""Backend "numba": the compiled ``ukf_step`` of the model (``ukf.kernel``), settings constants."""
 
 from __future__ import annotations
 
@@ -7,15 +7,22 @@ import numpy as np
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.backend import StepInputs, StepResult, UkfProblem
-from vehicle_state_estimator.ukf.kernel import make_kernel
+from vehicle_state_estimator.ukf.kernel import StepBuffers, make_kernel
+from vehicle_state_estimator.ukf.layout import work_size
 
 
 class NumbaUkf:
-    """Backend "numba": one predict + masked update per call, one compiled kernel per model."""
+    """Backend "numba": one predict + masked update per call, one compiled kernel per model.
+
+    The constants (R, weights, flags, clamps) are the estimator step's ``consts``
+    (``StepBuffers``); the scratch is kept between calls (the results are fresh arrays).
+    """
 
     def __init__(self, problem: UkfProblem) -> None:
         self._pb = problem
         self._step = make_kernel(problem.spec).ukf_step
+        self._consts = StepBuffers(problem.settings, problem).consts
+        self._work = np.empty(work_size(problem.n, problem.m))
         self.warm_up()
 
     def warm_up(self) -> None:
@@ -36,10 +43,4 @@ class NumbaUkf:
     def step(self, x: FloatArray, P: FloatArray, inputs: StepInputs) -> StepResult:
         """One predict (process noise Q for this step) + masked update."""
         u, p, dt, z, mask, Q, freeze = inputs
-        pb = self._pb
-        xn, Pn, status, nis, used, log_det = self._step(
-            x, P, u, p, dt, z, mask, Q, 1.0, pb.R, pb.weights.wm, pb.weights.wc,
-            pb.weights.gamma, pb.angle_x, pb.angle_z, pb.h_sel, pb.linear_h, pb.lo, pb.hi,
-            freeze, pb.measure_velocity, pb.fallback_variance,
-        )  # fmt: skip
-        return StepResult(xn, Pn, status, nis, used, log_det)
+        return StepResult(*self._step(x, P, u, p, dt, z, mask, Q, freeze, self._consts, self._work))

@@ -1,6 +1,7 @@
 """The numeric estimator step (template): signals in, filter state and Estimate numbers out.
 
-Also ``ukf_step``, the UKF core on fresh arrays (template of backend "numba").
+Also ``ukf_step`` (the UKF core into fresh arrays, backend "numba") and
+``reinitialise`` (x0, P0 and the model's ``init_point`` after a failed step).
 
 ``estimator_step`` is written once for every model and backend. ``ukf.kernel``
 binds the model's functions (``step_inputs``, ``init_point``, ``slip_point``,
@@ -42,7 +43,6 @@ from vehicle_state_estimator.ukf.layout import (
     const_views,
     mem_views,
     out_offsets,
-    work_size,
     work_views,
 )
 
@@ -249,49 +249,64 @@ def ukf_step(
     z: FloatArray,
     mask: np.ndarray,
     Q: FloatArray,
-    q_scale: float,
-    R: FloatArray,
-    wm: FloatArray,
-    wc: FloatArray,
-    gamma: float,
-    angle_x: np.ndarray,
-    angle_z: np.ndarray,
-    h_sel: FloatArray,
-    linear_h: bool,
-    lo: FloatArray,
-    hi: FloatArray,
     freeze: np.ndarray,
-    measure_velocity: bool,
-    fallback: FloatArray,
+    consts: FloatArray,
+    work: FloatArray,
 ) -> tuple[FloatArray, FloatArray, int, float, int, float]:
-    """``ukf_core_ws`` on fresh arrays: bool masks, returns (x, P, status, nis, used, log det S).
+    """``ukf_core_ws`` into fresh x, P: returns (x, P, status, nis, used, log det S).
 
-    Inputs are not modified. Template: ``ukf_core_ws`` bound per model.
+    Q is this step's process noise (already scaled), ``mask`` and ``freeze`` bool per
+    row / state; R, the weights, flags, clamps and fallback variances are those of
+    ``consts`` (``StepBuffers.consts``); ``work`` is scratch of
+    ``layout.work_size``. No innovation gate. Inputs are not modified.
+    Template: ``ukf_core_ws`` and the sizes bound per model.
     """
-    n = x.shape[0]
-    mfull = z.shape[0]
-    work = np.empty(work_size(n, mfull))
+    mv = consts[lay.H_MEASURE_VELOCITY] != 0.0
+    mfull = M_VELOCITY if mv else M_BASE
+    (_, _, _, _, _, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = const_views(
+        consts, N, mfull, NPAR
+    )
     idx = np.empty(mfull)
     m = 0
     for r in range(mfull):
         if mask[r]:
             idx[m] = r
             m += 1
-    fz = np.empty(n)
-    for j in range(n):
-        fz[j] = 1.0 if freeze[j] else 0.0
-    ax = np.empty(n)
-    for j in range(n):
-        ax[j] = 1.0 if angle_x[j] else 0.0
-    az = np.empty(mfull)
-    for r in range(mfull):
-        az[r] = 1.0 if angle_z[r] else 0.0
-    xn = np.empty(n)
-    Pn = np.empty((n, n))
+    frozen = np.empty(N)
+    for j in range(N):
+        frozen[j] = 1.0 if freeze[j] else 0.0
+    xn = np.empty(N)
+    Pn = np.empty((N, N))
     status, nis, used, log_det, which = ukf_core_ws(
-        x, P, u, p, dt, z, idx, m, Q, q_scale, R, wm, wc, gamma, ax, az, h_sel, linear_h,
-        lo, hi, fz, measure_velocity, fallback, work, xn, Pn, 0.0, np.zeros(mfull),
-    )  # fmt: skip
-    if status == 2:
-        return x.copy(), which.copy(), 2, np.nan, 0, np.nan
+        x,
+        P,
+        u,
+        p,
+        dt,
+        z,
+        idx,
+        m,
+        Q,
+        1.0,
+        R,
+        wm,
+        wc,
+        consts[lay.H_GAMMA],
+        angle_x,
+        angle_z,
+        h_sel,
+        consts[lay.H_LINEAR_H] != 0.0,
+        lo,
+        hi,
+        frozen,
+        mv,
+        fallback,
+        work,
+        xn,
+        Pn,
+        0.0,
+        idx,
+    )  # fmt: skip  (gate 0: gate_open, here idx, is not read)
+    if status == FAILED:
+        return x.copy(), which.copy(), FAILED, np.nan, 0, np.nan
     return xn, Pn, status, nis, used, log_det
