@@ -107,8 +107,7 @@ def ukf_core_ws(
     status = 0
     for a in range(n):
         for b in range(n):
-            Pc[a, b] = P[a, b]
-            L[a, b] = 0.0
+            Pc[a, b] = P[a, b]  # cholesky_into writes every entry of L (and Ls)
     Pc, st = sqrt_or_repair(Pc, fallback, L)
     status = max(status, st)
     if st == 2:
@@ -164,7 +163,6 @@ def ukf_core_ws(
             ra = int(idx[a])
             for b in range(m):
                 S[a, b] = R[ra, int(idx[b])]
-                Ls[a, b] = 0.0
         if linear_h and not wrap_x and not wrap_z:
             # h(x) = x[sel]: the unscented transform of a selection is exact,
             # zp = xp[sel], S = Pp[sel, sel] + R, Pxz = Pp[:, sel] (module docstring)
@@ -189,9 +187,6 @@ def ukf_core_ws(
                 L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = (
                     work_views(work, n, m, mfull)
                 )
-                for a in range(m):
-                    for b in range(m):
-                        Ls[a, b] = 0.0
     if m > 0:
         if not cholesky_into(S, Ls):
             return 2, np.nan, 0, np.nan, Pp
