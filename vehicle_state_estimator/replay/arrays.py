@@ -9,11 +9,15 @@ ground truth are kept beside them. A batch driver (``replay.batch``) then replay
 the estimator over the rows, and gets the estimates of the per-message path
 because the estimator sees the same numbers in the same order.
 
-The pipeline's own decisions (resets, which estimates it publishes) are recorded
-for the configuration of the decoding (``recorded_with``): a batch run with that
-configuration is the per-message replay; with other noise settings (a tuning
-trial) it reuses them, which is exact as long as those decisions do not depend on
-the estimates (true of the pipeline's timing and message checks).
+The pipeline's decisions that depend only on the messages are recorded: its
+resets for timing and inputs (restarts, outages), which steps its message checks
+let it publish (``publishable``), which steps it judges for stale inputs
+(``judged``), and its prediction-only sub-steps through gaps (never published).
+Those it takes on the estimates -- a held or failed filter step, an absurd
+estimate and the reset after it -- are taken again by the compiled loop of each
+run (``batch_kernel``), so a tuning trial with other noise settings gets its own.
+The pipeline's statistics are those of the decoding configuration
+(``recorded_with``).
 
 What the signals depend on (and so what keys the cache, ``arrays_cache``): the
 bag's bytes and the topics, limits, steering, timing and ``measure_velocity`` of
@@ -24,6 +28,7 @@ geometry, which the steering reader uses).
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from operator import attrgetter
 from pathlib import Path
@@ -57,8 +62,14 @@ class StepArrays:
         fx: (n, 4) wheel-frame Fx, N.
         fy: (n, 4) wheel-frame Fy, N.
         fz: (n, 4) Fz, N.
-        reset_before: the pipeline reset the estimator before this step.
-        published: the pipeline published this step's estimate.
+        reset_before: the pipeline reset the estimator before this step (timing and
+            input checks; not the reset after an absurd estimate).
+        published: the pipeline published this step's estimate (in the decoding run).
+        publishable: the pipeline's message checks allowed publishing this step (False
+            for prediction sub-steps and for inputs missing beyond their limits).
+        judged: the pipeline judged this step for stale inputs (checks the variances).
+        max_speed: the pipeline's plausibility limit of |Vx|, |Vy|, m/s.
+        max_sideslip: its plausibility limit of |beta|, rad.
         statistics: the pipeline's statistics at the end of the decoding replay.
         recorded_with: ``arrays_cache.config_hash`` of the decoding configuration.
         truth: truth series key (``TruthCollector`` keys) -> (time s, value).
@@ -79,6 +90,10 @@ class StepArrays:
     fz: FloatArray
     reset_before: np.ndarray
     published: np.ndarray
+    publishable: np.ndarray
+    judged: np.ndarray
+    max_speed: float = math.inf
+    max_sideslip: float = math.inf
     statistics: PipelineStatistics | None = None
     recorded_with: str = ""
     truth: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
@@ -136,6 +151,8 @@ class StepArrays:
         columns = {name: getattr(self, name)[rows].copy() for name in _ROW_FIELDS}
         return StepArrays(
             **columns,
+            max_speed=self.max_speed,
+            max_sideslip=self.max_sideslip,
             recorded_with=self.recorded_with,
             truth=truth,
             duration_s=float(t1 - t0) if end > begin else 0.0,
@@ -148,6 +165,8 @@ _ROW_FIELDS: tuple[str, ...] = (
     *WHEEL_COLUMNS,
     "reset_before",
     "published",
+    "publishable",
+    "judged",
 )
 """The per-step fields (sliced by ``head`` / ``tail``)."""
 
@@ -158,6 +177,10 @@ def _split_index(n: int, fraction: float) -> int:
     return int(round(n * fraction))
 
 
+FILTER_INVALID_REASONS = frozenset({"filter held", "filter re-initialised", "absurd estimate"})
+"""Reason keys of invalid steps that the estimates decide (the compiled loop's own)."""
+
+
 class _RecordingEstimator:
     """The pipeline's estimator, wrapped: every step's signals and every reset are kept."""
 
@@ -166,9 +189,15 @@ class _RecordingEstimator:
         self.signals: list[VehicleSignals] = []
         self.reset_before: list[bool] = []
         self.published: list[bool] = []
+        self.publishable: list[bool] = []
+        self.judged: list[bool] = []
         self.pending: list[tuple[int, Estimate]] = []
         """(step index, estimate) since the pipeline last returned: alive, so ids are unique."""
         self._reset_pending = False
+        self.sub_step = False
+        """The pipeline is predicting through a gap (its steps are never published)."""
+        self.absurd = False
+        """The pipeline is resetting after an absurd estimate (the loop does its own)."""
 
     def __getattr__(self, name: str) -> Any:  # names, settings, retune: the real one's
         return getattr(self._estimator, name)
@@ -180,11 +209,18 @@ class _RecordingEstimator:
         estimate = self._estimator.step(signals)
         self.pending.append((len(self.published), estimate))
         self.published.append(False)
+        self.publishable.append(not self.sub_step)
+        self.judged.append(False)
         return estimate
 
     def reset(self) -> None:
-        self._reset_pending = True
+        if not self.absurd:
+            self._reset_pending = True
         self._estimator.reset()
+
+
+_HOOKS = ("_predict_through", "_absurd", "_judge")
+"""The pipeline's internals the recording wraps (checked at construction)."""
 
 
 class RecordingPipeline(EstimationPipeline):
@@ -195,6 +231,9 @@ class RecordingPipeline(EstimationPipeline):
     """
 
     def __init__(self, config: Configuration) -> None:
+        missing = [name for name in _HOOKS if not hasattr(EstimationPipeline, name)]
+        if missing:  # the pipeline was restructured: these hooks must follow it
+            raise RuntimeError(f"EstimationPipeline has no {missing}: update RecordingPipeline")
         super().__init__(config)
         self.recorder = _RecordingEstimator(self._estimator)
         self._estimator = self.recorder  # type: ignore[assignment]
@@ -224,6 +263,32 @@ class RecordingPipeline(EstimationPipeline):
         """Per recorded step: its estimate was published."""
         return np.array(self.recorder.published, dtype=np.bool_)
 
+    def _predict_through(self, signals: VehicleSignals) -> VehicleSignals:
+        self.recorder.sub_step = True
+        try:
+            return super()._predict_through(signals)
+        finally:
+            self.recorder.sub_step = False
+
+    def _absurd(self, estimate: Estimate, reason: str) -> str:
+        self.recorder.absurd = True
+        try:
+            return super()._absurd(estimate, reason)
+        finally:
+            self.recorder.absurd = False
+
+    def _judge(self, step: Any, estimate: Estimate, gated: tuple[str, ...]) -> str:
+        """``EstimationPipeline._judge``, noting whether the messages alone made it invalid."""
+        invalid = self.statistics.invalid
+        before = Counter(invalid)
+        level = super()._judge(step, estimate, gated)
+        recorder = self.recorder
+        recorder.judged[-1] = bool(step.stale_inputs)
+        added = invalid - before
+        if any(key not in FILTER_INVALID_REASONS for key in added):
+            recorder.publishable[-1] = False
+        return level
+
 
 def decode_replay(bag: Path, config: Configuration) -> tuple[StepArrays, ReplayResult]:
     """The per-message replay of ``bag`` (``replay_bag``), with what its estimator received.
@@ -245,6 +310,10 @@ def decode_replay(bag: Path, config: Configuration) -> tuple[StepArrays, ReplayR
     recorder = pipeline.recorder
     arrays = _stack(recorder.signals, recorder.reset_before)
     arrays.published = pipeline.published()
+    arrays.publishable = np.array(recorder.publishable, dtype=np.bool_)
+    arrays.judged = np.array(recorder.judged, dtype=np.bool_)
+    arrays.max_speed = pipeline.robustness.max_speed
+    arrays.max_sideslip = pipeline.robustness.max_sideslip
     arrays.statistics = result.statistics
     arrays.truth = {key: result.truth.get(key) for key in result.truth.series}
     arrays.steer_time = np.asarray(result.steer_time, dtype=float)
@@ -280,4 +349,6 @@ def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArray
         **{name: wheels(name) for name in WHEEL_COLUMNS},
         reset_before=np.array(reset_before, dtype=np.bool_),
         published=np.ones(n, dtype=np.bool_),
+        publishable=np.ones(n, dtype=np.bool_),
+        judged=np.zeros(n, dtype=np.bool_),
     )

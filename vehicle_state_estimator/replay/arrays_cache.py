@@ -34,7 +34,7 @@ from vehicle_state_estimator.replay.arrays import (
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 _PACKAGE = Path(__file__).resolve().parents[1]
 _DECODING_SOURCES: tuple[Path, ...] = (
     _PACKAGE.parent / "msg_adapters" / "inputs.py",
@@ -48,8 +48,24 @@ _DECODING_SOURCES: tuple[Path, ...] = (
     _PACKAGE / "replay" / "arrays.py",
     _PACKAGE / "replay" / "run.py",
 )
-_DECODING_PARAMETERS = ("measure_velocity", "trigger", "sensor_timeout", "sync_window")
-_DECODING_PREFIXES = ("topics.", "limits.", "steering.")
+_DECODING_PARAMETERS = (
+    "model",  # the pipeline's hold and judging policy differ per model
+    "measure_velocity",
+    "trigger",
+    "sensor_timeout",
+    "sync_window",
+    "max_step_dt",
+    "nominal_sample_time",
+    # the pipeline's fault policy (its message checks and the plausibility limit)
+    "stamp_tolerance",
+    "time_jump_confirmations",
+    "min_interval_fraction",
+    "max_steer_rate",
+    "steer_step_tolerance",
+    "input_hold_time",
+    "max_sideslip",
+)
+_DECODING_PREFIXES = ("topics.", "limits.", "steering.", "expected_rate.")
 
 
 def cache_dir() -> Path:
@@ -112,9 +128,7 @@ def decoding_values(config: Configuration) -> dict[str, Any]:
     keep = {
         name: value
         for name, value in values.items()
-        if name in _DECODING_PARAMETERS
-        or name.startswith(_DECODING_PREFIXES)
-        or (name == "max_step_dt" or name == "nominal_sample_time")
+        if name in _DECODING_PARAMETERS or name.startswith(_DECODING_PREFIXES)
     }
     if values.get("steering.mode") == "ackermann":
         for name in (
@@ -259,6 +273,8 @@ def write_npz(arrays: StepArrays, path: Path) -> None:
         "stamp_ns": arrays.stamp_ns,
         "reset_before": arrays.reset_before,
         "published": arrays.published,
+        "publishable": arrays.publishable,
+        "judged": arrays.judged,
         "steer_time": arrays.steer_time,
         "steer_positions": arrays.steer_positions,
         "statistics": np.frombuffer(pickle.dumps(arrays.statistics), dtype=np.uint8),
@@ -272,6 +288,8 @@ def write_npz(arrays: StepArrays, path: Path) -> None:
         "truth_keys": keys,
         "recorded_with": arrays.recorded_with,
         "duration_s": arrays.duration_s,
+        "max_speed": arrays.max_speed,
+        "max_sideslip": arrays.max_sideslip,
     }
     payload["meta"] = np.array(json.dumps(meta))
     handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
@@ -293,6 +311,8 @@ def read_npz(path: Path) -> StepArrays:
             stamp_ns=data["stamp_ns"],
             reset_before=data["reset_before"],
             published=data["published"],
+            publishable=data["publishable"],
+            judged=data["judged"],
             **columns,
             statistics=pickle.loads(data["statistics"].tobytes()),
             recorded_with=meta["recorded_with"],
@@ -303,4 +323,6 @@ def read_npz(path: Path) -> StepArrays:
             steer_time=data["steer_time"],
             steer_positions=data["steer_positions"],
             duration_s=float(meta["duration_s"]),
+            max_speed=float(meta["max_speed"]),
+            max_sideslip=float(meta["max_sideslip"]),
         )

@@ -36,10 +36,24 @@ from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay
 from vehicle_state_estimator.replay.arrays_cache import cached_arrays, config_hash, decode_and_store
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.run import ReplayResult
+from vehicle_state_estimator.robustness import implausible
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
 from vehicle_state_estimator.ukf.kernel import StepBuffers
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """Per step of a compiled run: what ``batch_kernel.run_steps`` decided (its outputs)."""
+
+    code: np.ndarray
+    status: np.ndarray
+    dof: np.ndarray
+    gated: np.ndarray
+    published: np.ndarray
+    absurd: np.ndarray
+    est: np.ndarray
 
 
 @dataclass
@@ -65,6 +79,8 @@ class BatchRun:
     held: Counter[str] = field(default_factory=Counter)
     resets: int = 0
     covariance_repairs: int = 0
+    outcome: StepOutcome | None = None
+    """The compiled loop's per-step outputs (None for ``run_reference``)."""
 
     def innovation_nll(self) -> float:
         """Sum over updates of log det S + v' S^-1 v (the rows present), unitless.
@@ -77,14 +93,14 @@ class BatchRun:
 
 
 def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
-    """``Estimator.step`` row after row, with the pipeline's resets and counters."""
+    """``Estimator.step`` row after row, with the pipeline's resets, decisions and counters."""
     estimator = Estimator(settings)
     log = EstimateLog()
-    run = BatchRun(
-        estimates={}, log_det=np.full(len(arrays), math.nan), nis=np.full(len(arrays), math.nan)
-    )
+    steps = len(arrays)
+    run = BatchRun(estimates={}, log_det=np.full(steps, math.nan), nis=np.full(steps, math.nan))
+    published = np.zeros(steps, dtype=np.bool_)
     isfinite = math.isfinite
-    for k in range(len(arrays)):
+    for k in range(steps):
         if arrays.reset_before[k]:
             estimator.reset()
             run.resets += 1
@@ -102,13 +118,19 @@ def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
             run.log_det[k] = log_det
             run.nis[k] = hl.nis
         log.append(estimate)
-    run.estimates = _published(log.arrays(), arrays)
+        if arrays.publishable[k] and not (hl.held or hl.reset):
+            variances = bool(arrays.judged[k] or hl.covariance_repaired or hl.gated_rows)
+            if implausible(estimate, arrays.max_speed, arrays.max_sideslip, variances):
+                estimator.reset()  # the pipeline's reset after an absurd estimate
+                run.resets += 1
+            else:
+                published[k] = True
+    run.estimates = _published(log.arrays(), published)
     return run
 
 
-def _published(estimates: dict[str, FloatArray], arrays: StepArrays) -> dict[str, FloatArray]:
+def _published(estimates: dict[str, FloatArray], mask: np.ndarray) -> dict[str, FloatArray]:
     """The rows of the estimates the pipeline published (all, in a run without faults)."""
-    mask = arrays.published
     if mask.all():
         return estimates
     return {key: value[mask] for key, value in estimates.items()}
@@ -151,12 +173,16 @@ class CompiledRunner:
         status = np.empty(steps, dtype=np.int64)
         dof = np.empty(steps, dtype=np.int64)
         observable = np.empty(steps, dtype=np.bool_)
+        gated = np.empty(steps, dtype=np.int64)
+        published = np.empty(steps, dtype=np.bool_)
+        absurd = np.empty(steps, dtype=np.bool_)
         self._run_steps(
             buffers.consts, mem, buffers.new_out(), self._x0, self._P0,
             bool(st.measure_velocity), float(st.min_speed), arrays.dt, arrays.speed,
             arrays.yaw_rate, arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx,
-            arrays.fy, arrays.fz, arrays.reset_before, est, code, check, status, dof,
-            observable,
+            arrays.fy, arrays.fz, arrays.reset_before, arrays.publishable, arrays.judged,
+            float(arrays.max_speed), float(arrays.max_sideslip), est, code, check, status,
+            dof, observable, gated, published, absurd,
         )  # fmt: skip
         held = code != bk.RAN
         failed = status == health.FAILED
@@ -184,12 +210,17 @@ class CompiledRunner:
         del o_var
         log_det = np.where(held | failed | (dof == 0), math.nan, est[:, bk.O_LOG_DET])
         run = BatchRun(
-            estimates=_published(estimates, arrays),
+            estimates=_published(estimates, published),
             log_det=log_det,
             nis=np.where(np.isfinite(log_det), est[:, bk.O_NIS], math.nan),
             steps=steps,
         )
-        run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
+        run.resets = int(
+            np.count_nonzero(arrays.reset_before)
+            + np.count_nonzero(failed & ~held)
+            + np.count_nonzero(absurd)
+        )
+        run.outcome = StepOutcome(code, status, dof, gated, published, absurd, est)
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
             reason = _hold_reason(

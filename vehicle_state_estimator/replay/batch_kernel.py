@@ -7,6 +7,15 @@ numbers, the same re-initialisation after a failed step (the model's
 ``init_point``), and the Estimate numbers of held steps packed by the model's
 ``pack_estimate``, as the estimator packs them.
 
+The pipeline's decisions that depend on the estimates are taken here, per run, not
+reused from the decoding: a step is published when the messages allowed it
+(``publishable``), the filter did not hold or fail, and the estimate is plausible
+(``robustness.implausible``: |beta| <= max_sideslip, variance in [0, inf), |Vx|,
+|Vy| <= max_speed, r finite; with the variances of the velocity and the
+stiffnesses, and the stiffnesses finite, at a step the pipeline judges: stale
+inputs, a repaired covariance or gated rows). An absurd estimate resets the filter
+to (x0, P0) after its step, as the pipeline resets it.
+
 ``run_steps`` is a template: ``runner(model)`` binds the model's compiled step,
 functions and sizes into a copy (``ukf.kernel.specialise``), compiled once per
 model and cached on disk like the kernel itself.
@@ -82,6 +91,38 @@ def _pack_row(x: np.ndarray, P: np.ndarray, speed: float, row: np.ndarray) -> No
         row[O_STIFF + N_STIFF + j] = P[i, i]
 
 
+def _absurd(row: np.ndarray, max_speed: float, max_sideslip: float, variances: bool) -> bool:
+    """``robustness.implausible`` of the Estimate numbers in ``row`` (NaN fails every test)."""
+    if not (abs(row[O_SIDESLIP]) <= max_sideslip and 0.0 <= row[O_SIDESLIP_VARIANCE] < math.inf):
+        return True
+    o_vel = O_STIFF + 2 * N_STIFF
+    if not (
+        abs(row[o_vel]) <= max_speed
+        and abs(row[o_vel + 1]) <= max_speed
+        and abs(row[o_vel + 2]) < math.inf
+    ):
+        return True
+    if not variances:
+        return False
+    for i in range(3):
+        if not 0.0 <= row[o_vel + 3 + 4 * i] < math.inf:
+            return True
+    for j in range(N_STIFF):
+        if not abs(row[O_STIFF + j]) < math.inf:
+            return True
+        if not 0.0 <= row[O_STIFF + N_STIFF + j] < math.inf:
+            return True
+    return False
+
+
+def _restart(x: np.ndarray, P: np.ndarray, x0: np.ndarray, P0: np.ndarray) -> None:
+    """The estimator's reset: (x, P) back to the initial state and covariance."""
+    for j in range(N):
+        x[j] = x0[j]
+        for i in range(N):
+            P[j, i] = P0[j, i]
+
+
 def run_steps(
     consts: np.ndarray,
     mem: np.ndarray,
@@ -100,12 +141,19 @@ def run_steps(
     fy: np.ndarray,
     fz: np.ndarray,
     reset_before: np.ndarray,
+    publishable: np.ndarray,
+    judged: np.ndarray,
+    max_speed: float,
+    max_sideslip: float,
     est: np.ndarray,
     code: np.ndarray,
     check: np.ndarray,
     status: np.ndarray,
     dof: np.ndarray,
     observable: np.ndarray,
+    gated: np.ndarray,
+    published: np.ndarray,
+    absurd: np.ndarray,
 ) -> None:
     """Run every step (see the module docstring); outputs are filled row by row.
 
@@ -126,13 +174,21 @@ def run_steps(
         fx: ``StepArrays.fx`` (steps, 4), N.
         fy: ``StepArrays.fy`` (steps, 4), N.
         fz: ``StepArrays.fz`` (steps, 4), N (the load-aware models read it).
-        reset_before: the pipeline resets the estimator before these steps.
+        reset_before: the pipeline resets the estimator before these steps (for its
+            message and timing checks; not its resets after absurd estimates).
+        publishable: the messages let the pipeline publish this step.
+        judged: the pipeline judges this step whatever the filter did (stale inputs).
+        max_speed: the plausibility limit of |Vx|, |Vy|, m/s.
+        max_sideslip: the plausibility limit of |beta|, rad.
         est: (steps, ``columns``) Estimate numbers.
         code: RAN or the HOLD_* reason of each step.
         check: the speed compared with min_speed (HOLD_SLOW), m/s.
         status: UKF health status (0 ok, 1 repaired, 2 failed: reset) of run steps.
         dof: measurement rows used (0 when held or reset).
         observable: stiffness observability of run steps.
+        gated: bits of the rows the innovation gate refused (bit r = row r).
+        published: the pipeline publishes the step's estimate.
+        absurd: the estimate was absurd (not published; the filter restarts after it).
     """
     x = mem[0:N]
     P = mem[N : N + N * N].reshape((N, N))
@@ -141,10 +197,7 @@ def run_steps(
     last_speed = math.nan
     for k in range(dt.shape[0]):
         if reset_before[k]:
-            for j in range(N):
-                x[j] = x0[j]
-                for i in range(N):
-                    P[j, i] = P0[j, i]
+            _restart(x, P, x0, P0)
             initialised = False
         dtk = dt[k]
         sp = speed[k]
@@ -153,6 +206,9 @@ def run_steps(
         status[k] = 0
         dof[k] = 0
         observable[k] = False
+        gated[k] = 0
+        published[k] = False
+        absurd[k] = False
         if not (math.isfinite(dtk) and dtk > 0.0):
             c = HOLD_DT
         else:
@@ -184,10 +240,7 @@ def run_steps(
                 observable[k] = obs
                 if st == FAILED:
                     p_speed = sp if math.isfinite(sp) else x[max(SPEED_STATE, 0)]
-                    for j in range(N):
-                        x[j] = x0[j]
-                        for i in range(N):
-                            P[j, i] = P0[j, i]
+                    _restart(x, P, x0, P0)
                     init_point(
                         x, sp if math.isfinite(sp) else last_speed, yaw_rate[k], sensor_vx[k],
                         sensor_vy[k], fy[k], measure_velocity,
@@ -201,9 +254,19 @@ def run_steps(
                     for j in range(width):
                         est[k, j] = out[j]
                     dof[k] = used
+                    gated[k] = np.int64(out[lay.O_GATED])
         code[k] = c
         if c != RAN:
             _pack_row(x, P, sp if math.isfinite(sp) else last_speed, est[k])
+        elif publishable[k] and status[k] != FAILED:
+            row = est[k]
+            variances = judged[k] or status[k] != 0 or gated[k] != 0
+            if _absurd(row, max_speed, max_sideslip, variances):
+                absurd[k] = True
+                _restart(x, P, x0, P0)
+                initialised = False
+            else:
+                published[k] = True
 
 
 _RUNNERS: dict[int, tuple[ModelSpec, Any]] = {}
@@ -225,6 +288,8 @@ def runner(model: ModelSpec) -> Any:
     }
     tag = model_tag(model)
     pack = specialise(_pack_row, tag, **bind)
-    compiled = specialise(run_steps, tag, _pack_row=pack, **bind)
+    absurd = specialise(_absurd, tag, **bind)
+    restart = specialise(_restart, tag, **bind)
+    compiled = specialise(run_steps, tag, _pack_row=pack, _absurd=absurd, _restart=restart, **bind)
     _RUNNERS[id(model)] = (model, compiled)
     return compiled
