@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from vehicle_state_estimator.replay.cdr_fields import decode, message_values
+from vehicle_state_estimator.replay.cdr_bulk import message_values
+from vehicle_state_estimator.replay.cdr_fields import decode
 from vehicle_state_estimator.replay.mcap_reader import read_mcap, read_mcap_split
 
 
@@ -91,7 +92,7 @@ class BagContents:
         log_times: every topic read (in order of its first message) -> its log times
             in order, int64 ns.
         values: each value topic -> (n, fields) float64 array of its
-            ``cdr_fields.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
+            ``cdr_bulk.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
         first_log_ns: log time of the first message read, ns (None: nothing read).
         last_log_ns: log time of the last message read, ns (None: nothing read).
     """
@@ -110,7 +111,7 @@ def read_contents(
 ) -> BagContents:
     """The messages of ``iter_messages``, the ``optional`` topics as arrays of values.
 
-    Each ``optional`` topic (a ``cdr_fields.VALUE_FIELDS`` type, not in ``required``)
+    Each ``optional`` topic (a ``cdr_bulk.VALUE_FIELDS`` type, not in ``required``)
     is returned in ``values`` instead of ``messages``; the values and log times are
     those ``iter_messages`` yields, bit for bit.
 
@@ -152,7 +153,7 @@ def _checked_read(
         return None
     reader = open_reader(path)
     try:
-        wanted = _wanted(path, reader, required, optional)
+        wanted = wanted_topics(path, reader, required, optional)
         try:
             return read_mcap_split(reader, path, wanted, as_values)
         except Exception as error:
@@ -161,7 +162,7 @@ def _checked_read(
         reader.close()
 
 
-def _wanted(
+def wanted_topics(
     path: Path, reader: Reader, required: Mapping[str, str], optional: Mapping[str, str] | None
 ) -> dict[str, str]:
     """Topic -> type to read: all ``required`` (checked) and the ``optional`` present."""
@@ -186,7 +187,7 @@ def iter_messages(
     """``read_messages`` as plain (topic, log time ns, decoded message) tuples (the replay loop)."""
     reader = open_reader(path)
     try:
-        wanted = _wanted(path, reader, required, optional)
+        wanted = wanted_topics(path, reader, required, optional)
         connections = [c for c in reader.connections if c.topic in wanted]
         try:
             fast = read_mcap(reader, path, wanted) if path.suffix == ".mcap" else None

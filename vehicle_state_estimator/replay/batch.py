@@ -17,7 +17,9 @@ cache, then ``run_batch``).
 
 from __future__ import annotations
 
+import dataclasses
 import gc
+import logging
 import math
 import time
 from collections import Counter
@@ -33,14 +35,23 @@ from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay import batch_kernel as bk
 from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay
-from vehicle_state_estimator.replay.arrays_cache import cached_arrays, config_hash, decode_and_store
+from vehicle_state_estimator.replay.arrays_cache import (
+    cached_arrays,
+    config_hash,
+    decode_and_store,
+    store_arrays,
+)
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
-from vehicle_state_estimator.replay.run import ReplayResult
+from vehicle_state_estimator.replay.run import INPUT_TYPES, ReplayResult
+from vehicle_state_estimator.replay.stream_statistics import compiled_arrays, pipeline_statistics
+from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
 from vehicle_state_estimator.robustness import implausible
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
 from vehicle_state_estimator.ukf.kernel import StepBuffers
+
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -53,6 +64,8 @@ class StepOutcome:
     gated: np.ndarray
     published: np.ndarray
     absurd: np.ndarray
+    observable: np.ndarray
+    check: np.ndarray
     est: np.ndarray
 
 
@@ -220,27 +233,16 @@ class CompiledRunner:
             + np.count_nonzero(failed & ~held)
             + np.count_nonzero(absurd)
         )
-        run.outcome = StepOutcome(code, status, dof, gated, published, absurd, est)
+        run.outcome = StepOutcome(
+            code, status, dof, gated, published, absurd, observable, check, est
+        )
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
-            reason = _hold_reason(
+            reason = bk.hold_reason(
                 int(code[i]), float(arrays.dt[i]), float(check[i]), st, self._model
             )
             run.held[reason] += 1
         return run
-
-
-def _hold_reason(code: int, dt: float, check: float, settings: FilterSettings, model: Any) -> str:
-    """The estimator's hold_reason text of a ``batch_kernel`` hold code."""
-    if code == bk.HOLD_INPUT:
-        return "non-finite input (steer or fx)"
-    if code == bk.HOLD_DT:
-        return f"dt must be finite and > 0, got {dt!r}"
-    if code == bk.HOLD_NO_SPEED:
-        return f"no finite speed measurement ({model.name} model needs Vx)"
-    if code == bk.HOLD_NO_INIT_SPEED:
-        return "no finite speed measurement to initialise Vx"
-    return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"
 
 
 def run_compiled(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
@@ -255,20 +257,33 @@ def run_batch(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
     return run_reference(arrays, settings)
 
 
+@dataclass
+class BatchReplayResult(ReplayResult):
+    """A ``ReplayResult`` that says which path made it (``replay_path`` in the report)."""
+
+    path: str = "batch"
+
+    def report(self) -> dict[str, Any]:
+        """``ReplayResult.report`` with ``replay_path``: batch, or per-message and why."""
+        return {**super().report(), "replay_path": self.path}
+
+
 def replay_bag_batch(
     bag: Path,
     config: Configuration,
     progress: Callable[[int], None] | None = None,
     use_cache: bool = True,
 ) -> ReplayResult:
-    """``replay_bag`` on the batch path: the compiled loop over the cached arrays.
+    """``replay_bag`` on the batch path: compiled from the bag's bytes to the estimates.
 
-    When the cache holds no arrays of ``bag`` recorded with exactly this
-    configuration and code (``arrays_cache.config_hash``), or the backend is not
-    numba, this is the per-message replay itself (``decode_replay``), whose arrays
-    are then cached; otherwise the compiled loop replays the recorded steps, and
-    the statistics are those the per-message replay recorded. ``progress`` is
-    called once, with the number of steps.
+    Arrays cached for exactly this configuration and code
+    (``arrays_cache.config_hash``) are replayed by the compiled loop with the
+    statistics recorded with them. Otherwise a bag whose streams need none of the
+    pipeline's fault handling is read, assembled and replayed compiled
+    (``stream_statistics.compiled_arrays``) and its arrays cached; any other bag,
+    or a backend other than numba, is replayed message by message
+    (``decode_replay``, arrays cached), and the report's ``replay_path`` says why.
+    ``progress`` is called once, with the number of steps.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
@@ -276,31 +291,40 @@ def replay_bag_batch(
     started = time.perf_counter()
     arrays = cached_arrays(bag, config) if use_cache else None
     exact = arrays is not None and arrays.recorded_with == config_hash(config)
-    if not exact or config.filter.backend != "numba":
-        if use_cache:
-            arrays, result = decode_and_store(bag, config)
-        else:
-            arrays, result = decode_replay(bag, config)
-        if progress is not None:
-            progress(len(arrays))
-        return result
-    assert arrays is not None
     gc_was_enabled = gc.isenabled()
     gc.disable()  # as replay_bag
     try:
+        if config.filter.backend != "numba":
+            return _per_message(bag, config, progress, use_cache, "backend is not numba")
+        columns = None
+        if not exact:
+            compiled = compiled_arrays(bag, config, INPUT_TYPES, TRUTH_TOPICS)
+            if isinstance(compiled, str):
+                return _per_message(bag, config, progress, use_cache, compiled)
+            arrays, columns = compiled
+        assert arrays is not None
         setup_started = time.perf_counter()
         runner = CompiledRunner(config.filter)
         setup = time.perf_counter() - setup_started
         run = runner.run(arrays)
+        if columns is not None:
+            arrays.statistics = pipeline_statistics(arrays, columns, run, config)
+            arrays.recorded_with = config_hash(config)
+            arrays.published = (
+                run.outcome.published if run.outcome is not None else arrays.published
+            )
         wall = time.perf_counter() - started
     finally:
         if gc_was_enabled:
             gc.enable()
+    if columns is not None and use_cache:
+        store_arrays(arrays, bag, config)
     if progress is not None:
         progress(len(arrays))
     truth = arrays.truth_collector()
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
-    return ReplayResult(
+    imu = columns.raw.get(config.topics["imu"]) if columns is not None else None
+    return BatchReplayResult(
         bag=bag,
         estimates=run.estimates,
         truth=truth,
@@ -313,4 +337,28 @@ def replay_bag_batch(
         steer=arrays.steer_positions,
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
+        imu_time=(
+            columns.scan.log_times[config.topics["imu"]] * 1e-9 if imu is not None else np.zeros(0)
+        ),
+        imu_lateral_acceleration=imu[:, 4].copy() if imu is not None else np.zeros(0),
+        path="batch (compiled from the bag)" if columns is not None else "batch (cached arrays)",
     )
+
+
+def _per_message(
+    bag: Path,
+    config: Configuration,
+    progress: Callable[[int], None] | None,
+    use_cache: bool,
+    why: str,
+) -> ReplayResult:
+    """The per-message replay (its arrays cached), its report saying ``why``."""
+    _LOG.info("%s: replayed message by message: %s", bag, why)
+    if use_cache:
+        arrays, result = decode_and_store(bag, config)
+    else:
+        arrays, result = decode_replay(bag, config)
+    if progress is not None:
+        progress(len(arrays))
+    fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(ReplayResult)}
+    return BatchReplayResult(**fields, path=f"per-message ({why})")

@@ -269,6 +269,19 @@ def run_steps(
                 published[k] = True
 
 
+def hold_reason(code: int, dt: float, check: float, settings: Any, model: Any) -> str:
+    """The estimator's hold_reason text of a ``batch_kernel`` hold code."""
+    if code == HOLD_INPUT:
+        return "non-finite input (steer or fx)"
+    if code == HOLD_DT:
+        return f"dt must be finite and > 0, got {dt!r}"
+    if code == HOLD_NO_SPEED:
+        return f"no finite speed measurement ({model.name} model needs Vx)"
+    if code == HOLD_NO_INIT_SPEED:
+        return "no finite speed measurement to initialise Vx"
+    return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"
+
+
 _RUNNERS: dict[int, tuple[ModelSpec, Any]] = {}
 
 

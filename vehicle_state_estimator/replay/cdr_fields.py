@@ -18,10 +18,9 @@ next multiple of 8.
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -31,7 +30,7 @@ _D = struct.Struct("<d")
 _DD = struct.Struct("<dd")
 _DDD = struct.Struct("<ddd")
 _D6 = struct.Struct("<6d")
-_LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
+LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
 
 
 class Fields:
@@ -132,96 +131,14 @@ class _Float64:
         self.data = data
 
 
-# Flat stand-ins of the bulk path: one object per message where the nesting allows it
-# (``header``, ``stamp``, ``twist``, ``wrench``, ``force`` return the object itself), so
-# a WrenchStamped costs one allocation instead of four. Same attribute paths and values
-# as the nested classes above.
-class _FlatHeader:
-    """Base: ``header`` and ``header.stamp`` are the object itself (sec, nanosec slots)."""
-
-    __slots__ = ("nanosec", "sec")
-
-    @property
-    def header(self) -> _FlatHeader:
-        """The message header (the object itself)."""
-        return self
-
-    @property
-    def stamp(self) -> _FlatHeader:
-        """The header's stamp (the object itself)."""
-        return self
-
-
-class _FlatImu(_FlatHeader):
-    __slots__ = ("angular_velocity", "linear_acceleration")
-
-    def __init__(
-        self, sec: int, nanosec: int, angular_velocity: _Vector3, linear_acceleration: _Vector3
-    ) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.angular_velocity = angular_velocity
-        self.linear_acceleration = linear_acceleration
-
-
-class _FlatTwistStamped(_FlatHeader):
-    __slots__ = ("angular", "linear")
-
-    def __init__(self, sec: int, nanosec: int, linear: _Vector3, angular: _Vector3) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.linear = linear
-        self.angular = angular
-
-    @property
-    def twist(self) -> _FlatTwistStamped:
-        """The twist (linear, angular): the object itself."""
-        return self
-
-
-class _FlatWrenchStamped(_FlatHeader):
-    """WrenchStamped with only the force decoded (x, y, z, N)."""
-
-    __slots__ = ("x", "y", "z")
-
-    def __init__(self, sec: int, nanosec: int, x: float, y: float, z: float) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.x = x
-        self.y = y
-        self.z = z
-
-    @property
-    def wrench(self) -> _FlatWrenchStamped:
-        """The wrench (only ``force``): the object itself."""
-        return self
-
-    @property
-    def force(self) -> _FlatWrenchStamped:
-        """The force vector (x, y, z): the object itself."""
-        return self
-
-
-class _FlatJointState(_FlatHeader):
-    __slots__ = ("name", "position")
-
-    def __init__(
-        self, sec: int, nanosec: int, name: list[str], position: tuple[float, ...]
-    ) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.name = name
-        self.position = position
-
-
-def _body(raw: bytes) -> int:
+def body_offset(raw: bytes) -> int:
     """Raw offset of the 8-aligned body after the Header."""
     (length,) = _U32.unpack_from(raw, 12)
     return ((12 + length + 7) & ~7) + 4  # frame_id ends at 12 + length (data-relative)
 
 
 def _imu(raw: bytes) -> _Imu:
-    body = _body(raw)
+    body = body_offset(raw)
     # orientation (4 d) 32 B + orientation_covariance (9 d) 72 B -> angular_velocity.
     return _Imu(
         _Stamp(*_STAMP.unpack_from(raw, 4)),
@@ -231,7 +148,7 @@ def _imu(raw: bytes) -> _Imu:
 
 
 def _twist_stamped(raw: bytes) -> _TwistStamped:
-    body = _body(raw)
+    body = body_offset(raw)
     lx, ly, lz, rx, ry, rz = _D6.unpack_from(raw, body)
     return _TwistStamped(
         _Stamp(*_STAMP.unpack_from(raw, 4)),
@@ -242,11 +159,17 @@ def _twist_stamped(raw: bytes) -> _TwistStamped:
 def _wrench_stamped(raw: bytes) -> _WrenchStamped:
     return _WrenchStamped(
         _Stamp(*_STAMP.unpack_from(raw, 4)),
-        _Wrench(_Vector3(*_DDD.unpack_from(raw, _body(raw)))),
+        _Wrench(_Vector3(*_DDD.unpack_from(raw, body_offset(raw)))),
     )
 
 
-def _joint_state(raw: bytes) -> _JointState:
+def joint_state_layout(raw: bytes) -> tuple[list[str], int, int]:
+    """(names, raw offset of the first position double, position count) of a JointState.
+
+    CDR: frame_id, then sequence<string> name (uint32 count, each string 4-aligned:
+    uint32 length incl. NUL, chars), then sequence<double> position (uint32 count,
+    doubles 8-aligned relative to the data start).
+    """
     (length,) = _U32.unpack_from(raw, 12)
     start = ((12 + length + 3) & ~3) + 4  # sequence<string> count, 4-aligned
     (count,) = _U32.unpack_from(raw, start)
@@ -261,6 +184,11 @@ def _joint_state(raw: bytes) -> _JointState:
     (count,) = _U32.unpack_from(raw, offset)
     offset += 4
     offset = ((offset - 4 + 7) & ~7) + 4
+    return names, offset, count
+
+
+def _joint_state(raw: bytes) -> _JointState:
+    names, offset, count = joint_state_layout(raw)
     position = struct.unpack_from(f"<{count}d", raw, offset)
     return _JointState(_Stamp(*_STAMP.unpack_from(raw, 4)), names, position)
 
@@ -281,225 +209,9 @@ DECODERS: dict[str, Callable[[bytes], Any]] = {
 def decode(raw: bytes, msgtype: str) -> Any:
     """The fields the estimator needs (or the full rosbags message when no fast path fits)."""
     decoder = DECODERS.get(msgtype)
-    if decoder is not None and raw[:2] in _LITTLE_ENDIAN_CDR:
+    if decoder is not None and raw[:2] in LITTLE_ENDIAN_CDR:
         try:
             return decoder(raw)
         except (struct.error, UnicodeDecodeError):
             pass
     return _TYPESTORE.deserialize_cdr(raw, msgtype)
-
-
-# --- Bulk decoding (the MCAP fast path) -------------------------------------------------
-#
-# All messages of one topic usually share their layout: the same frame_id (hence the
-# same body offset) and, for JointState, the same joint names. ``decode_many`` takes the
-# layout of the first message of a topic as a template, checks every message against it
-# (same encapsulation header, identical bytes from the frame_id length up to the
-# first decoded number, long enough), reads the numbers of all matching messages at
-# once with numpy, and decodes the others one by one with ``decode`` (same objects
-# either way, same values bit for bit: both read little-endian IEEE doubles).
-
-_F8 = np.dtype("<f8")
-_I4 = np.dtype("<i4")
-_U4 = np.dtype("<u4")
-
-
-def _gather(buf: np.ndarray, starts: np.ndarray, offsets: Sequence[int], dtype: np.dtype) -> Any:
-    """Values of ``dtype`` at ``starts + offset`` for each offset: (n, len(offsets)) array."""
-    size = dtype.itemsize
-    rel = np.asarray(offsets, dtype=np.int64)[None, :, None] + np.arange(size)[None, None, :]
-    index = starts[:, None, None] + rel
-    return buf[index].reshape(len(starts), len(offsets) * size).view(dtype)
-
-
-def _layout(raw: bytes, msgtype: str) -> tuple[int, list[int], Any] | None:
-    """(end of the template region, raw offsets of the doubles, extra) of one message.
-
-    The template region is ``raw[12:end]``: frame_id length and characters, padding
-    and, for JointState, the names and the position count. None: no fast layout.
-    """
-    if raw[:2] not in _LITTLE_ENDIAN_CDR:
-        return None
-    if msgtype == "std_msgs/msg/Float64":
-        return 4, [4], None
-    if len(raw) < 16:
-        return None
-    try:
-        body = _body(raw)
-        if msgtype == "sensor_msgs/msg/Imu":
-            return (
-                body,
-                [body + 104 + 8 * i for i in range(3)] + [body + 200 + 8 * i for i in range(3)],
-                None,
-            )
-        if msgtype == "geometry_msgs/msg/TwistStamped":
-            return body, [body + 8 * i for i in range(6)], None
-        if msgtype == "geometry_msgs/msg/WrenchStamped":
-            return body, [body + 8 * i for i in range(3)], None
-        if msgtype == "sensor_msgs/msg/JointState":
-            message = _joint_state(raw)
-            count = len(message.position)
-            # Position doubles end at the 8-aligned offset found by the decoder.
-            (length,) = _U32.unpack_from(raw, 12)
-            start = ((12 + length + 3) & ~3) + 4
-            (names,) = _U32.unpack_from(raw, start)
-            offset = start + 4
-            for _ in range(names):
-                offset = ((offset - 4 + 3) & ~3) + 4
-                (length,) = _U32.unpack_from(raw, offset)
-                offset += 4 + length
-            offset = ((offset - 4 + 3) & ~3) + 4 + 4
-            offset = ((offset - 4 + 7) & ~7) + 4
-            return offset, [offset + 8 * i for i in range(count)], message.name
-    except (struct.error, UnicodeDecodeError):
-        return None
-    return None
-
-
-def _build(msgtype: str, stamps: list[list[int]], values: list[list[float]], extra: Any) -> list:
-    """Message objects (flat stand-ins) from decoded stamps and doubles (one row each)."""
-    if msgtype == "std_msgs/msg/Float64":
-        return [_Float64(row[0]) for row in values]
-    if msgtype == "sensor_msgs/msg/Imu":
-        return [
-            _FlatImu(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
-            for (s, n), (a, b, c, d, e, f) in zip(stamps, values, strict=True)
-        ]
-    if msgtype == "geometry_msgs/msg/TwistStamped":
-        return [
-            _FlatTwistStamped(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
-            for (s, n), (a, b, c, d, e, f) in zip(stamps, values, strict=True)
-        ]
-    if msgtype == "geometry_msgs/msg/WrenchStamped":
-        return [
-            _FlatWrenchStamped(s, n, a, b, c)
-            for (s, n), (a, b, c) in zip(stamps, values, strict=True)
-        ]
-    # JointState: every message of the template has the same names (one shared list,
-    # read-only by convention: the adapters only read it).
-    return [
-        _FlatJointState(s, n, extra, tuple(row)) for (s, n), row in zip(stamps, values, strict=True)
-    ]
-
-
-def decode_many(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str) -> list:
-    """``decode`` of many messages of one type stored in ``buf`` (uint8).
-
-    Args:
-        buf: the bytes holding the messages.
-        starts: offset of each message's CDR data in ``buf`` (int64).
-        lengths: its length, bytes (int64).
-        msgtype: the ROS type of all of them.
-
-    Returns:
-        One decoded object per message, as ``decode`` returns it.
-    """
-    count = len(starts)
-    if count == 0:
-        return []
-
-    def one(i: int) -> Any:
-        start = int(starts[i])
-        return decode(buf[start : start + int(lengths[i])].tobytes(), msgtype)
-
-    template = _template(buf, starts, lengths, msgtype)
-    if template is None:
-        return [one(i) for i in range(count)]
-    fast, ok, offsets, extra = template
-    s = starts[fast]
-    values = _gather(buf, s, offsets, _F8).tolist()
-    if msgtype == "std_msgs/msg/Float64":
-        stamps: list[list[int]] = []
-    else:
-        sec = _gather(buf, s, [4], _I4)[:, 0]
-        nanosec = _gather(buf, s, [8], _U4)[:, 0]
-        stamps = np.stack([sec.astype(np.int64), nanosec.astype(np.int64)], axis=1).tolist()
-    built = _build(msgtype, stamps, values, extra)
-    if len(fast) == count:
-        return built
-    out: list[Any] = [None] * count
-    for i, message in zip(fast.tolist(), built, strict=True):
-        out[i] = message
-    for i in np.flatnonzero(~ok).tolist():
-        out[i] = one(i)
-    return out
-
-
-def _template(
-    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str
-) -> tuple[np.ndarray, np.ndarray, list[int], Any] | None:
-    """(indices matching the first message's layout, their mask, double offsets, extra).
-
-    None when the type has no fast layout (every message is then decoded alone).
-    """
-    first = buf[int(starts[0]) : int(starts[0]) + int(lengths[0])].tobytes()
-    layout = _layout(first, msgtype) if msgtype in DECODERS else None
-    if layout is None:
-        return None
-    end, offsets, extra = layout
-    needed = max(offsets, default=end - 8) + 8
-    ok = lengths >= needed
-    fast = np.flatnonzero(ok)
-    s = starts[fast]
-    head = buf[s[:, None] + np.arange(4)]
-    ok_fast = (head == np.frombuffer(first[:4], dtype=np.uint8)).all(axis=1)
-    if end > 12:
-        region = buf[s[:, None] + np.arange(12, end)]
-        ok_fast &= (region == np.frombuffer(first[12:end], dtype=np.uint8)).all(axis=1)
-    ok[fast[~ok_fast]] = False
-    return fast[ok_fast], ok, offsets, extra
-
-
-VALUE_FIELDS: dict[str, tuple[str, ...]] = {
-    "std_msgs/msg/Float64": ("data",),
-    "geometry_msgs/msg/TwistStamped": (
-        "twist.linear.x",
-        "twist.linear.y",
-        "twist.linear.z",
-        "twist.angular.x",
-        "twist.angular.y",
-        "twist.angular.z",
-    ),
-}
-"""Types ``decode_values`` reads, and the attribute path of each column it returns."""
-
-
-def message_values(message: Any, msgtype: str) -> tuple[float, ...]:
-    """The ``VALUE_FIELDS`` of one decoded message, as floats (one row of ``decode_values``)."""
-    row = []
-    for path in VALUE_FIELDS[msgtype]:
-        value = message
-        for part in path.split("."):
-            value = getattr(value, part)
-        row.append(float(value))
-    return tuple(row)
-
-
-def decode_values(
-    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str
-) -> np.ndarray:
-    """The ``VALUE_FIELDS`` of many messages of one type as an (n, fields) float64 array.
-
-    Same numbers bit for bit as ``message_values(decode(raw, msgtype), msgtype)`` per
-    message, without building message objects (ground-truth topics of a replay).
-
-    Raises:
-        KeyError: ``msgtype`` is not in ``VALUE_FIELDS``.
-    """
-    width = len(VALUE_FIELDS[msgtype])
-    count = len(starts)
-    out = np.empty((count, width), dtype=np.float64)
-    if count == 0:
-        return out
-    template = _template(buf, starts, lengths, msgtype)
-    if template is None:
-        fast, ok = np.zeros(0, dtype=np.int64), np.zeros(count, dtype=bool)
-    else:
-        fast, ok, offsets, _ = template
-        # The layouts list the doubles in VALUE_FIELDS order (Float64: data; Twist: 6).
-        out[fast] = _gather(buf, starts[fast], offsets, _F8)
-    for i in np.flatnonzero(~ok).tolist():
-        start = int(starts[i])
-        raw = buf[start : start + int(lengths[i])].tobytes()
-        out[i] = message_values(decode(raw, msgtype), msgtype)
-    return out

@@ -14,7 +14,7 @@ per-message loop:
 3. the messages are ordered exactly as rosbags' ``heapq.merge`` of per-chunk
    sorted streams orders them: by log time, then chunk start offset, then record
    order within the chunk (a stable sort of the chunks concatenated in file order);
-4. each topic is decoded in bulk (``cdr_fields.decode_many``).
+4. each topic is decoded in bulk (``cdr_bulk.decode_many``).
 
 Files this does not handle the same way rosbags does (no chunk index, chunks
 without message indexes) are read by rosbags' reader instead; ``read_mcap``
@@ -36,7 +36,7 @@ import numpy as np
 import zstandard
 from mcap.reader import make_reader
 
-from vehicle_state_estimator.replay.cdr_fields import decode_many, decode_values
+from vehicle_state_estimator.replay.cdr_bulk import decode_many, decode_values
 
 _OP_MESSAGE = 0x05
 _MESSAGE_HEADER = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
@@ -263,7 +263,7 @@ def read_mcap_split(
         reader: an opened ``rosbags.rosbag2.Reader``.
         path: its file.
         wanted: topic -> message type to read.
-        as_values: topics (of a ``cdr_fields.VALUE_FIELDS`` type) returned as values.
+        as_values: topics (of a ``cdr_bulk.VALUE_FIELDS`` type) returned as values.
 
     Returns:
         (messages, log_times, values, first log time ns, last log time ns), or None as
@@ -272,6 +272,61 @@ def read_mcap_split(
         message, to its log times (int64 ns, in order); ``values`` maps each
         ``as_values`` topic to its (n, fields) float64 ``decode_values`` array.
     """
+    split = scan_split(reader, path, wanted, as_values)
+    if split is None:
+        return None
+    buf, connections, channel, start, length = (
+        split.buf,
+        split.connections,
+        split.channel,
+        split.start,
+        split.length,
+    )
+    count = len(channel)
+    topic_ids, value_topics = split.topic_ids, set(split.values)
+    keep = np.flatnonzero(~np.isin(channel, [i for t in value_topics for i in topic_ids[t]]))
+    messages = np.empty(count, dtype=object)
+    topics = np.empty(count, dtype=object)
+    for connection in connections:
+        if connection.topic in value_topics:
+            continue
+        where = np.flatnonzero(channel == connection.id)
+        messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
+        topics[where] = connection.topic
+    ordered = list(zip(topics[keep].tolist(), messages[keep].tolist(), strict=True))
+    return ordered, split.log_times, split.values, split.first_log_ns, split.last_log_ns
+
+
+@dataclass
+class SplitScan:
+    """The wanted messages of a file, scanned (``_scan``), with the value topics decoded.
+
+    Attributes:
+        buf, connections, channel, log_ns, start, length: ``_scan``'s outputs (log
+            times as int64 ns).
+        topic_ids: topic -> its channel ids.
+        log_times: every topic read (in order of its first message) -> its log times.
+        values: each value topic -> (n, fields) float64 ``decode_values`` array.
+        first_log_ns, last_log_ns: log time of the first / last message (None: none).
+    """
+
+    buf: np.ndarray
+    connections: list[Channel]
+    channel: np.ndarray
+    log_ns: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    topic_ids: dict[str, list[int]]
+    log_times: dict[str, np.ndarray]
+    values: dict[str, np.ndarray]
+    first_log_ns: int | None
+    last_log_ns: int | None
+
+
+def scan_split(
+    reader: Any, path: Path, wanted: Mapping[str, str], as_values: Collection[str]
+) -> SplitScan | None:
+    """``_scan`` of the wanted topics, the ``as_values`` ones decoded (None: as ``read_mcap``)."""
     scanned = _scan(reader, path, wanted)
     if scanned is None:
         return None
@@ -289,34 +344,24 @@ def read_mcap_split(
         )
     }
     values: dict[str, np.ndarray] = {}
-    value_topics = {t for t in where_of if t in as_values}
-    for topic in value_topics:
+    for topic in (t for t in where_of if t in as_values):
         where = where_of[topic]
-        parts = []
+        rows = np.empty((len(where), 0), dtype=np.float64)
         for connection in connections:
             if connection.topic == topic:
                 mask = channel[where] == connection.id
                 part = decode_values(
                     buf, start[where[mask]], length[where[mask]], connection.msgtype
                 )
-                parts.append((mask, part))
-        rows = np.empty((len(where), parts[0][1].shape[1]), dtype=np.float64)
-        for mask, part in parts:
-            rows[mask] = part
+                if rows.shape[1] != part.shape[1]:
+                    rows = np.empty((len(where), part.shape[1]), dtype=np.float64)
+                rows[mask] = part
         values[topic] = rows
-    keep = np.flatnonzero(~np.isin(channel, [i for t in value_topics for i in topic_ids[t]]))
-    messages = np.empty(count, dtype=object)
-    topics = np.empty(count, dtype=object)
-    for connection in connections:
-        if connection.topic in value_topics:
-            continue
-        where = np.flatnonzero(channel == connection.id)
-        messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
-        topics[where] = connection.topic
-    ordered = list(zip(topics[keep].tolist(), messages[keep].tolist(), strict=True))
     first = int(log_ns[0]) if count else None
     last = int(log_ns[-1]) if count else None
-    return ordered, log_times, values, first, last
+    return SplitScan(
+        buf, connections, channel, log_ns, start, length, topic_ids, log_times, values, first, last
+    )
 
 
 def read_mcap_raw(

@@ -66,7 +66,7 @@ class TruthCollector:
         Args:
             topic: a ``TRUTH_TOPICS`` topic.
             log_time_ns: log times, int64 ns.
-            values: (n, fields) ``cdr_fields.decode_values`` rows (Float64: data; the
+            values: (n, fields) ``cdr_bulk.decode_values`` rows (Float64: data; the
                 twist: linear x, y, z, angular x, y, z).
         """
         if len(log_time_ns) == 0:
