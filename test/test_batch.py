@@ -231,18 +231,40 @@ def test_warm_cache_decodes_several_bags_in_processes(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 2
 
 
-def test_batch_replay_with_other_settings_than_recorded_is_the_per_message_replay(monkeypatch):
-    """Cached arrays recorded with other parameters: the replay decodes (exact) and re-caches."""
+def test_batch_replay_with_other_settings_than_recorded_is_compiled_again(monkeypatch):
+    """Cached arrays recorded with other parameters: the bag is replayed compiled and re-cached."""
     bag = ROOT / "bags/dlc_80kmh.mcap"
     recorded = _config("four_wheel", False)
     arrays_cache.load_arrays(bag, recorded)
     config = _config("four_wheel", False, min_speed=2.0)
     assert arrays_cache.cache_key("x", config) == arrays_cache.cache_key("x", recorded)
-    calls = []
-    real = batch.decode_and_store
-    monkeypatch.setattr(batch, "decode_and_store", lambda *a: calls.append(a) or real(*a))
+
+    def no_decoding(*_args, **_kwargs):
+        raise AssertionError("a bag without faults was replayed message by message")
+
+    monkeypatch.setattr(batch, "decode_and_store", no_decoding)
     result = replay_bag_batch(bag, config)
-    assert len(calls) == 1
-    _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 0.0)
+    assert result.report()["replay_path"] == "batch (compiled from the bag)"
+    _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 1e-9)
     again = arrays_cache.cached_arrays(bag, config)
     assert again is not None and again.recorded_with == arrays_cache.config_hash(config)
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_a_trial_takes_the_estimate_decisions_itself(tmp_path, model):
+    """Arrays decoded with one min_speed, run with another: the held and published steps
+    of the other's per-message replay (not the decoding's)."""
+    bag = tmp_path / "faulty.mcap"
+    _faulty_bag(ROOT / "bags/dlc_80kmh.mcap", bag)
+    decoded = _config(model, False)
+    arrays = decode_bag(bag, decoded)
+    trial = _config(model, False, min_speed=21.0)
+    expected = replay_bag(bag, trial)
+    run = run_compiled(arrays, trial.filter)
+    base = run_compiled(arrays, decoded.filter)
+    assert sum(run.held.values()) > sum(base.held.values()) + 100
+    assert len(run.estimates["stamp"]) < len(base.estimates["stamp"]) - 100
+    _assert_same_estimates(expected.estimates, run.estimates, 1e-9)
+    assert dict(run.held) == dict(expected.statistics.held)
+    reference = run_reference(arrays, trial.filter)
+    _assert_same_estimates(expected.estimates, reference.estimates, 1e-9)

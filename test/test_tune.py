@@ -169,6 +169,8 @@ def test_bag_without_the_needed_topics_is_a_clear_error(tmp_path, cache, capsys)
         ("q.stiffness=1:inf", "must be finite"),
         ("nonsense=1:2", "not a parameter nor a family"),
         ("sync_window=0.001:0.01", "decoded"),
+        ("max_sideslip=0.1:1", "decoded"),  # the pipeline's fault policy: fixed per bag
+        ("input_hold_time=0.1:1", "decoded"),
         ("r.velocity=1:2", "has no entry of this family"),
         ("q.stiffness", "expected name=low:high"),
         ("q.stiffness=a:b", "bounds must be numbers"),

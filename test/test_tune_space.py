@@ -78,6 +78,19 @@ def test_a_named_parameter_is_searched_as_its_value():
     assert build_configuration(values).filter.vehicle.relaxation_length == 0.3
 
 
+def test_parameters_decided_per_trial_can_be_searched():
+    """min_speed and the innovation gate act inside the compiled run of each trial."""
+    from vehicle_state_estimator.replay.arrays_cache import decoding_values
+
+    config = _config("config/bmw_320i.yaml")
+    decoding = tuple(decoding_values(config))
+    space = sp.build_space(config, ["min_speed=1:5", "innovation_gate=3:8"], decoding)
+    assert {"min_speed", "innovation_gate"} <= {d.name for d in space.dimensions}
+    for name in ("max_sideslip", "input_hold_time", "max_steer_rate", "model"):
+        with pytest.raises(sp.SpaceError, match=name):
+            sp.build_space(config, [f"{name}=0.1:1"], decoding)
+
+
 def test_adaptation_parameters_join_the_default_space(monkeypatch):
     spec = ParameterSpec("adaptation.window", "double", 0.5, "test", "s", 0.05, 5.0)
     monkeypatch.setitem(parameters.SPECS, spec.name, spec)

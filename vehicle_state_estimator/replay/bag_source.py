@@ -27,15 +27,6 @@ class BagError(RuntimeError):
     """A bag cannot be replayed (missing, empty, corrupt, or without a needed topic)."""
 
 
-@dataclass(frozen=True)
-class BagMessage:
-    """One decoded message with its bag log time (ns) and topic."""
-
-    topic: str
-    log_time_ns: int
-    message: Any
-
-
 def open_reader(path: Path) -> Reader:
     """Open ``path`` with rosbags, turning every failure into a BagError naming the file."""
     if not path.exists():
@@ -49,38 +40,6 @@ def open_reader(path: Path) -> Reader:
         reader.close()
         raise BagError(f"{path}: the bag holds no messages")
     return reader
-
-
-def bag_topics(path: Path) -> dict[str, str]:
-    """Topic -> message type of the bag at ``path``."""
-    reader = open_reader(path)
-    try:
-        return {c.topic: c.msgtype for c in reader.connections}
-    finally:
-        reader.close()
-
-
-def read_messages(
-    path: Path,
-    required: Mapping[str, str],
-    optional: Mapping[str, str] | None = None,
-) -> Iterator[BagMessage]:
-    """Decoded messages of the wanted topics, in log-time order.
-
-    Known input and truth types are decoded to just the fields the estimator and
-    the report read (``cdr_fields``); others are fully deserialised.
-
-    Args:
-        path: the bag.
-        required: topic -> expected message type; a missing topic or another type is
-            a BagError naming both.
-        optional: topic -> type of topics read when present (ground truth).
-
-    Raises:
-        BagError: see above, or a message that cannot be decoded.
-    """
-    for topic, log_time, message in iter_messages(path, required, optional):
-        yield BagMessage(topic, log_time, message)
 
 
 @dataclass
@@ -184,7 +143,20 @@ def iter_messages(
     required: Mapping[str, str],
     optional: Mapping[str, str] | None = None,
 ) -> Iterator[tuple[str, int, Any]]:
-    """``read_messages`` as plain (topic, log time ns, decoded message) tuples (the replay loop)."""
+    """Decoded messages of the wanted topics, in log-time order: (topic, log time ns, message).
+
+    Known input and truth types are decoded to just the fields the estimator and
+    the report read (``cdr_fields``); others are fully deserialised.
+
+    Args:
+        path: the bag.
+        required: topic -> expected message type; a missing topic or another type is
+            a BagError naming both.
+        optional: topic -> type of topics read when present (ground truth).
+
+    Raises:
+        BagError: see above, or a message that cannot be decoded.
+    """
     reader = open_reader(path)
     try:
         wanted = wanted_topics(path, reader, required, optional)

@@ -17,11 +17,16 @@ import struct
 from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 
 from vehicle_state_estimator.replay.cdr_fields import (
     DECODERS,
     LITTLE_ENDIAN_CDR,
+    FlatImu,
+    FlatJointState,
+    FlatTwistStamped,
+    FlatWrenchStamped,
     _Float64,
     _Vector3,
     body_offset,
@@ -29,100 +34,45 @@ from vehicle_state_estimator.replay.cdr_fields import (
     joint_state_layout,
 )
 
-
-# Flat stand-ins of the bulk path: one object per message where the nesting allows it
-# (``header``, ``stamp``, ``twist``, ``wrench``, ``force`` return the object itself), so
-# a WrenchStamped costs one allocation instead of four. Same attribute paths and values
-# as the nested classes above.
-class _FlatHeader:
-    """Base: ``header`` and ``header.stamp`` are the object itself (sec, nanosec slots)."""
-
-    __slots__ = ("nanosec", "sec")
-
-    @property
-    def header(self) -> _FlatHeader:
-        """The message header (the object itself)."""
-        return self
-
-    @property
-    def stamp(self) -> _FlatHeader:
-        """The header's stamp (the object itself)."""
-        return self
-
-
-class _FlatImu(_FlatHeader):
-    __slots__ = ("angular_velocity", "linear_acceleration")
-
-    def __init__(
-        self, sec: int, nanosec: int, angular_velocity: _Vector3, linear_acceleration: _Vector3
-    ) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.angular_velocity = angular_velocity
-        self.linear_acceleration = linear_acceleration
-
-
-class _FlatTwistStamped(_FlatHeader):
-    __slots__ = ("angular", "linear")
-
-    def __init__(self, sec: int, nanosec: int, linear: _Vector3, angular: _Vector3) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.linear = linear
-        self.angular = angular
-
-    @property
-    def twist(self) -> _FlatTwistStamped:
-        """The twist (linear, angular): the object itself."""
-        return self
-
-
-class _FlatWrenchStamped(_FlatHeader):
-    """WrenchStamped with only the force decoded (x, y, z, N)."""
-
-    __slots__ = ("x", "y", "z")
-
-    def __init__(self, sec: int, nanosec: int, x: float, y: float, z: float) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.x = x
-        self.y = y
-        self.z = z
-
-    @property
-    def wrench(self) -> _FlatWrenchStamped:
-        """The wrench (only ``force``): the object itself."""
-        return self
-
-    @property
-    def force(self) -> _FlatWrenchStamped:
-        """The force vector (x, y, z): the object itself."""
-        return self
-
-
-class _FlatJointState(_FlatHeader):
-    __slots__ = ("name", "position")
-
-    def __init__(
-        self, sec: int, nanosec: int, name: list[str], position: tuple[float, ...]
-    ) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-        self.name = name
-        self.position = position
-
-
 _F8 = np.dtype("<f8")
 _I4 = np.dtype("<i4")
 _U4 = np.dtype("<u4")
 
 
+@numba.njit(cache=True, nogil=True)
+def _copy_fields(buf: np.ndarray, starts: np.ndarray, offsets: np.ndarray, out: np.ndarray) -> None:
+    """out[i, j * size : (j + 1) * size] = buf[starts[i] + offsets[j] :][:size] (bytes)."""
+    size = out.shape[1] // offsets.shape[0]
+    for i in range(starts.shape[0]):
+        for j in range(offsets.shape[0]):
+            base = starts[i] + offsets[j]
+            for b in range(size):
+                out[i, j * size + b] = buf[base + b]
+
+
+@numba.njit(cache=True, nogil=True)
+def _same_bytes(
+    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, needed: int, first: np.ndarray,
+    end: int,
+) -> np.ndarray:  # fmt: skip
+    """Per message: at least ``needed`` bytes, the first's 4-byte header and bytes 12..end."""
+    ok = np.empty(starts.shape[0], dtype=np.bool_)
+    for i in range(starts.shape[0]):
+        s = starts[i]
+        same = lengths[i] >= needed
+        for b in range(4):
+            same = same and buf[s + b] == first[b]
+        for b in range(12, end):
+            same = same and buf[s + b] == first[b]
+        ok[i] = same
+    return ok
+
+
 def _gather(buf: np.ndarray, starts: np.ndarray, offsets: Sequence[int], dtype: np.dtype) -> Any:
-    """Values of ``dtype`` at ``starts + offset`` for each offset: (n, len(offsets)) array."""
-    size = dtype.itemsize
-    rel = np.asarray(offsets, dtype=np.int64)[None, :, None] + np.arange(size)[None, None, :]
-    index = starts[:, None, None] + rel
-    return buf[index].reshape(len(starts), len(offsets) * size).view(dtype)
+    """Values of ``dtype`` (little-endian) at ``starts + offset`` for each offset: (n, offsets)."""
+    raw = np.empty((len(starts), len(offsets) * dtype.itemsize), dtype=np.uint8)
+    _copy_fields(buf, np.asarray(starts, dtype=np.int64), np.asarray(offsets, dtype=np.int64), raw)
+    return raw.view(dtype)
 
 
 def _layout(raw: bytes, msgtype: str) -> tuple[int, list[int], Any] | None:
@@ -163,23 +113,23 @@ def _build(msgtype: str, stamps: list[list[int]], values: list[list[float]], ext
         return [_Float64(row[0]) for row in values]
     if msgtype == "sensor_msgs/msg/Imu":
         return [
-            _FlatImu(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
+            FlatImu(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
             for (s, n), (a, b, c, d, e, f) in zip(stamps, values, strict=True)
         ]
     if msgtype == "geometry_msgs/msg/TwistStamped":
         return [
-            _FlatTwistStamped(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
+            FlatTwistStamped(s, n, _Vector3(a, b, c), _Vector3(d, e, f))
             for (s, n), (a, b, c, d, e, f) in zip(stamps, values, strict=True)
         ]
     if msgtype == "geometry_msgs/msg/WrenchStamped":
         return [
-            _FlatWrenchStamped(s, n, a, b, c)
+            FlatWrenchStamped(s, n, _Vector3(a, b, c))
             for (s, n), (a, b, c) in zip(stamps, values, strict=True)
         ]
     # JointState: every message of the template has the same names (one shared list,
     # read-only by convention: the adapters only read it).
     return [
-        _FlatJointState(s, n, extra, tuple(row)) for (s, n), row in zip(stamps, values, strict=True)
+        FlatJointState(s, n, extra, tuple(row)) for (s, n), row in zip(stamps, values, strict=True)
     ]
 
 
@@ -239,16 +189,12 @@ def _template(
         return None
     end, offsets, extra = layout
     needed = max(offsets, default=end - 8) + 8
-    ok = lengths >= needed
-    fast = np.flatnonzero(ok)
-    s = starts[fast]
-    head = buf[s[:, None] + np.arange(4)]
-    ok_fast = (head == np.frombuffer(first[:4], dtype=np.uint8)).all(axis=1)
-    if end > 12:
-        region = buf[s[:, None] + np.arange(12, end)]
-        ok_fast &= (region == np.frombuffer(first[12:end], dtype=np.uint8)).all(axis=1)
-    ok[fast[~ok_fast]] = False
-    return fast[ok_fast], ok, offsets, extra
+    template = np.frombuffer(first[: max(end, 4)], dtype=np.uint8)
+    ok = _same_bytes(
+        buf, np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64), needed,
+        template, end,
+    )  # fmt: skip
+    return np.flatnonzero(ok), ok, offsets, extra
 
 
 VALUE_FIELDS: dict[str, tuple[str, ...]] = {

@@ -33,31 +33,6 @@ _D6 = struct.Struct("<6d")
 LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")
 
 
-class Fields:
-    """Attribute bag standing in for a message (only the decoded fields exist)."""
-
-    __slots__ = ("__dict__",)
-
-    def __init__(self, **fields: Any) -> None:
-        self.__dict__.update(fields)
-
-
-# Slotted stand-ins of the decoded types (a __dict__ per nested level costs ~1 us a message).
-class _Stamp:
-    """builtin_interfaces/Time; also the Header (``header.stamp`` is the object itself)."""
-
-    __slots__ = ("nanosec", "sec")
-
-    def __init__(self, sec: int, nanosec: int) -> None:
-        self.sec = sec
-        self.nanosec = nanosec
-
-    @property
-    def stamp(self) -> _Stamp:
-        """The header's stamp (sec, nanosec)."""
-        return self
-
-
 class _Vector3:
     """geometry_msgs/Vector3, m/s, rad/s, m/s^2 or N."""
 
@@ -69,66 +44,91 @@ class _Vector3:
         self.z = z
 
 
-class _Imu:
-    __slots__ = ("angular_velocity", "header", "linear_acceleration")
-
-    def __init__(
-        self, header: _Stamp, angular_velocity: _Vector3, linear_acceleration: _Vector3
-    ) -> None:
-        self.header = header
-        self.angular_velocity = angular_velocity
-        self.linear_acceleration = linear_acceleration
-
-
-class _Twist:
-    __slots__ = ("angular", "linear")
-
-    def __init__(self, linear: _Vector3, angular: _Vector3) -> None:
-        self.linear = linear
-        self.angular = angular
-
-
-class _TwistStamped:
-    __slots__ = ("header", "twist")
-
-    def __init__(self, header: _Stamp, twist: _Twist) -> None:
-        self.header = header
-        self.twist = twist
-
-
-class _Wrench:
-    """geometry_msgs/Wrench with only the force decoded."""
-
-    __slots__ = ("force",)
-
-    def __init__(self, force: _Vector3) -> None:
-        self.force = force
-
-
-class _WrenchStamped:
-    __slots__ = ("header", "wrench")
-
-    def __init__(self, header: _Stamp, wrench: _Wrench) -> None:
-        self.header = header
-        self.wrench = wrench
-
-
-class _JointState:
-    """sensor_msgs/JointState with name and position decoded (velocity, effort are not)."""
-
-    __slots__ = ("header", "name", "position")
-
-    def __init__(self, header: _Stamp, name: list[str], position: tuple[float, ...]) -> None:
-        self.header = header
-        self.name = name
-        self.position = position
-
-
 class _Float64:
     __slots__ = ("data",)
 
     def __init__(self, data: float) -> None:
         self.data = data
+
+
+# Stand-ins of the decoded types: one object per message where the nesting allows it
+# (``header``, ``stamp``, ``twist``, ``wrench`` return the object itself), so a
+# WrenchStamped costs two allocations instead of four (slots: no __dict__ per level).
+class FlatHeader:
+    """Base: ``header`` and ``header.stamp`` are the object itself (sec, nanosec slots)."""
+
+    __slots__ = ("nanosec", "sec")
+
+    @property
+    def header(self) -> FlatHeader:
+        """The message header (the object itself)."""
+        return self
+
+    @property
+    def stamp(self) -> FlatHeader:
+        """The header's stamp (the object itself)."""
+        return self
+
+
+class FlatImu(FlatHeader):
+    """sensor_msgs/Imu: angular_velocity (rad/s) and linear_acceleration (m/s^2) decoded."""
+
+    __slots__ = ("angular_velocity", "linear_acceleration")
+
+    def __init__(
+        self, sec: int, nanosec: int, angular_velocity: _Vector3, linear_acceleration: _Vector3
+    ) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+        self.angular_velocity = angular_velocity
+        self.linear_acceleration = linear_acceleration
+
+
+class FlatTwistStamped(FlatHeader):
+    """geometry_msgs/TwistStamped: linear (m/s) and angular (rad/s) Vector3s."""
+
+    __slots__ = ("angular", "linear")
+
+    def __init__(self, sec: int, nanosec: int, linear: _Vector3, angular: _Vector3) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+        self.linear = linear
+        self.angular = angular
+
+    @property
+    def twist(self) -> FlatTwistStamped:
+        """The twist (linear, angular): the object itself."""
+        return self
+
+
+class FlatWrenchStamped(FlatHeader):
+    """WrenchStamped with only the force decoded (a Vector3, N)."""
+
+    __slots__ = ("force",)
+
+    def __init__(self, sec: int, nanosec: int, force: _Vector3) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+        self.force = force
+
+    @property
+    def wrench(self) -> FlatWrenchStamped:
+        """The wrench (only ``force``): the object itself."""
+        return self
+
+
+class FlatJointState(FlatHeader):
+    """sensor_msgs/JointState with name and position (rad) decoded (not velocity, effort)."""
+
+    __slots__ = ("name", "position")
+
+    def __init__(
+        self, sec: int, nanosec: int, name: list[str], position: tuple[float, ...]
+    ) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+        self.name = name
+        self.position = position
 
 
 def body_offset(raw: bytes) -> int:
@@ -137,29 +137,24 @@ def body_offset(raw: bytes) -> int:
     return ((12 + length + 7) & ~7) + 4  # frame_id ends at 12 + length (data-relative)
 
 
-def _imu(raw: bytes) -> _Imu:
+def _imu(raw: bytes) -> FlatImu:
     body = body_offset(raw)
     # orientation (4 d) 32 B + orientation_covariance (9 d) 72 B -> angular_velocity.
-    return _Imu(
-        _Stamp(*_STAMP.unpack_from(raw, 4)),
+    return FlatImu(
+        *_STAMP.unpack_from(raw, 4),
         _Vector3(*_DDD.unpack_from(raw, body + 104)),
         _Vector3(*_DDD.unpack_from(raw, body + 104 + 24 + 72)),
     )
 
 
-def _twist_stamped(raw: bytes) -> _TwistStamped:
-    body = body_offset(raw)
-    lx, ly, lz, rx, ry, rz = _D6.unpack_from(raw, body)
-    return _TwistStamped(
-        _Stamp(*_STAMP.unpack_from(raw, 4)),
-        _Twist(_Vector3(lx, ly, lz), _Vector3(rx, ry, rz)),
-    )
+def _twist_stamped(raw: bytes) -> FlatTwistStamped:
+    lx, ly, lz, rx, ry, rz = _D6.unpack_from(raw, body_offset(raw))
+    return FlatTwistStamped(*_STAMP.unpack_from(raw, 4), _Vector3(lx, ly, lz), _Vector3(rx, ry, rz))
 
 
-def _wrench_stamped(raw: bytes) -> _WrenchStamped:
-    return _WrenchStamped(
-        _Stamp(*_STAMP.unpack_from(raw, 4)),
-        _Wrench(_Vector3(*_DDD.unpack_from(raw, body_offset(raw)))),
+def _wrench_stamped(raw: bytes) -> FlatWrenchStamped:
+    return FlatWrenchStamped(
+        *_STAMP.unpack_from(raw, 4), _Vector3(*_DDD.unpack_from(raw, body_offset(raw)))
     )
 
 
@@ -187,10 +182,10 @@ def joint_state_layout(raw: bytes) -> tuple[list[str], int, int]:
     return names, offset, count
 
 
-def _joint_state(raw: bytes) -> _JointState:
+def _joint_state(raw: bytes) -> FlatJointState:
     names, offset, count = joint_state_layout(raw)
     position = struct.unpack_from(f"<{count}d", raw, offset)
-    return _JointState(_Stamp(*_STAMP.unpack_from(raw, 4)), names, position)
+    return FlatJointState(*_STAMP.unpack_from(raw, 4), names, position)
 
 
 def _float64(raw: bytes) -> _Float64:

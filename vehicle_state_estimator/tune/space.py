@@ -14,8 +14,10 @@ Two kinds of dimension:
 ``--space name=low:high`` adds a parameter or re-bounds a family (also one not in
 the default set, e.g. ``q.speed``). Both bounds must be finite and > 0 (log scale)
 with low < high, and a parameter's bounds must lie in its range in the table.
-Parameters that change how a bag is decoded (topics, limits, steering, timing)
-cannot be searched: the bags are decoded once.
+Parameters that change how a bag is decoded (topics, limits, steering, timing, the
+pipeline's fault policy) cannot be searched: the bags are decoded once. Filter
+parameters whose decisions depend on the estimates (``min_speed``, the innovation
+gate) can: each trial takes those decisions in its own compiled run.
 """
 
 from __future__ import annotations
@@ -260,7 +262,10 @@ def _parameter_dimension(
     if spec.kind != "double":
         raise SpaceError(f"--space {name}: a {spec.kind} parameter cannot be searched")
     if name in decoding or spec.read_only:
-        raise SpaceError(f"--space {name}: changes how the bags are decoded; it cannot be searched")
+        raise SpaceError(
+            f"--space {name}: changes how the bags are decoded (the pipeline's timing, message "
+            "and fault checks are taken once per bag); it cannot be searched"
+        )
     if spec.minimum is not None and low < spec.minimum:
         raise SpaceError(f"--space {name}: low bound {low!r} is below its minimum {spec.minimum}")
     if spec.maximum is not None and high > spec.maximum:
