@@ -91,7 +91,7 @@ def compiled_arrays(
         max_sideslip=robust.max_sideslip,
     )  # fmt: skip
     scan = columns.scan
-    arrays.truth = {key: (t * 1e-9, v) for key, (t, v) in _truth(scan).items()}
+    arrays.truth = _truth(scan)
     steer_topic = config.topics["steering"]
     arrays.steer_time = scan.log_times.get(steer_topic, np.zeros(0, dtype=np.int64)) * 1e-9
     arrays.steer_positions = columns.raw[steer_topic][:, :4].copy()
@@ -101,12 +101,12 @@ def compiled_arrays(
 
 
 def _truth(scan: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The truth series as ``replay.run`` collects them (log time ns, value)."""
+    """The truth series as ``replay.run`` collects them (log time s, value)."""
     truth = TruthCollector()
     for topic, log_times in scan.log_times.items():
         if topic in scan.values:
             truth.add_arrays(topic, log_times, scan.values[topic])
-    return {key: (s.time * 1e9, s.value) for key, s in truth.series.items()}
+    return {key: (series.time, series.value) for key, series in truth.series.items()}
 
 
 def pipeline_statistics(
