@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_edits import rewrite
 
-from vehicle_state_estimator.bag_writer import BagWriter
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay import arrays_cache, batch
 from vehicle_state_estimator.replay.arrays import decode_bag
@@ -83,30 +83,23 @@ def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity, m
     assert np.array_equal(actual.steer, expected.steer)
 
 
+def _faults(topic, t, message):
+    """A 0.8 s gap, NaN and absurd inputs, a slow stretch."""
+    if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
+        return None
+    k = round(t * 1000)
+    if topic == "/imu/data" and k % 97 == 0:
+        message.angular_velocity.z = float("nan")  # rejected: non_finite
+    if topic == "/wheel_forces/front_left" and k % 89 == 0:
+        message.wrench.force.y = 1e6  # rejected: out_of_range
+    if topic == "/vehicle/twist" and 2.2 <= t < 2.3:
+        message.twist.linear.x = 0.4  # below min_speed: held steps
+    return 0, message
+
+
 def _faulty_bag(source: Path, target: Path) -> None:
-    """The first 3 s of ``source`` with a 0.8 s gap, NaN and absurd inputs, a slow stretch."""
-    from rosbags.rosbag2 import Reader
-
-    from vehicle_state_estimator.bag_writer import TYPESTORE
-
-    with Reader(source) as reader, BagWriter(target) as writer:
-        start = None
-        for connection, log_time, raw in reader.messages():
-            start = log_time if start is None else start
-            t = (log_time - start) * 1e-9
-            if t > 3.0:
-                break
-            if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
-                continue
-            message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-            k = round(t * 1000)
-            if connection.topic == "/imu/data" and k % 97 == 0:
-                message.angular_velocity.z = float("nan")  # rejected: non_finite
-            if connection.topic == "/wheel_forces/front_left" and k % 89 == 0:
-                message.wrench.force.y = 1e6  # rejected: out_of_range
-            if connection.topic == "/vehicle/twist" and 2.2 <= t < 2.3:
-                message.twist.linear.x = 0.4  # below min_speed: held steps
-            writer.write(connection.topic, log_time, message)
+    """The first 3 s of ``source`` with ``_faults``."""
+    rewrite(source, target, 3.0, _faults)
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])

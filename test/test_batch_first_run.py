@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_edits import rewrite, shift_stamp
 
-from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay import batch
 from vehicle_state_estimator.replay.batch import replay_bag_batch
@@ -90,40 +90,13 @@ def test_first_run_is_compiled_and_equals_the_per_message_replay(
     _same(expected, actual)
 
 
-def _rewrite(source: Path, target: Path, change) -> None:
-    """The first 2 s of ``source`` through ``change(topic, t, message) -> (log_time, message)``
-    (None: dropped), written in log-time order."""
-    from rosbags.rosbag2 import Reader
-
-    records = []
-    with Reader(source) as reader:
-        start = None
-        for connection, log_time, raw in reader.messages():
-            start = log_time if start is None else start
-            t = (log_time - start) * 1e-9
-            if t > 2.0:
-                break
-            message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-            changed = change(connection.topic, t, message)
-            if changed is not None:
-                records.append((log_time + changed[0], len(records), connection.topic, changed[1]))
-    with BagWriter(target) as writer:
-        for log_time, _, topic, message in sorted(records):
-            writer.write(topic, log_time, message)
-
-
-def _shift_stamp(message, ns: int) -> None:
-    total = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec + ns
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(total, 1_000_000_000)
-
-
 def _late_and_jittered(topic, t, message):
     """Steering arrives 3 ms late (steps wait), the twist is stamped 0.4 ms early, the rear
     wheels 2.7 ms late (released by the sync window)."""
     if topic == "/steering/joint_states":
         return 3_000_000, message
     if topic == "/vehicle/twist":
-        _shift_stamp(message, -400_000)
+        shift_stamp(message, -400_000)
     if topic.startswith("/wheel_forces/rear"):
         return 2_700_000, message
     return 0, message
@@ -134,7 +107,7 @@ def test_late_and_early_streams_are_assembled_as_the_step_assembler_does(
     tmp_path, model, monkeypatch
 ):
     bag = tmp_path / "late.mcap"
-    _rewrite(ROOT / "bags/dlc_80kmh.mcap", bag, _late_and_jittered)
+    rewrite(ROOT / "bags/dlc_80kmh.mcap", bag, 2.0, _late_and_jittered)
     config = _config(model, True)
     expected = replay_bag(bag, config)
     assert expected.statistics.valid_steps == expected.statistics.steps > 1900
@@ -162,7 +135,7 @@ def _steer_glitch(topic, t, message):
 
 def _stamp_repeated(topic, t, message):
     if topic == "/wheel_forces/front_left" and abs(t - 0.8) < 1e-4:
-        _shift_stamp(message, -1_000_000)
+        shift_stamp(message, -1_000_000)
     return 0, message
 
 
@@ -178,7 +151,7 @@ def _stamp_repeated(topic, t, message):
 )
 def test_a_bag_with_faults_falls_back_to_the_per_message_replay_and_says_why(tmp_path, change, why):
     bag = tmp_path / "fault.mcap"
-    _rewrite(ROOT / "bags/dlc_80kmh.mcap", bag, change)
+    rewrite(ROOT / "bags/dlc_80kmh.mcap", bag, 2.0, change)
     config = _config("four_wheel", False)
     expected = replay_bag(bag, config)
     actual = replay_bag_batch(bag, config, use_cache=False)

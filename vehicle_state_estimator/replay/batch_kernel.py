@@ -35,7 +35,7 @@ import numpy as np
 
 from vehicle_state_estimator.models import ModelSpec
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.kernel import make_kernel, model_tag, specialise
+from vehicle_state_estimator.ukf.kernel import make_kernel, model_constants, model_tag, specialise
 from vehicle_state_estimator.ukf.step import FAILED, STEP_HOLD_INPUT
 
 RAN = 0
@@ -290,15 +290,7 @@ def runner(model: ModelSpec) -> Any:
     hit = _RUNNERS.get(id(model))
     if hit is not None and hit[0] is model:
         return hit[1]
-    bind = {
-        "estimator_step": make_kernel(model).estimator_step,
-        "init_point": model.init_point,
-        "pack_estimate": model.pack_estimate,
-        "N": model.n_state,
-        "N_STIFF": len(model.stiffness_states),
-        "STIFF": tuple(int(i) for i in model.stiffness_states),
-        "SPEED_STATE": int(model.speed_state),
-    }
+    bind = {**model_constants(model), "estimator_step": make_kernel(model).estimator_step}
     tag = model_tag(model)
     pack = specialise(_pack_row, tag, **bind)
     absurd = specialise(_absurd, tag, **bind)

@@ -28,18 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
+from vehicle_state_estimator import step_assembler as sa
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.bag_source import BagError, open_reader, wanted_topics
 from vehicle_state_estimator.replay.cdr_bulk import topic_columns
 from vehicle_state_estimator.replay.mcap_reader import SplitScan, scan_split
-from vehicle_state_estimator.step_assembler import (
-    ALL_INPUTS,
-    IMU,
-    STEERING,
-    TWIST,
-    VELOCITY_SENSOR,
-    WHEEL_INPUTS,
-)
 
 
 @dataclass
@@ -47,7 +40,7 @@ class InputColumns:
     """Every input message of a bag in log order, as its adapter's numbers.
 
     Attributes:
-        input_id: index in ``ALL_INPUTS`` of each message's input.
+        input_id: index in ``step_assembler.ALL_INPUTS`` of each message's input.
         stamp_ns: its header stamp, int64 ns.
         value: (messages, 4) the adapter's numbers (see the module docstring; unused NaN).
         scan: the scanned file (log times, truth values, first and last log time).
@@ -117,7 +110,7 @@ def read_input_columns(
             return f"{topic}: {numbers}"
         if not (stamps > 0).all():
             return f"{topic}: a header stamp is not a positive time"
-        input_id[where] = ALL_INPUTS.index(name)
+        input_id[where] = sa.ALL_INPUTS.index(name)
         stamp_ns[where] = stamps
         value[where, : numbers.shape[1]] = numbers
         raw[topic] = doubles
@@ -130,13 +123,13 @@ def _adapted(
 ) -> np.ndarray | str:
     """The adapter's numbers of one input's messages, or why one would be refused."""
     limits = config.limits
-    if name == IMU:  # angular_velocity (3), linear_acceleration (3)
+    if name == sa.IMU:  # angular_velocity (3), linear_acceleration (3)
         return _within(doubles[:, 2:3], limits.max_yaw_rate, "angular_velocity.z")
-    if name == TWIST:
+    if name == sa.TWIST:
         return _within(doubles[:, 0:1], limits.max_speed, "twist.linear.x")
-    if name == VELOCITY_SENSOR:
+    if name == sa.VELOCITY_SENSOR:
         return _within(doubles[:, 0:2], limits.max_speed, "twist.linear")
-    if name in WHEEL_INPUTS:
+    if name in sa.WHEEL_INPUTS:
         forces = _within(doubles[:, 0:2], limits.max_force, "wrench.force.x/y")
         if isinstance(forces, str):
             return forces
@@ -146,7 +139,7 @@ def _adapted(
         if (fz < 0.0).any():
             return "wrench.force.z is negative"
         return doubles[:, 0:3]
-    if name == STEERING:
+    if name == sa.STEERING:
         return _steering(doubles, extra, config)
     return f"input {name} unknown"
 
