@@ -42,8 +42,8 @@ from vehicle_state_estimator.replay.arrays_cache import (
     store_arrays,
 )
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
+from vehicle_state_estimator.replay.first_run import compiled_arrays, pipeline_statistics
 from vehicle_state_estimator.replay.run import INPUT_TYPES, ReplayResult
-from vehicle_state_estimator.replay.stream_statistics import compiled_arrays, pipeline_statistics
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
 from vehicle_state_estimator.robustness import implausible
 from vehicle_state_estimator.settings import FilterSettings
@@ -280,7 +280,7 @@ def replay_bag_batch(
     (``arrays_cache.config_hash``) are replayed by the compiled loop with the
     statistics recorded with them. Otherwise a bag whose streams need none of the
     pipeline's fault handling is read, assembled and replayed compiled
-    (``stream_statistics.compiled_arrays``) and its arrays cached; any other bag,
+    (``first_run.compiled_arrays``) and its arrays cached; any other bag,
     or a backend other than numba, is replayed message by message
     (``decode_replay``, arrays cached), and the report's ``replay_path`` says why.
     ``progress`` is called once, with the number of steps.
