@@ -3,8 +3,8 @@
 It is ``Estimator.step`` step after step, with the pipeline's resets in between:
 the same hold decisions in the same order (dt, speed, then the input check of the
 kernel), the model's compiled estimator step (``ukf.kernel.make_kernel``) for the
-numbers, the same re-initialisation after a failed step (the model's
-``init_point``), and the Estimate numbers of held steps packed by the model's
+numbers, the same re-initialisation after a failed step (the kernel's
+``reinitialise``), and the Estimate numbers of held steps packed by the model's
 ``pack_estimate``, as the estimator packs them.
 
 The pipeline's decisions that depend on the estimates are taken here, per run, not
@@ -66,7 +66,7 @@ def _unbound(*args: object) -> Any:
 
 
 estimator_step = _unbound
-init_point = _unbound
+reinitialise = _unbound
 pack_estimate = _unbound
 
 
@@ -163,7 +163,7 @@ def run_steps(
         out: its scratch output (``StepBuffers.new_out()``).
         x0: initial state of the settings.
         P0: initial covariance of the settings.
-        measure_velocity: the variant (for ``init_point``).
+        measure_velocity: the variant (unused: the compiled step reads it from ``consts``).
         min_speed: the hold threshold, m/s.
         dt: ``StepArrays.dt``, s.
         speed: ``StepArrays.speed``, m/s.
@@ -240,11 +240,7 @@ def run_steps(
                 observable[k] = obs
                 if st == FAILED:
                     p_speed = sp if math.isfinite(sp) else x[max(SPEED_STATE, 0)]
-                    _restart(x, P, x0, P0)
-                    init_point(
-                        x, sp if math.isfinite(sp) else last_speed, yaw_rate[k], sensor_vx[k],
-                        sensor_vy[k], fy[k], measure_velocity,
-                    )  # fmt: skip
+                    reinitialise(consts, mem, sp if math.isfinite(sp) else last_speed)
                     if math.isfinite(sp):
                         last_speed = sp
                     _pack_row(x, P, p_speed, est[k])
@@ -290,7 +286,12 @@ def runner(model: ModelSpec) -> Any:
     hit = _RUNNERS.get(id(model))
     if hit is not None and hit[0] is model:
         return hit[1]
-    bind = {**model_constants(model), "estimator_step": make_kernel(model).estimator_step}
+    kernel = make_kernel(model)
+    bind = {
+        **model_constants(model),
+        "estimator_step": kernel.estimator_step,
+        "reinitialise": kernel.reinitialise,
+    }
     tag = model_tag(model)
     pack = specialise(_pack_row, tag, **bind)
     absurd = specialise(_absurd, tag, **bind)
