@@ -260,3 +260,16 @@ def test_a_trial_takes_the_estimate_decisions_itself(tmp_path, model):
     _assert_same_estimates(expected.estimates, run.estimates, 1e-9)
     reference = run_reference(arrays, trial.filter)
     _assert_same_estimates(expected.estimates, reference.estimates, 1e-9)
+
+
+def test_the_report_says_which_path_replayed_the_bag():
+    config = _config("four_wheel", False)
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    first = replay_bag_batch(bag, config)
+    second = replay_bag_batch(bag, config)
+    assert first.report()["replay_path"] == "per-message (first replay of this bag)"
+    assert second.report()["replay_path"] == "batch (cached arrays)"
+    numpy_config = replace(config, filter=replace(config.filter, backend="numpy"))
+    third = replay_bag_batch(bag, numpy_config)
+    assert third.report()["replay_path"] == "per-message (backend is not numba)"
+    _assert_same_estimates(first.estimates, second.estimates, 1e-9)

@@ -39,12 +39,9 @@ from vehicle_state_estimator.replay.arrays_cache import (
     cached_arrays,
     config_hash,
     decode_and_store,
-    store_arrays,
 )
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
-from vehicle_state_estimator.replay.first_run import compiled_arrays, pipeline_statistics
-from vehicle_state_estimator.replay.run import INPUT_TYPES, ReplayResult
-from vehicle_state_estimator.replay.truth import TRUTH_TOPICS
+from vehicle_state_estimator.replay.run import ReplayResult
 from vehicle_state_estimator.robustness import implausible
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
@@ -274,56 +271,41 @@ def replay_bag_batch(
     progress: Callable[[int], None] | None = None,
     use_cache: bool = True,
 ) -> ReplayResult:
-    """``replay_bag`` on the batch path: compiled from the bag's bytes to the estimates.
+    """``replay_bag`` on the batch path: the compiled loop over the cached arrays.
 
     Arrays cached for exactly this configuration and code
     (``arrays_cache.config_hash``) are replayed by the compiled loop with the
-    statistics recorded with them. Otherwise a bag whose streams need none of the
-    pipeline's fault handling is read, assembled and replayed compiled
-    (``first_run.compiled_arrays``) and its arrays cached; any other bag,
-    or a backend other than numba, is replayed message by message
-    (``decode_replay``, arrays cached), and the report's ``replay_path`` says why.
-    ``progress`` is called once, with the number of steps.
+    statistics the per-message replay recorded with them. Otherwise, or when the
+    backend is not numba, this is the per-message replay itself
+    (``decode_replay``), whose arrays are then cached; the report's
+    ``replay_path`` says which. The bag's messages go through the node's
+    adapters and step assembler only, so that there is one implementation of
+    each. ``progress`` is called once, with the number of steps.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
     """
     started = time.perf_counter()
+    if config.filter.backend != "numba":
+        return _per_message(bag, config, progress, use_cache, "backend is not numba")
     arrays = cached_arrays(bag, config) if use_cache else None
-    exact = arrays is not None and arrays.recorded_with == config_hash(config)
+    if arrays is None or arrays.recorded_with != config_hash(config):
+        return _per_message(bag, config, progress, use_cache, "first replay of this bag")
     gc_was_enabled = gc.isenabled()
     gc.disable()  # as replay_bag
     try:
-        if config.filter.backend != "numba":
-            return _per_message(bag, config, progress, use_cache, "backend is not numba")
-        columns = None
-        if not exact:
-            compiled = compiled_arrays(bag, config, INPUT_TYPES, TRUTH_TOPICS)
-            if isinstance(compiled, str):
-                return _per_message(bag, config, progress, use_cache, compiled)
-            arrays, columns = compiled
-        assert arrays is not None
         setup_started = time.perf_counter()
         runner = CompiledRunner(config.filter)
         setup = time.perf_counter() - setup_started
         run = runner.run(arrays)
-        if columns is not None:
-            arrays.statistics = pipeline_statistics(arrays, columns, run, config)
-            arrays.recorded_with = config_hash(config)
-            arrays.published = (
-                run.outcome.published if run.outcome is not None else arrays.published
-            )
         wall = time.perf_counter() - started
     finally:
         if gc_was_enabled:
             gc.enable()
-    if columns is not None and use_cache:
-        store_arrays(arrays, bag, config)
     if progress is not None:
         progress(len(arrays))
     truth = arrays.truth_collector()
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
-    imu = columns.raw.get(config.topics["imu"]) if columns is not None else None
     return BatchReplayResult(
         bag=bag,
         estimates=run.estimates,
@@ -337,11 +319,7 @@ def replay_bag_batch(
         steer=arrays.steer_positions,
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
-        imu_time=(
-            columns.scan.log_times[config.topics["imu"]] * 1e-9 if imu is not None else np.zeros(0)
-        ),
-        imu_lateral_acceleration=imu[:, 4].copy() if imu is not None else np.zeros(0),
-        path="batch (compiled from the bag)" if columns is not None else "batch (cached arrays)",
+        path="batch (cached arrays)",
     )
 
 

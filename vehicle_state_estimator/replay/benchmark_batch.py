@@ -8,8 +8,8 @@ process, median of ``repeats`` warm runs each:
 - ``trial``: one ``CompiledRunner.run`` over the decoded arrays (what a
   ``vse-tune`` trial costs per bag, setup of the constants included);
 - ``replay_cold``: ``replay_bag_batch`` without the cache: what ``vse-replay``
-  costs on a bag it has not seen, decoding included (compiled from the bag's
-  bytes when its streams need no fault handling; ``replay_cold_path`` says which);
+  costs on a bag it has not seen, decoding included (the per-message replay, its
+  arrays then cached; ``replay_cold_path`` says which path ran);
 - ``replay_cached``: ``replay_bag_batch`` with the arrays in the cache (what
   ``vse-replay`` costs on a bag it has seen, hashing the bag included).
 

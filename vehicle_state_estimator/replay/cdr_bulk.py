@@ -7,8 +7,6 @@ layout of the first message of a topic as a template, checks every message again
 first decoded number, long enough), reads the numbers of all matching messages at
 once with numpy, and decodes the others one by one with ``cdr_fields.decode`` (same
 objects either way, same values bit for bit: both read little-endian IEEE doubles).
-``topic_columns`` gives the stamps and numbers of a topic as arrays, with no object
-per message, when every message fits the template.
 """
 
 from __future__ import annotations
@@ -250,26 +248,3 @@ def decode_values(
         raw = buf[start : start + int(lengths[i])].tobytes()
         out[i] = message_values(decode(raw, msgtype), msgtype)
     return out
-
-
-def topic_columns(
-    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str
-) -> tuple[np.ndarray, np.ndarray, Any] | None:
-    """Header stamps and decoded doubles of every message of one topic, as arrays.
-
-    Returns:
-        (stamps int64 ns, (n, doubles) float64 in the layout's order, extra: the
-        JointState names), or None when the type has no stamped fast layout or some
-        message does not fit the first one's (then the caller decodes message by
-        message). Same numbers bit for bit as ``decode_many``'s objects.
-    """
-    if len(starts) == 0 or msgtype == "std_msgs/msg/Float64":
-        return None
-    template = _template(buf, starts, lengths, msgtype)
-    if template is None or len(template[0]) != len(starts):
-        return None
-    _, _, offsets, extra = template
-    values = _gather(buf, starts, offsets, _F8)
-    sec = _gather(buf, starts, [4], _I4)[:, 0].astype(np.int64)
-    nanosec = _gather(buf, starts, [8], _U4)[:, 0].astype(np.int64)
-    return sec * 1_000_000_000 + nanosec, values, extra
