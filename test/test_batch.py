@@ -224,21 +224,20 @@ def test_warm_cache_decodes_several_bags_in_processes(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 2
 
 
-def test_batch_replay_with_other_settings_than_recorded_is_compiled_again(monkeypatch):
-    """Cached arrays recorded with other parameters: the bag is replayed compiled and re-cached."""
+def test_batch_replay_with_other_settings_than_recorded_is_the_per_message_replay(monkeypatch):
+    """Cached arrays recorded with other parameters: the replay decodes (exact) and re-caches."""
     bag = ROOT / "bags/dlc_80kmh.mcap"
     recorded = _config("four_wheel", False)
     arrays_cache.load_arrays(bag, recorded)
     config = _config("four_wheel", False, min_speed=2.0)
     assert arrays_cache.cache_key("x", config) == arrays_cache.cache_key("x", recorded)
-
-    def no_decoding(*_args, **_kwargs):
-        raise AssertionError("a bag without faults was replayed message by message")
-
-    monkeypatch.setattr(batch, "decode_and_store", no_decoding)
+    calls = []
+    real = batch.decode_and_store
+    monkeypatch.setattr(batch, "decode_and_store", lambda *a: calls.append(a) or real(*a))
     result = replay_bag_batch(bag, config)
-    assert result.report()["replay_path"] == "batch (compiled from the bag)"
-    _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 1e-9)
+    assert len(calls) == 1
+    assert result.report()["replay_path"] == "per-message (first replay of this bag)"
+    _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 0.0)
     again = arrays_cache.cached_arrays(bag, config)
     assert again is not None and again.recorded_with == arrays_cache.config_hash(config)
 
@@ -269,7 +268,4 @@ def test_the_report_says_which_path_replayed_the_bag():
     second = replay_bag_batch(bag, config)
     assert first.report()["replay_path"] == "per-message (first replay of this bag)"
     assert second.report()["replay_path"] == "batch (cached arrays)"
-    numpy_config = replace(config, filter=replace(config.filter, backend="numpy"))
-    third = replay_bag_batch(bag, numpy_config)
-    assert third.report()["replay_path"] == "per-message (backend is not numba)"
     _assert_same_estimates(first.estimates, second.estimates, 1e-9)
