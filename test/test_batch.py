@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_edits import rewrite
 
-from vehicle_state_estimator.bag_writer import BagWriter
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay import arrays_cache, batch
 from vehicle_state_estimator.replay.arrays import decode_bag
@@ -83,30 +83,23 @@ def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity, m
     assert np.array_equal(actual.steer, expected.steer)
 
 
+def _faults(topic, t, message):
+    """A 0.8 s gap, NaN and absurd inputs, a slow stretch."""
+    if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
+        return None
+    k = round(t * 1000)
+    if topic == "/imu/data" and k % 97 == 0:
+        message.angular_velocity.z = float("nan")  # rejected: non_finite
+    if topic == "/wheel_forces/front_left" and k % 89 == 0:
+        message.wrench.force.y = 1e6  # rejected: out_of_range
+    if topic == "/vehicle/twist" and 2.2 <= t < 2.3:
+        message.twist.linear.x = 0.4  # below min_speed: held steps
+    return 0, message
+
+
 def _faulty_bag(source: Path, target: Path) -> None:
-    """The first 3 s of ``source`` with a 0.8 s gap, NaN and absurd inputs, a slow stretch."""
-    from rosbags.rosbag2 import Reader
-
-    from vehicle_state_estimator.bag_writer import TYPESTORE
-
-    with Reader(source) as reader, BagWriter(target) as writer:
-        start = None
-        for connection, log_time, raw in reader.messages():
-            start = log_time if start is None else start
-            t = (log_time - start) * 1e-9
-            if t > 3.0:
-                break
-            if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
-                continue
-            message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-            k = round(t * 1000)
-            if connection.topic == "/imu/data" and k % 97 == 0:
-                message.angular_velocity.z = float("nan")  # rejected: non_finite
-            if connection.topic == "/wheel_forces/front_left" and k % 89 == 0:
-                message.wrench.force.y = 1e6  # rejected: out_of_range
-            if connection.topic == "/vehicle/twist" and 2.2 <= t < 2.3:
-                message.twist.linear.x = 0.4  # below min_speed: held steps
-            writer.write(connection.topic, log_time, message)
+    """The first 3 s of ``source`` with ``_faults``."""
+    rewrite(source, target, 3.0, _faults)
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
@@ -243,6 +236,36 @@ def test_batch_replay_with_other_settings_than_recorded_is_the_per_message_repla
     monkeypatch.setattr(batch, "decode_and_store", lambda *a: calls.append(a) or real(*a))
     result = replay_bag_batch(bag, config)
     assert len(calls) == 1
+    assert result.report()["replay_path"] == "per-message (first replay of this bag)"
     _assert_same_estimates(replay_bag(bag, config).estimates, result.estimates, 0.0)
     again = arrays_cache.cached_arrays(bag, config)
     assert again is not None and again.recorded_with == arrays_cache.config_hash(config)
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_a_trial_takes_the_estimate_decisions_itself(tmp_path, model):
+    """Arrays decoded with one min_speed, run with another: the held and published steps
+    of the other's per-message replay (not the decoding's)."""
+    bag = tmp_path / "faulty.mcap"
+    _faulty_bag(ROOT / "bags/dlc_80kmh.mcap", bag)
+    decoded = _config(model, False)
+    arrays = decode_bag(bag, decoded)
+    trial = _config(model, False, min_speed=22.21)  # about half the steps of the first 3 s
+    expected = replay_bag(bag, trial)
+    run = run_compiled(arrays, trial.filter)
+    base = run_compiled(arrays, decoded.filter)
+    assert sum(run.held.values()) > sum(base.held.values()) + 100
+    assert len(run.estimates["stamp"]) < len(base.estimates["stamp"]) - 100
+    _assert_same_estimates(expected.estimates, run.estimates, 1e-9)
+    reference = run_reference(arrays, trial.filter)
+    _assert_same_estimates(expected.estimates, reference.estimates, 1e-9)
+
+
+def test_the_report_says_which_path_replayed_the_bag():
+    config = _config("four_wheel", False)
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    first = replay_bag_batch(bag, config)
+    second = replay_bag_batch(bag, config)
+    assert first.report()["replay_path"] == "per-message (first replay of this bag)"
+    assert second.report()["replay_path"] == "batch (cached arrays)"
+    _assert_same_estimates(first.estimates, second.estimates, 1e-9)

@@ -18,21 +18,13 @@ from typing import Any
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from vehicle_state_estimator.replay.cdr_fields import decode, message_values
+from vehicle_state_estimator.replay.cdr_bulk import message_values
+from vehicle_state_estimator.replay.cdr_fields import decode
 from vehicle_state_estimator.replay.mcap_reader import read_mcap, read_mcap_split
 
 
 class BagError(RuntimeError):
     """A bag cannot be replayed (missing, empty, corrupt, or without a needed topic)."""
-
-
-@dataclass(frozen=True)
-class BagMessage:
-    """One decoded message with its bag log time (ns) and topic."""
-
-    topic: str
-    log_time_ns: int
-    message: Any
 
 
 def open_reader(path: Path) -> Reader:
@@ -50,38 +42,6 @@ def open_reader(path: Path) -> Reader:
     return reader
 
 
-def bag_topics(path: Path) -> dict[str, str]:
-    """Topic -> message type of the bag at ``path``."""
-    reader = open_reader(path)
-    try:
-        return {c.topic: c.msgtype for c in reader.connections}
-    finally:
-        reader.close()
-
-
-def read_messages(
-    path: Path,
-    required: Mapping[str, str],
-    optional: Mapping[str, str] | None = None,
-) -> Iterator[BagMessage]:
-    """Decoded messages of the wanted topics, in log-time order.
-
-    Known input and truth types are decoded to just the fields the estimator and
-    the report read (``cdr_fields``); others are fully deserialised.
-
-    Args:
-        path: the bag.
-        required: topic -> expected message type; a missing topic or another type is
-            a BagError naming both.
-        optional: topic -> type of topics read when present (ground truth).
-
-    Raises:
-        BagError: see above, or a message that cannot be decoded.
-    """
-    for topic, log_time, message in iter_messages(path, required, optional):
-        yield BagMessage(topic, log_time, message)
-
-
 @dataclass
 class BagContents:
     """What a replay reads from a bag, with some topics as arrays (``read_contents``).
@@ -91,7 +51,7 @@ class BagContents:
         log_times: every topic read (in order of its first message) -> its log times
             in order, int64 ns.
         values: each value topic -> (n, fields) float64 array of its
-            ``cdr_fields.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
+            ``cdr_bulk.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
         first_log_ns: log time of the first message read, ns (None: nothing read).
         last_log_ns: log time of the last message read, ns (None: nothing read).
     """
@@ -110,7 +70,7 @@ def read_contents(
 ) -> BagContents:
     """The messages of ``iter_messages``, the ``optional`` topics as arrays of values.
 
-    Each ``optional`` topic (a ``cdr_fields.VALUE_FIELDS`` type, not in ``required``)
+    Each ``optional`` topic (a ``cdr_bulk.VALUE_FIELDS`` type, not in ``required``)
     is returned in ``values`` instead of ``messages``; the values and log times are
     those ``iter_messages`` yields, bit for bit.
 
@@ -152,7 +112,7 @@ def _checked_read(
         return None
     reader = open_reader(path)
     try:
-        wanted = _wanted(path, reader, required, optional)
+        wanted = wanted_topics(path, reader, required, optional)
         try:
             return read_mcap_split(reader, path, wanted, as_values)
         except Exception as error:
@@ -161,7 +121,7 @@ def _checked_read(
         reader.close()
 
 
-def _wanted(
+def wanted_topics(
     path: Path, reader: Reader, required: Mapping[str, str], optional: Mapping[str, str] | None
 ) -> dict[str, str]:
     """Topic -> type to read: all ``required`` (checked) and the ``optional`` present."""
@@ -183,10 +143,23 @@ def iter_messages(
     required: Mapping[str, str],
     optional: Mapping[str, str] | None = None,
 ) -> Iterator[tuple[str, int, Any]]:
-    """``read_messages`` as plain (topic, log time ns, decoded message) tuples (the replay loop)."""
+    """Decoded messages of the wanted topics, in log-time order: (topic, log time ns, message).
+
+    Known input and truth types are decoded to just the fields the estimator and
+    the report read (``cdr_fields``); others are fully deserialised.
+
+    Args:
+        path: the bag.
+        required: topic -> expected message type; a missing topic or another type is
+            a BagError naming both.
+        optional: topic -> type of topics read when present (ground truth).
+
+    Raises:
+        BagError: see above, or a message that cannot be decoded.
+    """
     reader = open_reader(path)
     try:
-        wanted = _wanted(path, reader, required, optional)
+        wanted = wanted_topics(path, reader, required, optional)
         connections = [c for c in reader.connections if c.topic in wanted]
         try:
             fast = read_mcap(reader, path, wanted) if path.suffix == ".mcap" else None

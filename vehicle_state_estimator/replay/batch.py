@@ -17,7 +17,9 @@ cache, then ``run_batch``).
 
 from __future__ import annotations
 
+import dataclasses
 import gc
+import logging
 import math
 import time
 from collections import Counter
@@ -33,13 +35,35 @@ from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay import batch_kernel as bk
 from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay
-from vehicle_state_estimator.replay.arrays_cache import cached_arrays, config_hash, decode_and_store
+from vehicle_state_estimator.replay.arrays_cache import (
+    cached_arrays,
+    config_hash,
+    decode_and_store,
+)
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.run import ReplayResult
+from vehicle_state_estimator.robustness import implausible
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf import health
 from vehicle_state_estimator.ukf.kernel import StepBuffers
+
+_LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """Per step of a compiled run: what ``batch_kernel.run_steps`` decided (its outputs)."""
+
+    code: np.ndarray
+    status: np.ndarray
+    dof: np.ndarray
+    gated: np.ndarray
+    published: np.ndarray
+    absurd: np.ndarray
+    observable: np.ndarray
+    check: np.ndarray
+    est: np.ndarray
 
 
 @dataclass
@@ -65,6 +89,8 @@ class BatchRun:
     held: Counter[str] = field(default_factory=Counter)
     resets: int = 0
     covariance_repairs: int = 0
+    outcome: StepOutcome | None = None
+    """The compiled loop's per-step outputs (None for ``run_reference``)."""
 
     def innovation_nll(self) -> float:
         """Sum over updates of log det S + v' S^-1 v (the rows present), unitless.
@@ -77,14 +103,14 @@ class BatchRun:
 
 
 def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
-    """``Estimator.step`` row after row, with the pipeline's resets and counters."""
+    """``Estimator.step`` row after row, with the pipeline's resets, decisions and counters."""
     estimator = Estimator(settings)
     log = EstimateLog()
-    run = BatchRun(
-        estimates={}, log_det=np.full(len(arrays), math.nan), nis=np.full(len(arrays), math.nan)
-    )
+    steps = len(arrays)
+    run = BatchRun(estimates={}, log_det=np.full(steps, math.nan), nis=np.full(steps, math.nan))
+    published = np.zeros(steps, dtype=np.bool_)
     isfinite = math.isfinite
-    for k in range(len(arrays)):
+    for k in range(steps):
         if arrays.reset_before[k]:
             estimator.reset()
             run.resets += 1
@@ -102,13 +128,19 @@ def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
             run.log_det[k] = log_det
             run.nis[k] = hl.nis
         log.append(estimate)
-    run.estimates = _published(log.arrays(), arrays)
+        if arrays.publishable[k] and not (hl.held or hl.reset):
+            variances = bool(arrays.judged[k] or hl.covariance_repaired or hl.gated_rows)
+            if implausible(estimate, arrays.max_speed, arrays.max_sideslip, variances):
+                estimator.reset()  # the pipeline's reset after an absurd estimate
+                run.resets += 1
+            else:
+                published[k] = True
+    run.estimates = _published(log.arrays(), published)
     return run
 
 
-def _published(estimates: dict[str, FloatArray], arrays: StepArrays) -> dict[str, FloatArray]:
+def _published(estimates: dict[str, FloatArray], mask: np.ndarray) -> dict[str, FloatArray]:
     """The rows of the estimates the pipeline published (all, in a run without faults)."""
-    mask = arrays.published
     if mask.all():
         return estimates
     return {key: value[mask] for key, value in estimates.items()}
@@ -151,12 +183,16 @@ class CompiledRunner:
         status = np.empty(steps, dtype=np.int64)
         dof = np.empty(steps, dtype=np.int64)
         observable = np.empty(steps, dtype=np.bool_)
+        gated = np.empty(steps, dtype=np.int64)
+        published = np.empty(steps, dtype=np.bool_)
+        absurd = np.empty(steps, dtype=np.bool_)
         self._run_steps(
             buffers.consts, mem, buffers.new_out(), self._x0, self._P0,
             bool(st.measure_velocity), float(st.min_speed), arrays.dt, arrays.speed,
             arrays.yaw_rate, arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx,
-            arrays.fy, arrays.fz, arrays.reset_before, est, code, check, status, dof,
-            observable,
+            arrays.fy, arrays.fz, arrays.reset_before, arrays.publishable, arrays.judged,
+            float(arrays.max_speed), float(arrays.max_sideslip), est, code, check, status,
+            dof, observable, gated, published, absurd,
         )  # fmt: skip
         held = code != bk.RAN
         failed = status == health.FAILED
@@ -184,32 +220,26 @@ class CompiledRunner:
         del o_var
         log_det = np.where(held | failed | (dof == 0), math.nan, est[:, bk.O_LOG_DET])
         run = BatchRun(
-            estimates=_published(estimates, arrays),
+            estimates=_published(estimates, published),
             log_det=log_det,
             nis=np.where(np.isfinite(log_det), est[:, bk.O_NIS], math.nan),
             steps=steps,
         )
-        run.resets = int(np.count_nonzero(arrays.reset_before) + np.count_nonzero(failed & ~held))
+        run.resets = int(
+            np.count_nonzero(arrays.reset_before)
+            + np.count_nonzero(failed & ~held)
+            + np.count_nonzero(absurd)
+        )
+        run.outcome = StepOutcome(
+            code, status, dof, gated, published, absurd, observable, check, est
+        )
         run.covariance_repairs = int(np.count_nonzero((status == health.REPAIRED) & ~held))
         for i in np.flatnonzero(held):
-            reason = _hold_reason(
+            reason = bk.hold_reason(
                 int(code[i]), float(arrays.dt[i]), float(check[i]), st, self._model
             )
             run.held[reason] += 1
         return run
-
-
-def _hold_reason(code: int, dt: float, check: float, settings: FilterSettings, model: Any) -> str:
-    """The estimator's hold_reason text of a ``batch_kernel`` hold code."""
-    if code == bk.HOLD_INPUT:
-        return "non-finite input (steer or fx)"
-    if code == bk.HOLD_DT:
-        return f"dt must be finite and > 0, got {dt!r}"
-    if code == bk.HOLD_NO_SPEED:
-        return f"no finite speed measurement ({model.name} model needs Vx)"
-    if code == bk.HOLD_NO_INIT_SPEED:
-        return "no finite speed measurement to initialise Vx"
-    return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"
 
 
 def run_compiled(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
@@ -224,6 +254,17 @@ def run_batch(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
     return run_reference(arrays, settings)
 
 
+@dataclass
+class BatchReplayResult(ReplayResult):
+    """A ``ReplayResult`` that says which path made it (``replay_path`` in the report)."""
+
+    path: str = "batch"
+
+    def report(self) -> dict[str, Any]:
+        """``ReplayResult.report`` with ``replay_path``: batch, or per-message and why."""
+        return {**super().report(), "replay_path": self.path}
+
+
 def replay_bag_batch(
     bag: Path,
     config: Configuration,
@@ -232,28 +273,24 @@ def replay_bag_batch(
 ) -> ReplayResult:
     """``replay_bag`` on the batch path: the compiled loop over the cached arrays.
 
-    When the cache holds no arrays of ``bag`` recorded with exactly this
-    configuration and code (``arrays_cache.config_hash``), or the backend is not
-    numba, this is the per-message replay itself (``decode_replay``), whose arrays
-    are then cached; otherwise the compiled loop replays the recorded steps, and
-    the statistics are those the per-message replay recorded. ``progress`` is
-    called once, with the number of steps.
+    Arrays cached for exactly this configuration and code
+    (``arrays_cache.config_hash``) are replayed by the compiled loop with the
+    statistics the per-message replay recorded with them. Otherwise, or when the
+    backend is not numba, this is the per-message replay itself
+    (``decode_replay``), whose arrays are then cached; the report's
+    ``replay_path`` says which. The bag's messages go through the node's
+    adapters and step assembler only, so that there is one implementation of
+    each. ``progress`` is called once, with the number of steps.
 
     Raises:
         BagError: missing, empty or corrupt bag, or a needed topic is absent.
     """
     started = time.perf_counter()
+    if config.filter.backend != "numba":
+        return _per_message(bag, config, progress, use_cache, "backend is not numba")
     arrays = cached_arrays(bag, config) if use_cache else None
-    exact = arrays is not None and arrays.recorded_with == config_hash(config)
-    if not exact or config.filter.backend != "numba":
-        if use_cache:
-            arrays, result = decode_and_store(bag, config)
-        else:
-            arrays, result = decode_replay(bag, config)
-        if progress is not None:
-            progress(len(arrays))
-        return result
-    assert arrays is not None
+    if arrays is None or arrays.recorded_with != config_hash(config):
+        return _per_message(bag, config, progress, use_cache, "first replay of this bag")
     gc_was_enabled = gc.isenabled()
     gc.disable()  # as replay_bag
     try:
@@ -269,7 +306,7 @@ def replay_bag_batch(
         progress(len(arrays))
     truth = arrays.truth_collector()
     t_ay, ay = truth.get("/ground_truth/lateral_acceleration")
-    return ReplayResult(
+    return BatchReplayResult(
         bag=bag,
         estimates=run.estimates,
         truth=truth,
@@ -282,4 +319,24 @@ def replay_bag_batch(
         steer=arrays.steer_positions,
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
+        path="batch (cached arrays)",
     )
+
+
+def _per_message(
+    bag: Path,
+    config: Configuration,
+    progress: Callable[[int], None] | None,
+    use_cache: bool,
+    why: str,
+) -> ReplayResult:
+    """The per-message replay (its arrays cached), its report saying ``why``."""
+    _LOG.info("%s: replayed message by message: %s", bag, why)
+    if use_cache:
+        arrays, result = decode_and_store(bag, config)
+    else:
+        arrays, result = decode_replay(bag, config)
+    if progress is not None:
+        progress(len(arrays))
+    fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(ReplayResult)}
+    return BatchReplayResult(**fields, path=f"per-message ({why})")
