@@ -11,13 +11,12 @@ the readers raise nothing but ``RejectedMessage``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from msg_adapters.samples import (
     SpeedSample,
-    SteeringSample,
     VelocitySample,
     WheelForceSample,
     YawRateSample,
@@ -60,7 +59,8 @@ class InputLimits:
     max_lateral_acceleration: float = 30.0
 
 
-def _check(name: str, value: float, limit: float) -> float:
+def check_limit(name: str, value: float, limit: float) -> float:
+    """``value`` as a float, refused (``non_finite``, ``out_of_range``) unless |value| <= limit."""
     value = float(value)
     if not math.isfinite(value):
         raise RejectedMessage("non_finite", f"{name} is {value}")
@@ -69,30 +69,44 @@ def _check(name: str, value: float, limit: float) -> float:
     return value
 
 
-def _stamp(msg: Any) -> int:
-    """Header stamp (builtin_interfaces/Time) in integer ns (exact), refused unless positive.
-
-    The one stamp parse of every reader.
-    """
-    t = msg.header.stamp
-    stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
-    if stamp <= 0:
-        raise RejectedMessage("bad_stamp", f"header stamp {stamp} ns is not a positive time")
-    return stamp
-
-
 _MALFORMED = (AttributeError, TypeError, ValueError, IndexError, OverflowError)
 """What reading a message of the wrong shape raises (RejectedMessage is re-raised first)."""
 
+S = TypeVar("S")
 
-def _malformed(error: Exception) -> RejectedMessage:
-    return RejectedMessage("malformed", f"{type(error).__name__}: {error}")
+
+def stamped_reader(parse: Callable[[Any, int], S]) -> Callable[[Any], S]:
+    """A reader: the header stamp parsed once, then ``parse(msg, stamp_ns)`` for the values.
+
+    The stamp (builtin_interfaces/Time) becomes integer ns (exact) and is refused
+    (``bad_stamp``) unless positive. A ``RejectedMessage`` raised by ``parse`` carries
+    the stamp (``stamp_ns``); any error of a wrongly shaped message becomes
+    ``RejectedMessage("malformed")``.
+    """
+
+    def read(msg: Any) -> S:
+        stamp = 0
+        try:
+            t = msg.header.stamp
+            stamp = int(t.sec) * 1_000_000_000 + int(t.nanosec)
+            if stamp <= 0:
+                raise RejectedMessage(
+                    "bad_stamp", f"header stamp {stamp} ns is not a positive time"
+                )
+            return parse(msg, stamp)
+        except RejectedMessage as error:
+            error.stamp_ns = stamp if stamp > 0 else 0
+            raise
+        except _MALFORMED as error:
+            raise RejectedMessage("malformed", f"{type(error).__name__}: {error}") from None
+
+    return read
 
 
 _INF = math.inf
-# Per-message fast path of ``_check``: ``a <= limit and a != inf`` (a = |value|) is
-# False exactly when _check would raise (NaN, +-inf, out of range); only then is
-# _check called, to raise with its reason. Keeps the order of the checks.
+# Per-message fast path of ``check_limit``: ``a <= limit and a != inf`` (a = |value|) is
+# False exactly when check_limit would raise (NaN, +-inf, out of range); only then is
+# check_limit called, to raise with its reason. Keeps the order of the checks.
 
 
 def yaw_rate_reader(limits: InputLimits) -> Callable[[Any], YawRateSample]:
@@ -102,25 +116,17 @@ def yaw_rate_reader(limits: InputLimits) -> Callable[[Any], YawRateSample]:
     isfinite = math.isfinite
     nan = math.nan
 
-    def read(msg: Any) -> YawRateSample:
-        stamp = 0
-        try:
-            stamp = _stamp(msg)
-            yaw_rate = float(msg.angular_velocity.z)
-            a = abs(yaw_rate)
-            if not (a <= max_yaw_rate and a != _INF):
-                _check("angular_velocity.z", yaw_rate, max_yaw_rate)
-            ay = float(msg.linear_acceleration.y)
-        except RejectedMessage as error:
-            error.stamp_ns = stamp
-            raise
-        except _MALFORMED as error:
-            raise _malformed(error) from None
+    def parse(msg: Any, stamp: int) -> YawRateSample:
+        yaw_rate = float(msg.angular_velocity.z)
+        a = abs(yaw_rate)
+        if not (a <= max_yaw_rate and a != _INF):
+            check_limit("angular_velocity.z", yaw_rate, max_yaw_rate)
+        ay = float(msg.linear_acceleration.y)
         if not (isfinite(ay) and abs(ay) <= max_ay):
             ay = nan
         return YawRateSample(stamp, yaw_rate, ay)
 
-    return read
+    return stamped_reader(parse)
 
 
 def yaw_rate_from_imu(msg: Any, limits: InputLimits) -> YawRateSample:
@@ -135,22 +141,14 @@ def speed_reader(limits: InputLimits) -> Callable[[Any], SpeedSample]:
     """``speed_from_twist`` with ``limits`` bound (the per-message form)."""
     max_speed = limits.max_speed
 
-    def read(msg: Any) -> SpeedSample:
-        stamp = 0
-        try:
-            stamp = _stamp(msg)
-            vx = float(msg.twist.linear.x)
-            a = abs(vx)
-            if not (a <= max_speed and a != _INF):
-                _check("twist.linear.x", vx, max_speed)
-        except RejectedMessage as error:
-            error.stamp_ns = stamp
-            raise
-        except _MALFORMED as error:
-            raise _malformed(error) from None
+    def parse(msg: Any, stamp: int) -> SpeedSample:
+        vx = float(msg.twist.linear.x)
+        a = abs(vx)
+        if not (a <= max_speed and a != _INF):
+            check_limit("twist.linear.x", vx, max_speed)
         return SpeedSample(stamp, vx)
 
-    return read
+    return stamped_reader(parse)
 
 
 def speed_from_twist(msg: Any, limits: InputLimits) -> SpeedSample:
@@ -163,33 +161,28 @@ def wheel_force_reader(wheel: int, limits: InputLimits) -> Callable[[Any], Wheel
     limit = limits.max_force
     max_vertical = limits.max_vertical_force
 
-    def read(msg: Any) -> WheelForceSample:
-        stamp = 0
-        try:
-            stamp = _stamp(msg)
-            force = msg.wrench.force
-            fx = float(force.x)
-            a = abs(fx)
-            if not (a <= limit and a != _INF):
-                _check("wrench.force.x", fx, limit)
-            fy = float(force.y)
-            a = abs(fy)
-            if not (a <= limit and a != _INF):
-                _check("wrench.force.y", fy, limit)
-            fz = float(force.z)
-            a = abs(fz)
-            if not (a <= max_vertical and a != _INF):
-                _check("wrench.force.z", fz, max_vertical)
-            if fz < 0.0:
-                raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
-        except RejectedMessage as error:
-            error.stamp_ns = stamp
-            raise
-        except _MALFORMED as error:
-            raise _malformed(error) from None
+    def parse(msg: Any, stamp: int) -> WheelForceSample:
+        force = msg.wrench.force
+        fx = float(force.x)
+        fy = float(force.y)
+        fz = float(force.z)
+        ax, ay, az = abs(fx), abs(fy), abs(fz)
+        if not (
+            ax <= limit
+            and ay <= limit
+            and az <= max_vertical
+            and ax != _INF
+            and ay != _INF
+            and az != _INF
+            and fz >= 0.0
+        ):  # only then find which check fails, in the order x, y, z
+            check_limit("wrench.force.x", fx, limit)
+            check_limit("wrench.force.y", fy, limit)
+            check_limit("wrench.force.z", fz, max_vertical)
+            raise RejectedMessage("out_of_range", f"wrench.force.z = {fz:.6g} N is negative")
         return WheelForceSample(stamp, wheel, fx, fy, fz)
 
-    return read
+    return stamped_reader(parse)
 
 
 def wheel_force_from_wrench(msg: Any, wheel: int, limits: InputLimits) -> WheelForceSample:
@@ -197,202 +190,17 @@ def wheel_force_from_wrench(msg: Any, wheel: int, limits: InputLimits) -> WheelF
     return wheel_force_reader(wheel, limits)(msg)
 
 
-def ackermann_angles(
-    steer: float, wheelbase: float, track_front: float
-) -> tuple[float, float, float, float]:
-    """Front road-wheel angles from one mean angle with ideal Ackermann geometry, rad.
-
-    Equation: cot(d_outer) - cot(d_inner) = E/L; with R = L / tan(d) the turn radius of
-    the front-axle centre projected on the rear axle, tan(dL) = L / (R - E/2) and
-    tan(dR) = L / (R + E/2) (positive d = left turn). Rear angles are 0.
-    """
-    if abs(steer) < 1e-9:
-        return (steer, steer, 0.0, 0.0)
-    radius = wheelbase / math.tan(steer)
-    left = math.atan(wheelbase / (radius - 0.5 * track_front))
-    right = math.atan(wheelbase / (radius + 0.5 * track_front))
-    return (left, right, 0.0, 0.0)
-
-
-def _joint_names(msg: Any) -> tuple[str, ...]:
-    """The JointState's names, refused unless one position per name and no name twice."""
-    names = tuple(msg.name)
-    n_positions = len(msg.position)
-    if len(names) != n_positions:
-        raise RejectedMessage(
-            "joint_length_mismatch",
-            f"JointState has {len(names)} name(s) and {n_positions} position(s)",
-        )
-    return names
-
-
-def _check_unique(names: tuple[str, ...]) -> None:
-    if len(set(names)) != len(names):
-        twice = sorted({name for name in names if names.count(name) > 1})
-        raise RejectedMessage("duplicate_joint", f"joint(s) {twice} named more than once")
-
-
-_Lookup = tuple[tuple[int | None, ...], tuple[int | None, ...]]
-_JOINT_INDEX: dict[tuple[tuple[str, ...], tuple[str, ...]], _Lookup] = {}
-"""(message joint names, wanted joints) -> (index of each wanted joint (None: absent),
-rank of that index among the present wanted joints)."""
-_JOINT_INDEX_SIZE = 64
-
-
-def joint_steering_reader(
-    joint_names: Sequence[str], limits: InputLimits
-) -> Callable[[Any], SteeringSample]:
-    """``steering_from_joint_state`` with its joints and limits bound (per-message form).
-
-    The reader is strict about the message's layout: as many positions as names, no
-    name twice, and the order of the wanted joints in the message fixed by the first
-    accepted message. A stream whose names change order (front-left and front-right
-    swapped, say) is refused: its publisher has changed how positions map to wheels.
-    """
-    joints = tuple(joint_names)
-    limit = limits.max_steer_angle
-    cache = _JOINT_INDEX
-    first_order: list[tuple[int | None, ...]] = []  # relative order of the wanted joints
-
-    def lookup_of(names: tuple[str, ...]) -> _Lookup:
-        _check_unique(names)
-        index = {name: i for i, name in enumerate(names)}
-        lookup = tuple(index.get(joint) if joint else None for joint in joints)
-        if len(cache) >= _JOINT_INDEX_SIZE:
-            cache.clear()
-        cache[(names, joints)] = entry = (lookup, _order(lookup))
-        return entry
-
-    def read(msg: Any) -> SteeringSample:
-        stamp = 0
-        try:
-            stamp = _stamp(msg)
-            names = _joint_names(msg)
-            entry = cache.get((names, joints))
-            if entry is None:
-                entry = lookup_of(names)
-            lookup, order = entry
-            positions = msg.position
-            angles = []
-            for wheel, joint in enumerate(joints):
-                i = lookup[wheel]
-                if i is None:
-                    if wheel < 2:
-                        raise RejectedMessage(
-                            "missing_joint", f"joint '{joint}' is not in the message"
-                        )
-                    angles.append(0.0)
-                    continue
-                value = float(positions[i])
-                a = abs(value)
-                if not (a <= limit and a != _INF):
-                    _check(f"position of '{joint}'", value, limit)
-                angles.append(value)
-            if not first_order:
-                first_order.append(order)
-            elif order != first_order[0] and _same_joints(order, first_order[0]):
-                raise RejectedMessage(
-                    "joint_order_changed",
-                    f"steering joints now in the order {_ordered(joints, order)}, first "
-                    f"{_ordered(joints, first_order[0])}: positions would go to other wheels",
-                )
-        except RejectedMessage as error:
-            error.stamp_ns = stamp
-            raise
-        except _MALFORMED as error:
-            raise _malformed(error) from None
-        return SteeringSample(stamp, (angles[0], angles[1], angles[2], angles[3]))
-
-    return read
-
-
-def _order(lookup: tuple[int | None, ...]) -> tuple[int | None, ...]:
-    """Rank of each wanted joint's index among the present ones (None: absent)."""
-    present = sorted(i for i in lookup if i is not None)
-    return tuple(None if i is None else present.index(i) for i in lookup)
-
-
-def _same_joints(a: tuple[int | None, ...], b: tuple[int | None, ...]) -> bool:
-    return all((x is None) == (y is None) for x, y in zip(a, b, strict=True))
-
-
-def _ordered(joints: tuple[str, ...], order: tuple[int | None, ...]) -> list[str]:
-    ranked = sorted(
-        (rank, joint) for joint, rank in zip(joints, order, strict=True) if rank is not None
-    )
-    return [joint for _, joint in ranked]
-
-
-def steering_from_joint_state(
-    msg: Any,
-    joint_names: Sequence[str],
-    limits: InputLimits,
-) -> SteeringSample:
-    """sensor_msgs/JointState -> road-wheel angles (FL, FR, RL, RR), rad.
-
-    ``joint_names`` gives the joint of each wheel in WHEELS order. A front joint
-    that is absent rejects the message; an absent rear joint (or an empty name)
-    means a rear angle of 0 (no rear steer). A message with a position count other
-    than its name count, or a name twice, is refused.
-    """
-    return joint_steering_reader(joint_names, limits)(msg)
-
-
-def steering_from_ackermann_joint(
-    msg: Any,
-    joint: str,
-    wheelbase: float,
-    track_front: float,
-    limits: InputLimits,
-) -> SteeringSample:
-    """sensor_msgs/JointState with one mean front road-wheel angle -> four angles (Ackermann).
-
-    Refused when the inner road wheel's angle would exceed ``max_steer_angle``.
-    """
-    stamp = 0
-    try:
-        stamp = _stamp(msg)
-        names = _joint_names(msg)
-        _check_unique(names)
-        if joint not in names:
-            raise RejectedMessage("missing_joint", f"joint '{joint}' is not in the message")
-        value = msg.position[names.index(joint)]
-        steer = _check(f"position of '{joint}'", value, limits.max_steer_angle)
-        angles = ackermann_angles(steer, wheelbase, track_front)
-        inner = max(abs(angles[0]), abs(angles[1]))
-        if not inner <= limits.max_steer_angle:
-            raise RejectedMessage(
-                "out_of_range",
-                f"mean angle {steer:.4g} rad gives an inner road-wheel angle of {inner:.4g} rad, "
-                f"beyond {limits.max_steer_angle:.4g}",
-            )
-    except RejectedMessage as error:
-        error.stamp_ns = stamp
-        raise
-    except _MALFORMED as error:
-        raise _malformed(error) from None
-    return SteeringSample(stamp, angles)
-
-
 def velocity_reader(limits: InputLimits) -> Callable[[Any], VelocitySample]:
     """``velocity_from_twist`` with ``limits`` bound (the per-message form)."""
     max_speed = limits.max_speed
 
-    def read(msg: Any) -> VelocitySample:
-        stamp = 0
-        try:
-            stamp = _stamp(msg)
-            linear = msg.twist.linear
-            vx = _check("twist.linear.x", linear.x, max_speed)
-            vy = _check("twist.linear.y", linear.y, max_speed)
-        except RejectedMessage as error:
-            error.stamp_ns = stamp
-            raise
-        except _MALFORMED as error:
-            raise _malformed(error) from None
+    def parse(msg: Any, stamp: int) -> VelocitySample:
+        linear = msg.twist.linear
+        vx = check_limit("twist.linear.x", linear.x, max_speed)
+        vy = check_limit("twist.linear.y", linear.y, max_speed)
         return VelocitySample(stamp, vx, vy)
 
-    return read
+    return stamped_reader(parse)
 
 
 def velocity_from_twist(msg: Any, limits: InputLimits) -> VelocitySample:

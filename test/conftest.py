@@ -1,4 +1,8 @@
-"""Shared, module-independent fixtures of the core tests (no rclpy)."""
+"""Shared, module-independent fixtures of the tests (rclpy imported only by ``context``)."""
+
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -30,3 +34,29 @@ def core_sine_runs() -> dict[str, Manoeuvre]:
         m: generate(m, 8000, sine_steer(np.deg2rad(2.0), 0.5), CORE_STIFFNESS[m], seed=1)
         for m in ("bicycle", "four_wheel")
     }
+
+
+@pytest.fixture(scope="module")
+def context(request):
+    """An rclpy Context on the requesting test module's ``DOMAIN_ID`` (shut down after it).
+
+    Each ROS test module picks its own domain id, so that modules run in parallel on
+    one machine (several checkouts, a loaded CI host) do not see each other's topics.
+    """
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=request.module.DOMAIN_ID)
+    yield ctx
+    ctx.try_shutdown()
+
+
+def start_module(module: str, args: list[str], domain_id: int) -> subprocess.Popen:
+    """``python -m module *args`` on ROS domain ``domain_id``; stdout+stderr in one text pipe."""
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *args],
+        env=dict(os.environ, ROS_DOMAIN_ID=str(domain_id)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )

@@ -43,14 +43,6 @@ INPUT_TOPICS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    yield ctx
-    ctx.try_shutdown()
-
-
 def test_node_fed_by_the_player_matches_offline_replay(context):
     node = VehicleStateEstimatorNode(
         context=context,

@@ -16,9 +16,9 @@ from rclpy.exceptions import ParameterNotDeclaredException  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from test_node import (  # noqa: E402, F401 - fixtures used by name
+    DOMAIN_ID,
     Harness,
     all_finite,
-    context,
     driver,
     make_harness,
     rejected,

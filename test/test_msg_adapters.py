@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from msg_factory import imu, joint_state, twist, wrench
 
-from msg_adapters import inputs
+from msg_adapters import inputs, steering
 from msg_adapters.inputs import InputLimits, RejectedMessage
 
 LIMITS = InputLimits()
@@ -37,7 +37,9 @@ def test_absurd_magnitudes_are_rejected():
     with pytest.raises(RejectedMessage, match="negative"):
         inputs.wheel_force_from_wrench(wrench(10.0, 0.0, 100.0, -10.0), 0, LIMITS)
     with pytest.raises(RejectedMessage, match="exceeds"):
-        inputs.steering_from_joint_state(joint_state(10.0, [1.2, 0.0, 0.0, 0.0]), _joints(), LIMITS)
+        steering.steering_from_joint_state(
+            joint_state(10.0, [1.2, 0.0, 0.0, 0.0]), _joints(), LIMITS
+        )
 
 
 def test_bad_stamp_is_rejected():
@@ -52,21 +54,21 @@ def _joints():
 
 def test_joint_state_order_by_name_and_absent_rear_joints():
     msg = joint_state(10.0, [0.02, 0.01], names=["front_right_steer", "front_left_steer"])
-    sample = inputs.steering_from_joint_state(msg, _joints(), LIMITS)
+    sample = steering.steering_from_joint_state(msg, _joints(), LIMITS)
     assert sample.angles == (0.01, 0.02, 0.0, 0.0)
     with pytest.raises(RejectedMessage) as error:
-        inputs.steering_from_joint_state(joint_state(10.0, [0.1], ["x"]), _joints(), LIMITS)
+        steering.steering_from_joint_state(joint_state(10.0, [0.1], ["x"]), _joints(), LIMITS)
     assert error.value.reason == "missing_joint"
 
 
 def test_ackermann_geometry_matches_the_cotangent_relation():
     wheelbase, track = 2.78, 1.55
-    left, right, rl, rr = inputs.ackermann_angles(0.05, wheelbase, track)
+    left, right, rl, rr = steering.ackermann_angles(0.05, wheelbase, track)
     # Inner (left) wheel steers more in a left turn: cot(d_o) - cot(d_i) = E / L.
     assert left > 0.05 > right > 0
     assert 1 / math.tan(right) - 1 / math.tan(left) == pytest.approx(track / wheelbase)
     assert (rl, rr) == (0.0, 0.0)
-    mirrored = inputs.ackermann_angles(-0.05, wheelbase, track)
+    mirrored = steering.ackermann_angles(-0.05, wheelbase, track)
     assert np.allclose(mirrored, (-right, -left, 0.0, 0.0))
 
 
@@ -80,13 +82,13 @@ def test_ackermann_geometry_matches_the_cotangent_relation():
 )
 def test_joint_state_layout_is_checked(angles, names, reason):
     with pytest.raises(RejectedMessage) as error:
-        inputs.steering_from_joint_state(joint_state(10.0, angles, names), _joints(), LIMITS)
+        steering.steering_from_joint_state(joint_state(10.0, angles, names), _joints(), LIMITS)
     assert error.value.reason == reason
     assert error.value.stamp_ns == 10_000_000_000  # known, for the receiver's staleness
 
 
 def test_joint_order_change_within_a_stream_is_refused():
-    read = inputs.joint_steering_reader(_joints(), LIMITS)
+    read = steering.joint_steering_reader(_joints(), LIMITS)
     assert read(joint_state(10.0, [0.1, 0.09, 0.0, 0.0])).angles[:2] == (0.1, 0.09)
     swapped = [_joints()[1], _joints()[0], *_joints()[2:]]
     with pytest.raises(RejectedMessage) as error:
@@ -94,7 +96,7 @@ def test_joint_order_change_within_a_stream_is_refused():
     assert error.value.reason == "joint_order_changed"
     assert "front_right_steer" in error.value.detail
     # a fresh reader (another stream) takes that order as its own
-    other = inputs.joint_steering_reader(_joints(), LIMITS)
+    other = steering.joint_steering_reader(_joints(), LIMITS)
     assert other(joint_state(10.0, [0.1, 0.09, 0.0, 0.0], swapped)).angles[:2] == (0.09, 0.1)
 
 
@@ -109,4 +111,4 @@ def test_a_message_of_the_wrong_shape_is_refused_as_malformed(message):
 def test_ackermann_inner_wheel_beyond_the_limit_is_refused():
     message = joint_state(10.0, [0.75], ["front_steer"])
     with pytest.raises(RejectedMessage, match="inner road-wheel angle"):
-        inputs.steering_from_ackermann_joint(message, "front_steer", 2.7, 1.5, LIMITS)
+        steering.steering_from_ackermann_joint(message, "front_steer", 2.7, 1.5, LIMITS)

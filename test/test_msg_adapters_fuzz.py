@@ -14,7 +14,7 @@ from typing import Any
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from msg_adapters import inputs
+from msg_adapters import inputs, steering
 from msg_adapters.inputs import InputLimits, RejectedMessage
 from msg_adapters.samples import (
     SpeedSample,
@@ -104,9 +104,9 @@ READERS = {
     "twist": (inputs.speed_reader(LIMITS), twist, SpeedSample),
     "velocity": (inputs.velocity_reader(LIMITS), twist, VelocitySample),
     "wheel": (inputs.wheel_force_reader(2, LIMITS), wrench, WheelForceSample),
-    "steering": (inputs.joint_steering_reader(JOINTS, LIMITS), joint_state, SteeringSample),
+    "steering": (steering.joint_steering_reader(JOINTS, LIMITS), joint_state, SteeringSample),
     "ackermann": (
-        lambda m: inputs.steering_from_ackermann_joint(m, "front_steer", 2.7, 1.5, LIMITS),
+        lambda m: steering.steering_from_ackermann_joint(m, "front_steer", 2.7, 1.5, LIMITS),
         joint_state,
         SteeringSample,
     ),

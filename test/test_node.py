@@ -26,6 +26,7 @@ os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
 rclpy = pytest.importorskip("rclpy")
 
 from builtin_interfaces.msg import Time  # noqa: E402
+from conftest import start_module  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import TwistStamped, TwistWithCovarianceStamped, WrenchStamped  # noqa: E402
 from rcl_interfaces.msg import ParameterType  # noqa: E402
@@ -113,14 +114,6 @@ class Driver:
 
     def clear(self) -> None:
         self.received.clear()
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    yield ctx
-    ctx.try_shutdown()
 
 
 @pytest.fixture(scope="module")
@@ -620,20 +613,10 @@ def test_main_refuses_invalid_parameters(tmp_path) -> None:
 
 
 def test_main_runs_and_stops_on_sigint(tmp_path) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID + 1))
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "vehicle_state_estimator.ros.node",
-            "--ros-args",
-            "-p",
-            "diagnostics_period:=0.1",
-        ],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    process = start_module(
+        "vehicle_state_estimator.ros.node",
+        ["--ros-args", "-p", "diagnostics_period:=0.1"],
+        DOMAIN_ID + 1,
     )
     try:
         lines = []

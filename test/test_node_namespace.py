@@ -43,14 +43,6 @@ TYPES = {
 }
 
 
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    yield ctx
-    ctx.try_shutdown()
-
-
 def make_node(context, *ros_args: str) -> VehicleStateEstimatorNode:
     return VehicleStateEstimatorNode(context=context, cli_args=["--ros-args", *ros_args])
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,6 +14,7 @@ os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
 
 rclpy = pytest.importorskip("rclpy")
 
+from conftest import start_module  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -77,14 +76,6 @@ def bag(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("bag") / "short"
     write_bag(path, StoragePlugin.MCAP)
     return path
-
-
-@pytest.fixture(scope="module")
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    yield ctx
-    ctx.try_shutdown()
 
 
 class Recorder:
@@ -186,22 +177,10 @@ def test_vse_play_command_line(context, tmp_path: Path) -> None:
     rec = Recorder(context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(rec.node)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID))
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "vehicle_state_estimator.ros.player",
-            str(db3),
-            "--rate",
-            "2",
-            "--wait-subscribers",
-            "10",
-        ],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    process = start_module(
+        "vehicle_state_estimator.ros.player",
+        [str(db3), "--rate", "2", "--wait-subscribers", "10"],
+        DOMAIN_ID,
     )
     try:
         end = time.monotonic() + 30.0

@@ -34,7 +34,7 @@ import numpy as np
 
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.signals import Estimate
-from vehicle_state_estimator.step_assembler import (
+from vehicle_state_estimator.step_timing import (
     ALL_INPUTS,
     IMU,
     STEERING,

@@ -16,34 +16,18 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   input is NaN for the step (the estimator drops the measurement rows, or holds if an
   input of the model is missing).
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
-* Per input, stamps must increase. A sample stamped at or before the previous one
-  of the same input is rejected (``stamp_not_increasing``); so is one closer to the
-  previous than ``min_interval_fraction`` of the input's nominal period
-  (``too_close``: a burst, or a duplicate publisher).
-* A sample stamped ahead of the newest stamp of the other inputs (or of the node's
-  clock, when the caller gives it) by more than ``future_tolerance`` (at least the
-  ``sync_window``) is rejected (``stamp_ahead``) and *not* remembered, so it blocks
-  nothing after it.
-* Steering plausibility: a steering sample whose angles moved from the last accepted
-  one by more than ``max_steer_rate`` * (stamp difference) + ``steer_step_tolerance``
-  (any wheel) is rejected (``steer_implausible``): no road wheel turns that fast, so
-  it is a glitch of the sensor or the bus, and the last good value stands in as for a
-  stale input. Such refusals stopping for longer than ``max_step_dt`` re-synchronise:
-  the new level is accepted (a real step of the signal, e.g. a recalibration).
-* A time jump (a bag restarted, a clock reset): stamps out of line by more than
-  ``max_step_dt`` (back, or ahead as above) are rejected until ``jump_confirmations``
-  of them, from any inputs, agree with each other (within ``max_step_dt``); then
-  timing restarts: buffers are cleared, the jump is reported in ``events`` and the
-  next step is flagged ``restarted`` so the caller re-initialises the filter. A lone
-  wild stamp is therefore refused, never a reset. A forward gap of the trigger larger
-  than ``max_step_dt`` also restarts timing.
-* Degraded inputs: a wheel with no fresh sample keeps its last Fx (0 if none; an input
-  of the four-wheel model) and its Fy/Fz rows are dropped; the ``hold_inputs``
-  (steering; the bicycle's speed) keep their last value for at most ``max_step_dt``,
-  then they are NaN and the estimator holds (listed in ``substituted`` while they
-  stand in; the caller decides how long such estimates are published). A refused
-  message (``mark_refused``) makes its input stale from that stamp on, so its last
-  good measurement is not reused.
+* Per input, the stream checks of ``stream_checks`` (stamps not increasing, too
+  close, ahead of the others or the clock, steering glitches) refuse a sample with
+  ``StampRejected`` without remembering it, so it blocks nothing after it. A time jump
+  (a bag restarted, a clock reset): stamps out of line by more than ``max_step_dt``
+  are refused until ``jump_confirmations`` of them agree; then timing restarts:
+  buffers are cleared, the jump is reported in ``events`` and the next step is
+  flagged ``restarted`` so the caller re-initialises the filter. A forward gap of the
+  trigger larger than ``max_step_dt`` also restarts timing.
+* Degraded inputs (``degraded_inputs``): a wheel with no fresh sample keeps its last
+  Fx and its Fy/Fz rows are dropped; the ``hold_inputs`` keep their last value for at
+  most ``max_step_dt`` (listed in ``substituted`` while they stand in). A refused
+  message (``mark_refused``) makes its input stale from that stamp on.
 """
 
 from __future__ import annotations
@@ -62,88 +46,37 @@ from msg_adapters.samples import (
     WheelForceSample,
     YawRateSample,
 )
-from vehicle_state_estimator.signals import WHEELS, VehicleSignals, record_from_fields
+from vehicle_state_estimator.degraded_inputs import HeldForce, Refused, substitute
+from vehicle_state_estimator.signals import VehicleSignals, record_from_fields
+from vehicle_state_estimator.step_timing import (
+    ALL_INPUTS,
+    IMU,
+    STEERING,
+    TRIGGER_CHOICES,
+    TWIST,
+    VELOCITY_SENSOR,
+    WHEEL_INPUTS,
+    StampRejected,
+    StreamSettings,
+    TimingNs,
+    TimingSettings,
+)
+from vehicle_state_estimator.stream_checks import StreamChecks
 
-IMU = "imu"
-TWIST = "twist"
-STEERING = "steering"
-VELOCITY_SENSOR = "velocity_sensor"
-WHEEL_INPUTS: tuple[str, str, str, str] = tuple(f"wheel_{w}" for w in WHEELS)  # type: ignore[assignment]
-ALL_INPUTS: tuple[str, ...] = (IMU, TWIST, STEERING, *WHEEL_INPUTS, VELOCITY_SENSOR)
-TRIGGER_CHOICES: tuple[str, ...] = (IMU, TWIST, STEERING, *WHEEL_INPUTS)
-
-
-@dataclass(frozen=True)
-class TimingSettings:
-    """How samples become steps.
-
-    Attributes:
-        trigger: input whose stamps define the steps (one of ``TRIGGER_CHOICES``).
-        sensor_timeout: age beyond which a sample is stale at a step, s.
-        sync_window: longest wait, in message time, for the other inputs of a step, s.
-        max_step_dt: a gap (or backward jump) longer than this restarts timing, s.
-        nominal_sample_time: dt of the first step after a (re)start, s.
-    """
-
-    trigger: str = IMU
-    sensor_timeout: float = 0.05
-    sync_window: float = 0.005
-    max_step_dt: float = 0.5
-    nominal_sample_time: float = 0.001
-
-    def __post_init__(self) -> None:
-        if self.trigger not in TRIGGER_CHOICES:
-            raise ValueError(f"trigger must be one of {TRIGGER_CHOICES}, got {self.trigger!r}")
-        for name in ("sensor_timeout", "sync_window", "max_step_dt", "nominal_sample_time"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-
-
-@dataclass(frozen=True)
-class StreamSettings:
-    """Per-input stream checks and the degraded-input policy (see the module docstring).
-
-    Attributes:
-        future_tolerance: a stamp ahead of the other inputs (or the clock) by more is
-            refused, s (the assembler uses at least its ``sync_window``).
-        jump_confirmations: agreeing out-of-line stamps that make a time jump (>= 2).
-        min_interval_fraction: samples of one input closer than this fraction of its
-            nominal period are refused (0 disables).
-        nominal_periods: input name -> nominal sample period, s (absent: unknown).
-        hold_inputs: inputs whose last value stands in while stale, for at most
-            ``max_step_dt`` (those the model needs as inputs, not as measurements:
-            steering; the speed of the bicycle).
-        max_steer_rate: fastest plausible road-wheel steer rate, rad/s (0 disables the
-            steering plausibility check).
-        steer_step_tolerance: change of a steer angle allowed between two samples on
-            top of ``max_steer_rate`` times their stamp difference (sensor noise), rad.
-    """
-
-    future_tolerance: float = 0.1
-    jump_confirmations: int = 3
-    min_interval_fraction: float = 0.5
-    nominal_periods: tuple[tuple[str, float], ...] = ()
-    hold_inputs: tuple[str, ...] = (STEERING,)
-    max_steer_rate: float = 0.0
-    steer_step_tolerance: float = 0.02
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.max_steer_rate) and self.max_steer_rate >= 0.0):
-            raise ValueError(f"max_steer_rate must be finite and >= 0, got {self.max_steer_rate!r}")
-        if not (math.isfinite(self.steer_step_tolerance) and self.steer_step_tolerance >= 0.0):
-            raise ValueError("steer_step_tolerance must be finite and >= 0")
-        if not (math.isfinite(self.future_tolerance) and self.future_tolerance > 0.0):
-            raise ValueError(
-                f"future_tolerance must be finite and > 0, got {self.future_tolerance!r}"
-            )
-        if self.jump_confirmations < 2:
-            raise ValueError("jump_confirmations must be >= 2 (one wild stamp is never a jump)")
-        if not 0.0 <= self.min_interval_fraction < 1.0:
-            raise ValueError("min_interval_fraction must be in [0, 1)")
-        for name, period in self.nominal_periods:
-            if name not in ALL_INPUTS or not (math.isfinite(period) and period > 0.0):
-                raise ValueError(f"nominal period of {name!r} must be finite and > 0")
+__all__ = [  # the input names and settings live in step_timing; importable from here too
+    "ALL_INPUTS",
+    "IMU",
+    "STEERING",
+    "TRIGGER_CHOICES",
+    "TWIST",
+    "VELOCITY_SENSOR",
+    "WHEEL_INPUTS",
+    "AssembledStep",
+    "StampRejected",
+    "StepAssembler",
+    "StreamSettings",
+    "TimingSettings",
+]
 
 
 @dataclass(frozen=True)
@@ -164,78 +97,14 @@ class AssembledStep:
     substituted: tuple[str, ...] = ()
 
 
-class _Refused:
-    """Buffer marker: a refused message at ``stamp_ns``; the input is stale from there on.
-
-    ``last`` is the newest good sample before it (for the substitution policy).
-    """
-
-    __slots__ = ("stamp_ns", "last")
-
-    def __init__(self, stamp_ns: int, last: Sample | None) -> None:
-        self.stamp_ns = stamp_ns
-        self.last = last
-
-
-_WHEEL_SET = frozenset(WHEEL_INPUTS)
-
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
 """Inputs in the order a step reads them (and lists them as stale)."""
-
-STALE_PERIODS = 2.5
-"""A sample older than this many nominal periods of its input (or than sync_window if
-longer; at most sensor_timeout) is stale: a silent input shows within a few steps of
-its first missing message, a jitter of 1.5 periods or a lag within the sync window
-is tolerated."""
 
 BUFFER_SAMPLES = 20_000
 """Samples kept per input while they wait for their steps: an input may run ahead of the
 trigger by this many samples (20 s at 1 kHz, e.g. a player at maximum speed with a
 wide ``sync_window``) before its oldest samples are dropped. Consumed samples are
 pruned at every step, so in steady state a buffer holds one or two."""
-
-
-class _TimingNs:
-    """The durations of the settings in integer nanoseconds (exact stamp arithmetic)."""
-
-    __slots__ = (
-        "ahead",
-        "fresh",
-        "max_step_dt",
-        "min_interval",
-        "sensor_timeout",
-        "sync_window",
-    )
-
-    def __init__(self, timing: TimingSettings, streams: StreamSettings) -> None:
-        self.sensor_timeout = round(timing.sensor_timeout * 1e9)
-        self.sync_window = round(timing.sync_window * 1e9)
-        self.max_step_dt = round(timing.max_step_dt * 1e9)
-        self.ahead = round(max(streams.future_tolerance, timing.sync_window) * 1e9)
-        intervals = {
-            name: round(streams.min_interval_fraction * period * 1e9)
-            for name, period in streams.nominal_periods
-        }
-        self.min_interval = {name: intervals.get(name, 0) for name in ALL_INPUTS}
-        periods = dict(streams.nominal_periods)
-        self.fresh = {
-            name: min(
-                self.sensor_timeout,
-                max(round(STALE_PERIODS * periods[name] * 1e9), self.sync_window),
-            )
-            if name in periods
-            else self.sensor_timeout
-            for name in ALL_INPUTS
-        }
-
-
-class StampRejected(ValueError):
-    """A sample's stamp does not fit its input's stream (``reason`` is a short code)."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
-        self.detail = detail
 
 
 class StepAssembler:
@@ -270,14 +139,11 @@ class StepAssembler:
         self._last_stamp: dict[str, int] = {}
         self._last_step_stamp: int | None = None
         self._newest = -1
-        self._ns = _TimingNs(timing, self._streams)
+        self._ns = TimingNs(timing, self._streams)
         self._restart_pending = True
-        self._jump: list[int] = []  # agreeing out-of-line stamps (a time jump candidate)
-        self._steer_ok: SteeringSample | None = None  # last steering sample accepted
-        self._steer_refused_since: int | None = None  # stamp of the first refusal of a run
-        self._jump_expiry = 0
         self.events: list[tuple[str, str]] = []
         """(kind, detail) of notable timing events (``time_jump``), for the caller to drain."""
+        self._checks = StreamChecks(self._ns, self._streams, self._last_stamp, self.events)
         # Readiness of the oldest pending step in O(1) per sample: how many expected
         # inputs have a sample stamped at or after ``_count_stamp`` (None: recount).
         self._count_stamp: int | None = None
@@ -315,7 +181,8 @@ class StepAssembler:
         if streams is not None:
             self._streams = streams
         self._trigger = timing.trigger
-        self._ns = _TimingNs(timing, self._streams)
+        self._ns = TimingNs(timing, self._streams)
+        self._checks.configure(self._ns, self._streams)
         self._expected = tuple(dict.fromkeys((timing.trigger, *self._expected[1:])))
         self._expected_set = frozenset(self._expected)
         self._count_stamp = None
@@ -336,9 +203,7 @@ class StepAssembler:
         self._newest = -1
         self._restart_pending = True
         self._count_stamp = None
-        self._jump.clear()
-        self._steer_ok = None
-        self._steer_refused_since = None
+        self._checks.reset()
 
     def mark_refused(self, name: str, stamp: int) -> None:
         """A message of ``name`` stamped ``stamp`` was refused for its values.
@@ -352,9 +217,9 @@ class StepAssembler:
             return
         buffer = self._buffers[name]
         last = buffer[-1] if buffer else None
-        if type(last) is _Refused:
+        if type(last) is Refused:
             last = last.last
-        buffer.append(_Refused(stamp, last))  # type: ignore[arg-type]
+        buffer.append(Refused(stamp, last))  # type: ignore[arg-type]
         self._last_stamp[name] = stamp
         self._count_stamp = None  # recount the readiness at the next sample
 
@@ -381,9 +246,14 @@ class StepAssembler:
             or stamp > newest + self._ahead_ns
             or now_ns
         ):
-            self._check_stamp(name, stamp, previous, newest, now_ns)
+            if self._checks.check_stamp(name, stamp, previous, newest, now_ns):
+                self.reset()  # a confirmed time jump: timing restarts at this sample
         if name == STEERING and self._streams.max_steer_rate > 0.0:
-            self._check_steering(sample)  # type: ignore[arg-type]
+            try:
+                self._checks.check_steering(sample)  # type: ignore[arg-type]
+            except StampRejected:
+                self.mark_refused(STEERING, stamp)  # its values, not its stamp, are wrong
+                raise
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
@@ -401,107 +271,6 @@ class StepAssembler:
         if self._count < self._n_expected and self._newest <= head + self._sync_window_ns:
             return []
         return self._release()
-
-    def _check_stamp(
-        self, name: str, stamp: int, previous: int | None, newest: int, now_ns: int
-    ) -> None:
-        """The stream checks of ``add`` (module docstring); raises StampRejected."""
-        ns = self._ns
-        if previous is not None and stamp <= previous:
-            if stamp >= previous - ns.max_step_dt:
-                raise StampRejected(
-                    "stamp_not_increasing",
-                    f"{name} stamp {stamp} ns is not after the previous {previous} ns",
-                )
-            self._jump_candidate(name, stamp, previous, "back", True)
-        elif stamp > newest + ns.ahead and newest >= 0:
-            self._check_ahead(name, stamp, now_ns)
-        elif now_ns > 0 and stamp > now_ns + ns.ahead:
-            raise StampRejected(
-                "stamp_ahead",
-                f"{name} stamp is {(stamp - now_ns) * 1e-9:.3f} s ahead of the clock",
-            )
-        elif previous is not None and stamp - previous < ns.min_interval[name]:
-            raise StampRejected(
-                "too_close",
-                f"{name} stamp {(stamp - previous) * 1e-6:.4f} ms after the previous, below "
-                f"{ns.min_interval[name] * 1e-6:.4f} ms",
-            )
-
-    def _check_steering(self, sample: SteeringSample) -> None:
-        """Steering plausibility (module docstring); raises StampRejected(steer_implausible)."""
-        ok = self._steer_ok
-        stamp = sample.stamp_ns
-        if ok is not None and stamp > ok.stamp_ns:
-            streams = self._streams
-            allowed = (
-                streams.max_steer_rate * (stamp - ok.stamp_ns) * 1e-9 + streams.steer_step_tolerance
-            )
-            moved = max(abs(a - b) for a, b in zip(sample.angles, ok.angles, strict=True))
-            if moved > allowed:
-                since = self._steer_refused_since
-                if since is None:
-                    self._steer_refused_since = since = stamp
-                if stamp - since <= self._ns.max_step_dt:
-                    self.mark_refused(STEERING, stamp)  # its values, not its stamp, are wrong
-                    raise StampRejected(
-                        "steer_implausible",
-                        f"steer angle moved {moved:.4f} rad in {(stamp - ok.stamp_ns) * 1e-3:.0f} "
-                        f"us (at most {allowed:.4f} rad plausible)",
-                    )
-        self._steer_ok = sample
-        self._steer_refused_since = None
-
-    def _check_ahead(self, name: str, stamp: int, now_ns: int) -> None:
-        """``stamp`` is ahead of every accepted stamp by more than the tolerance."""
-        ns = self._ns
-        if now_ns > 0 and abs(stamp - now_ns) <= ns.ahead:
-            return  # on time by the clock (which stamps follow): the others are late or silent
-        get = self._last_stamp.get
-        reference = max(get(other, -1) for other in ALL_INPUTS if other != name)
-        if reference < 0:
-            if now_ns <= 0:
-                return  # no other input yet: nothing to be ahead of
-            reference = now_ns
-        self._jump_candidate(name, stamp, reference, "ahead", stamp - reference > ns.max_step_dt)
-
-    def _jump_candidate(
-        self, name: str, stamp: int, reference: int, direction: str, restart: bool
-    ) -> None:
-        """A stamp out of line: refuse it, or accept it when agreeing stamps confirm it.
-
-        A confirmed jump beyond ``max_step_dt`` restarts timing; a smaller one (every
-        input silent for a moment, then resuming) is simply accepted.
-        """
-        ns = self._ns
-        jump = self._jump
-        if jump and (abs(stamp - jump[-1]) > ns.max_step_dt or self._newest > self._jump_expiry):
-            jump.clear()
-        jump.append(stamp)
-        if len(jump) == 1:
-            self._jump_expiry = self._newest + ns.max_step_dt
-        offset = (stamp - reference) * 1e-9
-        needed = self._streams.jump_confirmations
-        if len(jump) < needed:
-            if restart:
-                raise StampRejected(
-                    "time_jump_pending",
-                    f"{name} stamp {offset:+.3f} s out of line; refused unless {needed} "
-                    "agreeing stamps confirm a time jump",
-                )
-            raise StampRejected(
-                "stamp_ahead", f"{name} stamp is {offset:.3f} s ahead of the other inputs"
-            )
-        jump.clear()
-        if restart:
-            self.reset()
-            self.events.append(
-                (
-                    "time_jump",
-                    f"time jumped {offset:+.3f} s ({direction}; {needed} agreeing stamps, "
-                    f"the last of {name}): timing restarted, filter re-initialised",
-                )
-            )
 
     def flush(self) -> list[AssembledStep]:
         """Release every pending step now (end of a bag)."""
@@ -554,7 +323,7 @@ class StepAssembler:
                 buffer.popleft()
             if buffer:
                 sample = buffer[0]
-                if stamp - timeout <= sample.stamp_ns <= stamp and type(sample) is not _Refused:
+                if stamp - timeout <= sample.stamp_ns <= stamp and type(sample) is not Refused:
                     append(sample)
                     continue
             if expected:
@@ -562,7 +331,14 @@ class StepAssembler:
             append(None)
         substituted: tuple[str, ...] = ()
         if stale:
-            substituted = self._substitute(stamp, picked, stale)
+            substituted = substitute(
+                stamp,
+                picked,
+                stale,
+                self._step_inputs,
+                self._ns.max_step_dt,
+                self._streams.hold_inputs,
+            )
         imu, twist, steering, velocity, w0, w1, w2, w3 = picked
         nan = math.nan
         if (
@@ -587,7 +363,7 @@ class StepAssembler:
                     values[4 + i] = wheel.fy
                     values[8 + i] = wheel.fz
             for i, wheel in enumerate(picked[4:]):
-                if type(wheel) is _HeldForce:
+                if type(wheel) is HeldForce:
                     values[i] = wheel.fx
             forces = np.array(values, dtype=float)
         is_velocity = isinstance(velocity, VelocitySample)
@@ -622,39 +398,3 @@ class StepAssembler:
                 "substituted": substituted,
             },
         )
-
-    def _substitute(
-        self, stamp: int, picked: list[Sample | None], stale: list[str]
-    ) -> tuple[str, ...]:
-        """Put the last good value of stale inputs into ``picked`` where the policy allows."""
-        hold = self._ns.max_step_dt
-        hold_inputs = self._streams.hold_inputs
-        done: list[str] = []
-        for k, (name, buffer, _, _) in enumerate(self._step_inputs):
-            if picked[k] is not None or name not in stale:
-                continue
-            last: Sample | None = buffer[0] if buffer else None
-            if type(last) is _Refused:
-                last = last.last  # type: ignore[union-attr]
-            if last is None or last.stamp_ns > stamp:
-                if name in _WHEEL_SET:  # never seen (or only refused): assume rolling freely
-                    picked[k] = _HeldForce(0.0)  # type: ignore[assignment]
-                    done.append(name)
-                continue
-            if type(last) is WheelForceSample:
-                picked[k] = _HeldForce(last.fx)  # type: ignore[assignment]
-            elif name in hold_inputs and stamp - last.stamp_ns <= hold:
-                picked[k] = last
-            else:
-                continue
-            done.append(name)
-        return tuple(done)
-
-
-class _HeldForce:
-    """A stale wheel's last Fx (an input of the model); its Fy/Fz rows are dropped."""
-
-    __slots__ = ("fx",)
-
-    def __init__(self, fx: float) -> None:
-        self.fx = fx

@@ -67,7 +67,8 @@ def _node_process(
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
-    from vehicle_state_estimator.ros.node import EXECUTORS, VehicleStateEstimatorNode
+    from vehicle_state_estimator.ros.executors import EXECUTORS
+    from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)

@@ -32,14 +32,11 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.context import Context
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
@@ -47,16 +44,15 @@ from msg_adapters.outputs import diagnostic_array_message
 from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.diagnostics import OK, WARN, DiagnosticsWindow
 from vehicle_state_estimator.parameters import (
-    FRAME_PARAMETERS,
     SPECS,
     TOPIC_PARAMETERS,
     Configuration,
     build_configuration,
-    read_only_changes,
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
-from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.ros import parameters as ros_parameters
+from vehicle_state_estimator.ros.executors import EXECUTORS, spin
+from vehicle_state_estimator.ros.frame_checks import FrameChecks
 from vehicle_state_estimator.ros.interfaces import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
 from vehicle_state_estimator.ros.outputs import EstimatePublishers, KeyedThrottle
 from vehicle_state_estimator.signals import Estimate
@@ -120,11 +116,9 @@ class VehicleStateEstimatorNode(Node):
             for name, subscription in zip(self._pipeline.inputs(), self._inputs, strict=True)
         }
         """Input name -> resolved topic (namespace and remappings applied)."""
-        self._expected_frames = expected_frames(config)
-        self.frame_mismatches: dict[str, int] = {}
+        self._frames = FrameChecks(config, robust.rate_window, self._warn_once)
+        self.frame_mismatches = self._frames.mismatches
         """Input name -> messages whose header.frame_id differs from its frames.* parameter."""
-        self._frame_mismatch_totals: deque[int] = deque([0], maxlen=robust.rate_window + 1)
-        """Sum of ``frame_mismatches`` at each diagnostics message of the window."""
         self._diagnostics_timer = self.create_timer(
             config.diagnostics_period, self._publish_diagnostics
         )
@@ -138,14 +132,12 @@ class VehicleStateEstimatorNode(Node):
             f"backend {config.filter.backend}, inputs " + ", ".join(self._topics.values())
         )
         if not overridden:
-            line = (
+            self._warn_once(
                 f"no parameter came from a parameter file or -p for node "
                 f"{self.get_fully_qualified_name()}: every value is a built-in default. "
                 "Key the file's section '/**:' (any node name and namespace) or with "
                 "this node's name."
             )
-            self.warnings.append(line)
-            self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ accessors (tests, tools)
     @property
@@ -181,9 +173,9 @@ class VehicleStateEstimatorNode(Node):
 
     def _on_input(self, name: str, msg: Any) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        expected = self._expected_frames.get(name)
+        expected = self._frames.expected.get(name)
         if expected is not None and msg.header.frame_id != expected:
-            self._frame_mismatch(name, msg.header.frame_id, expected)
+            self._frames.mismatch(name, msg.header.frame_id, expected, self._topics.get(name, name))
         with self._lock:
             for estimate in self._pipeline.ingest(name, msg, now_ns):
                 self._report_health(estimate)
@@ -224,18 +216,10 @@ class VehicleStateEstimatorNode(Node):
         if health.covariance_repaired:
             self._warn("covariance_repaired", "covariance lost positive definiteness: repaired")
 
-    def _frame_mismatch(self, name: str, frame_id: str, expected: str) -> None:
-        """Count a message in an unexpected frame; warn on the first one of each input."""
-        count = self.frame_mismatches.get(name, 0) + 1
-        self.frame_mismatches[name] = count
-        if count == 1:
-            line = (
-                f"{self._topics.get(name, name)}: frame_id {frame_id!r}, expected {expected!r} "
-                f"({FRAME_PARAMETERS[name]}); used as if it were {expected!r}, further ones "
-                "counted in the diagnostics"
-            )
-            self.warnings.append(line)
-            self.get_logger().warning(line)
+    def _warn_once(self, line: str) -> None:
+        """Log a warning that is given once (not throttled)."""
+        self.warnings.append(line)
+        self.get_logger().warning(line)
 
     def _on_reject(self, name: str, reason: str, detail: str) -> None:
         self._warn(f"reject.{name}.{reason}", f"{name} message rejected ({reason}): {detail}")
@@ -277,31 +261,7 @@ class VehicleStateEstimatorNode(Node):
                     self._outputs.status_values(),
                 )
             )
-            # Judged over the diagnostics window like every other count, so the status
-            # returns to OK once the inputs carry the expected frames again.
-            total = sum(self.frame_mismatches.values())
-            mismatched = total - self._frame_mismatch_totals[0]
-            self._frame_mismatch_totals.append(total)
-            statuses.append(
-                (
-                    WARN if mismatched else OK,
-                    f"{name}: frames",
-                    f"{mismatched} input message(s) in an unexpected frame within the window"
-                    if mismatched
-                    else "ok",
-                    self._hardware_id,
-                    {
-                        **{
-                            f"expected.{input_name}": frame
-                            for input_name, frame in self._expected_frames.items()
-                        },
-                        **{
-                            f"mismatches.{input_name}": str(count)
-                            for input_name, count in self.frame_mismatches.items()
-                        },
-                    },
-                )
-            )
+            statuses.append(self._frames.status(name, self._hardware_id))
         for level, name, message, _, _ in statuses:
             if level != OK:
                 self._warn(f"diagnostics.{name}", f"{name}: {message}")
@@ -321,14 +281,7 @@ class VehicleStateEstimatorNode(Node):
         """Accept a change only if the merged set of values is valid as a whole."""
         if not any(p.name in SPECS for p in parameters):
             return SetParametersResult(successful=True)
-        merged = ros_parameters.merged_values(ros_parameters.current_values(self), parameters)
-        frozen = read_only_changes(self._config.values, merged)
-        reason = f"read-only parameter(s): {', '.join(frozen)}" if frozen else ""
-        if not reason:
-            try:
-                check_configuration(build_configuration(merged))
-            except ValueError as error:
-                reason = str(error)
+        reason = ros_parameters.change_refusal(self, self._config.values, parameters)
         if reason:
             names = ", ".join(p.name for p in parameters)
             self.get_logger().warning(f"parameter change refused ({names}): {reason}")
@@ -361,7 +314,7 @@ class VehicleStateEstimatorNode(Node):
             self._outputs.frame_id = config.frame_id
             self._outputs.decimation = config.publish_decimation
             self._outputs.cog_x = config.values["frames.cog_x"]
-            self._expected_frames = expected_frames(config)
+            self._frames.reconfigure(config)
             if config.diagnostics_period != self._config.diagnostics_period:
                 self.destroy_timer(self._diagnostics_timer)
                 self._diagnostics_timer = self.create_timer(
@@ -374,15 +327,6 @@ class VehicleStateEstimatorNode(Node):
         self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
 
 
-def expected_frames(config: Configuration) -> dict[str, str]:
-    """Input name -> the header.frame_id its messages should carry (unchecked ones left out)."""
-    return {
-        name: config.values[parameter]
-        for name, parameter in FRAME_PARAMETERS.items()
-        if config.values[parameter]
-    }
-
-
 NODE_EPILOG = """ROS arguments follow --ros-args, e.g.:
   --params-file config/bmw_320i.yaml   parameter file (section keyed /**: or the node name)
   -p vehicle.mass:=1200                one parameter; names are dotted (YAML nesting)
@@ -393,22 +337,6 @@ NODE_EPILOG = """ROS arguments follow --ros-args, e.g.:
   -r imu/data:=/sensors/imu            remap one input
   --log-level debug                    logger level
 """
-
-EXECUTORS = {"events": EventsExecutor, "single_threaded": SingleThreadedExecutor}
-"""--executor choices: rclpy.experimental.EventsExecutor (default, fastest) or the classic one."""
-
-
-def spin(executor: Executor, context: Context | None = None) -> None:
-    """Run ``executor`` until ``context`` shuts down.
-
-    ``EventsExecutor.spin()`` of the Jazzy PyPI rclpy (7.1.x) never returns to Python:
-    its timers do not fire and SIGINT/SIGTERM are ignored. ``spin_until_future_complete``
-    with a timeout works with every executor, so spin in slices of it.
-    """
-    context = context or rclpy.get_default_context()
-    never = Future()
-    while context.ok():
-        executor.spin_until_future_complete(never, timeout_sec=0.5)
 
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:

@@ -21,7 +21,14 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from vehicle_state_estimator.parameters import PARAMETERS, SPECS, ParameterSpec
+from vehicle_state_estimator.parameters import (
+    PARAMETERS,
+    SPECS,
+    ParameterSpec,
+    build_configuration,
+    read_only_changes,
+)
+from vehicle_state_estimator.robustness import check_configuration
 
 ROS_TYPES: dict[str, Parameter.Type] = {
     "double": Parameter.Type.DOUBLE,
@@ -170,3 +177,22 @@ def undeclared_names(node: Node, parameters: Iterable[Parameter]) -> list[str]:
     so its reason reads "undeclared parameter(s): []"; the node raises it with these.
     """
     return sorted({p.name for p in parameters if not node.has_parameter(p.name)})
+
+
+def change_refusal(node: Node, in_force: Mapping[str, Any], changes: list[Parameter]) -> str:
+    """Why a live change of ``node``'s parameters must be refused ("" when it may apply).
+
+    The merged set of values (the node's current ones with ``changes``) is judged as a
+    whole: no read-only parameter may change (``in_force``: the values of the
+    configuration in force), and the set must pass ``build_configuration`` and the
+    whole-set ``check_configuration``.
+    """
+    merged = merged_values(current_values(node), changes)
+    frozen = read_only_changes(in_force, merged)
+    if frozen:
+        return f"read-only parameter(s): {', '.join(frozen)}"
+    try:
+        check_configuration(build_configuration(merged))
+    except ValueError as error:
+        return str(error)
+    return ""

@@ -18,26 +18,41 @@ default sleeps; an in-process test passes one that spins its executor).
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import rclpy
-from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
-from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from vehicle_state_estimator import cli_help
+from vehicle_state_estimator.ros.bag_messages import (
+    BagMessage,
+    bag_topics,
+    message_class,
+    read_messages,
+    time_from_ns,
+    to_rclpy,
+)
+
+__all__ = [  # the bag reading lives in bag_messages; importable from here too
+    "BagMessage",
+    "BagPlayer",
+    "PlaybackResult",
+    "bag_topics",
+    "executor_sleep",
+    "message_class",
+    "read_messages",
+    "time_from_ns",
+    "to_rclpy",
+]
 
 PUBLISH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -61,73 +76,6 @@ CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 YIELD_BATCH = 8
 """--max-speed: call ``sleep(0)`` every this many messages (lets an in-process executor spin)."""
-
-
-@dataclass(frozen=True)
-class BagMessage:
-    """One recorded message.
-
-    Attributes:
-        topic: topic name.
-        msgtype: ROS type name, e.g. ``sensor_msgs/msg/Imu``.
-        log_time_ns: recording (log) time, ns since the epoch.
-        data: the serialized CDR bytes, encapsulation header included.
-    """
-
-    topic: str
-    msgtype: str
-    log_time_ns: int
-    data: bytes
-
-
-def bag_topics(path: str | Path) -> dict[str, str]:
-    """Topic -> message type of every connection of the bag at ``path``."""
-    with Reader(Path(path)) as reader:
-        return {c.topic: c.msgtype for c in reader.connections}
-
-
-def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-    """The bag's messages in log-time order, optionally only those of ``topics``.
-
-    Raises:
-        FileNotFoundError: no bag at ``path``.
-        ValueError: a connection is not CDR-encoded.
-    """
-    wanted = None if topics is None else set(topics)
-    with Reader(Path(path)) as reader:
-        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        for c in connections:
-            encoding = getattr(c.ext, "serialization_format", "cdr")
-            if encoding != "cdr":
-                raise ValueError(f"{c.topic}: message encoding {encoding!r} is not CDR")
-        if not connections:
-            return
-        for connection, timestamp, raw in reader.messages(connections=connections):
-            yield BagMessage(connection.topic, connection.msgtype, int(timestamp), bytes(raw))
-
-
-def message_class(msgtype: str) -> type:
-    """Rclpy message class of a ROS type name (``pkg/msg/Name`` or ``pkg/Name``).
-
-    Raises:
-        ValueError: the type's Python package is not installed.
-    """
-    parts = msgtype.split("/")
-    package, name = parts[0], parts[-1]
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError) as error:
-        raise ValueError(f"message type {msgtype!r} is not available: {error}") from None
-
-
-def to_rclpy(message: BagMessage) -> Any:
-    """A recorded message as an rclpy message object (for in-process consumers)."""
-    return deserialize_message(message.data, message_class(message.msgtype))
-
-
-def time_from_ns(stamp_ns: int) -> Time:
-    """Ns since the epoch -> builtin_interfaces/Time."""
-    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
 
 
 def executor_sleep(executor: Executor) -> Callable[[float], None]:
