@@ -140,13 +140,26 @@ def burst(name: str, count: int, spacing_ns: int) -> FaultFn:
     return fault
 
 
-def duplicate_all(items: Items, t0: int, start: float, end: float) -> Items:
-    out = []
-    for n, m in items:
-        out.append((n, m))
-        if _in(m, t0, start, end):
+def inserted_after(
+    select: Callable[[str, object], bool], extra: Callable[[str, object], Items]
+) -> FaultFn:
+    """A fault keeping every message, with ``extra(name, message)`` after the selected ones.
+
+    Selected: a message in the window for which ``select(name, message)`` holds.
+    """
+
+    def fault(items: Items, t0: int, start: float, end: float) -> Items:
+        out = []
+        for n, m in items:
             out.append((n, m))
-    return out
+            if select(n, m) and _in(m, t0, start, end):
+                out.extend(extra(n, m))
+        return out
+
+    return fault
+
+
+duplicate_all = inserted_after(lambda n, m: True, lambda n, m: [(n, m)])
 
 
 def steering_layout(kind: str) -> FaultFn:
@@ -170,14 +183,9 @@ def steering_layout(kind: str) -> FaultFn:
     return fault
 
 
-def malformed(items: Items, t0: int, start: float, end: float) -> Items:
-    out = []
-    for n, m in items:
-        out.append((n, m))
-        if n == FL and _in(m, t0, start, end):
-            out.append((FL, object()))
-            out.append((IMU, "not a message"))
-    return out
+malformed = inserted_after(
+    lambda n, m: n == FL, lambda n, m: [(FL, object()), (IMU, "not a message")]
+)
 
 
 @dataclass(frozen=True)

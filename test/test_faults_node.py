@@ -95,22 +95,28 @@ def test_swapped_joint_names_are_refused(harness) -> None:
     assert rejected(harness, "steering") == {"joint_order_changed": 5}
 
 
-def test_a_burst_40_ns_apart_is_refused_and_counted(harness) -> None:
+def test_a_burst_40_ns_apart_is_refused_and_counted(make_harness) -> None:  # noqa: F811
+    # Reliable inputs: the burst must reach the node whole (a best-effort link on a loaded
+    # machine may lose part of 100 back-to-back messages: transport loss, not what is tested).
+    harness = make_harness(input_qos="reliable")
     harness.send(10)
     imu = harness.driver.publishers["imu"]
+    extra_count = 100
 
     def burst(k: int, m: dict) -> None:
         if k == 2:
             base = harness.driver.t
-            for i in range(1, 101):
+            for i in range(1, extra_count + 1):
                 extra = type(m["imu"])()
                 extra.header.stamp = stamp_msg(base + 40e-9 * i)
                 extra.header.frame_id = "imu"
                 extra.angular_velocity.z = 0.5
                 imu.publish(extra)
 
+    expected = harness.received_total() + 20 * len(harness.driver.publishers) + extra_count
     harness.send(20, edit=burst)
-    harness.spin_for(0.2)
+    # ``send`` waits for its own messages; the burst's are on top: wait for all of them.
+    assert harness.spin_until(lambda: harness.received_total() >= expected)
     assert rejected(harness, "imu").get("too_close", 0) >= 90
     assert all_finite(harness)
 

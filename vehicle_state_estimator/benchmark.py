@@ -221,9 +221,13 @@ def bench_soak(steps: int) -> dict[str, dict]:
     """Soak: the live node for --soak-seconds (10 min) at 1 kHz on its seven inputs.
 
     Reports the node's RSS growth over the window after the 5 s warm-up (pass: < 5 MB),
-    messages dropped in transport (sent - received; pass: 0), those the middleware
-    reported lost and those missing by the stamps, and the input-to-output latency.
-    ``steps`` is not used.
+    also over its second half and at its peak (queues filling while the node is behind
+    stop growing at their depth; a leak goes on), messages dropped in transport (sent -
+    received; pass: 0), those the middleware reported lost and those missing by the
+    stamps, the input-to-output latency (p50/p99/max: the node's backlog), its CPU share
+    and the machine's load average at the start and end of the window: on a shared
+    machine a node starved of CPU falls behind, and drops follow once its input queues
+    (1 s deep) are full. ``steps`` is not used.
     """
     from vehicle_state_estimator.ros.benchmark_node import run as run_node
 
@@ -238,10 +242,15 @@ def bench_soak(steps: int) -> dict[str, dict]:
         "missed_by_stamps",
         "rejected",
         "node_rss_growth_mb",
+        "node_rss_growth_second_half_mb",
+        "node_rss_peak_growth_mb",
         "latency_ms",
         "node_cpu_share",
+        "load_average",
+        "cpu_count",
     )
     summary = {key: result[key] for key in keys}
+    summary["dropped_fraction"] = round(result["dropped"] / max(result["sent"], 1), 5)
     summary["pass"] = bool(result["node_rss_growth_mb"] < 5.0 and result["dropped"] == 0)
     return {"events": summary}
 

@@ -14,31 +14,28 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from msg_adapters.samples import Sample, WheelForceSample
 from vehicle_state_estimator.step_timing import WHEEL_INPUTS
 
 
+@dataclass(slots=True)
 class Refused:
     """Buffer marker: a refused message at ``stamp_ns``; the input is stale from there on.
 
     ``last`` is the newest good sample before it (for the substitution policy).
     """
 
-    __slots__ = ("stamp_ns", "last")
-
-    def __init__(self, stamp_ns: int, last: Sample | None) -> None:
-        self.stamp_ns = stamp_ns
-        self.last = last
+    stamp_ns: int
+    last: Sample | None
 
 
+@dataclass(slots=True)
 class HeldForce:
     """A stale wheel's last Fx, N (an input of the model); its Fy/Fz rows are dropped."""
 
-    __slots__ = ("fx",)
-
-    def __init__(self, fx: float) -> None:
-        self.fx = fx
+    fx: float
 
 
 _WHEEL_SET = frozenset(WHEEL_INPUTS)

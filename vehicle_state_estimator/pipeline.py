@@ -42,6 +42,7 @@ from vehicle_state_estimator.robustness import (
     RobustnessSettings,
     check_configuration,
     robustness_settings,
+    speed_is_input,
 )
 from vehicle_state_estimator.signals import Estimate, VehicleSignals
 from vehicle_state_estimator.step_assembler import AssembledStep, StepAssembler
@@ -122,7 +123,7 @@ class EstimationPipeline:
             name: period + (period >> 1) if period else 1 << 62
             for name, period in self._periods_ns.items()
         }
-        self._needs_speed = config.filter.model == "bicycle"
+        self._needs_speed = speed_is_input(config)
         self._validity.configure(robust, self._needs_speed)
         self._expected = frozenset(expected_inputs(config))
         self._nominal_dt = config.timing.nominal_sample_time

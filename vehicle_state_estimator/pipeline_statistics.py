@@ -57,10 +57,15 @@ class InputStatistics:
     """Counters of one input (message-time based, so replay and live agree)."""
 
     received: int = 0
+    """Messages given to the pipeline."""
     accepted: int = 0
+    """Messages that became samples (passed the adapter and the stream checks)."""
     rejected: Counter[str] = field(default_factory=Counter)
+    """Refused messages by reason code."""
     stale_steps: int = 0
+    """Steps at which the input had no fresh sample."""
     substituted_steps: int = 0
+    """Stale steps at which its last value stood in."""
     missed: int = 0
     """Messages missing by the stamps (gaps longer than 1.5 expected periods)."""
     lost: int = 0

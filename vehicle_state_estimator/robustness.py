@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.signals import Estimate
 from vehicle_state_estimator.step_timing import (
@@ -67,6 +68,15 @@ _DEFAULTS: dict[str, Any] = {
     **{name: 1000.0 for name in set(RATE_PARAMETER.values())},
 }
 """Used when a configuration lacks a parameter of the faults block (built by hand)."""
+
+
+def speed_is_input(config: Configuration) -> bool:
+    """True when the model's Vx is the step's measured speed (it has no Vx state).
+
+    Then a stale speed is held like the steering (the bicycle models); else the speed is
+    a measurement whose row is dropped.
+    """
+    return get_model(config.filter.model).speed_state < 0
 
 
 @dataclass(frozen=True)
@@ -108,7 +118,7 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         jump_confirmations=int(_value(values, "time_jump_confirmations")),
         min_interval_fraction=float(_value(values, "min_interval_fraction")),
         nominal_periods=tuple((name, 1.0 / rate) for name, rate in rates.items()),
-        hold_inputs=(STEERING, TWIST) if config.filter.model == "bicycle" else (STEERING,),
+        hold_inputs=(STEERING, TWIST) if speed_is_input(config) else (STEERING,),
         max_steer_rate=float(_value(values, "max_steer_rate")),
         steer_step_tolerance=float(_value(values, "steer_step_tolerance")),
     )

@@ -239,12 +239,14 @@ class StepAssembler:
         stamp = sample.stamp_ns
         previous = self._last_stamp.get(name)
         newest = self._newest
-        # One test for the common case: after the previous, not ahead, not too close.
+        # One test for the common case: after the previous, not too close, not ahead of the
+        # other inputs or of the clock (a superset of what check_stamp refuses).
+        ahead = self._ahead_ns
         if (
             previous is None
-            or stamp - previous < self._min_interval[name]
-            or stamp > newest + self._ahead_ns
-            or now_ns
+            or stamp - previous <= self._min_interval[name]
+            or stamp > newest + ahead
+            or (now_ns and stamp > now_ns + ahead)
         ):
             if self._checks.check_stamp(name, stamp, previous, newest, now_ns):
                 self.reset()  # a confirmed time jump: timing restarts at this sample

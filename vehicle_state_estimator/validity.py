@@ -104,19 +104,19 @@ class StepValidity:
                 degraded.append(f"{name} missing ({age:.3f} s): its rows dropped")
             elif name == TWIST and not held_value and not self._needs_speed:
                 if last is None or stamp - last > hold_ns:
-                    invalid.append(f"{name} missing for {age:.3f} s (> input_hold_time)")
+                    invalid.append(f"{name} missing ({age:.3f} s > input_hold_time)")
                 else:
                     degraded.append(f"{name} missing ({age:.3f} s): speed row dropped")
             elif held_value:
                 if age > hold_ns * 1e-9:
                     invalid.append(
-                        f"{name} missing for {age:.3f} s (> input_hold_time): the filter runs "
+                        f"{name} missing ({age:.3f} s > input_hold_time): the filter runs "
                         "on its last value, not published"
                     )
                 else:
                     degraded.append(f"{name} missing ({age:.3f} s): last value held")
             elif name in (TWIST, STEERING):
-                invalid.append(f"{name} missing for {age:.3f} s (> max_step_dt)")
+                invalid.append(f"{name} missing ({age:.3f} s > max_step_dt)")
                 self.outage.add(name)
             elif name == VELOCITY_SENSOR:
                 degraded.append(f"{name} missing ({age:.3f} s): its row dropped")

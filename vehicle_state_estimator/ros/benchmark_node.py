@@ -37,6 +37,10 @@ from vehicle_state_estimator import cli_help
 
 EXECUTOR_NAMES = ("events", "single_threaded")
 
+RSS_SAMPLE_PERIOD_S = 5.0
+"""The node's RSS is sampled this often over the window: growth that stops (queues filling
+to their depth while the node is behind) tells apart from growth that goes on (a leak)."""
+
 
 def _cpu_seconds() -> float:
     usage = resource.getrusage(resource.RUSAGE_SELF)
@@ -81,11 +85,16 @@ def _node_process(
     stopped = Future()
     window: dict[str, float] = {}
 
+    rss: list[float] = []  # sampled every RSS_SAMPLE_PERIOD_S over the window, MB
+
     def watch() -> None:  # a thread: the window is exact even while the executor is busy
         measure.wait()
-        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic(), rss0=_rss_mb())
-        finished.wait()
-        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic(), rss1=_rss_mb())
+        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic(), load0=os.getloadavg()[0])
+        rss.append(_rss_mb())
+        while not finished.wait(RSS_SAMPLE_PERIOD_S):
+            rss.append(_rss_mb())
+        rss.append(_rss_mb())
+        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic(), load1=os.getloadavg()[0])
         stop.wait()
         stopped.set_result(True)
 
@@ -106,7 +115,10 @@ def _node_process(
                 "published": node.outputs.statistics.published,
                 "step_time_us_p50": 1e6 * float(np.median(stats.step_time_s)),
                 "cpu_share": (cpu1 - window["cpu0"]) / max(wall1 - window["wall0"], 1e-9),
-                "rss_growth_mb": window["rss1"] - window["rss0"],
+                "rss_growth_mb": rss[-1] - rss[0],
+                "rss_growth_second_half_mb": rss[-1] - rss[len(rss) // 2],
+                "rss_peak_growth_mb": max(rss) - rss[0],
+                "load_average": (window["load0"], window["load1"]),
                 "lost": sum(s.lost for s in stats.inputs.values()),
                 "missed": sum(s.missed for s in stats.inputs.values()),
             }
@@ -330,6 +342,10 @@ def _summary(
         "filter_step_time_us_p50": round(node["step_time_us_p50"], 1),
         "publisher_lag_s": round(sent["publisher_lag_s"], 4),
         "node_rss_growth_mb": round(node["rss_growth_mb"], 2),
+        "node_rss_growth_second_half_mb": round(node["rss_growth_second_half_mb"], 2),
+        "node_rss_peak_growth_mb": round(node["rss_peak_growth_mb"], 2),
+        "load_average": [round(v, 2) for v in node["load_average"]],
+        "cpu_count": os.cpu_count(),
         "lost_reported": node["lost"],
         "missed_by_stamps": node["missed"],
         "first_missing_steps": sorted(set(range(n)) - set(k.tolist()))[:5],

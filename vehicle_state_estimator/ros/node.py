@@ -75,6 +75,7 @@ class VehicleStateEstimatorNode(Node):
         super().__init__(NODE_NAME, **node_kwargs)
         overridden = ros_parameters.declare_all(self)
         self._config: Configuration = build_configuration(ros_parameters.current_values(self))
+        self._ros_clock = self.get_clock()
         self._lock = threading.Lock()
         self._throttle = KeyedThrottle(period_s=1.0)
         self.warnings: deque[str] = deque(maxlen=200)
@@ -172,7 +173,9 @@ class VehicleStateEstimatorNode(Node):
         return dict(self._topics)
 
     def _on_input(self, name: str, msg: Any) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        # Without sim time the ROS clock is the system clock: read it without the Time object.
+        clock = self._ros_clock
+        now_ns = clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
         expected = self._frames.expected.get(name)
         if expected is not None and msg.header.frame_id != expected:
             self._frames.mismatch(name, msg.header.frame_id, expected, self._topics.get(name, name))

@@ -74,6 +74,9 @@ it; pair it with a reliable KEEP_ALL subscription (the node's ``input_qos: relia
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 """QoS of /clock (rclpy's and rclcpp's time sources subscribe best effort: this matches)."""
 
+SPIN_SLICE_S = 0.001
+"""Timeout of every ``spin_once`` of ``executor_sleep``, s (a wait overshoots by at most this)."""
+
 YIELD_BATCH = 8
 """--max-speed: call ``sleep(0)`` every this many messages (lets an in-process executor spin)."""
 
@@ -85,16 +88,23 @@ def executor_sleep(executor: Executor) -> Callable[[float], None]:
     a positive wait spins until the deadline; ``sleep(0)`` (every ``YIELD_BATCH``
     messages at --max-speed) handles up to ``YIELD_BATCH`` ready callbacks, so the
     subscribers see the topics in bag order.
+
+    Every ``spin_once`` gets the same timeout, ``SPIN_SLICE_S``: rclpy's executor starts
+    a new pass over the ready entities whenever the arguments of ``spin_once`` change,
+    and a pass serves them in creation order. With a timeout of "the time left" each
+    call, the first subscription (the IMU) was taken again and again while the later
+    ones (steering, wheels) waited: they fell behind by more than the step assembler's
+    ``sync_window`` and their steps ran with them stale.
     """
 
     def sleep(seconds: float) -> None:
         if seconds <= 0.0:
             for _ in range(YIELD_BATCH):
-                executor.spin_once(timeout_sec=0.001)
+                executor.spin_once(timeout_sec=SPIN_SLICE_S)
             return
         end = time.monotonic() + seconds
-        while (left := end - time.monotonic()) > 0.0:
-            executor.spin_once(timeout_sec=left)
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
     return sleep
 
