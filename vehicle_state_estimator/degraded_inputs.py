@@ -87,3 +87,23 @@ def substitute(
             continue
         done.append(name)
     return tuple(done)
+
+
+def last_good_stamps(
+    stamp: int, stale: Sequence[str], step_inputs: Sequence[StepInput]
+) -> tuple[int | None, ...]:
+    """Per ``stale`` input, the stamp of its newest good sample at or before ``stamp``, ns.
+
+    None when it has none (never seen, or only later samples buffered). The input's
+    newest received stamp is not its age at this step: a step released late, when the
+    input is already back, would look fresh.
+    """
+    buffers = {name: buffer for name, buffer, _, _ in step_inputs}
+    stamps: list[int | None] = []
+    for name in stale:
+        buffer = buffers[name]
+        last: Sample | None = buffer[0] if buffer else None
+        if type(last) is Refused:
+            last = last.last  # type: ignore[union-attr]
+        stamps.append(last.stamp_ns if last is not None and last.stamp_ns <= stamp else None)
+    return tuple(stamps)

@@ -46,7 +46,12 @@ from msg_adapters.samples import (
     WheelForceSample,
     YawRateSample,
 )
-from vehicle_state_estimator.degraded_inputs import HeldForce, Refused, substitute
+from vehicle_state_estimator.degraded_inputs import (
+    HeldForce,
+    Refused,
+    last_good_stamps,
+    substitute,
+)
 from vehicle_state_estimator.signals import VehicleSignals, record_from_fields
 from vehicle_state_estimator.step_timing import (
     ALL_INPUTS,
@@ -89,12 +94,15 @@ class AssembledStep:
         restarted: timing (re)started at this step: the caller re-initialises the filter.
         substituted: stale inputs whose last value stands in (wheel Fx at any age,
             ``hold_inputs`` within ``max_step_dt``).
+        stale_since: per stale input, the stamp of its newest good sample at or before
+            the step, ns (None: none); how long it has been missing.
     """
 
     signals: VehicleSignals
     stale_inputs: tuple[str, ...]
     restarted: bool
     substituted: tuple[str, ...] = ()
+    stale_since: tuple[int | None, ...] = ()
 
 
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
@@ -156,6 +164,7 @@ class StepAssembler:
         self._sync_window_ns = self._ns.sync_window
         self._ahead_ns = self._ns.ahead
         self._min_interval = self._ns.min_interval
+        self._check_steer = self._streams.max_steer_rate > 0.0
         expected = self._expected_set
         # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
         timeouts = self._ns.fresh
@@ -250,7 +259,7 @@ class StepAssembler:
         ):
             if self._checks.check_stamp(name, stamp, previous, newest, now_ns):
                 self.reset()  # a confirmed time jump: timing restarts at this sample
-        if name == STEERING and self._streams.max_steer_rate > 0.0:
+        if name == STEERING and self._check_steer:
             try:
                 self._checks.check_steering(sample)  # type: ignore[arg-type]
             except StampRejected:
@@ -332,7 +341,9 @@ class StepAssembler:
                 stale.append(name)
             append(None)
         substituted: tuple[str, ...] = ()
+        since: tuple[int | None, ...] = ()
         if stale:
+            since = last_good_stamps(stamp, stale, self._step_inputs)
             substituted = substitute(
                 stamp,
                 picked,
@@ -398,5 +409,6 @@ class StepAssembler:
                 "stale_inputs": tuple(stale),
                 "restarted": restarted,
                 "substituted": substituted,
+                "stale_since": since,
             },
         )

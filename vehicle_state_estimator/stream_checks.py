@@ -112,7 +112,9 @@ class StreamChecks:
             allowed = (
                 streams.max_steer_rate * (stamp - ok.stamp_ns) * 1e-9 + streams.steer_step_tolerance
             )
-            moved = max(abs(a - b) for a, b in zip(sample.angles, ok.angles, strict=True))
+            a0, a1, a2, a3 = sample.angles
+            b0, b1, b2, b3 = ok.angles
+            moved = max(abs(a0 - b0), abs(a1 - b1), abs(a2 - b2), abs(a3 - b3))
             if moved > allowed:
                 since = self._steer_refused_since
                 if since is None:

@@ -90,10 +90,9 @@ class StepValidity:
         if health.reset:
             invalid.append("filter re-initialised (numerical divergence)")
         missing_wheels = 0
-        for name in step.stale_inputs:
+        for name, last in zip(step.stale_inputs, step.stale_since, strict=True):
             inputs = stats.inputs[name]
             inputs.stale_steps += 1
-            last = inputs.last_stamp_ns
             age = math.inf if last is None else (stamp - last) * 1e-9
             held_value = name in step.substituted
             if held_value:

@@ -56,6 +56,15 @@ def _rss_mb() -> float:
         return math.nan
 
 
+def _context(domain_id: int) -> Any:
+    """A started rclpy Context of this process on ROS domain ``domain_id``."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    return context
+
+
 def _node_process(
     domain_id: int,
     executor_name: str,
@@ -67,15 +76,13 @@ def _node_process(
     results: Any,
 ) -> None:
     """Run the node until ``stop``; report CPU share over [measure, finished], input counts."""
-    import rclpy
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
     from vehicle_state_estimator.ros.executors import EXECUTORS
     from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = VehicleStateEstimatorNode(
         context=context,
         parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
@@ -147,8 +154,7 @@ def _publisher(
     from vehicle_state_estimator.parameters import defaults
     from vehicle_state_estimator.signals import WHEELS
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = rclpy.create_node("vse_benchmark_publisher", context=context)
     topics = defaults()
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -215,8 +221,7 @@ def _recorder(domain_id: int, ready: Event, stop: Event, results: Any) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.task import Future
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = rclpy.create_node("vse_benchmark_recorder", context=context)
     stamps: list[int] = []
     arrivals: list[float] = []
