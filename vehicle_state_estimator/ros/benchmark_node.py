@@ -159,12 +159,16 @@ def _publisher(
     topics = defaults()
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     imu, twist, steering = Imu(), TwistStamped(), JointState()
+    # the frames the node expects by default: a clean run, no frame_id mismatch per message
+    imu.header.frame_id = topics["frames.imu"]
+    twist.header.frame_id = topics["frames.twist"]
     imu.angular_velocity.z = 0.072
     twist.twist.linear.x = 20.0
     steering.name = [f"{w}_steer" for w in WHEELS]
     steering.position = [0.01, 0.01, 0.0, 0.0]
     wrenches = [WrenchStamped() for _ in WHEELS]
-    for wrench in wrenches:
+    for w, wrench in zip(WHEELS, wrenches, strict=True):
+        wrench.header.frame_id = topics[f"frames.wheel_forces.{w}"]
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = 50.0, 550.0, 3750.0
     channels = [
         (node.create_publisher(Imu, topics["topics.imu"], qos), imu),
