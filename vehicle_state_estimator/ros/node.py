@@ -21,13 +21,14 @@ config/bmw_320i.yaml (add -p use_sim_time:=true for bag playback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Sequence
 from functools import partial
-from typing import Any
+from typing import Any, NoReturn
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -356,8 +357,33 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Run the node until Ctrl-C or shutdown; 1 when the parameters are invalid."""
-    argv = list(sys.argv if args is None else args)
+    """Run the node until Ctrl-C or shutdown; 1 when the parameters are invalid.
+
+    Called without ``args`` (the console script, ``python -m``), the process ends as
+    soon as the node is destroyed and rclpy shut down (``exit_now``).
+    """
+    if args is None:
+        exit_now(_run(sys.argv))
+    return _run(list(args))
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` once the node is gone: no interpreter teardown.
+
+    The rcl context is destroyed first (the middleware participant leaves the graph,
+    so other nodes see the node go at once) and the standard streams are flushed.
+    Tearing down the loaded kernels and libraries took 1-3 s more on a loaded machine,
+    so a node given SIGINT had stopped at once but its process lingered.
+    """
+    context = rclpy.get_default_context()
+    if not context.ok():
+        context.destroy()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _run(argv: list[str]) -> int:
     options = parse_arguments(remove_ros_args(argv))
     rclpy.init(args=argv)
     try:
@@ -389,4 +415,4 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
