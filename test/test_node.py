@@ -38,7 +38,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from vehicle_state_estimator.parameters import SPECS  # noqa: E402
+from vehicle_state_estimator.estimator import Estimator  # noqa: E402
+from vehicle_state_estimator.parameters import SPECS, build_configuration, defaults  # noqa: E402
 from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.signals import WHEELS  # noqa: E402
 
@@ -613,6 +614,10 @@ def test_main_refuses_invalid_parameters(tmp_path) -> None:
 
 
 def test_main_runs_and_stops_on_sigint(tmp_path) -> None:
+    # The node process loads the default model's kernels from the on-disk cache; build
+    # them here first, or a cold cache (a fresh clone, 20-100 s on a loaded machine)
+    # keeps the node compiling for longer than the window below.
+    Estimator(build_configuration(defaults()).filter)
     process = start_module(
         "vehicle_state_estimator.ros.node",
         ["--ros-args", "-p", "diagnostics_period:=0.1"],
