@@ -37,6 +37,10 @@ from vehicle_state_estimator import cli_help
 
 EXECUTOR_NAMES = ("events", "single_threaded")
 
+RSS_SAMPLE_PERIOD_S = 5.0
+"""The node's RSS is sampled this often over the window: growth that stops (queues filling
+to their depth while the node is behind) tells apart from growth that goes on (a leak)."""
+
 
 def _cpu_seconds() -> float:
     usage = resource.getrusage(resource.RUSAGE_SELF)
@@ -52,6 +56,15 @@ def _rss_mb() -> float:
         return math.nan
 
 
+def _context(domain_id: int) -> Any:
+    """A started rclpy Context of this process on ROS domain ``domain_id``."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    return context
+
+
 def _node_process(
     domain_id: int,
     executor_name: str,
@@ -63,14 +76,13 @@ def _node_process(
     results: Any,
 ) -> None:
     """Run the node until ``stop``; report CPU share over [measure, finished], input counts."""
-    import rclpy
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
-    from vehicle_state_estimator.ros.node import EXECUTORS, VehicleStateEstimatorNode
+    from vehicle_state_estimator.ros.executors import EXECUTORS
+    from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = VehicleStateEstimatorNode(
         context=context,
         parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
@@ -80,11 +92,16 @@ def _node_process(
     stopped = Future()
     window: dict[str, float] = {}
 
+    rss: list[float] = []  # sampled every RSS_SAMPLE_PERIOD_S over the window, MB
+
     def watch() -> None:  # a thread: the window is exact even while the executor is busy
         measure.wait()
-        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic(), rss0=_rss_mb())
-        finished.wait()
-        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic(), rss1=_rss_mb())
+        window.update(cpu0=_cpu_seconds(), wall0=time.monotonic(), load0=os.getloadavg()[0])
+        rss.append(_rss_mb())
+        while not finished.wait(RSS_SAMPLE_PERIOD_S):
+            rss.append(_rss_mb())
+        rss.append(_rss_mb())
+        window.update(cpu1=_cpu_seconds(), wall1=time.monotonic(), load1=os.getloadavg()[0])
         stop.wait()
         stopped.set_result(True)
 
@@ -105,7 +122,10 @@ def _node_process(
                 "published": node.outputs.statistics.published,
                 "step_time_us_p50": 1e6 * float(np.median(stats.step_time_s)),
                 "cpu_share": (cpu1 - window["cpu0"]) / max(wall1 - window["wall0"], 1e-9),
-                "rss_growth_mb": window["rss1"] - window["rss0"],
+                "rss_growth_mb": rss[-1] - rss[0],
+                "rss_growth_second_half_mb": rss[-1] - rss[len(rss) // 2],
+                "rss_peak_growth_mb": max(rss) - rss[0],
+                "load_average": (window["load0"], window["load1"]),
                 "lost": sum(s.lost for s in stats.inputs.values()),
                 "missed": sum(s.missed for s in stats.inputs.values()),
             }
@@ -134,18 +154,21 @@ def _publisher(
     from vehicle_state_estimator.parameters import defaults
     from vehicle_state_estimator.signals import WHEELS
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = rclpy.create_node("vse_benchmark_publisher", context=context)
     topics = defaults()
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     imu, twist, steering = Imu(), TwistStamped(), JointState()
+    # the frames the node expects by default: a clean run, no frame_id mismatch per message
+    imu.header.frame_id = topics["frames.imu"]
+    twist.header.frame_id = topics["frames.twist"]
     imu.angular_velocity.z = 0.072
     twist.twist.linear.x = 20.0
     steering.name = [f"{w}_steer" for w in WHEELS]
     steering.position = [0.01, 0.01, 0.0, 0.0]
     wrenches = [WrenchStamped() for _ in WHEELS]
-    for wrench in wrenches:
+    for w, wrench in zip(WHEELS, wrenches, strict=True):
+        wrench.header.frame_id = topics[f"frames.wheel_forces.{w}"]
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = 50.0, 550.0, 3750.0
     channels = [
         (node.create_publisher(Imu, topics["topics.imu"], qos), imu),
@@ -202,8 +225,7 @@ def _recorder(domain_id: int, ready: Event, stop: Event, results: Any) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.task import Future
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    context = _context(domain_id)
     node = rclpy.create_node("vse_benchmark_recorder", context=context)
     stamps: list[int] = []
     arrivals: list[float] = []
@@ -329,6 +351,10 @@ def _summary(
         "filter_step_time_us_p50": round(node["step_time_us_p50"], 1),
         "publisher_lag_s": round(sent["publisher_lag_s"], 4),
         "node_rss_growth_mb": round(node["rss_growth_mb"], 2),
+        "node_rss_growth_second_half_mb": round(node["rss_growth_second_half_mb"], 2),
+        "node_rss_peak_growth_mb": round(node["rss_peak_growth_mb"], 2),
+        "load_average": [round(v, 2) for v in node["load_average"]],
+        "cpu_count": os.cpu_count(),
         "lost_reported": node["lost"],
         "missed_by_stamps": node["missed"],
         "first_missing_steps": sorted(set(range(n)) - set(k.tolist()))[:5],
