@@ -20,15 +20,13 @@ config/bmw_320i.yaml (add -p use_sim_time:=true for bag playback).
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Sequence
 from functools import partial
-from typing import Any, NoReturn
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -42,7 +40,6 @@ from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
 from msg_adapters.outputs import diagnostic_array_message
-from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.diagnostics import OK, WARN, DiagnosticsWindow
 from vehicle_state_estimator.parameters import (
     SPECS,
@@ -52,13 +49,12 @@ from vehicle_state_estimator.parameters import (
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
 from vehicle_state_estimator.ros import parameters as ros_parameters
+from vehicle_state_estimator.ros.command_line import NODE_NAME, exit_now, parse_arguments
 from vehicle_state_estimator.ros.executors import EXECUTORS, spin
 from vehicle_state_estimator.ros.frame_checks import FrameChecks
 from vehicle_state_estimator.ros.interfaces import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
 from vehicle_state_estimator.ros.outputs import EstimatePublishers, KeyedThrottle
 from vehicle_state_estimator.signals import Estimate
-
-NODE_NAME = "vehicle_state_estimator"
 
 
 class VehicleStateEstimatorNode(Node):
@@ -331,31 +327,6 @@ class VehicleStateEstimatorNode(Node):
         self.get_logger().info("parameters applied: " + ", ".join(p.name for p in parameters))
 
 
-NODE_EPILOG = """ROS arguments follow --ros-args, e.g.:
-  --params-file config/bmw_320i.yaml   parameter file (section keyed /**: or the node name)
-  -p vehicle.mass:=1200                one parameter; names are dotted (YAML nesting)
-  -p use_sim_time:=true                run on /clock (bag playback)
-  -r __ns:=/car1                       namespace: inputs /car1/imu/data ..., outputs
-                                       /car1/vehicle_state_estimator/...
-  -r __node:=front_estimator           another node name
-  -r imu/data:=/sensors/imu            remap one input
-  --log-level debug                    logger level
-"""
-
-
-def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
-    """Command-line options that are not ROS arguments."""
-    parser = cli_help.parser(NODE_NAME, __doc__.splitlines()[0], epilog=NODE_EPILOG)
-    parser.add_argument(
-        "--executor",
-        choices=sorted(EXECUTORS),
-        default="events",
-        help="rclpy executor: events (rclpy.experimental.EventsExecutor, keeps up with "
-        "1 kHz inputs) or single_threaded",
-    )
-    return parser.parse_args(list(argv)[1:])
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until Ctrl-C or shutdown; 1 when the parameters are invalid.
 
@@ -365,22 +336,6 @@ def main(args: Sequence[str] | None = None) -> int:
     if args is None:
         exit_now(_run(sys.argv))
     return _run(list(args))
-
-
-def exit_now(code: int) -> NoReturn:
-    """End the process with ``code`` once the node is gone: no interpreter teardown.
-
-    The rcl context is destroyed first (the middleware participant leaves the graph,
-    so other nodes see the node go at once) and the standard streams are flushed.
-    Tearing down the loaded kernels and libraries took 1-3 s more on a loaded machine,
-    so a node given SIGINT had stopped at once but its process lingered.
-    """
-    context = rclpy.get_default_context()
-    if not context.ok():
-        context.destroy()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
 
 
 def _run(argv: list[str]) -> int:
