@@ -7,7 +7,8 @@
 
     # Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, Car]) or
     # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel, bicycle_load,
-    # four_wheel_load. Default: "four_wheel". Read-only (set at start-up).
+    # four_wheel_load, bicycle_friction, four_wheel_friction. Default: "four_wheel".
+    # Read-only (set at start-up).
     model: "four_wheel"
 
     # Measurement variant that also uses the velocity sensor: bicycle measures beta =

@@ -8,7 +8,13 @@ call from the code that defines it, as the tests do).
 
 from __future__ import annotations
 
-from vehicle_state_estimator.models import bicycle, bicycle_load, four_wheel, four_wheel_load
+from vehicle_state_estimator.models import (
+    bicycle,
+    bicycle_load,
+    four_wheel,
+    four_wheel_load,
+    friction_state,
+)
 from vehicle_state_estimator.models.base import ModelSpec
 
 MODELS: dict[str, ModelSpec] = {}
@@ -28,6 +34,8 @@ register(bicycle.MODEL)
 register(four_wheel.MODEL)
 register(bicycle_load.MODEL)  # load-aware, force-peak tyre (accuracy options)
 register(four_wheel_load.MODEL)
+register(friction_state.BICYCLE)  # + road friction state
+register(friction_state.FOUR_WHEEL)
 
 
 def model_names() -> tuple[str, ...]:

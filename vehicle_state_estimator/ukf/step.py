@@ -151,6 +151,9 @@ def estimator_step(
         if not observable:
             for k in range(N_STIFF):
                 freeze[STIFF[k]] = 1.0
+            # states after the stiffnesses (a model's road friction) adapt with them
+            for j in range(STIFF[N_STIFF - 1] + 1, N):
+                freeze[j] = 1.0
     adapt_time = consts[lay.H_ADAPT_R_TIME]
     ad.scaled_noise(Q, R, aux, STIFF, exc, adapt_time > 0.0, Qs, Rs)
     gate = consts[lay.H_GATE]

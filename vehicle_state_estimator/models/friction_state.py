@@ -1,0 +1,141 @@
+"""Load-aware models with the road friction coefficient as a state (``*_friction``).
+
+``four_wheel_friction`` and ``bicycle_friction`` are ``four_wheel_load`` and
+``bicycle_load`` with one more state, mu (dimensionless, the peak Fy / Fz of the
+force-peak tyre of ``models.load_tyre``, shared by all tyres: it is the road's),
+a slow random walk, mu_k = mu. Every sigma point evaluates the tyre with its own
+mu (clipped to [``MU_MIN``, ``MU_MAX``] inside f and h, so a sigma point cannot
+divide by zero); ``vehicle.tyre_friction`` is then only the initial guess.
+
+Cost: each sigma point's f copies the parameter vector and its state row (a few
+microseconds more per step than ``*_load``); an option, not the generic default
+(docs/accuracy.md "Friction state": on dry circles mu drifts to 0.7-0.8 and costs
+0.02-0.07 deg).
+
+Observability: at small slip dFy/dmu ~ 0 (Fy = c Fz alpha whatever mu), so the
+filter's gain on mu is near zero in the linear range and mu keeps its value; it
+moves only when the tyres are near the peak. Like the stiffness coefficients, mu is
+frozen (its Kalman-gain row zeroed) while the excitation is below
+``excitation_freeze_below`` (``ukf.step``: every state after the stiffness states).
+Body frame REP-103, SI units.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from vehicle_state_estimator.models import bicycle_load as bl
+from vehicle_state_estimator.models import four_wheel_load as fl
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.base import ModelSpec
+from vehicle_state_estimator.signals import FloatArray
+
+MU_MIN = 0.1
+"""Smallest mu a sigma point evaluates the tyre with."""
+MU_MAX = 2.0
+"""Largest mu a sigma point evaluates the tyre with."""
+MU_FW = fl.C + 4
+"""Index of mu in the four-wheel state."""
+MU_BI = bl.C_REAR + 1
+"""Index of mu in the bicycle state."""
+
+
+@numba.njit(cache=True, fastmath=False)
+def _with_mu(p: FloatArray, mu: float) -> FloatArray:
+    """A copy of the parameter vector with ``tyre_friction`` = mu (clipped)."""
+    q = p.copy()
+    q[pv.TYRE_FRICTION] = min(max(mu, MU_MIN), MU_MAX)
+    return q
+
+
+@numba.njit(cache=True, fastmath=False)
+def fw_process_points(
+    X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
+) -> None:
+    """``four_wheel_load`` f per sigma point with its own mu; mu_k = mu."""
+    n = MU_FW
+    for k in range(X.shape[0]):
+        xk = np.ascontiguousarray(X[k : k + 1, :n])
+        ok = np.empty_like(xk)
+        fl.process_points_loads(xk, u, _with_mu(p, X[k, n]), dt, ok)
+        out[k, :n] = ok[0]
+        out[k, n] = X[k, n]
+
+
+@numba.njit(cache=True, fastmath=False)
+def fw_stiffness_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
+) -> None:
+    """``four_wheel_load.stiffness_point`` at the estimated mu."""
+    fl.stiffness_point(x, u, _with_mu(p, x[MU_FW]), out, scale)
+
+
+@numba.njit(cache=True, fastmath=False)
+def bi_process_points(
+    X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
+) -> None:
+    """``bicycle_load`` f per sigma point with its own mu; mu_k = mu."""
+    n = MU_BI
+    for k in range(X.shape[0]):
+        xk = np.ascontiguousarray(X[k : k + 1, :n])
+        ok = np.empty_like(xk)
+        bl.process_points_loads(xk, u, _with_mu(p, X[k, n]), dt, ok)
+        out[k, :n] = ok[0]
+        out[k, n] = X[k, n]
+
+
+@numba.njit(cache=True, fastmath=False)
+def bi_measure_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
+) -> None:
+    """``bicycle_load`` h at the point's mu."""
+    bl.measure_point_loads(x, u, _with_mu(p, x[MU_BI]), measure_velocity, out)
+
+
+@numba.njit(cache=True, fastmath=False)
+def bi_stiffness_point(
+    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
+) -> None:
+    """``bicycle_load.stiffness_point`` at the estimated mu."""
+    bl.stiffness_point(x, u, _with_mu(p, x[MU_BI]), out, scale)
+
+
+# Chosen on the Ford Escort tuning runs (circle, limit, step; published R): P0 sigma
+# 0.3 / 0.1 and Q 1e-8 / 1e-7 / 1e-6 per step; sigma 0.05 with Q 1e-7 cost the dry
+# circle least (the larger ones let mu fall to 0.6 on the dry circle entry).
+MU_PROCESS_NOISE = 1e-7
+"""Random walk of mu per 1 ms step (sigma 0.01 per second)."""
+MU_INITIAL = 1.0
+"""Initial mu (``vehicle.tyre_friction`` is not read by these models: x0 is)."""
+MU_INITIAL_VARIANCE = 0.05**2
+
+
+def _extended(base: ModelSpec, name: str, **functions: object) -> ModelSpec:
+    """``base`` with mu appended to the state and ``functions`` replaced."""
+    fields = {f: getattr(base, f) for f in base.__dataclass_fields__}
+    fields.update(
+        name=name,
+        state_names=(*base.state_names, "mu"),
+        state_units=(*base.state_units, "1"),
+        default_process_noise=(*base.default_process_noise, MU_PROCESS_NOISE),
+        default_initial_state=(*base.default_initial_state, MU_INITIAL),
+        default_initial_covariance=(*base.default_initial_covariance, MU_INITIAL_VARIANCE),
+        **functions,
+    )
+    return ModelSpec(**fields)
+
+
+FOUR_WHEEL = _extended(
+    fl.MODEL,
+    "four_wheel_friction",
+    process_points=fw_process_points,
+    stiffness_point=fw_stiffness_point,
+)
+BICYCLE = _extended(
+    bl.MODEL,
+    "bicycle_friction",
+    process_points=bi_process_points,
+    measure_point=bi_measure_point,
+    stiffness_point=bi_stiffness_point,
+)
