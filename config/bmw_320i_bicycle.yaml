@@ -10,7 +10,7 @@
     # 'four_wheel' (two-track, 11 states). One of: bicycle, four_wheel, bicycle_load,
     # four_wheel_load, bicycle_friction, four_wheel_friction. Default: "four_wheel".
     # Read-only (set at start-up).
-    model: "bicycle_load"
+    model: "bicycle_friction"
 
     # Measurement variant that also uses the velocity sensor: bicycle measures beta =
     # atan2(vy, vx), four-wheel measures Vy. Needed on steady circles. Default: false.
@@ -79,7 +79,7 @@
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's published default
     # (docs/models.md). Units: state units^2. Range: [0.0, None]. Default: []. Can be
     # changed live.
-    process_noise: [1.0e-12, 1.53e-06, 0.01, 0.01]
+    process_noise: [1.0e-12, 1.53e-06, 0.02, 0.02, 1.0e-07]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = the study's
@@ -96,11 +96,11 @@
     # Initial state in state order; speed-like states are re-initialised from the first
     # measurements. [] = model default. Units: state units. Default: []. Can be changed
     # live.
-    initial_state: [0.0, 0.0, 20.0, 20.0]
+    initial_state: [0.0, 0.0, 20.0, 20.0, 1.0]
 
     # Initial covariance P0: diagonal (n) or full row-major (n*n). [] = default. Units:
     # state units^2. Range: [0.0, None]. Default: []. Can be changed live.
-    initial_covariance: [0.00030461741978670857, 0.010000000000000002, 25.0, 25.0]
+    initial_covariance: [0.00030461741978670857, 0.010000000000000002, 25.0, 25.0, 0.0025000000000000005]
 
     # Sample time the Q values refer to, and dt of the first step. Units: s. Range: [1e-05,
     # 1.0]. Default: 0.001. Can be changed live.

@@ -15,14 +15,17 @@ from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 # Generic starting configurations (config/four_wheel.yaml, config/bicycle.yaml): the
-# load-aware models with the force-peak tyre, excitation-aware stiffness adaptation,
+# load-aware models with the force-peak tyre and the road friction mu as a state
+# (models.friction_state: mu and its noise, the stiffness random walk 2e-2 chosen on
+# the Ford tuning runs), excitation-aware stiffness adaptation,
 # adaptive R and filtered loads; only the vehicle block is car-specific. Chosen on the
 # Ford Escort runs of vehicle_state_estimator.simulation.accuracy_suite (tuning seed)
 # and scored on the BMW 320i and VW Vanagon (docs/accuracy.md): the stiffness random
 # walk is scaled by the excitation (frozen in steady cornering and straight running),
-# yaw-rate process noise x0.1 (bicycle) / x0.01 (four-wheel) of the SPEC, R scaled up
+# yaw-rate process noise as published (bicycle) / x0.01 (four-wheel), R scaled up
 # online to the innovation variance (force noise 10x the configured R then raises it
-# instead of driving the stiffness to its clamp). The limits apply to C/Fz at 3 kN:
+# instead of driving the stiffness to its clamp, and slows the stiffness random walk by
+# the mean R scale). The limits apply to C/Fz at 3 kN:
 # 6000 .. 240000 N/rad = 2 .. 80 1/rad.
 GENERIC: dict[str, object] = {
     "excitation_window": 1.0,
@@ -39,7 +42,7 @@ GENERIC: dict[str, object] = {
     # 29 kN force sample is then refused instead of moving the sideslip by a degree.
     "innovation_gate": 5.0,
 }
-GENERIC_MODEL = {"four_wheel": "four_wheel_load", "bicycle": "bicycle_load"}
+GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 
 # Tuned values per (vehicle, model) on top of the generic configuration: none (the BMW
 # configs are the generic ones plus the BMW's vehicle block).

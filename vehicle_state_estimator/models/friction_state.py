@@ -7,10 +7,7 @@ a slow random walk, mu_k = mu. Every sigma point evaluates the tyre with its own
 mu (clipped to [``MU_MIN``, ``MU_MAX``] inside f and h, so a sigma point cannot
 divide by zero); ``vehicle.tyre_friction`` is then only the initial guess.
 
-Cost: each sigma point's f copies the parameter vector and its state row (a few
-microseconds more per step than ``*_load``); an option, not the generic default
-(docs/accuracy.md "Friction state": on dry circles mu drifts to 0.7-0.8 and costs
-0.02-0.07 deg).
+f runs the load-aware model's f once per sigma point (each with its mu).
 
 Observability: at small slip dFy/dmu ~ 0 (Fy = c Fz alpha whatever mu), so the
 filter's gain on mu is near zero in the linear range and mu keeps its value; it
@@ -23,7 +20,6 @@ Body frame REP-103, SI units.
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 from vehicle_state_estimator.models import bicycle_load as bl
 from vehicle_state_estimator.models import four_wheel_load as fl
@@ -35,17 +31,30 @@ MU_MIN = 0.1
 """Smallest mu a sigma point evaluates the tyre with."""
 MU_MAX = 2.0
 """Largest mu a sigma point evaluates the tyre with."""
-MU_FW = fl.C + 4
+MU_FW = fl.MODEL.n_state
 """Index of mu in the four-wheel state."""
-MU_BI = bl.C_REAR + 1
+MU_BI = bl.MODEL.n_state
 """Index of mu in the bicycle state."""
+
+# the load-aware models' functions, through their specs (the one public interface)
+_FW_PROCESS = fl.MODEL.process_points
+_FW_STIFFNESS = fl.MODEL.stiffness_point
+_BI_PROCESS = bl.MODEL.process_points
+_BI_MEASURE = bl.MODEL.measure_point
+_BI_STIFFNESS = bl.MODEL.stiffness_point
+
+
+@numba.njit(cache=True, fastmath=False)
+def clipped(mu: float) -> float:
+    """Mu clipped to [MU_MIN, MU_MAX]."""
+    return min(max(mu, MU_MIN), MU_MAX)
 
 
 @numba.njit(cache=True, fastmath=False)
 def _with_mu(p: FloatArray, mu: float) -> FloatArray:
     """A copy of the parameter vector with ``tyre_friction`` = mu (clipped)."""
     q = p.copy()
-    q[pv.TYRE_FRICTION] = min(max(mu, MU_MIN), MU_MAX)
+    q[pv.TYRE_FRICTION] = clipped(mu)
     return q
 
 
@@ -55,11 +64,10 @@ def fw_process_points(
 ) -> None:
     """``four_wheel_load`` f per sigma point with its own mu; mu_k = mu."""
     n = MU_FW
+    q = p.copy()
     for k in range(X.shape[0]):
-        xk = np.ascontiguousarray(X[k : k + 1, :n])
-        ok = np.empty_like(xk)
-        fl.process_points_loads(xk, u, _with_mu(p, X[k, n]), dt, ok)
-        out[k, :n] = ok[0]
+        q[pv.TYRE_FRICTION] = clipped(X[k, n])
+        _FW_PROCESS(X[k : k + 1, :n], u, q, dt, out[k : k + 1, :n])
         out[k, n] = X[k, n]
 
 
@@ -68,7 +76,7 @@ def fw_stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
     """``four_wheel_load.stiffness_point`` at the estimated mu."""
-    fl.stiffness_point(x, u, _with_mu(p, x[MU_FW]), out, scale)
+    _FW_STIFFNESS(x, u, _with_mu(p, x[MU_FW]), out, scale)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -77,11 +85,10 @@ def bi_process_points(
 ) -> None:
     """``bicycle_load`` f per sigma point with its own mu; mu_k = mu."""
     n = MU_BI
+    q = p.copy()
     for k in range(X.shape[0]):
-        xk = np.ascontiguousarray(X[k : k + 1, :n])
-        ok = np.empty_like(xk)
-        bl.process_points_loads(xk, u, _with_mu(p, X[k, n]), dt, ok)
-        out[k, :n] = ok[0]
+        q[pv.TYRE_FRICTION] = clipped(X[k, n])
+        _BI_PROCESS(X[k : k + 1, :n], u, q, dt, out[k : k + 1, :n])
         out[k, n] = X[k, n]
 
 
@@ -90,7 +97,7 @@ def bi_measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
     """``bicycle_load`` h at the point's mu."""
-    bl.measure_point_loads(x, u, _with_mu(p, x[MU_BI]), measure_velocity, out)
+    _BI_MEASURE(x, u, _with_mu(p, x[MU_BI]), measure_velocity, out)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -98,7 +105,7 @@ def bi_stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
     """``bicycle_load.stiffness_point`` at the estimated mu."""
-    bl.stiffness_point(x, u, _with_mu(p, x[MU_BI]), out, scale)
+    _BI_STIFFNESS(x, u, _with_mu(p, x[MU_BI]), out, scale)
 
 
 # Chosen on the Ford Escort tuning runs (circle, limit, step; published R): P0 sigma
@@ -111,14 +118,27 @@ MU_INITIAL = 1.0
 MU_INITIAL_VARIANCE = 0.05**2
 
 
+STIFFNESS_PROCESS_NOISE = 2e-2
+"""Random walk of each coefficient c per 1 ms step, (1/rad)^2 (2x the ``*_load`` one).
+
+Chosen on the Ford Escort tuning runs (both noise presets) among 1e-2, 2e-2, 3e-2 with
+the mu state: the largest worst case over all runs of those that leave no run with
+the published R more than 0.01 deg worse than the ``*_load`` configuration
+(docs/accuracy.md). The adaptive R slows it down when the innovations show noisier
+forces (``ukf.adaptation.scaled_noise``)."""
+
+
 def _extended(base: ModelSpec, name: str, **functions: object) -> ModelSpec:
     """``base`` with mu appended to the state and ``functions`` replaced."""
     fields = {f: getattr(base, f) for f in base.__dataclass_fields__}
+    q = list(base.default_process_noise)
+    for i in base.stiffness_states:
+        q[i] = STIFFNESS_PROCESS_NOISE
     fields.update(
         name=name,
         state_names=(*base.state_names, "mu"),
         state_units=(*base.state_units, "1"),
-        default_process_noise=(*base.default_process_noise, MU_PROCESS_NOISE),
+        default_process_noise=(*q, MU_PROCESS_NOISE),
         default_initial_state=(*base.default_initial_state, MU_INITIAL),
         default_initial_covariance=(*base.default_initial_covariance, MU_INITIAL_VARIANCE),
         **functions,

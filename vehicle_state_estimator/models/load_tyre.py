@@ -66,3 +66,14 @@ def static_loads(m: float, lf: float, lr: float, out: FloatArray) -> None:
     out[1] = front
     out[2] = rear
     out[3] = rear
+
+
+@numba.njit(cache=True, fastmath=False)
+def saturation(alpha: float, fz: float, c: float, mu: float, cs: float) -> float:
+    """Saturation indicator 1 - (dFy/dalpha) / (c Fz): 0 linear, 1 at the force peak.
+
+    Beyond the peak the slope is negative and the indicator exceeds 1; 0 without load.
+    """
+    if fz <= 0.0 or c <= 0.0:
+        return 0.0
+    return 1.0 - slope(alpha, fz, c, mu, cs) / (c * fz)

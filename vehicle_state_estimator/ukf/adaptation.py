@@ -180,16 +180,24 @@ def scaled_noise(
     The stiffness variances are scaled by e; Rs is scaled only when ``adaptive``.
     """
     n = Q.shape[0]
+    m = R.shape[0]
     for a in range(n):
         for b in range(n):
             Qs[a, b] = Q[a, b]
-    if exc < 1.0:
-        w = math.sqrt(max(exc, 0.0))
+    e = max(exc, 0.0)
+    if adaptive:
+        mean_scale = 0.0
+        for a in range(m):
+            mean_scale += aux[A_RSCALE + a]
+        mean_scale /= m
+        if mean_scale > 1.0:
+            e /= mean_scale
+    if e < 1.0:
+        w = math.sqrt(e)
         for i in stiff:
             for b in range(n):
                 Qs[i, b] *= w
                 Qs[b, i] *= w
-    m = R.shape[0]
     for a in range(m):
         for b in range(m):
             Rs[a, b] = R[a, b]
