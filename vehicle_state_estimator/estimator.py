@@ -43,6 +43,8 @@ from collections.abc import Callable
 import numpy as np
 
 from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.tyre_state import tyre_dicts_function
 from vehicle_state_estimator.settings import FilterSettings
 from vehicle_state_estimator.signals import (
     Estimate,
@@ -127,6 +129,8 @@ class Estimator:
         self._shape_nxn = (n, n)
         self._head_size = buffers.o_vel
         self._stiffness_dicts = _stiffness_dicts(self._keys, buffers.o_stiff, buffers.o_var)
+        views = lay.mem_views(buffers.mem, n, buffers.mfull, pv.SIZE, self._model.n_input)
+        self._tyre_dicts = tyre_dicts_function(self._model, views[4], views[7])
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""
@@ -258,6 +262,7 @@ class Estimator:
                 "state_names": self._model.state_names,
                 "health": hl,
                 "stamp_ns": s.stamp_ns,
+                **self._tyre_dicts(out[o_state:o_cov]),
             },
         )
 

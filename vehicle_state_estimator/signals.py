@@ -114,6 +114,11 @@ class Estimate:
         state_names: names of the state entries.
         health: what happened at this step.
         stamp_ns: the exact stamp, ns (the pipeline sets it from the step's header stamp).
+        tyre_slope: same keys as ``cornering_stiffness``, each tyre's instantaneous
+            cornering stiffness dFy/dalpha at the estimate, N/rad; None for a model
+            without a force-peak tyre and on held or reset steps (``models.tyre_state``).
+        tyre_saturation: same keys, 1 - tyre_slope / (c Fz): 0 in the linear range,
+            1 at the force peak; None as ``tyre_slope``.
     """
 
     stamp: float
@@ -128,6 +133,8 @@ class Estimate:
     state_names: tuple[str, ...]
     health: FilterHealth
     stamp_ns: int = -1
+    tyre_slope: dict[str, float] | None = None
+    tyre_saturation: dict[str, float] | None = None
 
 
 _R = TypeVar("_R")

@@ -18,6 +18,7 @@ Fy/alpha; the slope is what a linearised controller needs near the limit.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numba
 import numpy as np
@@ -27,6 +28,7 @@ from vehicle_state_estimator.models import four_wheel_load as fl
 from vehicle_state_estimator.models import friction_state as fs
 from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
+from vehicle_state_estimator.models.base import ModelSpec
 from vehicle_state_estimator.signals import FloatArray
 
 _BICYCLE_SLIPS = bl.MODEL.slip_point
@@ -103,3 +105,34 @@ def tyre_state(
     slope, saturation = np.empty(n), np.empty(n)
     function(x, u, p, mu_state, slope, saturation)
     return slope, saturation
+
+
+def _no_tyre_fields(x: FloatArray) -> dict[str, dict[str, float]]:
+    return {}
+
+
+def tyre_dicts_function(
+    model: ModelSpec, u: FloatArray, p: FloatArray
+) -> Callable[[FloatArray], dict[str, dict[str, float]]]:
+    """The function state -> ``Estimate`` fields ``tyre_slope``, ``tyre_saturation`` of ``model``.
+
+    ``u`` and ``p`` are the step's input and parameter vectors (the estimator's step
+    memory, read at the call); a model without a force-peak tyre gives {} (the fields
+    keep their None default).
+    """
+    entry = TYRE_FUNCTIONS.get(model.name)
+    if entry is None:
+        return _no_tyre_fields
+    function, mu_state = entry
+    keys = model.stiffness_keys
+    n = len(keys)
+
+    def fields(x: FloatArray) -> dict[str, dict[str, float]]:
+        slope, saturation = np.empty(n), np.empty(n)
+        function(x, u, p, mu_state, slope, saturation)
+        return {
+            "tyre_slope": dict(zip(keys, slope.tolist(), strict=True)),
+            "tyre_saturation": dict(zip(keys, saturation.tolist(), strict=True)),
+        }
+
+    return fields

@@ -16,6 +16,11 @@ Topics, in the node's namespace:
   Built and published only while they have a subscriber (checked every
   ``SUBSCRIBER_CHECK_PERIOD`` estimates): at 1 kHz five more messages per step cost
   the node CPU that an unused topic should not.
+* ``~/tyre/<tyre>`` geometry_msgs/Vector3Stamped, models with a force-peak tyre
+  (``*_load``, ``*_friction``) only: ``vector.x`` the instantaneous cornering
+  stiffness dFy/dalpha (N/rad), ``vector.y`` the saturation indicator (0 linear, 1 at
+  the force peak), ``vector.z`` 0 (``Estimate.tyre_slope`` / ``tyre_saturation``);
+  published like the with_variance topics, only while subscribed.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from std_msgs.msg import Float64
 from msg_adapters.outputs import float64_message, time_message, twist_with_covariance_message
 from vehicle_state_estimator.frames import cog_to_base_link
 from vehicle_state_estimator.models import get_model
+from vehicle_state_estimator.models.tyre_state import TYRE_FUNCTIONS
 from vehicle_state_estimator.ros.interfaces import OUTPUT_QOS, OUTPUT_TYPES
 from vehicle_state_estimator.signals import Estimate
 
@@ -108,6 +114,10 @@ class EstimatePublishers:
             )
             for tyre in tyre_names(model)
         }
+        self._tyre = {
+            tyre: node.create_publisher(Vector3Stamped, f"~/tyre/{tyre}", OUTPUT_QOS)
+            for tyre in (tyre_names(model) if model in TYRE_FUNCTIONS else ())
+        }
         self._stamped_wanted: dict[str, bool] = {}
         """'sideslip' / tyre -> its with_variance topic has a subscriber (refreshed)."""
 
@@ -117,6 +127,10 @@ class EstimatePublishers:
             **{
                 tyre: publisher.get_subscription_count() > 0
                 for tyre, publisher in self._stiffness_stamped.items()
+            },
+            **{
+                f"tyre/{tyre}": publisher.get_subscription_count() > 0
+                for tyre, publisher in self._tyre.items()
             },
         }
 
@@ -158,9 +172,20 @@ class EstimatePublishers:
                     self._stiffness_stamped[tyre].publish(
                         self._with_variance(stamp, value, variances.get(tyre, math.nan))
                     )
+        self._publish_tyres(stamp, estimate)
         stats.published += 1
         stats.last_publish_wall = time.monotonic()
         return True
+
+    def _publish_tyres(self, stamp: float | int, estimate: Estimate) -> None:
+        """``~/tyre/<tyre>``: (dFy/dalpha, saturation) of each subscribed, finite tyre."""
+        slope, saturation = estimate.tyre_slope, estimate.tyre_saturation
+        if slope is None or saturation is None:
+            return
+        for tyre, publisher in self._tyre.items():
+            value, level = slope.get(tyre, math.nan), saturation.get(tyre, math.nan)
+            if self._stamped_wanted[f"tyre/{tyre}"] and math.isfinite(value + level):
+                publisher.publish(self._with_variance(stamp, value, level))
 
     def _with_variance(self, stamp: float | int, value: float, variance: float) -> Vector3Stamped:
         """Vector3Stamped (x = value, y = variance, z = 0) stamped with the step's stamp."""
