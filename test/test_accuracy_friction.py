@@ -1,14 +1,15 @@
 """The road-friction-state models (``four_wheel_friction``, ``bicycle_friction``).
 
-Their mu state and its noise were chosen on the Ford Escort tuning runs (limit, circle,
-step; docs/accuracy.md "Friction state"); here they are checked on the test cars.
+They are the generic configurations' models; their mu state and its noise were chosen
+on the Ford Escort tuning runs (limit, circle, step; docs/accuracy.md); here they are
+checked on the test cars against the same configuration with the ``*_load`` model
+(mu fixed at ``vehicle.tyre_friction`` 1.0, its own default stiffness noise).
 
 - f and h equal the load-aware model's at the same mu (the state only moves mu);
-- near the limit (mu 0.5 road, >= 0.9 mu g), four-wheel: the issue's target, RMS
-  <= 0.3 deg, asserted as the issue states it (reached 0.10-0.12 deg), and mu
+- near the limit (mu 0.5 road, >= 0.9 mu g), both models: the issue's target, RMS
+  <= 0.3 deg, asserted as the issue states it (reached 0.17-0.27 deg), and mu
   converges to the road's 0.5 within 0.05;
-- bicycle near the limit: a regression guard (bound set after seeing 0.25 / 0.32 deg,
-  VW above the target), no worse than the generic bicycle configuration + 0.03 deg.
+- guard (set after seeing the figures): four-wheel below half the ``*_load`` figure.
 """
 
 from __future__ import annotations
@@ -68,10 +69,10 @@ def test_f_and_h_equal_the_load_model_at_the_same_mu(model):
 
 @functools.cache
 def _run(car: str, model: str, which: str) -> tuple[Score, float]:
-    """Score of the limit run and the final mu (NaN for the generic configuration)."""
+    """Score of the limit run and the final mu ("friction": generic config, or "load")."""
     values = {**load_yaml(GENERIC[model]), **estimator_parameters(car).parameter_values()}
-    if which == "friction":
-        values.update(model=FRICTION[model], **model_defaults(FRICTION[model], False))
+    if which == "load":
+        values.update(model=LOAD[model], **model_defaults(LOAD[model], False))
     mus: list[float] = []
     append = estimate_log.EstimateLog.append
 
@@ -90,12 +91,11 @@ def test_four_wheel_friction_state_near_the_limit(car):
     s, mu = _run(car, "four_wheel", "friction")
     assert s.rms_deg <= 0.3  # the issue's target
     assert abs(mu - 0.5) <= 0.05  # the run's road friction
-    assert s.rms_deg < 0.5 * _run(car, "four_wheel", "generic")[0].rms_deg
+    assert s.rms_deg < 0.5 * _run(car, "four_wheel", "load")[0].rms_deg  # guard
 
 
 @pytest.mark.parametrize("car", TEST_CARS)
 def test_bicycle_friction_state_near_the_limit(car):
     s, mu = _run(car, "bicycle", "friction")
-    assert abs(mu - 0.5) <= 0.05
-    # regression guard (not the issue's 0.3 deg: the VW reaches 0.32)
-    assert s.rms_deg <= _run(car, "bicycle", "generic")[0].rms_deg + 0.03
+    assert s.rms_deg <= 0.3  # the issue's target
+    assert abs(mu - 0.5) <= 0.05  # the run's road friction
