@@ -62,7 +62,8 @@ def test_replay_writes_report_plot_and_output_bag(tmp_path, capsys):
     assert "/vehicle_state_estimator/twist" in topics
     assert "/vehicle_state_estimator/cornering_stiffness/rear_right" in topics
     assert set(counts.values()) == {entry["steps"]}
-    assert "| dlc_80kmh.mcap | four_wheel_load |" in capsys.readouterr().out  # config/bmw_320i.yaml
+    # config/bmw_320i.yaml
+    assert "| dlc_80kmh.mcap | four_wheel_friction |" in capsys.readouterr().out
 
 
 def test_replay_model_override_and_several_bags(tmp_path):
@@ -189,7 +190,7 @@ def test_an_empty_bag_among_good_ones_reports_the_good_ones(tmp_path, capsys):
     assert [Path(e["bag"]).name for e in document["failed"]] == ["empty.mcap"]
     run = document["run"]
     assert run["params"] == str(PARAMS) and run["set"] == ["vehicle.mass=1093"]
-    assert run["model"] == "four_wheel_load" and run["backend"] == "numba"
+    assert run["model"] == "four_wheel_friction" and run["backend"] == "numba"
     assert run["package_version"] not in ("", None)
     assert all(not e["diverged"] and e["invalid_steps"] == 0 for e in document["bags"])
 
@@ -203,6 +204,7 @@ def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
     # innovations, and its innovation gate would refuse the rows that show the error
     fixed = ["--set", "adaptive_noise_time_constant=0", "--set", "innovation_gate=0"]
     assert main([*args, *wrong_r, *fixed]) == 1
-    assert "dlc_80kmh.mcap: diverged: NIS inconsistent" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "dlc_80kmh.mcap: diverged: " in err and "NIS inconsistent" in err
     entry = json.loads(report.read_text())["bags"][0]
     assert entry["diverged"] and entry["nis_mean_per_dof"] > 100

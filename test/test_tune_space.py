@@ -57,7 +57,7 @@ def test_factors_scale_the_family_entries_and_keep_correlations():
     point["r.velocity"] = 25.0
     tuned = build_configuration(space.values(point, config)).filter
     expected_q = q.copy()
-    d = np.ones(11)
+    d = np.ones(q.shape[0])  # [vx, vy, r, fy x4, c x4 (, mu)]
     d[1], d[7:11] = 2.0, 3.0
     expected_q = d[:, None] * expected_q * d[None, :]
     assert np.allclose(tuned.process_noise, expected_q, rtol=1e-12, atol=0)

@@ -78,6 +78,7 @@ FAMILIES: tuple[Family, ...] = (
     Family("q.force", "process", prefixes=("fy_",), meaning="Q of the tyre-force states"),
     Family("q.stiffness", "process", prefixes=("c_",), meaning="Q of the cornering stiffness"),
     Family("q.speed", "process", ("vx",), default=False, meaning="Q of Vx (four-wheel)"),
+    Family("q.friction", "process", ("mu",), default=False, meaning="Q of the road friction mu"),
     Family("r.speed", "measurement", ("vx",), meaning="R of the odometry Vx row"),
     Family("r.yaw_rate", "measurement", ("r",), meaning="R of the gyro yaw-rate row"),
     Family("r.force", "measurement", prefixes=("fy_",), meaning="R of the tyre-force rows"),
