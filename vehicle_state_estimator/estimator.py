@@ -63,6 +63,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_NIS,
     O_SIDESLIP,
     O_SIDESLIP_VARIANCE,
+    mem_views,
 )
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT
 
@@ -136,8 +137,8 @@ class Estimator:
         self._head_size = buffers.o_vel
         self._out_block = _OutBlock(buffers)
         self._stiffness_dicts = _stiffness_dicts(self._keys, buffers.o_stiff, buffers.o_var)
-        views = lay.mem_views(buffers.mem, n, buffers.mfull, pv.SIZE, self._model.n_input)
-        self._tyre_dicts = tyre_dicts_function(self._model, views[4], views[7])
+        views = mem_views(buffers.mem, buffers.n, buffers.mfull, pv.SIZE, self._model.n_input)
+        self._tyre_dicts = tyre_dicts_function(self._model, views[4], views[7])  # u, p
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""
@@ -249,7 +250,7 @@ class Estimator:
                 "state_names": self._state_names,
                 "health": hl,
                 "stamp_ns": s.stamp_ns,
-                **self._tyre_dicts(out[o_state:o_cov]),
+                **self._tyre_dicts(out_block.state[row]),
             },
         )
 
