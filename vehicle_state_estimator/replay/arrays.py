@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import partial
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatist
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
 from vehicle_state_estimator.replay.truth import TruthCollector, TruthSeries
 from vehicle_state_estimator.signals import Estimate, FloatArray, VehicleSignals
+from vehicle_state_estimator.validity import StepValidity
 
 SCALAR_COLUMNS: tuple[str, ...] = ("dt", "speed", "yaw_rate", "sensor_vx", "sensor_vy")
 WHEEL_COLUMNS: tuple[str, ...] = ("steer", "fx", "fy", "fz")
@@ -219,7 +221,7 @@ class _RecordingEstimator:
         self._estimator.reset()
 
 
-_HOOKS = ("_predict_through", "_absurd", "_judge")
+_HOOKS = ((EstimationPipeline, "_predict_through"), (StepValidity, "judge"))
 """The pipeline's internals the recording wraps (checked at construction)."""
 
 
@@ -231,12 +233,16 @@ class RecordingPipeline(EstimationPipeline):
     """
 
     def __init__(self, config: Configuration) -> None:
-        missing = [name for name in _HOOKS if not hasattr(EstimationPipeline, name)]
+        missing = [f"{c.__name__}.{name}" for c, name in _HOOKS if not hasattr(c, name)]
         if missing:  # the pipeline was restructured: these hooks must follow it
-            raise RuntimeError(f"EstimationPipeline has no {missing}: update RecordingPipeline")
+            raise RuntimeError(f"no {missing}: update RecordingPipeline")
         super().__init__(config)
         self.recorder = _RecordingEstimator(self._estimator)
         self._estimator = self.recorder  # type: ignore[assignment]
+        # An absurd estimate resets the real estimator through StepValidity (bound at
+        # construction), so the recorder does not see it: the compiled loop does its own.
+        self._validity.judge = self._judge  # type: ignore[method-assign]
+        self._validity_judge = partial(StepValidity.judge, self._validity)
 
     def _mark(self, estimates: list[Estimate]) -> list[Estimate]:
         recorder = self.recorder
@@ -270,18 +276,11 @@ class RecordingPipeline(EstimationPipeline):
         finally:
             self.recorder.sub_step = False
 
-    def _absurd(self, estimate: Estimate, reason: str) -> str:
-        self.recorder.absurd = True
-        try:
-            return super()._absurd(estimate, reason)
-        finally:
-            self.recorder.absurd = False
-
-    def _judge(self, step: Any, estimate: Estimate, gated: tuple[str, ...]) -> str:
-        """``EstimationPipeline._judge``, noting whether the messages alone made it invalid."""
+    def _judge(self, step: Any, estimate: Estimate) -> str:
+        """``StepValidity.judge``, noting whether the messages alone made it invalid."""
         invalid = self.statistics.invalid
         before = Counter(invalid)
-        level = super()._judge(step, estimate, gated)
+        level = self._validity_judge(step, estimate)
         recorder = self.recorder
         recorder.judged[-1] = bool(step.stale_inputs)
         added = invalid - before
