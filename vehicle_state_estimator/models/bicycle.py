@@ -46,6 +46,8 @@ BETA = 0
 R = 1
 C_FRONT = 2
 C_REAR = 3
+MU = 4
+"""State index of the road friction of the ``bicycle_friction`` state (one past Car)."""
 # input indices
 DELTA_FRONT = 0
 DELTA_REAR = 1
@@ -66,19 +68,19 @@ MEASUREMENT_UNITS: dict[str, str] = {"beta": "rad", "r": "rad/s", "fy_front": "N
 
 @numba.njit(cache=True, fastmath=False, inline="always")
 def axle_forces(
-    beta: float, r: float, c_front: float, c_rear: float, u: FloatArray, p: FloatArray
+    beta: float, r: float, c_front: float, c_rear: float, mu: float, u: FloatArray, p: FloatArray
 ) -> tuple[float, float]:
     """Axle lateral forces (Fyf, Fyr), N, wheel frame, of one state.
 
     Linear tyre Fy = C alpha or, when u carries the axle loads u[FZ_FRONT],
     u[FZ_REAR] (the ``bicycle_load`` input layout), the force-peak tyre of
-    ``load_tyre`` with the C states read as the coefficients c.
+    ``load_tyre`` with the C states read as the coefficients c and road friction mu.
     """
     lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
     alpha_f = u[DELTA_FRONT] - beta - lf * r / vx
     alpha_r = u[DELTA_REAR] - beta + lr * r / vx
     if u.shape[0] > FZ_REAR:
-        mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
+        cs = p[pv.TYRE_SHAPE]
         return (
             lt.force(alpha_f, u[FZ_FRONT], c_front, mu, cs),
             lt.force(alpha_r, u[FZ_REAR], c_rear, mu, cs),
@@ -90,8 +92,13 @@ def axle_forces(
 def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray) -> None:
     """F for every row of X (sigma points, (N, 4)) into the rows of ``out`` (``axle_forces``).
 
-    The steer cos/sin are the same for every point, so they are computed once.
+    When X has a 5th column (the ``bicycle_friction`` state), it is the road friction
+    mu: each row's tyres use its own mu (``load_tyre.friction_clipped``) and mu_k = mu;
+    otherwise mu is ``vehicle.tyre_friction``. The steer cos/sin are the same for
+    every point, so they are computed once.
     """
+    friction_state = X.shape[1] > MU
+    mu = p[pv.TYRE_FRICTION]
     df, dr = u[DELTA_FRONT], u[DELTA_REAR]
     m, iz, lf, lr, vx = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.LF], p[pv.LR], p[pv.SPEED]
     cf, sf = math.cos(df), math.sin(df)
@@ -99,7 +106,10 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
     mvx = m * vx
     for k in range(X.shape[0]):
         beta, r, caf, car = X[k, BETA], X[k, R], X[k, C_FRONT], X[k, C_REAR]
-        fyf, fyr = axle_forces(beta, r, caf, car, u, p)
+        if friction_state:
+            mu = lt.friction_clipped(X[k, MU])
+            out[k, MU] = X[k, MU]
+        fyf, fyr = axle_forces(beta, r, caf, car, mu, u, p)
         ff = fyf * cf + u[FX_FRONT] * sf
         fr = fyr * cr + u[FX_REAR] * sr
         out[k, BETA] = beta + dt * ((ff + fr) / mvx - r)
@@ -112,14 +122,18 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
 def measure_point(
     x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
 ) -> None:
-    """H of one state into ``out``: [beta,] r, Fyf, Fyr (tyre as ``axle_forces``)."""
+    """H of one state into ``out``: [beta,] r, Fyf, Fyr (tyre as ``axle_forces``).
+
+    Mu from a 5th state entry (``bicycle_friction``) as in ``process_points``.
+    """
     beta, r = x[BETA], x[R]
+    mu = lt.friction_clipped(x[MU]) if x.shape[0] > MU else p[pv.TYRE_FRICTION]
     k = 0
     if measure_velocity:
         out[0] = beta
         k = 1
     out[k] = r
-    out[k + 1], out[k + 2] = axle_forces(beta, r, x[C_FRONT], x[C_REAR], u, p)
+    out[k + 1], out[k + 2] = axle_forces(beta, r, x[C_FRONT], x[C_REAR], mu, u, p)
 
 
 @numba.njit(cache=True, fastmath=False)

@@ -52,7 +52,9 @@ def step_inputs(sig: FloatArray, measure_velocity: bool, u: FloatArray, z: Float
 
 @numba.njit(cache=True, fastmath=False)
 def _with_loads(u: FloatArray, p: FloatArray) -> FloatArray:
-    """U with a non-finite axle load replaced by the static one (a copy)."""
+    """U with a non-finite axle load replaced by the static one (a copy; u itself if none is)."""
+    if math.isfinite(u[FZ_FRONT]) and math.isfinite(u[FZ_REAR]):
+        return u
     v = u.copy()
     loads = np.empty(4)
     lt.static_loads(p[pv.MASS], p[pv.LF], p[pv.LR], loads)

@@ -49,6 +49,8 @@ VY = 1
 R = 2
 FY = 3
 C = 7
+MU = 11
+"""State index of the road friction of the ``four_wheel_friction`` state (one past the C states)."""
 # input indices (DELTA + i, FX + i)
 DELTA = 0
 FX = 4
@@ -106,10 +108,14 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
 
     Tyre target C alpha, or, when u carries the wheel loads u[FZ + i] (the
     ``four_wheel_load`` input layout), the force-peak tyre of ``load_tyre`` with
-    state C read as the coefficient c. The steer cos/sin and the wheel positions
-    are the same for every point, so they are computed once.
+    state C read as the coefficient c. When X has a 12th column (the
+    ``four_wheel_friction`` state), it is the road friction mu: each row's tyre uses
+    its own mu (``load_tyre.friction_clipped``) and mu_k = mu; otherwise mu is
+    ``vehicle.tyre_friction``. The steer cos/sin and the wheel positions are the
+    same for every point, so they are computed once.
     """
     load = u.shape[0] > FZ
+    friction_state = X.shape[1] > MU
     m, iz, sigma = p[pv.MASS], p[pv.YAW_INERTIA], p[pv.RELAXATION_LENGTH]
     mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
     xs, ys = wheel_positions(p)
@@ -127,9 +133,7 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
     )
     relax = sigma > 0.0
     for k in range(X.shape[0]):
-        x = X[k]
-        o = out[k]
-        vx, vy, r = x[VX], x[VY], x[R]
+        vx, vy, r = X[k, VX], X[k, VY], X[k, R]
         kinematic_as_row0 = vx == vx0 and vy == vy0 and r == r0
         sfx = 0.0
         sfy = 0.0
@@ -137,10 +141,13 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
         gain = 1.0
         if relax:
             gain = min(max(dt * vx / sigma, 0.0), 1.0)
+        if friction_state:
+            mu = lt.friction_clipped(X[k, MU])
+            out[k, MU] = X[k, MU]
         for i in range(4):
             xi = xs[i]
             yi = ys[i]
-            fy = x[FY + i]
+            fy = X[k, FY + i]
             fxi = u[FX + i]
             fbx = fxi * cd[i] - fy * sd[i]
             fby = fxi * sd[i] + fy * cd[i]
@@ -152,17 +159,17 @@ def process_points(X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: 
             else:
                 alpha = wheel_slip(d[i], vx, vy, r, xi, yi)
             if load:
-                target = lt.force(alpha, u[FZ + i], x[C + i], mu, cs)
+                target = lt.force(alpha, u[FZ + i], X[k, C + i], mu, cs)
             else:
-                target = x[C + i] * alpha
+                target = X[k, C + i] * alpha
             if relax:
-                o[FY + i] = fy + gain * (target - fy)
+                out[k, FY + i] = fy + gain * (target - fy)
             else:
-                o[FY + i] = target
-            o[C + i] = x[C + i]
-        o[VX] = vx + dt * (vy * r + sfx / m)
-        o[VY] = vy + dt * (-vx * r + sfy / m)
-        o[R] = r + dt * mz / iz
+                out[k, FY + i] = target
+            out[k, C + i] = X[k, C + i]
+        out[k, VX] = vx + dt * (vy * r + sfx / m)
+        out[k, VY] = vy + dt * (-vx * r + sfy / m)
+        out[k, R] = r + dt * mz / iz
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")

@@ -60,6 +60,14 @@ def process_points_loads(
     X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
 ) -> None:
     """F of every row of X, force-peak tyre, missing loads replaced by the static ones."""
+    if (
+        math.isfinite(u[FZ])
+        and math.isfinite(u[FZ + 1])
+        and math.isfinite(u[FZ + 2])
+        and math.isfinite(u[FZ + 3])
+    ):
+        fw.process_points(X, u, p, dt, out)
+        return
     v = u.copy()
     loads = np.empty(4)
     _loads(u, p, loads)

@@ -7,7 +7,9 @@ a slow random walk, mu_k = mu. Every sigma point evaluates the tyre with its own
 mu (clipped to [``MU_MIN``, ``MU_MAX``] inside f and h, so a sigma point cannot
 divide by zero); ``vehicle.tyre_friction`` is then only the initial guess.
 
-f runs the load-aware model's f once per sigma point (each with its mu).
+f and h are the load-aware models' own: the plain models' f (and the bicycle's h)
+read mu from the state's last entry when the state has it (one pass over all the
+sigma points, so the steer trigonometry and the shared slip angles are computed once).
 
 Observability: at small slip dFy/dmu ~ 0 (Fy = c Fz alpha whatever mu), so the
 filter's gain on mu is near zero in the linear range and mu keeps its value; it
@@ -21,33 +23,31 @@ from __future__ import annotations
 
 import numba
 
+from vehicle_state_estimator.models import bicycle as bi
 from vehicle_state_estimator.models import bicycle_load as bl
+from vehicle_state_estimator.models import four_wheel as fw
 from vehicle_state_estimator.models import four_wheel_load as fl
+from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import ModelSpec
 from vehicle_state_estimator.signals import FloatArray
 
-MU_MIN = 0.1
+MU_MIN = lt.FRICTION_MIN
 """Smallest mu a sigma point evaluates the tyre with."""
-MU_MAX = 2.0
+MU_MAX = lt.FRICTION_MAX
 """Largest mu a sigma point evaluates the tyre with."""
-MU_FW = fl.MODEL.n_state
+MU_FW = fw.MU
 """Index of mu in the four-wheel state."""
-MU_BI = bl.MODEL.n_state
+MU_BI = bi.MU
 """Index of mu in the bicycle state."""
+assert MU_FW == fl.MODEL.n_state and MU_BI == bl.MODEL.n_state
 
-# the load-aware models' functions, through their specs (the one public interface)
-_FW_PROCESS = fl.MODEL.process_points
+clipped = lt.friction_clipped
+"""Mu clipped to [MU_MIN, MU_MAX]."""
+
+# the load-aware models' stiffness, through their specs (the one public interface)
 _FW_STIFFNESS = fl.MODEL.stiffness_point
-_BI_PROCESS = bl.MODEL.process_points
-_BI_MEASURE = bl.MODEL.measure_point
 _BI_STIFFNESS = bl.MODEL.stiffness_point
-
-
-@numba.njit(cache=True, fastmath=False)
-def clipped(mu: float) -> float:
-    """Mu clipped to [MU_MIN, MU_MAX]."""
-    return min(max(mu, MU_MIN), MU_MAX)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -59,45 +59,11 @@ def _with_mu(p: FloatArray, mu: float) -> FloatArray:
 
 
 @numba.njit(cache=True, fastmath=False)
-def fw_process_points(
-    X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
-) -> None:
-    """``four_wheel_load`` f per sigma point with its own mu; mu_k = mu."""
-    n = MU_FW
-    q = p.copy()
-    for k in range(X.shape[0]):
-        q[pv.TYRE_FRICTION] = clipped(X[k, n])
-        _FW_PROCESS(X[k : k + 1, :n], u, q, dt, out[k : k + 1, :n])
-        out[k, n] = X[k, n]
-
-
-@numba.njit(cache=True, fastmath=False)
 def fw_stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
     """``four_wheel_load.stiffness_point`` at the estimated mu."""
     _FW_STIFFNESS(x, u, _with_mu(p, x[MU_FW]), out, scale)
-
-
-@numba.njit(cache=True, fastmath=False)
-def bi_process_points(
-    X: FloatArray, u: FloatArray, p: FloatArray, dt: float, out: FloatArray
-) -> None:
-    """``bicycle_load`` f per sigma point with its own mu; mu_k = mu."""
-    n = MU_BI
-    q = p.copy()
-    for k in range(X.shape[0]):
-        q[pv.TYRE_FRICTION] = clipped(X[k, n])
-        _BI_PROCESS(X[k : k + 1, :n], u, q, dt, out[k : k + 1, :n])
-        out[k, n] = X[k, n]
-
-
-@numba.njit(cache=True, fastmath=False)
-def bi_measure_point(
-    x: FloatArray, u: FloatArray, p: FloatArray, measure_velocity: bool, out: FloatArray
-) -> None:
-    """``bicycle_load`` h at the point's mu."""
-    _BI_MEASURE(x, u, _with_mu(p, x[MU_BI]), measure_velocity, out)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -146,16 +112,7 @@ def _extended(base: ModelSpec, name: str, **functions: object) -> ModelSpec:
     return ModelSpec(**fields)
 
 
-FOUR_WHEEL = _extended(
-    fl.MODEL,
-    "four_wheel_friction",
-    process_points=fw_process_points,
-    stiffness_point=fw_stiffness_point,
-)
-BICYCLE = _extended(
-    bl.MODEL,
-    "bicycle_friction",
-    process_points=bi_process_points,
-    measure_point=bi_measure_point,
-    stiffness_point=bi_stiffness_point,
-)
+# f and h are the load-aware models' own: they read mu from the appended column
+# (``four_wheel.process_points``, ``bicycle.process_points`` / ``measure_point``).
+FOUR_WHEEL = _extended(fl.MODEL, "four_wheel_friction", stiffness_point=fw_stiffness_point)
+BICYCLE = _extended(bl.MODEL, "bicycle_friction", stiffness_point=bi_stiffness_point)

@@ -27,9 +27,19 @@ import numba
 
 from vehicle_state_estimator.signals import FloatArray
 
+FRICTION_MIN = 0.1
+"""Smallest road friction a sigma point of a ``*_friction`` model evaluates the tyre with."""
+FRICTION_MAX = 2.0
+"""Largest road friction a sigma point of a ``*_friction`` model evaluates the tyre with."""
 NOMINAL_LOAD = 3000.0
 """Load at which the per-tyre stiffness limits (N/rad) are turned into limits on c, N."""
 GRAVITY = 9.81
+
+
+@numba.njit(cache=True, fastmath=False)
+def friction_clipped(mu: float) -> float:
+    """Mu clipped to [FRICTION_MIN, FRICTION_MAX] (a sigma point cannot divide by zero)."""
+    return min(max(mu, FRICTION_MIN), FRICTION_MAX)
 
 
 @numba.njit(cache=True, fastmath=False)

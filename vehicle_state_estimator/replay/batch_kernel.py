@@ -35,7 +35,13 @@ import numpy as np
 
 from vehicle_state_estimator.models import ModelSpec
 from vehicle_state_estimator.ukf import layout as lay
-from vehicle_state_estimator.ukf.kernel import make_kernel, model_constants, model_tag, specialise
+from vehicle_state_estimator.ukf.kernel import (
+    make_kernel,
+    model_constants,
+    model_tag,
+    once_per_model,
+    specialise,
+)
 from vehicle_state_estimator.ukf.step import FAILED, STEP_HOLD_INPUT
 
 RAN = 0
@@ -278,14 +284,9 @@ def hold_reason(code: int, dt: float, check: float, settings: Any, model: Any) -
     return f"speed {check:.3f} m/s below min_speed {settings.min_speed} m/s"
 
 
-_RUNNERS: dict[int, tuple[ModelSpec, Any]] = {}
-
-
+@once_per_model
 def runner(model: ModelSpec) -> Any:
     """``run_steps`` compiled for ``model`` (once per model; numba's disk cache keeps it)."""
-    hit = _RUNNERS.get(id(model))
-    if hit is not None and hit[0] is model:
-        return hit[1]
     kernel = make_kernel(model)
     bind = {
         **model_constants(model),
@@ -296,6 +297,4 @@ def runner(model: ModelSpec) -> Any:
     pack = specialise(_pack_row, tag, **bind)
     absurd = specialise(_absurd, tag, **bind)
     restart = specialise(_restart, tag, **bind)
-    compiled = specialise(run_steps, tag, _pack_row=pack, _absurd=absurd, _restart=restart, **bind)
-    _RUNNERS[id(model)] = (model, compiled)
-    return compiled
+    return specialise(run_steps, tag, _pack_row=pack, _absurd=absurd, _restart=restart, **bind)

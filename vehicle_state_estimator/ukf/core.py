@@ -41,7 +41,7 @@ from vehicle_state_estimator.ukf.gate import gate_rows
 from vehicle_state_estimator.ukf.health import cholesky_into, sqrt_or_repair, wrap_angle_scalar
 from vehicle_state_estimator.ukf.layout import work_views
 from vehicle_state_estimator.ukf.unscented import (
-    residual_into,
+    row_residual_into,
     sigma_points_into,
     sigma_update_moments,
 )
@@ -140,7 +140,7 @@ def ukf_core_ws(
         for b in range(a + 1):
             Pp[a, b] = 0.5 * (Q[a, b] + Q[b, a]) * q_scale
     for i in range(ns):
-        residual_into(Xf[i], xp, wrap_x, angle_x, dx)
+        row_residual_into(Xf, i, xp, wrap_x, angle_x, dx)
         w = wc[i]
         for a in range(n):
             wa = w * dx[a]

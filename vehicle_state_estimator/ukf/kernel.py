@@ -22,12 +22,13 @@ loop as a template calling ``estimator_step`` as a global and ``specialise`` it 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import types
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numba
 import numpy as np
@@ -124,14 +125,28 @@ def model_tag(model: ModelSpec) -> str:
     return f"{model.name}_{hashlib.sha1(text.encode()).hexdigest()[:12]}"
 
 
-_KERNELS: dict[int, tuple[ModelSpec, Kernel]] = {}
+Built = TypeVar("Built")
 
 
+def once_per_model(build: Callable[[ModelSpec], Built]) -> Callable[[ModelSpec], Built]:
+    """``build`` memoised per model object (keyed by identity; the model is kept alive)."""
+    memo: dict[int, tuple[ModelSpec, Built]] = {}
+
+    @functools.wraps(build)
+    def cached(model: ModelSpec) -> Built:
+        hit = memo.get(id(model))
+        if hit is not None and hit[0] is model:
+            return hit[1]
+        value = build(model)
+        memo[id(model)] = (model, value)
+        return value
+
+    return cached
+
+
+@once_per_model
 def make_kernel(model: ModelSpec) -> Kernel:
     """The compiled kernel of ``model`` (built once per model, compiled lazily by numba)."""
-    hit = _KERNELS.get(id(model))
-    if hit is not None and hit[0] is model:
-        return hit[1]
     tag = model_tag(model)
     moments = specialise(unscented.sigma_update_moments, tag, measure_point=model.measure_point)
     ukf_core_ws = specialise(
@@ -145,9 +160,7 @@ def make_kernel(model: ModelSpec) -> Kernel:
         step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
     )
     reinitialise = specialise(step.reinitialise, tag, **model_constants(model))
-    kernel = Kernel(ukf_core_ws, ukf_step, estimator_step, moments, reinitialise)
-    _KERNELS[id(model)] = (model, kernel)
-    return kernel
+    return Kernel(ukf_core_ws, ukf_step, estimator_step, moments, reinitialise)
 
 
 def python_estimator_step(model: ModelSpec, core_ws: Callable) -> Callable:
@@ -226,6 +239,7 @@ __all__ = [
     "health",
     "make_kernel",
     "model_tag",
+    "once_per_model",
     "python_estimator_step",
     "specialise",
 ]

@@ -35,12 +35,12 @@ def sigma_points_into(x: FloatArray, L: FloatArray, gamma: float, X: FloatArray)
 
 
 @numba.njit(cache=True)
-def residual_into(
-    a: FloatArray, b: FloatArray, wrap: bool, angle: FloatArray, out: FloatArray
+def row_residual_into(
+    A: FloatArray, i: int, b: FloatArray, wrap: bool, angle: FloatArray, out: FloatArray
 ) -> None:
-    """Residual a - b into out, the entries flagged in ``angle`` wrapped (when ``wrap``)."""
+    """Residual A[i] - b into out, angles wrapped when ``wrap`` (no row view: no refcount)."""
     for j in range(out.shape[0]):
-        out[j] = a[j] - b[j]
+        out[j] = A[i, j] - b[j]
     if wrap:
         for j in range(out.shape[0]):
             if angle[j] != 0.0:
@@ -97,7 +97,7 @@ def sigma_update_moments(
             for c in range(m):
                 if angle_z[int(idx[c])] != 0.0:
                     dz[c] = wrap_angle_scalar(dz[c])
-        residual_into(X[i], xp, wrap_x, angle_x, dx)
+        row_residual_into(X, i, xp, wrap_x, angle_x, dx)
         w = wc[i]
         for a in range(m):
             wa = w * dz[a]
