@@ -15,29 +15,36 @@ built from the measured steer, yaw rate and speed only (not from the forces, so
 force noise does not fake excitation). Every 10 ms it stores them in a ring over
 the last W seconds; the excitation is
 
-    e = min(max(range(kf), range(kr)) / excitation_reference, 1)   in [0, 1],
+    e = min(max(range(kf) - floor_f, range(kr) - floor_r, 0) / excitation_reference, 1),
 
-range = max - min over the window; e = 0 until the low-pass has settled and one
-full window has been seen (W + 5 ``excitation_filter_time`` after the first step).
+range = max - min over the window and floor = ``NOISE_FLOOR_SIGMAS`` standard
+deviations of the low-passed measurement noise (sigma^2 g / (2 - g), g the low-pass
+gain per sample and sigma^2 the raw slip's noise variance, estimated online as half
+the mean squared difference of consecutive samples): what noise alone would span, so
+that e does not depend on the sensor rate or noise (a 100 Hz log low-passes ten times
+fewer samples per second than a 1 kHz one). Time advances on every step, sub-steps
+without a yaw rate included, and the low-pass gain of a sample spans the time since
+the previous one. e = 0 until the low-pass has settled and one full window has been
+seen (W + 5 ``excitation_filter_time`` after the first step).
 The stiffness process noise is scaled by e (so it is 0 in steady state) and, when
 e < ``excitation_freeze_below``, the Kalman-gain rows of the stiffness states are
 zeroed: the stiffness keeps what the last transient taught it.
 
 Load filter (``load_filter_time`` > 0, s): the measured Fz that the load-aware
-models read is low-passed, Fz_f += min(dt/tau, 1) (Fz - Fz_f) per wheel (a
-missing wheel keeps its last value).
+models read is low-passed, Fz_f += min(t/tau, 1) (Fz - Fz_f) per wheel, t the time
+since the wheel's previous load (a missing wheel keeps its last value).
 
 Adaptive measurement noise (``adaptive_noise_time_constant`` T > 0, s): per
 measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
 (variance matching),
 
-    s_r += g ((y_r^2 - (S_rr - s_r R_rr)) / R_rr - s_r),   g = max(dt/T, 1/k),
+    s_r += g ((y_r^2 - (S_rr - s_r R_rr)) / R_rr - s_r),   g = max(t/T, 1/k),
     s_r clipped to [1, adaptive_noise_max_scale],
 
 k the number of updates of the row so far (so the first steps average, as a
-bias-corrected moving average, instead of starting from s = 1 and taking several T);
-a step contributes at most ``ADAPT_MAX_DT`` of its dt (a step after an outage does
-not jump),
+bias-corrected moving average, instead of starting from s = 1 and taking several T)
+and t the time since the row's previous update, at most ``ADAPT_MAX_DT`` (a step
+after an outage does not jump),
 
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
@@ -56,6 +63,15 @@ RING = 500
 """Ring entries of the excitation window (10 ms each: windows up to 5 s)."""
 RING_PERIOD = 0.01
 """Ring sample period, s."""
+NOISE_FLOOR_SIGMAS = 9.0
+"""Range of the low-passed slips that noise alone gives, in their noise standard deviations.
+
+Chosen on the Ford Escort tuning runs (the test plan at 1 kHz and four 100 Hz / high-mu
+runs, both noise presets) among 4, 6 and 9: 9 had the smallest sum of sideslip RMS
+(4.11 deg over 32 runs against 4.52 and 4.73) with a worst case within 0.02 deg of
+the best (docs/accuracy.md)."""
+NOISE_TIME = 1.0
+"""Time constant of the noise-variance estimate, s."""
 ADAPT_MAX_DT = 0.02
 """Largest dt one step contributes to the R adaptation, s."""
 
@@ -68,15 +84,22 @@ A_LP = 4  # 2 entries
 A_FZ = 6  # 4 entries
 A_FZ_INIT = 10
 A_LP_INIT = 11
-A_RING = 12  # 2 * RING entries
+A_PREV = 12  # 2 entries: the last raw kinematic slips
+A_NOISE = 14  # 2 entries: their noise variance (half the mean squared first difference)
+A_PREV_OK = 16
+A_SINCE = 17  # time since the last fed step, s
+A_GAIN = 18  # low-pass gain of the last fed step
+A_FZ_SINCE = 19  # 4 entries: time since each wheel's last finite load, s
+A_RING = 23  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
-# then mfull innovation-gate times (s each row has been refused) and mfull gate-open flags
+# then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
+# and mfull times since each row's last R adaptation (s)
 
 
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 4 * mfull
+    return A_RSCALE + 5 * mfull
 
 
 @numba.njit(cache=True)
@@ -89,20 +112,41 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[A_RSCALE + mfull + r] = 0.0
         aux[A_RSCALE + 2 * mfull + r] = 0.0
         aux[A_RSCALE + 3 * mfull + r] = 0.0
+        aux[A_RSCALE + 4 * mfull + r] = 0.0
 
 
 @numba.njit(cache=True)
-def filter_loads(aux: FloatArray, fz: FloatArray, dt: float, tau: float, out: FloatArray) -> None:
-    """Low-passed wheel loads into ``out`` (4,), N; ``tau`` <= 0 passes ``fz`` through."""
+def advance_clocks(aux: FloatArray, mfull: int, dt: float) -> None:
+    """Time since each wheel's last load and each row's last R adaptation += dt (every step).
+
+    So that the load filter and the R adaptation weigh a sample by the time it stands
+    for: a 100 Hz sample after nine 1 ms prediction sub-steps counts 10 ms, as at 1 kHz
+    ten samples do.
+    """
+    for i in range(4):
+        aux[A_FZ_SINCE + i] += dt
+    for r in range(mfull):
+        aux[A_RSCALE + 4 * mfull + r] += dt
+
+
+@numba.njit(cache=True)
+def filter_loads(aux: FloatArray, fz: FloatArray, tau: float, out: FloatArray) -> None:
+    """Low-passed wheel loads into ``out`` (4,), N; ``tau`` <= 0 passes ``fz`` through.
+
+    Call ``advance_clocks`` first in the step: a load's gain spans the time since the
+    wheel's previous one.
+    """
     if tau <= 0.0:
         for i in range(4):
             out[i] = fz[i]
         return
-    g = min(dt / tau, 1.0)
     init = aux[A_FZ_INIT] != 0.0
     for i in range(4):
         v = fz[i]
         if math.isfinite(v):
+            # the gain spans the time since this wheel's last load (``advance_clocks``)
+            g = min(aux[A_FZ_SINCE + i] / tau, 1.0)
+            aux[A_FZ_SINCE + i] = 0.0
             if not init or not math.isfinite(aux[A_FZ + i]):
                 aux[A_FZ + i] = v
             else:
@@ -128,28 +172,39 @@ def update_excitation(
 ) -> float:
     """Advance the excitation monitor by one step and return e in [0, 1] (module docstring).
 
-    A step without a finite yaw rate or speed does not advance the filters.
+    Time (the window, the settling time, the ring clock) advances on every step; a
+    step without a finite yaw rate or speed (a prediction-only sub-step, an outage)
+    does not feed the low-pass, which keeps its value.
     """
     if window <= 0.0:
         return 1.0
-    if not (math.isfinite(yaw_rate) and math.isfinite(speed) and speed > 0.0):
-        return aux[A_EXC]
-    kf = 0.5 * (steer[0] + steer[1]) - lf * yaw_rate / speed
-    kr = 0.5 * (steer[2] + steer[3]) + lr * yaw_rate / speed
-    if aux[A_LP_INIT] == 0.0:
-        aux[A_LP] = kf
-        aux[A_LP + 1] = kr
-        for k in range(RING):
-            aux[A_RING + 2 * k] = kf
-            aux[A_RING + 2 * k + 1] = kr
-        aux[A_LP_INIT] = 1.0
-    g = 1.0 if filter_time <= 0.0 else min(dt / filter_time, 1.0)
-    aux[A_LP] += g * (kf - aux[A_LP])
-    aux[A_LP + 1] += g * (kr - aux[A_LP + 1])
+    fed = math.isfinite(yaw_rate) and math.isfinite(speed) and speed > 0.0
+    # the low-pass gain of a fed step spans the time since the last one (sub-steps
+    # of a 100 Hz trigger, short outages), so its time constant is that of the clock
+    aux[A_SINCE] += dt
+    g = 1.0 if filter_time <= 0.0 else min(aux[A_SINCE] / filter_time, 1.0)
+    if fed:
+        aux[A_SINCE] = 0.0
+        kf = 0.5 * (steer[0] + steer[1]) - lf * yaw_rate / speed
+        kr = 0.5 * (steer[2] + steer[3]) + lr * yaw_rate / speed
+        if aux[A_LP_INIT] == 0.0:
+            aux[A_LP] = kf
+            aux[A_LP + 1] = kr
+            for k in range(RING):
+                aux[A_RING + 2 * k] = kf
+                aux[A_RING + 2 * k + 1] = kr
+            aux[A_LP_INIT] = 1.0
+        _update_noise(aux, kf, kr, g * filter_time if filter_time > 0.0 else dt)
+        aux[A_GAIN] = g
+        aux[A_LP] += g * (kf - aux[A_LP])
+        aux[A_LP + 1] += g * (kr - aux[A_LP + 1])
+    elif aux[A_LP_INIT] == 0.0:
+        return 0.0
     aux[A_ELAPSED] += dt
     aux[A_CLOCK] += dt
     n = min(max(int(round(window / RING_PERIOD)), 1), RING)
-    if aux[A_CLOCK] >= RING_PERIOD:
+    # 1e-9 s: a stamp-rounded 10 ms step (9.99999 ms) still counts as one ring period
+    if aux[A_CLOCK] >= RING_PERIOD - 1e-9:
         aux[A_CLOCK] = 0.0
         i = int(aux[A_INDEX]) % n
         aux[A_RING + 2 * i] = aux[A_LP]
@@ -163,11 +218,36 @@ def update_excitation(
                 v = aux[A_RING + 2 * k + c]
                 lo = min(lo, v)
                 hi = max(hi, v)
-            width = max(width, hi - lo)
-        aux[A_EXC] = min(width / reference, 1.0)
+            # what the measurement noise alone spans: variance of a first-order
+            # low-pass of white noise, sigma^2 g / (2 - g) per fed sample
+            gf = aux[A_GAIN]
+            floor = NOISE_FLOOR_SIGMAS * math.sqrt(aux[A_NOISE + c] * gf / (2.0 - gf))
+            width = max(width, hi - lo - floor)
+        aux[A_EXC] = min(max(width, 0.0) / reference, 1.0)
     if aux[A_ELAPSED] < window + 5.0 * filter_time:
         return 0.0
     return aux[A_EXC]
+
+
+@numba.njit(cache=True)
+def _update_noise(aux: FloatArray, kf: float, kr: float, dt: float) -> None:
+    """Noise variance of the raw kinematic slips: sigma^2 ~ mean((k_i - k_(i-1))^2) / 2.
+
+    Consecutive fed samples only; the slow signal adds (dk/dt dt)^2 / 2, small at
+    the sensor rate, so the estimate errs towards more noise (less excitation).
+    """
+    if aux[A_PREV_OK] != 0.0:
+        h = min(dt / NOISE_TIME, 1.0)
+        for c, k in ((0, kf), (1, kr)):
+            d = k - aux[A_PREV + c]
+            aux[A_NOISE + c] += h * (0.5 * d * d - aux[A_NOISE + c])
+    else:
+        # first sample: no variance yet (no floor until two samples are seen)
+        aux[A_NOISE] = 0.0
+        aux[A_NOISE + 1] = 0.0
+    aux[A_PREV] = kf
+    aux[A_PREV + 1] = kr
+    aux[A_PREV_OK] = 1.0
 
 
 @numba.njit(cache=True)
@@ -208,7 +288,7 @@ def scaled_noise(
 @numba.njit(cache=True)
 def adapt_measurement_noise(
     aux: FloatArray, R: FloatArray, y: FloatArray, S: FloatArray, idx: FloatArray, m: int,
-    dt: float, time_constant: float, max_scale: float,
+    time_constant: float, max_scale: float,
 ) -> None:  # fmt: skip
     """Variance matching of the R scale of each used row (module docstring).
 
@@ -216,9 +296,12 @@ def adapt_measurement_noise(
     (R already scaled), ``idx[:m]`` the row numbers.
     """
     mfull = R.shape[0]
-    step = min(dt, ADAPT_MAX_DT)
     for a in range(m):
         r = int(idx[a])
+        # the time this update stands for: since the row's last one (``advance_clocks``)
+        since = A_RSCALE + 4 * mfull + r
+        step = min(aux[since], ADAPT_MAX_DT)
+        aux[since] = 0.0
         count = aux[A_RSCALE + mfull + r] + 1.0
         aux[A_RSCALE + mfull + r] = count
         g = min(max(step / time_constant, 1.0 / count), 1.0)

@@ -24,15 +24,14 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import inspect
 import types
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
 import numba
 import numpy as np
 
+from vehicle_state_estimator import numba_cache
 from vehicle_state_estimator.models import ModelSpec
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import FUNCTION_NAMES
@@ -93,32 +92,16 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
     }
 
 
-def _generic_source_hash() -> str:
-    """Hash of every source the kernels compile in: the ``ukf`` and ``models`` packages.
-
-    Numba's cache keys a function on its own file only, and a compiled per-model copy
-    inlines what it calls (the adaptation, health and tyre helpers, the model
-    functions' own callees), so an edit of any of them must give a new cache name.
-    """
-    digest = hashlib.sha1()
-    for package in (core, pv):
-        for path in sorted(Path(inspect.getfile(package)).parent.glob("*.py")):
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()
-
-
-_SOURCE_HASH = _generic_source_hash()
-"""Taken at import, with the code this process compiles (a later edit of a source must
-not name a cache entry of the code loaded before it)."""
+_SOURCE_HASH = numba_cache.SOURCE_HASH
+"""Hash of the ``ukf`` and ``models`` sources this process compiles (``numba_cache``)."""
 
 
 def model_tag(model: ModelSpec) -> str:
     """Model name + hash of its functions, constants and the generic sources (cache names)."""
     bound = model_constants(model)
     # called as module globals (not bound): fingerprinted so an edit recompiles
-    for name in ("aux_reset", "filter_loads", "update_excitation", "scaled_noise",
-                 "adapt_measurement_noise"):  # fmt: skip
+    for name in ("aux_reset", "advance_clocks", "filter_loads", "update_excitation",
+                 "scaled_noise", "adapt_measurement_noise"):  # fmt: skip
         bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
     text += "|" + _SOURCE_HASH

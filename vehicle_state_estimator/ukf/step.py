@@ -121,7 +121,8 @@ def estimator_step(
         sig[SIG_STEER + i] = steer[i]
         sig[SIG_FX + i] = fx[i]
         sig[SIG_FY + i] = fy[i]
-    ad.filter_loads(aux, fz, dt, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
+    ad.advance_clocks(aux, mfull, dt)
+    ad.filter_loads(aux, fz, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
     sig[SIG_SPEED] = speed
     sig[SIG_YAW_RATE] = yaw_rate
     sig[SIG_SENSOR_VX] = sensor_vx
@@ -193,9 +194,7 @@ def estimator_step(
     if adapt_time > 0.0 and used > 0:
         views = work_views(work, N, used, mfull)
         y, S = views[18], views[11]
-        ad.adapt_measurement_noise(
-            aux, R, y, S, idx, used, dt, adapt_time, consts[lay.H_ADAPT_R_MAX]
-        )
+        ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
     for j in range(N):
         x[j] = xn[j]
         for k in range(N):
