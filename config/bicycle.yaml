@@ -170,6 +170,20 @@
     # s. Range: [0.0, 10.0]. Default: 0.1. Can be changed live.
     innovation_gate_max_time: 0.1
 
+    # Models with the road friction mu as a state (*_friction): mu's Kalman gain is zeroed,
+    # and friction_reversion_time pulls it back, while the most saturated tyre's estimated
+    # saturation (0 linear .. 1 at the force peak) is below this. 0 = off (the default: on
+    # the Ford limit run, mu 0.5, thresholds 0.2-0.5 kept mu near 1 and cost up to 0.27
+    # deg; docs/accuracy.md). Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    friction_adapt_saturation: 0.0
+
+    # Models with mu as a state: time constant of mu's pull back to its initial value
+    # (initial_state), every step unless friction_adapt_saturation lets mu adapt. Near the
+    # limit the measurements hold mu at the road's against it; in the moderately nonlinear
+    # range it stops mu drifting below the road's (docs/accuracy.md). 0 = off. Units: s.
+    # Range: [0.0, 1000.0]. Default: 15.0. Can be changed live.
+    friction_reversion_time: 15.0
+
     # Input whose header stamps define the filter steps. One of: imu, twist, steering,
     # wheel_front_left, wheel_front_right, wheel_rear_left, wheel_rear_right. Default:
     # "imu". Can be changed live.

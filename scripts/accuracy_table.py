@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
@@ -35,7 +35,7 @@ from vehicle_state_estimator.simulation.accuracy_suite import (
 )
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import simulate
-from vehicle_state_estimator.simulation.scoring import score
+from vehicle_state_estimator.simulation.scoring import Score, score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 
@@ -73,6 +73,9 @@ def bag_for(work: Path, scenario: str, car: str, noise: str) -> Path:
     return path
 
 
+_SCORE_FIELDS = tuple(f.name for f in fields(Score))
+
+
 def _f(v: float, digits: int = 3) -> str:
     return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
 
@@ -85,16 +88,28 @@ def main() -> None:
     ap.add_argument("--plot", type=Path)
     ap.add_argument("--cars", nargs="*", default=list(CARS))
     ap.add_argument("--noises", nargs="*", default=list(NOISE_PRESETS))
+    ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
+    ap.add_argument(
+        "--which",
+        nargs="*",
+        default=["before", "after"],
+        choices=["before", "after"],
+        help="configurations to replay (a skipped one scores NaN)",
+    )
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     rows = []
     for noise in args.noises:
         for car in args.cars:
-            for name, scenario in SCENARIOS.items():
+            for name in args.scenarios:
+                scenario = SCENARIOS[name]
                 bag = bag_for(args.work, name, car, noise)
                 for model in ("four_wheel", "bicycle"):
                     entry = {"noise": noise, "car": car, "scenario": name, "model": model}
                     for which in ("before", "after"):
+                        if which not in args.which:
+                            entry[which] = dict.fromkeys(_SCORE_FIELDS, math.nan)
+                            continue
                         config = build_configuration(config_values(model, car, which))
                         entry[which] = asdict(score(replay_bag(bag, config), scenario))
                     rows.append(entry)

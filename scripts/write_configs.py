@@ -41,6 +41,11 @@ GENERIC: dict[str, object] = {
     # no sideslip RMS by more than 0.003 deg, 3 costs up to 0.024 deg (bicycle); a wild
     # 29 kN force sample is then refused instead of moving the sideslip by a degree.
     "innovation_gate": 5.0,
+    # Road friction mu pulled back to its prior 1.0 with T = 15 s (the parameter's default):
+    # on the Ford dry circles (R 100 m, 80-100 km/h, 0.5-0.8 g) mu drifted to 0.70-0.81
+    # and cost up to 0.22 deg; T 10 / 15 / 20 / 30 s: the limit and low-mu runs level,
+    # 15 s the smallest worst case over the Ford runs (docs/accuracy.md).
+    "friction_reversion_time": 15.0,
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 

@@ -15,6 +15,8 @@ checked on the test cars against the same configuration with the ``*_load`` mode
 from __future__ import annotations
 
 import functools
+import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,11 +24,14 @@ from accuracy_support import bag
 from test_accuracy_targets import GENERIC
 
 from vehicle_state_estimator.config_file import model_defaults
+from vehicle_state_estimator.estimator import Estimator
+from vehicle_state_estimator.models import friction_state as fs
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay import estimate_log
 from vehicle_state_estimator.replay.run import replay_bag
+from vehicle_state_estimator.signals import VehicleSignals
 from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_CARS
 from vehicle_state_estimator.simulation.scoring import Score, score
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
@@ -99,3 +104,69 @@ def test_bicycle_friction_state_near_the_limit(car):
     s, mu = _run(car, "bicycle", "friction")
     assert s.rms_deg <= 0.3  # the issue's target
     assert abs(mu - 0.5) <= 0.05  # the run's road friction
+
+
+def test_mu_next_is_the_discrete_first_order_pull():
+    # mu_k+1 = mu + (dt / T) (mu0 - mu): after t = T at 1 ms, mu0 - (mu0 - mu) (1 - dt/T)^(T/dt)
+    mu = 0.5
+    for _ in range(20000):
+        mu = fs.mu_next(mu, 1.0, 1e-3 / 20.0)
+    assert mu == pytest.approx(1.0 - 0.5 * (1.0 - 1e-3 / 20.0) ** 20000, abs=1e-12)
+    assert mu == pytest.approx(1.0 - 0.5 * math.exp(-1.0), abs=1e-5)
+    assert fs.mu_next(0.5, 1.0, 0.0) == 0.5
+    assert fs.mu_next(0.5, 1.0, 5.0) == 1.0  # rate clipped to 1: no overshoot
+
+
+@pytest.mark.parametrize("model", list(FRICTION))
+def test_peak_saturation_is_the_most_saturated_tyres_indicator(model):
+    # independent: 1 - cos(Cs atan(B a)) / (1 + (B a)^2), B = c / (Cs mu), per stiffness state
+    spec = get_model(FRICTION[model])
+    x = np.array(spec.default_initial_state, dtype=float)
+    stiff = tuple(spec.stiffness_states)
+    axle = tuple(spec.axle_of_stiffness)
+    x[list(stiff)] = np.linspace(15.0, 25.0, len(stiff))
+    x[-1] = 0.6
+    slip = np.array([0.02, -0.035])
+    cs = 1.35
+    expected = 0.0
+    for i, a in zip(stiff, axle, strict=True):
+        ba = x[i] * slip[a] / (cs * 0.6)
+        expected = max(expected, 1.0 - math.cos(cs * math.atan(ba)) / (1.0 + ba * ba))
+    got = fs.peak_saturation(x, slip, stiff, axle, spec.n_state - 1, cs)
+    assert got == pytest.approx(expected, rel=1e-12)
+    assert 0.3 < got < 1.0  # this slip is well into the nonlinear range at mu 0.6
+    slip[:] = 0.0
+    assert fs.peak_saturation(x, slip, stiff, axle, spec.n_state - 1, cs) == 0.0
+
+
+def _straight(speed: float = 20.0) -> VehicleSignals:
+    half = 0.5 * 1300.0 * 9.81
+    fz = np.array([0.55, 0.55, 0.45, 0.45]) * half
+    return VehicleSignals(
+        stamp=0.0, dt=1e-3, speed=speed, yaw_rate=0.0, steer=np.zeros(4), fx=np.zeros(4),
+        fy=np.zeros(4), fz=fz,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("model", list(FRICTION))
+@pytest.mark.parametrize("reversion", [0.0, 20.0])
+def test_mu_returns_to_its_prior_in_straight_running(model, reversion):
+    """Through the real step: mu starts at 0.6 against a prior of 1.0 on a straight road.
+
+    There the tyres are linear (dFy/dmu = 0) and unexcited (the gain is frozen), so
+    the update cannot move mu; only the reversion does: mu(t) = 1 - 0.4 (1 - dt/T)^k
+    after k steps (T = ``friction_reversion_time``; 0: mu stays 0.6).
+    """
+    values = {**load_yaml(GENERIC[model]), "friction_reversion_time": reversion}
+    settings = build_configuration(values).filter
+    x0 = np.array(settings.initial_state, dtype=float)
+    x0[-1] = 0.6
+    est = Estimator(replace(settings, initial_state=x0))
+    est.step(_straight())
+    est.retune(settings)  # prior back to mu 1.0, the state (mu 0.6) kept
+    n = 2000
+    for _ in range(n):
+        mu = float(est.step(_straight()).state[-1])
+    expected = 0.6 if reversion == 0.0 else 1.0 - 0.4 * (1.0 - 1e-3 / reversion) ** n
+    assert mu == pytest.approx(expected, abs=1e-4)
+    assert abs(mu - 0.6) > 0.03 or reversion == 0.0  # it did move (0.039 in 2 s)

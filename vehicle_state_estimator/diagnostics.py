@@ -300,5 +300,11 @@ class DiagnosticsWindow:
             "step_time_us_max": f"{1e6 * float(np.max(step_times)):.1f}",
             "stiffness_observable": str(statistics.last_observable).lower(),
             "observable_fraction": f"{statistics.observable_steps / max(statistics.steps, 1):.3f}",
+            "excitation": f"{statistics.last_excitation:.3f}",
+            "excitation_mean": (
+                f"{statistics.excitation_sum / statistics.excitation_steps:.3f}"
+                if statistics.excitation_steps
+                else "nan"
+            ),
         }
         return level, message, values

@@ -389,6 +389,30 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=10.0,
     ),
+    ParameterSpec(
+        "friction_adapt_saturation",
+        "double",
+        _FILTER["friction_adapt_saturation"],
+        "Models with the road friction mu as a state (*_friction): mu's Kalman gain is "
+        "zeroed, and friction_reversion_time pulls it back, while the most saturated "
+        "tyre's estimated saturation (0 linear .. 1 at the force peak) is below this. "
+        "0 = off (the default: on the Ford limit run, mu 0.5, thresholds 0.2-0.5 kept mu "
+        "near 1 and cost up to 0.27 deg; docs/accuracy.md).",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    ParameterSpec(
+        "friction_reversion_time",
+        "double",
+        _FILTER["friction_reversion_time"],
+        "Models with mu as a state: time constant of mu's pull back to its initial value "
+        "(initial_state), every step unless friction_adapt_saturation lets mu adapt. Near "
+        "the limit the measurements hold mu at the road's against it; in the moderately "
+        "nonlinear range it stops mu drifting below the road's (docs/accuracy.md). 0 = off.",
+        "s",
+        minimum=0.0,
+        maximum=1000.0,
+    ),
     # --- end of the accuracy options
     # Timing of the step assembler.
     ParameterSpec(

@@ -99,6 +99,9 @@ class PipelineStatistics:
         time_jumps: confirmed time jumps (each also a reset).
         covariance_repairs: steps at which the covariance was repaired.
         observable_steps: steps at which the stiffness was observable.
+        last_excitation: the latest step's stiffness excitation level in [0, 1]
+            (``FilterHealth.excitation``; NaN before the first step or when not computed).
+        excitation_sum, excitation_steps: sum and count of the finite excitation levels.
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
@@ -122,6 +125,9 @@ class PipelineStatistics:
     covariance_repairs: int = 0
     observable_steps: int = 0
     last_observable: bool = False
+    last_excitation: float = math.nan
+    excitation_sum: float = 0.0
+    excitation_steps: int = 0
     last_stamp: float = math.nan
     valid_steps: int = 0
     degraded_steps: int = 0
@@ -164,6 +170,11 @@ class PipelineStatistics:
             self.gated[row] += 1
         observable = health.stiffness_observable
         self.last_observable = observable
+        excitation = health.excitation
+        self.last_excitation = excitation
+        if excitation == excitation:  # finite (NaN: not computed)
+            self.excitation_sum += excitation
+            self.excitation_steps += 1
         if observable:
             self.observable_steps += 1
 

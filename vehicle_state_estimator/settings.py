@@ -184,6 +184,13 @@ class FilterSettings:
             update; 0 = off; numba backend only).
         innovation_gate_max_time: a row refused continuously for longer than this is
             taken again (s), so that a filter that drifted away re-converges.
+        friction_adapt_saturation: models with a road-friction state (``*_friction``):
+            the Kalman gain of mu is zeroed while the estimated saturation of the most
+            saturated tyre (``models.load_tyre.saturation``, 0 linear .. 1 at the force
+            peak) is below this (0 = mu adapts wherever the stiffness does).
+        friction_reversion_time: mu is pulled back to its initial value x0 with this
+            time constant every step (except while the saturation gate lets it adapt),
+            s, 0 = off; 15 s chosen on the Ford Escort tuning runs (docs/accuracy.md).
     """
 
     model: ModelName
@@ -210,6 +217,8 @@ class FilterSettings:
     load_filter_time: float = 0.0
     innovation_gate: float = 0.0
     innovation_gate_max_time: float = 0.1
+    friction_adapt_saturation: float = 0.0
+    friction_reversion_time: float = 15.0
 
     def __post_init__(self) -> None:
         check_choice("model", self.model, model_names())
@@ -277,6 +286,12 @@ class FilterSettings:
 
 def _check_accuracy_options(s: FilterSettings) -> None:
     """Ranges of the excitation, adaptive-R and load-filter settings (ValueError)."""
+    sat = s.friction_adapt_saturation
+    if not (np.isfinite(sat) and 0.0 <= sat <= 1.0):
+        raise ValueError(f"friction_adapt_saturation must be in [0, 1], got {sat!r}")
+    rev = s.friction_reversion_time
+    if not (np.isfinite(rev) and 0.0 <= rev <= 1000.0):
+        raise ValueError(f"friction_reversion_time must be in [0, 1000] s, got {rev!r}")
     for name in ("excitation_window", "excitation_filter_time", "load_filter_time"):
         v = getattr(s, name)
         if not (np.isfinite(v) and v >= 0.0):

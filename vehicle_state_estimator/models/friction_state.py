@@ -14,6 +14,22 @@ filter's gain on mu is near zero in the linear range and mu keeps its value; it
 moves only when the tyres are near the peak. Like the stiffness coefficients, mu is
 frozen (its Kalman-gain row zeroed) while the excitation is below
 ``excitation_freeze_below`` (``ukf.step``: every state after the stiffness states).
+
+In the moderately nonlinear range (a dry road at 0.5-0.8 g) dFy/dmu is no longer ~0
+but the plant's tyre shape is not the filter's sine-arctan, so the update lets mu
+drift below the road's (Ford dry circles: to 0.68-0.83) and the sideslip with it.
+Two settings act on mu in ``ukf.step`` (``friction_*``, read from ``pv.MU_*``):
+
+- ``friction_reversion_time`` T > 0: mean reversion to the prior mu0 = x0[mu],
+  ``mu_next``: mu <- mu + (dt / T) (mu0 - mu) on the prior mean before the predict
+  (the deterministic part of mu_k = mu + dt/T (mu0 - mu) in f; its effect on the
+  covariance, a factor (1 - dt/T)^2 ~ 1, is neglected). Near the limit the
+  measurement holds mu at the road's against the pull (a steady-state bias of
+  about the update's pull over T); in the moderate range it brings mu back.
+- ``friction_adapt_saturation`` s > 0: mu's gain row is zeroed, and the reversion
+  only applies, while ``peak_saturation`` (the most saturated tyre's
+  ``load_tyre.saturation`` at the estimate) is below s.
+
 Body frame REP-103, SI units.
 """
 
@@ -23,6 +39,7 @@ import numba
 
 from vehicle_state_estimator.models import bicycle_load as bl
 from vehicle_state_estimator.models import four_wheel_load as fl
+from vehicle_state_estimator.models import load_tyre as lt
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import ModelSpec
 from vehicle_state_estimator.signals import FloatArray
@@ -35,6 +52,32 @@ MU_FW = fl.MODEL.n_state
 """Index of mu in the four-wheel state."""
 MU_BI = bl.MODEL.n_state
 """Index of mu in the bicycle state."""
+
+
+@numba.njit(cache=True, fastmath=False)
+def mu_next(mu: float, mu0: float, rate: float) -> float:
+    """Mu pulled toward ``mu0``: mu + min(max(rate, 0), 1) (mu0 - mu), rate = dt / T."""
+    return mu + min(max(rate, 0.0), 1.0) * (mu0 - mu)
+
+
+@numba.njit(cache=True, fastmath=False)
+def peak_saturation(
+    x: FloatArray, slip: FloatArray, stiff: tuple, stiff_axle: tuple, mu_state: int, cs: float
+) -> float:
+    """Saturation of the most saturated tyre, 0 linear .. 1 at the force peak.
+
+    ``load_tyre.saturation`` at the axle slip angle ``slip[axle]`` (rad, the model's
+    ``slip_point``) with each stiffness state's coefficient c = x[stiff[k]] (1/rad)
+    and mu = x[mu_state] (clipped): 1 - cos(Cs atan(B a)) / (1 + (B a)^2),
+    B = c / (Cs mu), which does not depend on the load.
+    """
+    mu = clipped(x[mu_state])
+    worst = 0.0
+    for k in range(len(stiff)):
+        a = slip[stiff_axle[k]]
+        worst = max(worst, lt.saturation(a, 1.0, x[stiff[k]], mu, cs))
+    return worst
+
 
 # the load-aware models' functions, through their specs (the one public interface)
 _FW_PROCESS = fl.MODEL.process_points

@@ -14,8 +14,10 @@ One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
 initialise x/P in place when not ``initialised`` (x0, P0, then the model's
 ``init_point``), set the speed parameter (measured speed, or the speed state when
 the speed is missing), compute the axle slip angles, observability and frozen gain
-rows, run the UKF with Q * dt / nominal_sample_time and, unless it failed, write the
-posterior into x and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
+rows (for a model with a road-friction state, ``p[pv.MU_STATE]`` >= 0, also mu's
+saturation gate and its pull back to x0, ``models.friction_state``), run the UKF
+with Q * dt / nominal_sample_time and, unless it failed, write the posterior into x
+and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import math
 
 import numpy as np
 
+from vehicle_state_estimator.models import friction_state as fs
 from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import (
     SIG_FX,
@@ -172,6 +175,17 @@ def estimator_step(
             # states after the stiffnesses (a model's road friction) adapt with them
             for j in range(STIFF[N_STIFF - 1] + 1, N):
                 freeze[j] = 1.0
+    # road friction (a *_friction model's mu): adapts only near the force peak
+    mu_i = int(p[pv.MU_STATE])
+    if mu_i >= 0:
+        near = False
+        if p[pv.MU_ADAPT_SATURATION] > 0.0:
+            sat = fs.peak_saturation(x, slip, STIFF, STIFF_AXLE, mu_i, p[pv.TYRE_SHAPE])
+            near = sat >= p[pv.MU_ADAPT_SATURATION]
+            if not near:
+                freeze[mu_i] = 1.0
+        if p[pv.MU_REVERSION_TIME] > 0.0 and not near:
+            x[mu_i] = fs.mu_next(x[mu_i], x0[mu_i], dt / p[pv.MU_REVERSION_TIME])
     adapt_time = consts[lay.H_ADAPT_R_TIME]
     ad.scaled_noise(Q, R, aux, STIFF, exc, adapt_time > 0.0, Qs, Rs)
     gate = consts[lay.H_GATE]

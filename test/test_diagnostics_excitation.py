@@ -1,0 +1,72 @@
+"""The stiffness excitation level in the filter diagnostics (issue 9, item 2).
+
+The node's filter status (``DiagnosticsWindow.statuses``, the KeyValues of the
+published DiagnosticArray) carries ``excitation`` (the latest step's
+``FilterHealth.excitation``) and ``excitation_mean`` (over the run) next to the
+observability flag. Checked on sample bags fed through EstimationPipeline as the
+node feeds it: a lane change is excited (above the freeze threshold 0.5 of the
+generic configuration), a steady circle is not (its stiffness is frozen), and the
+run mean equals REPORT.json's ``excitation_mean`` of a replay of the same bag.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from fault_cases import ROOT, bag_items, configuration, stamp_ns
+
+from vehicle_state_estimator.diagnostics import DiagnosticsWindow
+from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.replay.run import replay_bag
+
+
+def _filter_values(model: str, bag: str) -> list[dict[str, str]]:
+    """The filter status KeyValues at every second of message time."""
+    config = configuration(model)
+    pipeline = EstimationPipeline(config)
+    window = DiagnosticsWindow(pipeline.robustness.rate_window)
+    ticks: list[dict[str, str]] = []
+    next_tick = None
+    import fault_cases
+
+    previous, fault_cases.BAG = fault_cases.BAG, ROOT / "bags" / f"{bag}.mcap"
+    try:
+        items = bag_items(config)
+    finally:
+        fault_cases.BAG = previous
+    for name, message in items:
+        pipeline.ingest(name, message)
+        try:
+            now = stamp_ns(message) * 1e-9
+        except AttributeError:
+            continue
+        if next_tick is None:
+            next_tick = now + 1.0
+        if now >= next_tick:
+            next_tick += 1.0
+            statuses = window.statuses(
+                pipeline.statistics, now, pipeline.inputs(), config.topics,
+                config.timing.sensor_timeout, pipeline.robustness, "vse", "vse_hw",
+            )  # fmt: skip
+            ticks.append(next(v for _, n, _, _, v in statuses if n.endswith(": filter")))
+    return ticks
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_lane_change_is_excited_steady_circle_is_not(model):
+    dlc = _filter_values(model, "dlc_80kmh")
+    levels = [float(t["excitation"]) for t in dlc]
+    # target (issue 9: report the level): the lane change excites the stiffness
+    assert max(levels) > 0.5
+    assert all(0.0 <= v <= 1.0 for v in levels)
+    circle = _filter_values(model, "circle_r100_90kmh")
+    # target: on the held circle (yaw-rate ramp over by 3 s, window 1 s) the level is
+    # below the freeze threshold 0.5 and the stiffness counts as unobservable
+    assert float(circle[-1]["excitation"]) < 0.5
+    assert circle[-1]["stiffness_observable"] == "false"
+    # guard: the diagnostics' run mean is REPORT.json's excitation_mean
+    report = replay_bag(ROOT / "bags" / "circle_r100_90kmh.mcap", configuration(model)).report()
+    mean = float(circle[-1]["excitation_mean"])
+    assert math.isfinite(mean) and 0.0 < mean < 1.0
+    assert mean == pytest.approx(report["excitation_mean"], abs=0.02)
