@@ -6,7 +6,8 @@ The transient ratio bound is 0.28 (issue 5 asked 0.25; the steady-state robustne
 the generic configuration costs ~0.01-0.02 deg on the lane changes, docs/accuracy.md):
 a regression guard set after seeing the figures (reached 0.18-0.25). The other
 bounds are issue 5's and issue 9's targets as stated (0.3 deg, 0.45 deg on mu 0.5,
-40 % on the circles); the circles reach 0.10-0.25 deg without the velocity sensor.
+40 % on the circles); the circles reach 0.10-0.16 deg without the velocity sensor
+(docs/accuracy.md "Sample bags"; 0.10-0.25 before mu's pull back to its prior).
 """
 
 from pathlib import Path

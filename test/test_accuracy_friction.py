@@ -9,7 +9,13 @@ checked on the test cars against the same configuration with the ``*_load`` mode
 - near the limit (mu 0.5 road, >= 0.9 mu g), both models: the issue's target, RMS
   <= 0.3 deg, asserted as the issue states it (reached 0.17-0.27 deg), and mu
   converges to the road's 0.5 within 0.05;
-- guard (set after seeing the figures): four-wheel below half the ``*_load`` figure.
+- guard (set after seeing the figures): four-wheel below half the ``*_load`` figure;
+- mu's pull back to its prior (``friction_reversion_time``, 15 s on the Ford): the
+  discrete law of ``mu_next``, and through the real step on a straight road, where
+  the tyres are linear and the gain frozen so only the pull moves mu, mu follows
+  1 - 0.4 (1 - dt/T)^k from 0.6 (and stays at 0.6 with T = 0);
+- ``peak_saturation`` (the optional ``friction_adapt_saturation`` gate) against the
+  closed form of ``load_tyre.saturation``.
 """
 
 from __future__ import annotations

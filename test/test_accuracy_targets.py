@@ -17,10 +17,10 @@ figures, so they are regression guards, not independent targets):
   (step, circle, lane change);
 - guards where a target is not met (docs/accuracy.md "Against the targets"):
   transient ratio <= 0.28 (target 0.15; reached <= 0.23); bicycle steady ratio,
-  brake in a turn <= 0.65 (target 0.4; reached 0.53-0.60) and circles <= 0.55
-  (reached 0.38-0.50); stiffness drift in a brake in a turn (speed falling, large
+  brake in a turn <= 0.65 (target 0.4; reached 0.53-0.60) and circles <= 0.5
+  (reached 0.34-0.42); stiffness drift in a brake in a turn (speed falling, large
   Fx) <= 0.45 (target 0.2; reached 0.39); x10 noise <= max(2x clean, 0.45 deg)
-  (target 2x; the steps reach 2.4x (four-wheel) and 3.6x (bicycle));
+  (target 2x; the steps reach 3.1x (four-wheel) and 4.0x (bicycle));
 - guards against the previous configuration: steady step/circle below 0.55x (VW
   bicycle circle 0.52x), the limit below 0.8x, x10 noise below 0.6x.
 """
@@ -82,8 +82,8 @@ def test_steady_phases(scenario, car, model):
     assert s.steady_rms_deg <= 0.3  # the issue's target
     if model == "four_wheel":
         assert s.steady_ratio <= 0.4  # the issue's target
-    else:  # guards: brake in a turn 0.53-0.60, circles 0.38-0.50 (docs/accuracy.md)
-        assert s.steady_ratio <= {"brake_turn": 0.65, "circle": 0.55}.get(scenario, 0.4)
+    else:  # guards: brake in a turn 0.53-0.60, circles 0.34-0.42 (docs/accuracy.md)
+        assert s.steady_ratio <= {"brake_turn": 0.65, "circle": 0.5}.get(scenario, 0.4)
     assert s.stiffness_rel_rms <= (0.32 if scenario == "brake_turn" else 0.25)  # guard
     if scenario == "brake_turn":  # guard: braking drifts up to 0.39 (target 0.2)
         assert s.stiffness_drift <= 0.45
