@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from fault_cases import ROOT, bag_items, configuration, stamp_ns
 
@@ -65,8 +66,11 @@ def test_lane_change_is_excited_steady_circle_is_not(model):
     # below the freeze threshold 0.5 and the stiffness counts as unobservable
     assert float(circle[-1]["excitation"]) < 0.5
     assert circle[-1]["stiffness_observable"] == "false"
-    # guard: the diagnostics' run mean is REPORT.json's excitation_mean
-    report = replay_bag(ROOT / "bags" / "circle_r100_90kmh.mcap", configuration(model)).report()
+    # guard: the diagnostics' run mean is the mean of the replay's per-step levels (those
+    # of REPORT.json's excitation_mean) over the steps run by the last tick
+    replay = replay_bag(ROOT / "bags" / "circle_r100_90kmh.mcap", configuration(model))
+    steps = int(circle[-1]["steps"])
+    per_step = replay.estimates["excitation"][:steps]
     mean = float(circle[-1]["excitation_mean"])
     assert math.isfinite(mean) and 0.0 < mean < 1.0
-    assert mean == pytest.approx(report["excitation_mean"], abs=0.02)
+    assert mean == pytest.approx(float(np.nanmean(per_step)), abs=1.5e-3)

@@ -177,7 +177,10 @@ def scaled_noise(
 ) -> None:  # fmt: skip
     """Qs = Q with stiffness rows/columns scaled by sqrt(e); Rs = R sqrt(s_r s_s) or R.
 
-    The stiffness variances are scaled by e; Rs is scaled only when ``adaptive``.
+    The stiffness variances are scaled by e; Rs is scaled only when ``adaptive``. A
+    scale below 1 (memory never reset: a live retune keeps x and P in fresh, zeroed
+    buffers) counts as 1, so R is never scaled to 0 (a singular innovation covariance
+    would fail the step and reset the filter).
     """
     n = Q.shape[0]
     m = R.shape[0]
@@ -188,7 +191,7 @@ def scaled_noise(
     if adaptive:
         mean_scale = 0.0
         for a in range(m):
-            mean_scale += aux[A_RSCALE + a]
+            mean_scale += max(aux[A_RSCALE + a], 1.0)
         mean_scale /= m
         if mean_scale > 1.0:
             e /= mean_scale
@@ -202,7 +205,7 @@ def scaled_noise(
         for b in range(m):
             Rs[a, b] = R[a, b]
             if adaptive:
-                Rs[a, b] *= math.sqrt(aux[A_RSCALE + a] * aux[A_RSCALE + b])
+                Rs[a, b] *= math.sqrt(max(aux[A_RSCALE + a], 1.0) * max(aux[A_RSCALE + b], 1.0))
 
 
 @numba.njit(cache=True)
