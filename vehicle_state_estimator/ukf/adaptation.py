@@ -43,8 +43,8 @@ measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
 
 k the number of updates of the row so far (so the first steps average, as a
 bias-corrected moving average, instead of starting from s = 1 and taking several T)
-and t the time since the row's previous update, at most ``ADAPT_MAX_DT`` (a step
-after an outage does not jump),
+and t the time since the row's previous update, at most the interval before that one
+and ``ADAPT_MAX_DT`` (the first update after an outage counts one sensor period),
 
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
@@ -93,13 +93,13 @@ A_FZ_SINCE = 19  # 4 entries: time since each wheel's last finite load, s
 A_RING = 23  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
-# and mfull times since each row's last R adaptation (s)
+# mfull times since each row's last R adaptation (s) and mfull intervals before it (s)
 
 
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 5 * mfull
+    return A_RSCALE + 6 * mfull
 
 
 @numba.njit(cache=True)
@@ -113,6 +113,7 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[A_RSCALE + 2 * mfull + r] = 0.0
         aux[A_RSCALE + 3 * mfull + r] = 0.0
         aux[A_RSCALE + 4 * mfull + r] = 0.0
+        aux[A_RSCALE + 5 * mfull + r] = 0.0
 
 
 @numba.njit(cache=True)
@@ -303,7 +304,13 @@ def adapt_measurement_noise(
         r = int(idx[a])
         # the time this update stands for: since the row's last one (``advance_clocks``)
         since = A_RSCALE + 4 * mfull + r
+        last = A_RSCALE + 5 * mfull + r
+        # the time since the row's previous update, but no more than the interval
+        # before it: the first sample after an outage counts one sensor period
         step = min(aux[since], ADAPT_MAX_DT)
+        if aux[last] > 0.0:
+            step = min(step, aux[last])
+        aux[last] = aux[since]
         aux[since] = 0.0
         count = aux[A_RSCALE + mfull + r] + 1.0
         aux[A_RSCALE + mfull + r] = count
