@@ -132,8 +132,10 @@
     # Range: [0.0, 5.0]. Default: 0.0. Can be changed live.
     excitation_window: 0.0
 
-    # Range of the kinematic axle slip within the window that counts as full excitation.
-    # Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be changed live.
+    # Range of the low-passed kinematic axle slip within the window, beyond what its
+    # measurement noise alone spans (9 noise standard deviations, estimated online), that
+    # counts as full excitation. Units: rad. Range: [1e-06, 0.2]. Default: 0.002. Can be
+    # changed live.
     excitation_reference: 0.002
 
     # Low-pass time constant of the kinematic axle slips of the excitation monitor. Units:

@@ -319,7 +319,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "excitation_reference",
         "double",
         _FILTER["excitation_reference"],
-        "Range of the kinematic axle slip within the window that counts as full excitation.",
+        "Range of the low-passed kinematic axle slip within the window, beyond what its "
+        "measurement noise alone spans (9 noise standard deviations, estimated online), "
+        "that counts as full excitation.",
         "rad",
         minimum=1e-6,
         maximum=0.2,
