@@ -40,3 +40,18 @@ def test_the_package_hash_covers_the_ukf_and_model_sources() -> None:
     assert names == {"ukf", "models"}
     assert all((p / "__init__.py").is_file() for p in numba_cache.PACKAGES)
     assert numba_cache.SOURCE_HASH == numba_cache.source_hash()
+
+
+def test_a_fresh_checkout_gets_its_stamp_on_the_first_import(tmp_path: Path) -> None:
+    """No ``__pycache__`` yet (a fresh clone): the first process writes the stamp, so the
+    caches it compiles are not taken for stale ones by the next process."""
+    folder = tmp_path / "models"
+    folder.mkdir()
+    (folder / "base.py").write_text("B = 1\n")
+    packages = (folder,)
+    digest = numba_cache.source_hash(packages)
+    assert numba_cache.drop_stale_caches(packages, digest) == 0
+    assert (folder / "__pycache__" / numba_cache.STAMP).read_text() == digest
+    (folder / "__pycache__" / "base.f-1.py311.nbi").write_bytes(b"compiled by the first")
+    assert numba_cache.drop_stale_caches(packages, digest) == 0  # the next process
+    assert (folder / "__pycache__" / "base.f-1.py311.nbi").is_file()

@@ -49,8 +49,12 @@ def drop_stale_caches(packages: tuple[Path, ...] = PACKAGES, digest: str = SOURC
         cache = folder / "__pycache__"
         stamp = cache / STAMP
         try:
-            if not cache.is_dir() or (stamp.is_file() and stamp.read_text() == digest):
+            if stamp.is_file() and stamp.read_text() == digest:
                 continue
+            # no stamp: a fresh checkout (nothing to delete) or caches of a version
+            # before this guard; the stamp is written either way, so that the caches
+            # this process and the next ones write are kept
+            cache.mkdir(exist_ok=True)
             for path in [*cache.glob("*.nbi"), *cache.glob("*.nbc")]:
                 path.unlink(missing_ok=True)
                 deleted += 1
