@@ -41,11 +41,47 @@ def configuration(model: str) -> Configuration:
     return build_configuration(load_yaml(CONFIGS[model]))
 
 
-def bag_items(config: Configuration) -> Items:
+def bag_items(config: Configuration, bag: Path | None = None) -> Items:
+    """The filter's input messages of ``bag`` (default ``BAG``) as (input name, message)."""
     topic_to_input = {config.topics[name]: name for name in expected_inputs(config)}
     required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
-    contents = read_contents(BAG, required, {})
+    contents = read_contents(BAG if bag is None else bag, required, {})
     return [(topic_to_input[topic], message) for topic, message in contents.messages]
+
+
+def diagnostic_ticks(model: str, items: Items, period_s: float = 1.0) -> list[list[tuple]]:
+    """``DiagnosticsWindow.statuses`` at every ``period_s`` of message time, ``items`` fed
+    through EstimationPipeline as the node feeds it (its sim-time clock in a playback)."""
+    from vehicle_state_estimator.diagnostics import DiagnosticsWindow
+
+    config = configuration(model)
+    pipeline = EstimationPipeline(config)
+    window = DiagnosticsWindow(pipeline.robustness.rate_window)
+    ticks: list[list[tuple]] = []
+    next_tick = None
+    for name, message in items:
+        pipeline.ingest(name, message)
+        try:
+            now = stamp_ns(message) * 1e-9
+        except AttributeError:
+            continue
+        if next_tick is None:
+            next_tick = now + period_s
+        if now >= next_tick:
+            next_tick += period_s
+            ticks.append(
+                window.statuses(
+                    pipeline.statistics,
+                    now,
+                    pipeline.inputs(),
+                    config.topics,
+                    config.timing.sensor_timeout,
+                    pipeline.robustness,
+                    "vse",
+                    "vse_hw",
+                )  # fmt: skip
+            )
+    return ticks
 
 
 # ------------------------------------------------------------------ message rebuilding

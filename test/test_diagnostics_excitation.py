@@ -15,43 +15,18 @@ import math
 
 import numpy as np
 import pytest
-from fault_cases import ROOT, bag_items, configuration, stamp_ns
+from fault_cases import ROOT, bag_items, configuration, diagnostic_ticks
 
-from vehicle_state_estimator.diagnostics import DiagnosticsWindow
-from vehicle_state_estimator.pipeline import EstimationPipeline
 from vehicle_state_estimator.replay.run import replay_bag
 
 
 def _filter_values(model: str, bag: str) -> list[dict[str, str]]:
     """The filter status KeyValues at every second of message time."""
-    config = configuration(model)
-    pipeline = EstimationPipeline(config)
-    window = DiagnosticsWindow(pipeline.robustness.rate_window)
-    ticks: list[dict[str, str]] = []
-    next_tick = None
-    import fault_cases
-
-    previous, fault_cases.BAG = fault_cases.BAG, ROOT / "bags" / f"{bag}.mcap"
-    try:
-        items = bag_items(config)
-    finally:
-        fault_cases.BAG = previous
-    for name, message in items:
-        pipeline.ingest(name, message)
-        try:
-            now = stamp_ns(message) * 1e-9
-        except AttributeError:
-            continue
-        if next_tick is None:
-            next_tick = now + 1.0
-        if now >= next_tick:
-            next_tick += 1.0
-            statuses = window.statuses(
-                pipeline.statistics, now, pipeline.inputs(), config.topics,
-                config.timing.sensor_timeout, pipeline.robustness, "vse", "vse_hw",
-            )  # fmt: skip
-            ticks.append(next(v for _, n, _, _, v in statuses if n.endswith(": filter")))
-    return ticks
+    items = bag_items(configuration(model), ROOT / "bags" / f"{bag}.mcap")
+    return [
+        next(v for _, n, _, _, v in statuses if n.endswith(": filter"))
+        for statuses in diagnostic_ticks(model, items)
+    ]
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])

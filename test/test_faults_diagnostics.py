@@ -9,10 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from fault_cases import FL, IMU, bag_items, configuration, drop, edit, stamp_ns
+from fault_cases import FL, IMU, bag_items, configuration, diagnostic_ticks, drop, edit, stamp_ns
 
-from vehicle_state_estimator.diagnostics import ERROR, OK, WARN, DiagnosticsWindow
-from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.diagnostics import ERROR, OK, WARN
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = sorted((ROOT / "bags").glob("*.mcap"))
@@ -20,40 +19,16 @@ BAGS = sorted((ROOT / "bags").glob("*.mcap"))
 
 def _levels(model: str, items, period_s: float = 1.0, bag_name: str = "") -> list[dict]:
     """Statuses (name -> (level, message)) at every tick of message time."""
-    config = configuration(model)
-    pipeline = EstimationPipeline(config)
-    window = DiagnosticsWindow(pipeline.robustness.rate_window)
-    ticks: list[dict] = []
-    next_tick = None
-    for name, message in items:
-        pipeline.ingest(name, message)
-        try:
-            now = stamp_ns(message) * 1e-9
-        except AttributeError:
-            continue
-        if next_tick is None:
-            next_tick = now + period_s
-        if now >= next_tick:
-            next_tick += period_s
-            statuses = window.statuses(
-                pipeline.statistics,
-                now,
-                pipeline.inputs(),
-                config.topics,
-                config.timing.sensor_timeout,
-                pipeline.robustness,
-                "vse",
-                "vse_hw",
-            )
-            ticks.append({n.split(": ", 1)[1]: (lvl, msg, hw) for lvl, n, msg, hw, _ in statuses})
-    return ticks
+    return [
+        {n.split(": ", 1)[1]: (lvl, msg, hw) for lvl, n, msg, hw, _ in statuses}
+        for statuses in diagnostic_ticks(model, items, period_s)
+    ]
 
 
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
 @pytest.mark.parametrize("bag", BAGS, ids=[b.name for b in BAGS])
-def test_every_sample_bag_is_ok_throughout(bag, model, monkeypatch):
-    monkeypatch.setattr("fault_cases.BAG", bag)
-    ticks = _levels(model, bag_items(configuration(model)))
+def test_every_sample_bag_is_ok_throughout(bag, model):
+    ticks = _levels(model, bag_items(configuration(model), bag))
     assert len(ticks) >= 6
     for k, tick in enumerate(ticks):
         bad = {name: s for name, s in tick.items() if s[0] != OK}
