@@ -117,3 +117,27 @@ def test_cli_new_options(tmp_path, capsys):
     assert meta["noise_fy_bias"] == "(300.0, 0.0, 0.0, 0.0)"
     assert simulate_main(["--maneuver", "brake_turn", "--output", str(tmp_path / "x.mcap")]) == 2
     assert "negative ramp_rate" in capsys.readouterr().err
+
+
+def test_camber_free_plant_has_no_camber_force_and_says_so(tmp_path):
+    """The diagnostic plant (``camber_thrust`` False): no lateral force from camber alone."""
+    from vehicle_state_estimator.simulation.tyres import lateral_force
+
+    gamma, fz = math.radians(3.0), 3000.0
+    with_camber = plant_parameters(TUNING_CAR).tire
+    without = plant_parameters(TUNING_CAR, camber_thrust=False).tire
+    # the package's tyre: ~0.1 Fz of camber force at 3 deg and zero slip
+    assert abs(lateral_force(0.0, 0.0, gamma, fz, with_camber)) > 0.05 * fz
+    assert lateral_force(0.0, 0.0, gamma, fz, without) == 0.0
+    # the slip part is untouched
+    alpha = math.radians(1.0)
+    assert lateral_force(0.0, alpha, 0.0, fz, without) == pytest.approx(
+        lateral_force(0.0, alpha, 0.0, fz, plant_parameters(TUNING_CAR).tire), rel=1e-12
+    )
+    out = tmp_path / "c.mcap"
+    args = ["--maneuver", "sine", "--duration", "1.0", "--rate-hz", "200", "--output", str(out)]
+    assert simulate_main([*args, "--no-camber-thrust"]) == 0
+    with open(out, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}["vse_simulation"]
+    assert meta["camber_thrust"] == "False"
+    assert SimulationConfig().camber_thrust is True

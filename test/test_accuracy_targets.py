@@ -115,3 +115,30 @@ def test_force_noise_x10_and_a_biased_wheel(scenario, car, model):
     assert 0.2 <= noisy.stiffness_ratio_min and noisy.stiffness_ratio_max <= 3.3
     assert noisy.rms_deg < 0.6 * previous.rms_deg  # guard
     assert noisy.rms_deg <= max(2.0 * clean.rms_deg, 0.45)  # guard (issue: 2x)
+
+
+@pytest.mark.parametrize("car", TEST_CARS)
+def test_transient_ratio_is_met_on_a_plant_without_camber_thrust(car, tmp_path):
+    """The diagnosis of docs/accuracy.md: the transient ratio misses 15 % by camber thrust.
+
+    The same lane change on the plant with its tyres' camber terms zeroed (everything
+    else equal) meets the issue's 15 % with both models, and cuts the error on the
+    package's plant by at least 40 % (reached: 7-8 % against 17-21 %, 0.44-0.51x).
+    """
+    from dataclasses import replace
+
+    from vehicle_state_estimator.simulation.accuracy_suite import TEST_SEED, scenario_config
+    from vehicle_state_estimator.simulation.bag import write_bag
+    from vehicle_state_estimator.simulation.runner import simulate
+    from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
+
+    config = replace(scenario_config("dlc", car, TEST_SEED), camber_thrust=False)
+    truth = simulate(config)
+    path = tmp_path / "dlc_no_camber.mcap"
+    write_bag(truth, measure(truth, TEST_SEED, NOISE_PRESETS["spec"]), path)
+    for model in MODELS:
+        base = load_yaml(GENERIC[model])
+        cfg = build_configuration({**base, **estimator_parameters(car).parameter_values()})
+        s = score(replay_bag(path, cfg), SCENARIOS["dlc"])
+        assert s.ratio <= 0.15  # the issue's target
+        assert s.rms_deg <= 0.6 * result("dlc", car, model).rms_deg

@@ -183,7 +183,7 @@ def _sample_messages(
     return out
 
 
-_LATER_FIELDS = ("ramp_start", "ramp_rate", "ramp_final_kmh", "load_degression")
+_LATER_FIELDS = ("ramp_start", "ramp_rate", "ramp_final_kmh", "load_degression", "camber_thrust")
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""
 

@@ -106,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="plant tyre stiffness per load falls by this per nominal load (0 = proportional)",
     )
     ap.add_argument(
+        "--no-camber-thrust",
+        dest="camber_thrust",
+        action="store_false",
+        help="diagnostic plant: tyres without camber terms (no lateral force from camber)",
+    )
+    ap.add_argument(
         "--noise",
         choices=sorted(NOISE_PRESETS),
         default="spec",
@@ -137,6 +143,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         ramp_rate=args.ramp_rate,
         ramp_final_kmh=args.ramp_final_kmh,
         load_degression=args.load_degression,
+        camber_thrust=args.camber_thrust,
     )
 
 

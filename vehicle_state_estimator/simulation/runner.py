@@ -67,6 +67,8 @@ class SimulationConfig:
         ramp_final_kmh: speed where the ramp ends, km/h.
         load_degression: plant tyre load degression d (0 = stiffness proportional to
             Fz; see ``tyres``).
+        camber_thrust: False zeroes the plant tyres' camber terms (a diagnostic
+            variant, ``vehicles.plant_parameters``).
 
     ``brake_turn`` = the steady-circle driver until ``ramp_start``, then the steer
     held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
@@ -95,6 +97,7 @@ class SimulationConfig:
     ramp_rate: float = 0.0
     ramp_final_kmh: float = 0.0
     load_degression: float = 0.0
+    camber_thrust: bool = True
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -179,7 +182,13 @@ def simulate(config: SimulationConfig) -> SimulationResult:
         ValueError: invalid configuration.
     """
     config.validate()
-    p = plant_parameters(config.vehicle, config.mu, config.steer_rate_max, config.load_degression)
+    p = plant_parameters(
+        config.vehicle,
+        config.mu,
+        config.steer_rate_max,
+        config.load_degression,
+        config.camber_thrust,
+    )
     plant = MultibodyPlant(p)
     speed = config.speed_kmh / 3.6
     maneuver = build_maneuver(config, p.a + p.b)

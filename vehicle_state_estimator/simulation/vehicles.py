@@ -70,6 +70,13 @@ class EstimatorParameters:
         }
 
 
+CAMBER_THRUST_TERMS = ("p_hy1", "p_hy3", "p_vy1", "p_vy3")
+"""The commonroad lateral tyre's camber terms. ``formula_lateral`` shifts the curve by
+``S_hy = sign(gamma) (p_hy1 + p_hy3 |gamma|)`` (rad) and ``S_vy = sign(gamma) Fz (p_vy1 +
+p_vy3 |gamma|)`` (N): a force that switches with the sign of the camber (p_hy1, p_vy1)
+plus one proportional to it (p_hy3, p_vy3)."""
+
+
 def static_wheel_load(p: VehicleParameters) -> float:
     """Mean static wheel load m g / 4 of a parameter set, N."""
     return float(p.m) * 9.81 / 4.0
@@ -80,6 +87,7 @@ def plant_parameters(
     mu: float = 1.0,
     steer_rate_max: float | None = None,
     load_degression: float = 0.0,
+    camber_thrust: bool = True,
 ) -> VehicleParameters:
     """Return a fresh commonroad parameter set, friction and steer-rate limit applied.
 
@@ -88,6 +96,10 @@ def plant_parameters(
     ``load_degression`` = d > 0 makes the lateral slip stiffness degressive in the
     load, ``K_y = p_ky1 Fz (1 - d (Fz/Fz0 - 1))`` with Fz0 = ``static_wheel_load``
     (see ``tyres``); 0 keeps the package's tyre (stiffness proportional to Fz).
+    ``camber_thrust`` False zeroes every camber term of the lateral tyre
+    (``CAMBER_THRUST_TERMS``): a diagnostic plant variant whose tyres produce no
+    lateral force from camber, used to show how much of the estimators' error comes
+    from camber thrust, which their tyre models do not have (docs/accuracy.md).
 
     Args:
         vehicle: a key of ``VEHICLE_LOADERS``.
@@ -95,6 +107,7 @@ def plant_parameters(
         steer_rate_max: road-wheel steer-rate limit, rad/s (the package clips at
             0.4 rad/s); None keeps the package value.
         load_degression: d, - (0 = the package's tyre).
+        camber_thrust: keep the package's camber terms (False: zero them).
 
     Returns:
         A new ``VehicleParameters`` (never shared with another caller).
@@ -112,6 +125,9 @@ def plant_parameters(
     if load_degression > 0.0:
         p.tire.vse_load_degression = float(load_degression)
         p.tire.vse_nominal_load = static_wheel_load(p)
+    if not camber_thrust:
+        for name in CAMBER_THRUST_TERMS:
+            setattr(p.tire, name, 0.0)
     p.tire.p_dy1 *= mu
     p.tire.p_dx1 *= mu
     if steer_rate_max is not None:

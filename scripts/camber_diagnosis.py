@@ -1,0 +1,78 @@
+"""How much of the transient sideslip error comes from the plant's camber thrust.
+
+The estimators' tyre models (linear or ``load_tyre``) give the lateral force from
+the slip angle and the load only. The commonroad plant's tyre also makes a lateral
+force from camber (``simulation.vehicles.CAMBER_THRUST_TERMS``), and camber follows
+the body roll, so this force grows with the lateral acceleration and lags it. This
+script simulates each car's transient manoeuvres twice, with the package's tyre and
+with its camber terms zeroed (``SimulationConfig.camber_thrust`` False, everything
+else equal, same seed and noise), replays both with the generic configurations plus
+the car's vehicle block (no velocity sensor, SPEC noise) and prints the sideslip
+RMS error and its ratio to the truth's RMS. It is a diagnosis of the plant/model
+mismatch, not a tuning: nothing is chosen from it.
+
+    python scripts/camber_diagnosis.py --work out/camber   # about 3 minutes
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+from accuracy_table import config_values
+
+from vehicle_state_estimator.parameters import build_configuration
+from vehicle_state_estimator.replay.run import replay_bag
+from vehicle_state_estimator.simulation.accuracy_suite import (
+    CARS,
+    SCENARIOS,
+    TEST_SEED,
+    TUNING_CAR,
+    TUNING_SEED,
+    scenario_config,
+)
+from vehicle_state_estimator.simulation.bag import write_bag
+from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.scoring import score
+from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
+
+TRANSIENTS = ("sine", "dlc")
+MODELS = ("four_wheel", "bicycle")
+
+
+def bag_for(work: Path, scenario: str, car: str, camber_thrust: bool) -> Path:
+    """The SPEC-noise bag of one run, simulated on first use."""
+    seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
+    tag = "camber" if camber_thrust else "no_camber"
+    path = work / f"{scenario}_{car}_{seed}_{tag}.mcap"
+    if not path.exists():
+        config = replace(scenario_config(scenario, car, seed), camber_thrust=camber_thrust)
+        result = simulate(config)
+        write_bag(result, measure(result, seed, NOISE_PRESETS["spec"]), path)
+    return path
+
+
+def main() -> None:
+    """Print the table of docs/accuracy.md (camber thrust section)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", type=Path, default=Path("out/camber"), help="bag directory")
+    args = ap.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    print("| car | run | plant tyre | four-wheel RMS [deg] (ratio) | bicycle RMS [deg] (ratio) |")
+    print("|---|---|---|---|---|")
+    for car in CARS:
+        for scenario in TRANSIENTS:
+            for camber_thrust in (True, False):
+                bag = bag_for(args.work, scenario, car, camber_thrust)
+                cells = []
+                for model in MODELS:
+                    config = build_configuration(config_values(model, car, "after"))
+                    s = score(replay_bag(bag, config), SCENARIOS[scenario])
+                    cells.append(f"{s.rms_deg:.3f} ({s.ratio:.2f})")
+                tyre = "package" if camber_thrust else "no camber terms"
+                print(f"| {car} | {scenario} | {tyre} | {cells[0]} | {cells[1]} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
