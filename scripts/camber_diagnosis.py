@@ -8,7 +8,8 @@ script simulates each car's transient manoeuvres twice, with the package's tyre 
 with its camber terms zeroed (``SimulationConfig.camber_thrust`` False, everything
 else equal, same seed and noise), replays both with the generic configurations plus
 the car's vehicle block (no velocity sensor, SPEC noise) and prints the sideslip
-RMS error and its ratio to the truth's RMS. It is a diagnosis of the plant/model
+RMS error, its ratio to the truth's RMS and the largest tyre's relative RMS
+stiffness error where excited. It is a diagnosis of the plant/model
 mismatch, not a tuning: nothing is chosen from it.
 
     python scripts/camber_diagnosis.py --work out/camber   # about 3 minutes
@@ -59,19 +60,27 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=Path("out/camber"), help="bag directory")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    print("| car | run | plant tyre | four-wheel RMS [deg] (ratio) | bicycle RMS [deg] (ratio) |")
-    print("|---|---|---|---|---|")
+    print(
+        "| car | run | plant tyre | four-wheel RMS [deg] (ratio) | bicycle RMS [deg] (ratio) "
+        "| stiffness rel. RMS four-wheel / bicycle |"
+    )
+    print("|---|---|---|---|---|---|")
     for car in CARS:
         for scenario in TRANSIENTS:
             for camber_thrust in (True, False):
                 bag = bag_for(args.work, scenario, car, camber_thrust)
-                cells = []
+                cells, stiffness = [], []
                 for model in MODELS:
                     config = build_configuration(config_values(model, car, "after"))
                     s = score(replay_bag(bag, config), SCENARIOS[scenario])
                     cells.append(f"{s.rms_deg:.3f} ({s.ratio:.2f})")
+                    stiffness.append(f"{s.stiffness_rel_rms:.3f}")
                 tyre = "package" if camber_thrust else "no camber terms"
-                print(f"| {car} | {scenario} | {tyre} | {cells[0]} | {cells[1]} |", flush=True)
+                print(
+                    f"| {car} | {scenario} | {tyre} | {cells[0]} | {cells[1]} "
+                    f"| {' / '.join(stiffness)} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -122,8 +122,9 @@ def test_transient_ratio_is_met_on_a_plant_without_camber_thrust(car, tmp_path):
     """The diagnosis of docs/accuracy.md: the transient ratio misses 15 % by camber thrust.
 
     The same lane change on the plant with its tyres' camber terms zeroed (everything
-    else equal) meets the issue's 15 % with both models, and cuts the error on the
-    package's plant by at least 40 % (reached: 7-8 % against 17-21 %, 0.44-0.51x).
+    else equal) meets the issue's 15 % and its 10 % stiffness error with both models,
+    and cuts the sideslip error on the package's plant by at least 40 % (reached: 7-8 %
+    against 17-21 %, 0.44-0.51x; stiffness 0.04 against 0.13-0.20).
     """
     from dataclasses import replace
 
@@ -141,4 +142,5 @@ def test_transient_ratio_is_met_on_a_plant_without_camber_thrust(car, tmp_path):
         cfg = build_configuration({**base, **estimator_parameters(car).parameter_values()})
         s = score(replay_bag(path, cfg), SCENARIOS["dlc"])
         assert s.ratio <= 0.15  # the issue's target
+        assert s.stiffness_rel_rms <= 0.10  # the issue's target (reached 0.04)
         assert s.rms_deg <= 0.6 * result("dlc", car, model).rms_deg
