@@ -53,8 +53,10 @@
       # live.
       relaxation_length: 0.0
 
-      # Friction coefficient mu of the force-peak tyre of the load-aware models. Range:
-      # [0.05, 3.0]. Default: 1.0. Can be changed live.
+      # Friction coefficient mu of the force-peak tyre of the load-aware models; for the
+      # *_friction models the prior of the estimated mu (its initial value and what
+      # friction_reversion_time pulls it back to): about 1.0 for passenger-car tyres on a dry
+      # road, more for racing tyres. Range: [0.05, 3.0]. Default: 1.0. Can be changed live.
       tyre_friction: 1.0
 
       # Shape factor Cs of the load-aware models' tyre Fy = mu Fz sin(Cs atan(C a/(Cs mu
@@ -94,8 +96,8 @@
     velocity_measurement_noise: []
 
     # Initial state in state order; speed-like states are re-initialised from the first
-    # measurements. [] = model default. Units: state units. Default: []. Can be changed
-    # live.
+    # measurements; the *_friction models' mu entry is vehicle.tyre_friction. [] = model
+    # default. Units: state units. Default: []. Can be changed live.
     initial_state: [20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 20.0, 20.0, 1.0]
 
     # Initial covariance P0: diagonal (n) or full row-major (n*n). [] = default. Units:

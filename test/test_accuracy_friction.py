@@ -168,9 +168,7 @@ def test_mu_returns_to_its_prior_in_straight_running(model, reversion):
     """
     values = {**load_yaml(GENERIC[model]), "friction_reversion_time": reversion}
     settings = build_configuration(values).filter
-    x0 = np.array(settings.initial_state, dtype=float)
-    x0[-1] = 0.6
-    est = Estimator(replace(settings, initial_state=x0))
+    est = Estimator(replace(settings, vehicle=replace(settings.vehicle, tyre_friction=0.6)))
     est.step(_straight())
     est.retune(settings)  # prior back to mu 1.0, the state (mu 0.6) kept
     n = 2000
@@ -179,3 +177,22 @@ def test_mu_returns_to_its_prior_in_straight_running(model, reversion):
     expected = 0.6 if reversion == 0.0 else 1.0 - 0.4 * (1.0 - 1e-3 / reversion) ** n
     assert mu == pytest.approx(expected, abs=1e-4)
     assert abs(mu - 0.6) > 0.03 or reversion == 0.0  # it did move (0.039 in 2 s)
+
+
+@pytest.mark.parametrize("model", list(FRICTION))
+def test_tyre_friction_is_the_friction_models_prior(model):
+    """``vehicle.tyre_friction`` sets the estimated mu's initial value and pull-back target.
+
+    (Before, the *_friction models silently ignored it and started from initial_state's
+    mu entry.) On a straight road only the pull-back moves mu, so a prior of 1.4
+    keeps mu at 1.4, and the configuration's initial state says so whatever
+    initial_state's mu entry was.
+    """
+    values = {**load_yaml(GENERIC[model]), "vehicle.tyre_friction": 1.4}
+    settings = build_configuration(values).filter
+    assert settings.initial_state[-1] == 1.4
+    assert load_yaml(GENERIC[model])["initial_state"][-1] == 1.0
+    est = Estimator(settings)
+    for _ in range(500):
+        mu = float(est.step(_straight()).state[-1])
+    assert mu == pytest.approx(1.4, abs=1e-6)

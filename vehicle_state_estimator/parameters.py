@@ -166,7 +166,10 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "vehicle.tyre_friction",
         "double",
         _VEHICLE.tyre_friction,
-        "Friction coefficient mu of the force-peak tyre of the load-aware models.",
+        "Friction coefficient mu of the force-peak tyre of the load-aware models; for "
+        "the *_friction models the prior of the estimated mu (its initial value and "
+        "what friction_reversion_time pulls it back to): about 1.0 for passenger-car "
+        "tyres on a dry road, more for racing tyres.",
         minimum=0.05,
         maximum=3.0,
     ),
@@ -238,7 +241,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "double_array",
         [],
         "Initial state in state order; speed-like states are re-initialised from "
-        "the first measurements. [] = model default.",
+        "the first measurements; the *_friction models' mu entry is "
+        "vehicle.tyre_friction. [] = model default.",
         "state units",
     ),
     ParameterSpec(

@@ -156,7 +156,10 @@ class FilterSettings:
             (variance per second) at any sample rate.
         measurement_noise: R, m x m for the variant's full measurement vector.
         initial_state: x0, n (the first step overrides the speed-like states
-            from the measurements, see ``Estimator``).
+            from the measurements, see ``Estimator``). A model with a road-friction
+            state ("mu", the ``*_friction`` models) takes mu's entry from
+            ``vehicle.tyre_friction``: that is its prior and the value the
+            ``friction_reversion_time`` pull-back returns to.
         initial_covariance: P0, n x n, positive definite.
         min_speed: below this measured |Vx| (m/s) the filter holds (the models divide by Vx).
         nominal_sample_time: the sample time Q refers to, s.
@@ -273,6 +276,8 @@ class FilterSettings:
                     f"initial_state[{i}] ({spec.state_names[i]}) = {x0[i]!r} is outside the "
                     f"stiffness limits [{lo}, {hi}] N/rad"
                 )
+        if "mu" in spec.state_names:
+            x0[spec.state_names.index("mu")] = self.vehicle.tyre_friction
         x0.setflags(write=False)
         object.__setattr__(self, "process_noise", q)
         object.__setattr__(self, "measurement_noise", r)
