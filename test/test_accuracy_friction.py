@@ -15,7 +15,10 @@ checked on the test cars against the same configuration with the ``*_load`` mode
   the tyres are linear and the gain frozen so only the pull moves mu, mu follows
   1 - 0.4 (1 - dt/T)^k from 0.6 (and stays at 0.6 with T = 0);
 - ``peak_saturation`` (the optional ``friction_adapt_saturation`` gate) against the
-  closed form of ``load_tyre.saturation``.
+  closed form of ``load_tyre.saturation``;
+- the published stiffness reads mu from the state: the secant mu Fz sin(Cs atan(c a /
+  (Cs mu))) / a at the clipped state mu, bit for bit the load model's at that mu, and
+  the kernel's compile-time index of mu (``MU_STATE_INDEX``) is the state named "mu".
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ from vehicle_state_estimator.signals import VehicleSignals
 from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_CARS
 from vehicle_state_estimator.simulation.scoring import Score, score
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
+from vehicle_state_estimator.ukf import kernel
+from vehicle_state_estimator.ukf.kernel import model_constants, model_tag
 
 FRICTION = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 LOAD = {"four_wheel": "four_wheel_load", "bicycle": "bicycle_load"}
@@ -76,6 +81,73 @@ def test_f_and_h_equal_the_load_model_at_the_same_mu(model):
         np.testing.assert_allclose(
             friction.measure(xm, u, p, False), load.measure(x, u, p, False), rtol=0, atol=1e-9
         )
+
+
+@pytest.mark.parametrize("model", list(FRICTION))
+@pytest.mark.parametrize("mu", [0.05, 0.45, 1.3, 2.5])  # 0.05, 2.5: clipped to [0.1, 2]
+@pytest.mark.parametrize("missing_load", [False, True])
+def test_published_stiffness_is_the_secant_at_the_state_mu(model, mu, missing_load):
+    friction, load = get_model(FRICTION[model]), get_model(LOAD[model])
+    rng = np.random.default_rng(5)
+    four = model == "four_wheel"
+    x = np.array(load.default_initial_state, dtype=float)
+    if four:
+        x[0], x[1], x[2] = 20.0, -0.4, 0.3  # Vx, Vy m/s, r rad/s
+        x[7:11] = rng.uniform(15.0, 25.0, 4)  # c, 1/rad
+    else:
+        x[0], x[1] = 0.03, 0.25  # beta rad, r rad/s
+        x[2:4] = rng.uniform(15.0, 25.0, 2)
+    u = np.zeros(load.n_input)
+    wheels = 4 if four else 2
+    u[:wheels] = 0.06  # steer, rad
+    u[-wheels:] = rng.uniform(2500.0, 4500.0, wheels) * (4 // wheels)  # loads, N
+    if missing_load:
+        u[-1] = np.nan  # RR / rear axle: the static load
+    p = _params()
+    p[pv.TYRE_FRICTION] = 0.9  # not read by the friction model
+    xm = np.append(x, mu)
+    got, got_scale = np.empty(wheels), np.empty(wheels)
+    friction.stiffness_point(xm, u, p, got, got_scale)
+    # bit for bit the load model's at the clipped mu
+    q = p.copy()
+    q[pv.TYRE_FRICTION] = min(max(mu, fs.MU_MIN), fs.MU_MAX)
+    want, want_scale = np.empty(wheels), np.empty(wheels)
+    load.stiffness_point(x, u, q, want, want_scale)
+    assert np.array_equal(got, want) and np.array_equal(got_scale, want_scale)
+    # independent: the secant of the sine-arctan tyre at the clipped mu
+    m = min(max(mu, 0.1), 2.0)
+    if four:
+        lf, lr, half = p[pv.LF], p[pv.LR], 0.75
+        pos = [(lf, half), (lf, -half), (-lr, half), (-lr, -half)]
+        alpha = [0.06 - math.atan((x[1] + px * x[2]) / (x[0] - py * x[2])) for px, py in pos]
+        fz = list(u[8:12])
+        c = list(x[7:11])
+    else:
+        alpha = [0.06 - x[0] - p[pv.LF] * x[1] / 20.0, 0.06 - x[0] + p[pv.LR] * x[1] / 20.0]
+        fz = list(u[4:6])
+        c = list(x[2:4])
+    if missing_load:
+        rear = 1300.0 * 9.81 * 1.2 / 2.6 * (0.5 if four else 1.0)
+        fz[-1] = rear
+    cs = 1.35
+    rows = zip(alpha, fz, c, strict=True)
+    secant = [m * f * math.sin(cs * math.atan(k * a / (cs * m))) / a for a, f, k in rows]
+    np.testing.assert_allclose(got, secant, rtol=1e-12)
+    np.testing.assert_allclose(got_scale, np.array(secant) / c, rtol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["four_wheel_friction", "bicycle_friction", "four_wheel_load"])
+def test_the_kernel_knows_mus_state_index_at_compile_time(model):
+    spec = get_model(model)
+    want = spec.state_names.index("mu") if "mu" in spec.state_names else -1
+    assert model_constants(spec)["MU_STATE_INDEX"] == want
+    assert want == (-1 if model.endswith("_load") else spec.n_state - 1)
+    # the cache name fingerprints it: another index is another compiled kernel
+    tag = model_tag(spec)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(kernel, "_mu_state_index", lambda _: want + 1)
+        assert model_tag(spec) != tag
+    assert model_tag(spec) == tag
 
 
 @functools.cache

@@ -20,7 +20,8 @@ frozen (its Kalman-gain row zeroed) while the excitation is below
 In the moderately nonlinear range (a dry road at 0.5-0.8 g) dFy/dmu is no longer ~0
 but the plant's tyre shape is not the filter's sine-arctan, so the update lets mu
 drift below the road's (Ford dry circles: to 0.68-0.83) and the sideslip with it.
-Two settings act on mu in ``ukf.step`` (``friction_*``, read from ``pv.MU_*``):
+Two settings act on mu in ``ukf.step`` (``friction_*``, read from ``pv.MU_*``;
+mu's state index is the kernel constant ``MU_STATE_INDEX``):
 
 - ``friction_reversion_time`` T > 0: mean reversion to the prior mu0 = x0[mu],
   ``mu_next``: mu <- mu + (dt / T) (mu0 - mu) on the prior mean before the predict
@@ -37,7 +38,10 @@ Body frame REP-103, SI units.
 
 from __future__ import annotations
 
+import math
+
 import numba
+import numpy as np
 
 from vehicle_state_estimator.models import bicycle as bi
 from vehicle_state_estimator.models import bicycle_load as bl
@@ -87,33 +91,62 @@ def peak_saturation(
     return worst
 
 
-# the load-aware models' stiffness, through their specs (the one public interface)
-_FW_STIFFNESS = fl.MODEL.stiffness_point
-_BI_STIFFNESS = bl.MODEL.stiffness_point
-
-
-@numba.njit(cache=True, fastmath=False)
-def _with_mu(p: FloatArray, mu: float) -> FloatArray:
-    """A copy of the parameter vector with ``tyre_friction`` = mu (clipped)."""
-    q = p.copy()
-    q[pv.TYRE_FRICTION] = clipped(mu)
-    return q
+# The published stiffness: the load-aware models' secant with mu read from the state
+# (clipped as in f and h), not from a copy of p with ``tyre_friction`` = mu: the same
+# arithmetic as ``four_wheel_load.stiffness_point`` / ``bicycle_load.stiffness_point``
+# at p[pv.TYRE_FRICTION] = clipped(x[mu]) (test_accuracy_friction checks it bit for bit).
 
 
 @numba.njit(cache=True, fastmath=False)
 def fw_stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
-    """``four_wheel_load.stiffness_point`` at the estimated mu."""
-    _FW_STIFFNESS(x, u, _with_mu(p, x[MU_FW]), out, scale)
+    """Secant Fy/alpha per tyre (N/rad) at the estimated mu; scale = it / c (N).
+
+    ``four_wheel_load.stiffness_point`` with mu = clipped(x[MU_FW]): the measured
+    wheel loads (u[FZ:FZ + 4], static where missing), alpha of ``four_wheel.wheel_slip``.
+    """
+    mu, cs = clipped(x[MU_FW]), p[pv.TYRE_SHAPE]
+    xs, ys = fw.wheel_positions(p)
+    loads = np.empty(4)
+    lt.static_loads(p[pv.MASS], p[pv.LF], p[pv.LR], loads)
+    for i in range(4):
+        if math.isfinite(u[fw.FZ + i]):
+            loads[i] = u[fw.FZ + i]
+    for i in range(4):
+        alpha = fw.wheel_slip(u[fw.DELTA + i], x[fw.VX], x[fw.VY], x[fw.R], xs[i], ys[i])
+        c = x[fw.C + i]
+        out[i] = lt.secant(alpha, loads[i], c, mu, cs)
+        scale[i] = out[i] / c if c != 0.0 else loads[i]
 
 
 @numba.njit(cache=True, fastmath=False)
 def bi_stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
-    """``bicycle_load.stiffness_point`` at the estimated mu."""
-    _BI_STIFFNESS(x, u, _with_mu(p, x[MU_BI]), out, scale)
+    """Secant Fy/alpha per axle (N/rad) at the estimated mu; scale = it / c (N).
+
+    ``bicycle_load.stiffness_point`` with mu = clipped(x[MU_BI]): the measured axle
+    loads (a missing one: the static axle load), alpha_f = df - beta - lf r / Vx,
+    alpha_r = dr - beta + lr r / Vx with Vx = p[pv.SPEED].
+    """
+    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
+    mu, cs = clipped(x[MU_BI]), p[pv.TYRE_SHAPE]
+    fzf, fzr = u[bi.FZ_FRONT], u[bi.FZ_REAR]
+    if not (math.isfinite(fzf) and math.isfinite(fzr)):
+        loads = np.empty(4)
+        lt.static_loads(p[pv.MASS], lf, lr, loads)
+        if not math.isfinite(fzf):
+            fzf = loads[0] + loads[1]
+        if not math.isfinite(fzr):
+            fzr = loads[2] + loads[3]
+    beta, r = x[bi.BETA], x[bi.R]
+    af = u[bi.DELTA_FRONT] - beta - lf * r / vx
+    ar = u[bi.DELTA_REAR] - beta + lr * r / vx
+    out[0] = lt.secant(af, fzf, x[bi.C_FRONT], mu, cs)
+    out[1] = lt.secant(ar, fzr, x[bi.C_REAR], mu, cs)
+    scale[0] = out[0] / x[bi.C_FRONT] if x[bi.C_FRONT] != 0.0 else fzf
+    scale[1] = out[1] / x[bi.C_REAR] if x[bi.C_REAR] != 0.0 else fzr
 
 
 # Chosen on the Ford Escort tuning runs (circle, limit, step; published R): P0 sigma

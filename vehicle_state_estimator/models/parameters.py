@@ -48,16 +48,15 @@ TYRE_FRICTION = 8
 TYRE_SHAPE = 9
 """Shape factor Cs of that tyre, -."""
 # friction-state adaptation options the step template (ukf.step) reads; set from the
-# filter settings by ukf.backend (parameter_vector leaves them off)
-MU_STATE = 10
-"""State index of the road friction mu (``*_friction`` models), -1 without one."""
-MU_ADAPT_SATURATION = 11
+# filter settings by ukf.backend (parameter_vector leaves them off). The state index of
+# mu is a compile-time constant of the kernel (``ukf.kernel.model_constants``).
+MU_ADAPT_SATURATION = 10
 """Saturation (0 linear .. 1 at the force peak) of the most saturated tyre below which
 the Kalman gain of mu is zeroed (``friction_adapt_saturation``; 0 = mu always adapts)."""
-MU_REVERSION_TIME = 12
+MU_REVERSION_TIME = 11
 """Time constant of mu's pull back to its initial value while the gain is zeroed, s
 (``friction_reversion_time``; 0 = none)."""
-SIZE = 13
+SIZE = 12
 
 
 def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArray:
@@ -73,7 +72,6 @@ def parameter_vector(vehicle: VehicleParameters, speed: float = 0.0) -> FloatArr
     p[SPEED] = speed
     p[TYRE_FRICTION] = getattr(vehicle, "tyre_friction", 1.0)
     p[TYRE_SHAPE] = getattr(vehicle, "tyre_shape", 1.35)
-    p[MU_STATE] = -1.0
     p[MU_ADAPT_SATURATION] = 0.0
     p[MU_REVERSION_TIME] = 0.0
     return p

@@ -134,21 +134,18 @@ class UkfProblem:
             lo=lo,
             hi=hi,
             fallback_variance=np.diag(settings.initial_covariance).copy(),
-            params_template=_params_template(settings, spec),
+            params_template=_params_template(settings),
             settings=settings,
         )
 
 
-def _params_template(settings: FilterSettings, spec: ModelSpec) -> FloatArray:
+def _params_template(settings: FilterSettings) -> FloatArray:
     """The kernel parameter vector (speed 0) with the friction-state adaptation options.
 
-    ``pv.MU_STATE`` is the index of the model's state named "mu" (-1 without one);
     ``pv.MU_ADAPT_SATURATION`` / ``pv.MU_REVERSION_TIME`` are the settings'
     ``friction_adapt_saturation`` / ``friction_reversion_time`` (read by ``ukf.step``).
     """
     p = parameter_vector(settings.vehicle, 0.0)
-    names = tuple(spec.state_names)
-    p[pv.MU_STATE] = float(names.index("mu")) if "mu" in names else -1.0
     p[pv.MU_ADAPT_SATURATION] = settings.friction_adapt_saturation
     p[pv.MU_REVERSION_TIME] = settings.friction_reversion_time
     return p

@@ -14,7 +14,7 @@ One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
 initialise x/P in place when not ``initialised`` (x0, P0, then the model's
 ``init_point``), set the speed parameter (measured speed, or the speed state when
 the speed is missing), compute the axle slip angles, observability and frozen gain
-rows (for a model with a road-friction state, ``p[pv.MU_STATE]`` >= 0, also mu's
+rows (for a model with a road-friction state, ``MU_STATE_INDEX`` >= 0, also mu's
 saturation gate and its pull back to x0, ``models.friction_state``), run the UKF
 with Q * dt / nominal_sample_time and, unless it failed, write the posterior into x
 and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
@@ -74,6 +74,8 @@ STIFF_AXLE = (0,)
 """Axle (0 front, 1 rear) of each stiffness state."""
 SPEED_STATE = -1
 """State index of Vx, -1 if the model has none (a finite speed is then guaranteed)."""
+MU_STATE_INDEX = -1
+"""State index of the road friction mu (``*_friction`` models), -1 if the model has none."""
 
 
 def _slot(*args: object) -> object:
@@ -177,8 +179,8 @@ def estimator_step(
             for j in range(STIFF[N_STIFF - 1] + 1, N):
                 freeze[j] = 1.0
     # road friction (a *_friction model's mu): adapts only near the force peak
-    mu_i = int(p[pv.MU_STATE])
-    if mu_i >= 0:
+    if MU_STATE_INDEX >= 0:
+        mu_i = MU_STATE_INDEX
         near = False
         if p[pv.MU_ADAPT_SATURATION] > 0.0:
             sat = fs.peak_saturation(x, slip, STIFF, STIFF_AXLE, mu_i, p[pv.TYRE_SHAPE])
