@@ -14,7 +14,7 @@ One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
 initialise x/P in place when not ``initialised`` (x0, P0, then the model's
 ``init_point``), set the speed parameter (measured speed, or the speed state when
 the speed is missing), compute the axle slip angles, observability and frozen gain
-rows (for a model with a road-friction state, ``p[pv.MU_STATE]`` >= 0, also mu's
+rows (for a model with a road-friction state, ``MU_STATE_INDEX`` >= 0, also mu's
 saturation gate and its pull back to x0, ``models.friction_state``), run the UKF
 with Q * dt / nominal_sample_time and, unless it failed, write the posterior into x
 and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from vehicle_state_estimator.models import friction_state as fs
@@ -46,7 +47,6 @@ from vehicle_state_estimator.ukf.layout import (
     const_views,
     mem_views,
     out_offsets,
-    work_views,
 )
 
 STEP_RAN = 0
@@ -74,6 +74,22 @@ STIFF_AXLE = (0,)
 """Axle (0 front, 1 rear) of each stiffness state."""
 SPEED_STATE = -1
 """State index of Vx, -1 if the model has none (a finite speed is then guaranteed)."""
+MU_STATE_INDEX = -1
+"""State index of the road friction mu (``*_friction`` models), -1 if the model has none."""
+
+
+@numba.njit(cache=True, inline="always")
+def innovation_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
+    """(y, S) of ``layout.work_views(work, n, m, mfull)``, without its other 17 views.
+
+    The innovation y (m) and its covariance S (m, m) of the last UKF update, for the
+    adaptive R: the same memory as parts 18 and 11 of ``work_views`` (the layout's
+    blocks 3 and 5), at a fifth of the cost of building all 19 views every step.
+    """
+    parts = lay._work_parts(n, mfull)
+    o_y = lay._start(parts, 3) + 4 * mfull  # row 4 of the (5, mfull) block: y
+    o_s = lay._start(parts, 5)  # row 0 of the (2, mfull * mfull) block: S
+    return work[o_y : o_y + m], work[o_s : o_s + m * m].reshape((m, m))
 
 
 def _slot(*args: object) -> object:
@@ -177,8 +193,8 @@ def estimator_step(
             for j in range(STIFF[N_STIFF - 1] + 1, N):
                 freeze[j] = 1.0
     # road friction (a *_friction model's mu): adapts only near the force peak
-    mu_i = int(p[pv.MU_STATE])
-    if mu_i >= 0:
+    if MU_STATE_INDEX >= 0:
+        mu_i = MU_STATE_INDEX
         near = False
         if p[pv.MU_ADAPT_SATURATION] > 0.0:
             sat = fs.peak_saturation(x, slip, STIFF, STIFF_AXLE, mu_i, p[pv.TYRE_SHAPE])
@@ -206,8 +222,7 @@ def estimator_step(
         bits = kept
         ad.update_gate_times(aux, mfull, gated, dt)
     if adapt_time > 0.0 and used > 0:
-        views = work_views(work, N, used, mfull)
-        y, S = views[18], views[11]
+        y, S = innovation_views(work, N, used, mfull)
         ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
     for j in range(N):
         x[j] = xn[j]
