@@ -85,10 +85,15 @@ def measure_point_loads(
 def stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
-    """Published stiffness per axle: the secant Fy/alpha of the estimate, N/rad; scale = it / c."""
+    """Published stiffness per axle: the secant Fy/alpha of the estimate, N/rad; scale = it / c.
+
+    Mu from a 5th state entry (``bicycle_friction``, clipped as in f and h) when x has
+    one, else ``vehicle.tyre_friction``.
+    """
     v = _with_loads(u, p)
     lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
-    mu, cs = p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE]
+    mu = lt.friction_clipped(x[bi.MU]) if x.shape[0] > bi.MU else p[pv.TYRE_FRICTION]
+    cs = p[pv.TYRE_SHAPE]
     beta, r = x[BETA], x[R]
     af = v[DELTA_FRONT] - beta - lf * r / vx
     ar = v[DELTA_REAR] - beta + lr * r / vx

@@ -80,14 +80,19 @@ def process_points_loads(
 def stiffness_point(
     x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
 ) -> None:
-    """Published stiffness per tyre: the secant Fy/alpha of the estimate, N/rad; scale = it / c."""
+    """Published stiffness per tyre: the secant Fy/alpha of the estimate, N/rad; scale = it / c.
+
+    Mu from a 12th state entry (``four_wheel_friction``, clipped as in f) when x has
+    one, else ``vehicle.tyre_friction``.
+    """
+    mu = lt.friction_clipped(x[fw.MU]) if x.shape[0] > fw.MU else p[pv.TYRE_FRICTION]
     xs, ys = fw.wheel_positions(p)
     loads = np.empty(4)
     _loads(u, p, loads)
     for i in range(4):
         alpha = fw.wheel_slip(u[fw.DELTA + i], x[fw.VX], x[fw.VY], x[fw.R], xs[i], ys[i])
         c = x[C + i]
-        out[i] = lt.secant(alpha, loads[i], c, p[pv.TYRE_FRICTION], p[pv.TYRE_SHAPE])
+        out[i] = lt.secant(alpha, loads[i], c, mu, p[pv.TYRE_SHAPE])
         scale[i] = out[i] / c if c != 0.0 else loads[i]
 
 

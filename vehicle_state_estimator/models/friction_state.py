@@ -5,7 +5,9 @@
 force-peak tyre of ``models.load_tyre``, shared by all tyres: it is the road's),
 a slow random walk, mu_k = mu. Every sigma point evaluates the tyre with its own
 mu (clipped to [``MU_MIN``, ``MU_MAX``] inside f and h, so a sigma point cannot
-divide by zero); ``vehicle.tyre_friction`` is then only the initial guess.
+divide by zero); ``vehicle.tyre_friction`` is then the prior: mu's initial value and
+what the pull-back returns to. The load-aware models' published stiffness reads mu
+from the state the same way.
 
 f and h are the load-aware models' own: the plain models' f (and the bicycle's h)
 read mu from the state's last entry when the state has it (one pass over all the
@@ -38,17 +40,13 @@ Body frame REP-103, SI units.
 
 from __future__ import annotations
 
-import math
-
 import numba
-import numpy as np
 
 from vehicle_state_estimator.models import bicycle as bi
 from vehicle_state_estimator.models import bicycle_load as bl
 from vehicle_state_estimator.models import four_wheel as fw
 from vehicle_state_estimator.models import four_wheel_load as fl
 from vehicle_state_estimator.models import load_tyre as lt
-from vehicle_state_estimator.models import parameters as pv
 from vehicle_state_estimator.models.base import ModelSpec
 from vehicle_state_estimator.signals import FloatArray
 
@@ -91,71 +89,14 @@ def peak_saturation(
     return worst
 
 
-# The published stiffness: the load-aware models' secant with mu read from the state
-# (clipped as in f and h), not from a copy of p with ``tyre_friction`` = mu: the same
-# arithmetic as ``four_wheel_load.stiffness_point`` / ``bicycle_load.stiffness_point``
-# at p[pv.TYRE_FRICTION] = clipped(x[mu]) (test_accuracy_friction checks it bit for bit).
-
-
-@numba.njit(cache=True, fastmath=False)
-def fw_stiffness_point(
-    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
-) -> None:
-    """Secant Fy/alpha per tyre (N/rad) at the estimated mu; scale = it / c (N).
-
-    ``four_wheel_load.stiffness_point`` with mu = clipped(x[MU_FW]): the measured
-    wheel loads (u[FZ:FZ + 4], static where missing), alpha of ``four_wheel.wheel_slip``.
-    """
-    mu, cs = clipped(x[MU_FW]), p[pv.TYRE_SHAPE]
-    xs, ys = fw.wheel_positions(p)
-    loads = np.empty(4)
-    lt.static_loads(p[pv.MASS], p[pv.LF], p[pv.LR], loads)
-    for i in range(4):
-        if math.isfinite(u[fw.FZ + i]):
-            loads[i] = u[fw.FZ + i]
-    for i in range(4):
-        alpha = fw.wheel_slip(u[fw.DELTA + i], x[fw.VX], x[fw.VY], x[fw.R], xs[i], ys[i])
-        c = x[fw.C + i]
-        out[i] = lt.secant(alpha, loads[i], c, mu, cs)
-        scale[i] = out[i] / c if c != 0.0 else loads[i]
-
-
-@numba.njit(cache=True, fastmath=False)
-def bi_stiffness_point(
-    x: FloatArray, u: FloatArray, p: FloatArray, out: FloatArray, scale: FloatArray
-) -> None:
-    """Secant Fy/alpha per axle (N/rad) at the estimated mu; scale = it / c (N).
-
-    ``bicycle_load.stiffness_point`` with mu = clipped(x[MU_BI]): the measured axle
-    loads (a missing one: the static axle load), alpha_f = df - beta - lf r / Vx,
-    alpha_r = dr - beta + lr r / Vx with Vx = p[pv.SPEED].
-    """
-    lf, lr, vx = p[pv.LF], p[pv.LR], p[pv.SPEED]
-    mu, cs = clipped(x[MU_BI]), p[pv.TYRE_SHAPE]
-    fzf, fzr = u[bi.FZ_FRONT], u[bi.FZ_REAR]
-    if not (math.isfinite(fzf) and math.isfinite(fzr)):
-        loads = np.empty(4)
-        lt.static_loads(p[pv.MASS], lf, lr, loads)
-        if not math.isfinite(fzf):
-            fzf = loads[0] + loads[1]
-        if not math.isfinite(fzr):
-            fzr = loads[2] + loads[3]
-    beta, r = x[bi.BETA], x[bi.R]
-    af = u[bi.DELTA_FRONT] - beta - lf * r / vx
-    ar = u[bi.DELTA_REAR] - beta + lr * r / vx
-    out[0] = lt.secant(af, fzf, x[bi.C_FRONT], mu, cs)
-    out[1] = lt.secant(ar, fzr, x[bi.C_REAR], mu, cs)
-    scale[0] = out[0] / x[bi.C_FRONT] if x[bi.C_FRONT] != 0.0 else fzf
-    scale[1] = out[1] / x[bi.C_REAR] if x[bi.C_REAR] != 0.0 else fzr
-
-
 # Chosen on the Ford Escort tuning runs (circle, limit, step; published R): P0 sigma
 # 0.3 / 0.1 and Q 1e-8 / 1e-7 / 1e-6 per step; sigma 0.05 with Q 1e-7 cost the dry
 # circle least (the larger ones let mu fall to 0.6 on the dry circle entry).
 MU_PROCESS_NOISE = 1e-7
 """Random walk of mu per 1 ms step (sigma 0.01 per second)."""
 MU_INITIAL = 1.0
-"""Initial mu (``vehicle.tyre_friction`` is not read by these models: x0 is)."""
+"""Default mu entry of the initial state; ``FilterSettings`` replaces it by
+``vehicle.tyre_friction`` (the prior, and what ``friction_reversion_time`` pulls back to)."""
 MU_INITIAL_VARIANCE = 0.05**2
 
 
@@ -189,5 +130,5 @@ def _extended(base: ModelSpec, name: str, **functions: object) -> ModelSpec:
 
 # f and h are the load-aware models' own: they read mu from the appended column
 # (``four_wheel.process_points``, ``bicycle.process_points`` / ``measure_point``).
-FOUR_WHEEL = _extended(fl.MODEL, "four_wheel_friction", stiffness_point=fw_stiffness_point)
-BICYCLE = _extended(bl.MODEL, "bicycle_friction", stiffness_point=bi_stiffness_point)
+FOUR_WHEEL = _extended(fl.MODEL, "four_wheel_friction")
+BICYCLE = _extended(bl.MODEL, "bicycle_friction")
