@@ -1,4 +1,4 @@
-"""The estimator step's cheap views of the work buffer (``ukf.step.innovation_views``).
+"""The estimator step's cheap views of the work buffer (``ukf.layout.innovation_views``).
 
 The adaptive R reads the innovation y and its covariance S of the last update from
 the UKF's work buffer; ``innovation_views`` must be the very memory of parts 18 (y)
@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vehicle_state_estimator.ukf.layout import work_size, work_views
-from vehicle_state_estimator.ukf.step import innovation_views
+from vehicle_state_estimator.ukf.layout import innovation_views, work_size, work_views
 
 
 @pytest.mark.parametrize(("n", "mfull"), [(4, 3), (5, 4), (11, 6), (12, 7)])

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from vehicle_state_estimator.models import friction_state as fs
@@ -76,20 +75,6 @@ SPEED_STATE = -1
 """State index of Vx, -1 if the model has none (a finite speed is then guaranteed)."""
 MU_STATE_INDEX = -1
 """State index of the road friction mu (``*_friction`` models), -1 if the model has none."""
-
-
-@numba.njit(cache=True, inline="always")
-def innovation_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
-    """(y, S) of ``layout.work_views(work, n, m, mfull)``, without its other 17 views.
-
-    The innovation y (m) and its covariance S (m, m) of the last UKF update, for the
-    adaptive R: the same memory as parts 18 and 11 of ``work_views`` (the layout's
-    blocks 3 and 5), at a fifth of the cost of building all 19 views every step.
-    """
-    parts = lay._work_parts(n, mfull)
-    o_y = lay._start(parts, 3) + 4 * mfull  # row 4 of the (5, mfull) block: y
-    o_s = lay._start(parts, 5)  # row 0 of the (2, mfull * mfull) block: S
-    return work[o_y : o_y + m], work[o_s : o_s + m * m].reshape((m, m))
 
 
 def _slot(*args: object) -> object:
@@ -222,7 +207,7 @@ def estimator_step(
         bits = kept
         ad.update_gate_times(aux, mfull, gated, dt)
     if adapt_time > 0.0 and used > 0:
-        y, S = innovation_views(work, N, used, mfull)
+        y, S = lay.innovation_views(work, N, used, mfull)
         ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
     for j in range(N):
         x[j] = xn[j]
