@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import asdict, fields
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
@@ -63,12 +63,18 @@ def config_values(model: str, car: str, which: str) -> dict[str, object]:
     return {**BEFORE[model], **vehicle_block(car)}
 
 
-def bag_for(work: Path, scenario: str, car: str, noise: str) -> Path:
-    """The bag of one run (simulated and written on first use)."""
+def bag_for(work: Path, scenario: str, car: str, noise: str, camber_thrust: bool = True) -> Path:
+    """The bag of one run (simulated and written on first use).
+
+    ``camber_thrust`` False: the diagnostic plant without camber terms
+    (``SimulationConfig.camber_thrust``; its bags are named ``*_no_camber.mcap``).
+    """
     seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
-    path = work / f"{scenario}_{car}_{seed}_{noise}.mcap"
+    tag = "" if camber_thrust else "_no_camber"
+    path = work / f"{scenario}_{car}_{seed}_{noise}{tag}.mcap"
     if not path.exists():
-        result = simulate(scenario_config(scenario, car, seed))
+        config = replace(scenario_config(scenario, car, seed), camber_thrust=camber_thrust)
+        result = simulate(config)
         write_bag(result, measure(result, seed, NOISE_PRESETS[noise]), path)
     return path
 

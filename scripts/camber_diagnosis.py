@@ -18,40 +18,17 @@ mismatch, not a tuning: nothing is chosen from it.
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 from pathlib import Path
 
-from accuracy_table import config_values
+from accuracy_table import bag_for, config_values
 
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.simulation.accuracy_suite import (
-    CARS,
-    SCENARIOS,
-    TEST_SEED,
-    TUNING_CAR,
-    TUNING_SEED,
-    scenario_config,
-)
-from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.accuracy_suite import CARS, SCENARIOS
 from vehicle_state_estimator.simulation.scoring import score
-from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 TRANSIENTS = ("sine", "dlc")
 MODELS = ("four_wheel", "bicycle")
-
-
-def bag_for(work: Path, scenario: str, car: str, camber_thrust: bool) -> Path:
-    """The SPEC-noise bag of one run, simulated on first use."""
-    seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
-    tag = "camber" if camber_thrust else "no_camber"
-    path = work / f"{scenario}_{car}_{seed}_{tag}.mcap"
-    if not path.exists():
-        config = replace(scenario_config(scenario, car, seed), camber_thrust=camber_thrust)
-        result = simulate(config)
-        write_bag(result, measure(result, seed, NOISE_PRESETS["spec"]), path)
-    return path
 
 
 def main() -> None:
@@ -68,7 +45,7 @@ def main() -> None:
     for car in CARS:
         for scenario in TRANSIENTS:
             for camber_thrust in (True, False):
-                bag = bag_for(args.work, scenario, car, camber_thrust)
+                bag = bag_for(args.work, scenario, car, "spec", camber_thrust)
                 cells, stiffness = [], []
                 for model in MODELS:
                     config = build_configuration(config_values(model, car, "after"))

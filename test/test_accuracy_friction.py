@@ -44,7 +44,6 @@ from vehicle_state_estimator.signals import VehicleSignals
 from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_CARS
 from vehicle_state_estimator.simulation.scoring import Score, score
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
-from vehicle_state_estimator.ukf import kernel
 from vehicle_state_estimator.ukf.kernel import model_constants, model_tag
 
 FRICTION = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
@@ -145,7 +144,7 @@ def test_the_kernel_knows_mus_state_index_at_compile_time(model):
     # the cache name fingerprints it: another index is another compiled kernel
     tag = model_tag(spec)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(kernel, "_mu_state_index", lambda _: want + 1)
+        patch.setattr(type(spec), "mu_state", property(lambda _: want + 1))
         assert model_tag(spec) != tag
     assert model_tag(spec) == tag
 

@@ -276,8 +276,8 @@ class FilterSettings:
                     f"initial_state[{i}] ({spec.state_names[i]}) = {x0[i]!r} is outside the "
                     f"stiffness limits [{lo}, {hi}] N/rad"
                 )
-        if "mu" in spec.state_names:
-            x0[spec.state_names.index("mu")] = self.vehicle.tyre_friction
+        if spec.mu_state >= 0:
+            x0[spec.mu_state] = self.vehicle.tyre_friction
         x0.setflags(write=False)
         object.__setattr__(self, "process_noise", q)
         object.__setattr__(self, "measurement_noise", r)

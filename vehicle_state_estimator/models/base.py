@@ -179,6 +179,11 @@ class ModelSpec:
         return len(self.state_names)
 
     @property
+    def mu_state(self) -> int:
+        """Index of the road-friction state named "mu" (``*_friction`` models), -1 without one."""
+        return self.state_names.index("mu") if "mu" in self.state_names else -1
+
+    @property
     def n_input(self) -> int:
         """Length of the input vector."""
         return len(self.input_names)

@@ -77,12 +77,6 @@ def specialise(template: Callable, tag: str, *, jit: bool = True, **bind: Any) -
     return numba.njit(cache=True)(fn) if jit else fn
 
 
-def _mu_state_index(model: ModelSpec) -> int:
-    """Index of the model's state named "mu" (the road friction), -1 without one."""
-    names = tuple(model.state_names)
-    return names.index("mu") if "mu" in names else -1
-
-
 def model_constants(model: ModelSpec) -> dict[str, Any]:
     """The compile-time globals of ``ukf.step.estimator_step`` for ``model``."""
     return {
@@ -94,7 +88,7 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
         "STIFF": tuple(int(i) for i in model.stiffness_states),
         "STIFF_AXLE": tuple(int(a) for a in model.axle_of_stiffness),
         "SPEED_STATE": int(model.speed_state),
-        "MU_STATE_INDEX": _mu_state_index(model),
+        "MU_STATE_INDEX": model.mu_state,
         **{name: getattr(model, name) for name in FUNCTION_NAMES},
     }
 
