@@ -113,13 +113,25 @@ def test_cholesky_into_matches_numpy_and_flags_failure():
     a = rng.normal(size=(6, 6))
     P = a @ a.T + np.eye(6)
     L = np.empty((6, 6))
-    assert health.cholesky_into(P, L)
+    assert health.cholesky_into(P, L, 6)
     np.testing.assert_allclose(L, np.linalg.cholesky(P), rtol=1e-12)
     bad = P.copy()
     bad[0, 0] = -1.0
-    assert not health.cholesky_into(bad, L)
+    assert not health.cholesky_into(bad, L, 6)
     bad[0, 0] = np.nan
-    assert not health.cholesky_into(bad, L)
+    assert not health.cholesky_into(bad, L, 6)
+
+
+def test_cholesky_into_factors_the_leading_block_only():
+    """The update factors the m x m leading block of an S laid out for every row."""
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(4, 4))
+    S = np.full((6, 6), np.nan)  # entries outside the block must not be read
+    S[:4, :4] = a @ a.T + np.eye(4)
+    L = np.full((6, 6), -7.0)
+    assert health.cholesky_into(S, L, 4)
+    np.testing.assert_allclose(L[:4, :4], np.linalg.cholesky(S[:4, :4]), rtol=1e-12)
+    assert (L[4:, :] == -7.0).all() and (L[:, 4:] == -7.0).all()  # nothing written outside
 
 
 @pytest.mark.parametrize("impl", ["numpy", "numba"])

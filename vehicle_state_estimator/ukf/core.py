@@ -102,7 +102,7 @@ def ukf_core_ws(
     ns = 2 * n + 1
     mfull = z.shape[0]
     L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = work_views(
-        work, n, m, mfull
+        work, n, mfull
     )
     status = 0
     for a in range(n):
@@ -134,17 +134,19 @@ def ukf_core_ws(
         for j in range(n):
             if angle_x[j] != 0.0:
                 xp[j] = wrap_angle_scalar(xp[j])
-    # Pp = Q + sum wc_i dx_i dx_i^T is symmetric: accumulate the lower triangle only
-    # and mirror it (the symmetrisation of sqrt_or_repair is then exact).
+    # Pp = Q + sum wc_i dx_i dx_i^T is symmetric: its lower triangle is mirrored (the
+    # symmetrisation of sqrt_or_repair is then exact). Whole rows are accumulated, not
+    # only b <= a: a loop of fixed length n vectorises, the lower triangle gets the same
+    # operations in the same order, and the mirror overwrites the upper one.
     for a in range(n):
-        for b in range(a + 1):
+        for b in range(n):
             Pp[a, b] = 0.5 * (Q[a, b] + Q[b, a]) * q_scale
     for i in range(ns):
         row_residual_into(Xf, i, xp, wrap_x, angle_x, dx)
         w = wc[i]
         for a in range(n):
             wa = w * dx[a]
-            for b in range(a + 1):
+            for b in range(n):
                 Pp[a, b] += wa * dx[b]
     for a in range(n):
         for b in range(a):
@@ -179,16 +181,9 @@ def ukf_core_ws(
                 wrap_z, measure_velocity, X, Zfull, Z, zp, dx, dz, S, Pxz,
             )  # fmt: skip
         if gate > 0.0:
-            kept = gate_rows(
-                z, idx, m, zp, S, Pxz, angle_z, wrap_z, gate, gate_open, work, n, mfull
-            )
-            if kept < m:
-                m = kept
-                L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = (
-                    work_views(work, n, m, mfull)
-                )
+            m = gate_rows(z, idx, m, zp, S, Pxz, angle_z, wrap_z, gate, gate_open)
     if m > 0:
-        if not cholesky_into(S, Ls):
+        if not cholesky_into(S, Ls, m):
             return 2, np.nan, 0, np.nan, Pp
         log_det = 0.0
         for a in range(m):

@@ -71,9 +71,12 @@ def wrap_angle_scalar(a: float) -> float:
 
 
 @numba.njit(cache=True)
-def cholesky_into(a: FloatArray, out: FloatArray) -> bool:
-    """Lower Cholesky factor of a into out; False if a is not PD or not finite (numba)."""
-    n = a.shape[0]
+def cholesky_into(a: FloatArray, out: FloatArray, n: int) -> bool:
+    """Lower Cholesky factor of a[:n, :n] into out[:n, :n]; False if not PD or not finite.
+
+    Numba. The leading n x n block: the update's S and Ls are laid out for every
+    measurement row and the step's m rows are their leading block.
+    """
     for j in range(n):
         s = a[j, j]
         for k in range(j):
@@ -142,13 +145,13 @@ def sqrt_or_repair(p: FloatArray, fallback: FloatArray, l: FloatArray) -> tuple[
             a = 0.5 * (p[i, j] + p[j, i])
             p[i, j] = a
             p[j, i] = a
-    if cholesky_into(p, l):
+    if cholesky_into(p, l, n):
         return p, 0
     for i in range(n):
         for j in range(n):
             if not math.isfinite(p[i, j]):
                 return p, 2
     p = repair_covariance_jit(p, fallback)
-    if cholesky_into(p, l):
+    if cholesky_into(p, l, n):
         return p, 1
     return p, 2

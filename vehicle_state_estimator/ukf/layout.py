@@ -35,6 +35,14 @@ def _block(buf: FloatArray, parts: tuple, k: int) -> FloatArray:
 
 
 @numba.njit(cache=True, inline="always")
+def _matrices(buf: FloatArray, parts: tuple, k: int, rows: int, cols: int) -> FloatArray:
+    """Block k of ``buf`` (parts of rows * cols entries) as a (count, rows, cols) view."""
+    o = _start(parts, k)
+    count, size = parts[k]
+    return buf[o : o + count * size].reshape((count, rows, cols))
+
+
+@numba.njit(cache=True, inline="always")
 def _shaped(part: FloatArray, rows: int, cols: int) -> FloatArray:
     """The first rows x cols entries of a part as a (rows, cols) view."""
     return part[: rows * cols].reshape((rows, cols))
@@ -61,36 +69,39 @@ def work_size(n: int, mfull: int) -> int:
 
 
 @numba.njit(cache=True, inline="always")
-def work_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
-    """Scratch views of one UKF step with m of mfull rows used (each part sized for mfull).
+def work_views(work: FloatArray, n: int, mfull: int) -> tuple:
+    """Scratch views of one UKF step, each measurement part sized for all mfull rows.
 
     Returns (L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y).
+    A step using m of the rows works in the leading m entries (``zp[:m]``,
+    ``S[:m, :m]``, ``Pxz[:, :m]``, ...), so the views do not depend on m: a step
+    builds them once, whatever rows the mask and the innovation gate leave.
     """
     ns = 2 * n + 1
     parts = _work_parts(n, mfull)
-    sq = _block(work, parts, 0).reshape((4, n, n))
-    pts, xs, zs = _block(work, parts, 1), _block(work, parts, 2), _block(work, parts, 3)
-    zpts, mm, nm = _block(work, parts, 4), _block(work, parts, 5), _block(work, parts, 6)
+    sq, pts = _matrices(work, parts, 0, n, n), _matrices(work, parts, 1, ns, n)
+    xs, zs = _block(work, parts, 2), _block(work, parts, 3)
+    zpts = _matrices(work, parts, 4, ns, mfull)[0]
+    mm, nm = _matrices(work, parts, 5, mfull, mfull), _matrices(work, parts, 6, n, mfull)
     return (
-        sq[0], sq[1], sq[2], sq[3], _shaped(pts[0], ns, n), _shaped(pts[1], ns, n),
-        xs[0], xs[1], zs[0], _shaped(zpts[0], ns, m), zs[1][:m], _shaped(mm[0], m, m),
-        _shaped(mm[1], m, m), _shaped(nm[0], n, m), _shaped(nm[1], n, m), _shaped(nm[2], n, m),
-        zs[2][:m], zs[3][:m], zs[4][:m],
+        sq[0], sq[1], sq[2], sq[3], pts[0], pts[1], xs[0], xs[1], zs[0], zpts, zs[1], mm[0],
+        mm[1], nm[0], nm[1], nm[2], zs[2], zs[3], zs[4],
     )  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
-def innovation_views(work: FloatArray, n: int, m: int, mfull: int) -> tuple:
-    """(y, S) of ``work_views(work, n, m, mfull)``, without its other 17 views.
+def innovation_views(work: FloatArray, n: int, mfull: int) -> tuple:
+    """(y, S) of ``work_views(work, n, mfull)``, without its other 17 views.
 
-    The innovation y (m) and its covariance S (m, m) of the last UKF update, for the
-    adaptive R: the same memory as parts 18 and 11 of ``work_views`` (blocks 3 and 5
-    of ``_work_parts``), at a fifth of the cost of building all 19 views every step.
+    The innovation y (mfull) and its covariance S (mfull, mfull) of the last UKF
+    update (its m rows in the leading entries), for the adaptive R: the same memory
+    as parts 18 and 11 of ``work_views`` (blocks 3 and 5 of ``_work_parts``), at a
+    fifth of the cost of building all 19 views every step.
     """
     parts = _work_parts(n, mfull)
     o_y = _start(parts, 3) + 4 * mfull  # row 4 of the (5, mfull) block: y
     o_s = _start(parts, 5)  # row 0 of the (2, mfull * mfull) block: S
-    return work[o_y : o_y + m], work[o_s : o_s + m * m].reshape((m, m))
+    return work[o_y : o_y + mfull], work[o_s : o_s + mfull * mfull].reshape((mfull, mfull))
 
 
 # consts header (its first HEADER entries)

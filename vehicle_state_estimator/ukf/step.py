@@ -207,7 +207,7 @@ def estimator_step(
         bits = kept
         ad.update_gate_times(aux, mfull, gated, dt)
     if adapt_time > 0.0 and used > 0:
-        y, S = lay.innovation_views(work, N, used, mfull)
+        y, S = lay.innovation_views(work, N, mfull)
         ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
     for j in range(N):
         x[j] = xn[j]

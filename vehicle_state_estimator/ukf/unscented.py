@@ -34,7 +34,7 @@ def sigma_points_into(x: FloatArray, L: FloatArray, gamma: float, X: FloatArray)
             X[1 + n + k, j] -= d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def row_residual_into(
     A: FloatArray, i: int, b: FloatArray, wrap: bool, angle: FloatArray, out: FloatArray
 ) -> None:
