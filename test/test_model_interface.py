@@ -119,3 +119,22 @@ def test_toy_model_holds_without_speed():
     )  # fmt: skip
     assert held.health.held
     assert "toy_linear model needs Vx" in held.health.hold_reason
+
+
+def test_a_model_registered_by_a_teams_module_is_a_valid_model_parameter():
+    """The parameter table lists the package's models; a check accepts any registered one.
+
+    The table is built when ``parameters`` is imported, which may be before a team's
+    module registers its model (here ``toy_model``): the model must still be accepted,
+    and the documented list (README, YAML comments, descriptor) must not depend on
+    which modules happened to be imported first.
+    """
+    from vehicle_state_estimator.models import PACKAGE_MODELS
+    from vehicle_state_estimator.parameters import SPECS, check_value
+
+    spec = SPECS["model"]
+    assert spec.choices == PACKAGE_MODELS
+    assert toy_model.NAME not in spec.choices and toy_model.NAME in model_names()
+    assert check_value(spec, toy_model.NAME) == toy_model.NAME
+    with pytest.raises(ValueError, match=rf"model must be one of .*'{toy_model.NAME}'"):
+        check_value(spec, "no_such_model")

@@ -15,7 +15,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
@@ -25,7 +25,7 @@ import yaml
 
 from msg_adapters.inputs import InputLimits
 from vehicle_state_estimator import settings as core
-from vehicle_state_estimator.models import model_names
+from vehicle_state_estimator.models import PACKAGE_MODELS, model_names
 from vehicle_state_estimator.signals import WHEELS
 from vehicle_state_estimator.step_assembler import TRIGGER_CHOICES, TimingSettings
 
@@ -44,7 +44,12 @@ class ParameterSpec:
         units: SI units, or "" when dimensionless.
         minimum: smallest allowed value (element-wise for double_array), or None.
         maximum: largest allowed value, or None.
-        choices: allowed strings for a string parameter, or ().
+        choices: allowed strings for a string parameter, or () (what the descriptor,
+            the YAML comments and the README list).
+        choices_now: when set, the strings allowed at the time of a check, instead of
+            ``choices`` (the model: ``choices`` lists the package's models, and a
+            model a team registers from its own module, after this table was
+            built, is allowed too).
         read_only: True when it cannot change after start-up (layout, wiring).
     """
 
@@ -57,6 +62,11 @@ class ParameterSpec:
     maximum: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    choices_now: Callable[[], tuple[str, ...]] | None = None
+
+    def allowed(self) -> tuple[str, ...]:
+        """The strings a check accepts now (``choices_now()`` or ``choices``)."""
+        return self.choices_now() if self.choices_now is not None else self.choices
 
 
 _VEHICLE = core.VehicleParameters()
@@ -75,8 +85,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "four_wheel",
         "Vehicle model of the UKF: 'bicycle' (single-track, state [beta, r, Caf, "
         "Car]) or 'four_wheel' (two-track, 11 states).",
-        choices=model_names(),
+        choices=PACKAGE_MODELS,
         read_only=True,
+        choices_now=model_names,
     ),
     ParameterSpec(
         "measure_velocity",
@@ -845,8 +856,9 @@ def check_value(spec: ParameterSpec, value: Any) -> Any:
     elif spec.kind == "string":
         if not isinstance(value, str):
             raise ValueError(f"{name} must be a string, got {value!r}")
-        if spec.choices and value not in spec.choices:
-            raise ValueError(f"{name} must be one of {list(spec.choices)}, got {value!r}")
+        allowed = spec.allowed()
+        if allowed and value not in allowed:
+            raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
     elif spec.kind == "double_array":
         if isinstance(value, str) or not isinstance(value, Iterable):
             raise ValueError(f"{name} must be a list of numbers, got {value!r}")

@@ -37,6 +37,9 @@ register(four_wheel_load.MODEL)
 register(friction_state.BICYCLE)  # + road friction state
 register(friction_state.FOUR_WHEEL)
 
+PACKAGE_MODELS: tuple[str, ...] = tuple(MODELS)
+"""The models this package ships (registered above); others come from a team's own module."""
+
 
 def model_names() -> tuple[str, ...]:
     """Names of the registered models."""
@@ -61,4 +64,12 @@ def measurement_names(model: str, measure_velocity: bool = False) -> tuple[str, 
     return get_model(model).measurement_names(measure_velocity)
 
 
-__all__ = ["MODELS", "ModelSpec", "get_model", "measurement_names", "model_names", "register"]
+__all__ = [
+    "MODELS",
+    "PACKAGE_MODELS",
+    "ModelSpec",
+    "get_model",
+    "measurement_names",
+    "model_names",
+    "register",
+]

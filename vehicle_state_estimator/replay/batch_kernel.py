@@ -71,7 +71,8 @@ def _unbound(*args: object) -> Any:
     raise NotImplementedError("bound per model by batch_kernel.runner")
 
 
-estimator_step = _unbound
+step_views = _unbound
+step_on_views = _unbound
 reinitialise = _unbound
 pack_estimate = _unbound
 
@@ -199,6 +200,7 @@ def run_steps(
     x = mem[0:N]
     P = mem[N : N + N * N].reshape((N, N))
     width = est.shape[1]
+    views = step_views(consts, mem, out)  # once: the step's views of consts, mem and out
     initialised = False
     last_speed = math.nan
     for k in range(dt.shape[0]):
@@ -234,9 +236,9 @@ def run_steps(
                     if not (math.isfinite(steer[k, i]) and math.isfinite(fx[k, i])):
                         c = HOLD_INPUT
         if c == RAN:
-            result, st, used, _, obs = estimator_step(
+            result, st, used, _, obs = step_on_views(
                 initialised, steer[k], fx[k], fy[k], fz[k], sp, yaw_rate[k], sensor_vx[k],
-                sensor_vy[k], dtk, consts, mem, out,
+                sensor_vy[k], dtk, consts, views,
             )  # fmt: skip
             if result == STEP_HOLD_INPUT:
                 c = HOLD_INPUT
@@ -290,7 +292,8 @@ def runner(model: ModelSpec) -> Any:
     kernel = make_kernel(model)
     bind = {
         **model_constants(model),
-        "estimator_step": kernel.estimator_step,
+        "step_views": kernel.step_views,
+        "step_on_views": kernel.step_on_views,
         "reinitialise": kernel.reinitialise,
     }
     tag = model_tag(model)

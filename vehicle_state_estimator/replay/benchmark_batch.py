@@ -49,12 +49,16 @@ def _steps_only(
     consts: Any, mem: Any, out: Any, dt: Any, speed: Any, yaw_rate: Any, sensor_vx: Any,
     sensor_vy: Any, steer: Any, fx: Any, fy: Any, fz: Any,
 ) -> None:  # fmt: skip
-    """The model's estimator step on every row, nothing else (bound per model)."""
+    """The model's estimator step on every row, nothing else (bound per model).
+
+    As the trial calls it: the views built once (``ukf.kernel`` module docstring).
+    """
+    views = step_views(consts, mem, out)  # noqa: F821 - bound by ``_ukf_only``
     initialised = False
     for k in range(dt.shape[0]):
-        estimator_step(  # noqa: F821 - bound by ``_ukf_only``
+        step_on_views(  # noqa: F821 - bound by ``_ukf_only``
             initialised, steer[k], fx[k], fy[k], fz[k], speed[k], yaw_rate[k], sensor_vx[k],
-            sensor_vy[k], dt[k], consts, mem, out,
+            sensor_vy[k], dt[k], consts, views,
         )  # fmt: skip
         initialised = True
 
@@ -65,8 +69,12 @@ def _ukf_only(config: Any, arrays: Any) -> Callable[[], None]:
     from vehicle_state_estimator.ukf.kernel import StepBuffers, make_kernel, model_tag, specialise
 
     model = get_model(config.filter.model)
+    kernel = make_kernel(model)
     loop = specialise(
-        _steps_only, model_tag(model) + "_bench", estimator_step=make_kernel(model).estimator_step
+        _steps_only,
+        model_tag(model) + "_bench",
+        step_views=kernel.step_views,
+        step_on_views=kernel.step_on_views,
     )
     settings = config.filter
 

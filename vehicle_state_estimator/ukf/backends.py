@@ -53,7 +53,7 @@ def backend_core(backend: UkfBackend) -> Callable[..., tuple[int, float, int, fl
         idx: FloatArray, m: int, Q: FloatArray, q_scale: float, R: FloatArray, wm: FloatArray,
         wc: FloatArray, gamma: float, angle_x: FloatArray, angle_z: FloatArray,
         h_sel: FloatArray, linear_h: bool, lo: FloatArray, hi: FloatArray, freeze: FloatArray,
-        mv: bool, fallback: FloatArray, work: FloatArray, xn: FloatArray, Pn: FloatArray,
+        mv: bool, fallback: FloatArray, scratch: tuple, xn: FloatArray, Pn: FloatArray,
         gate: float, gate_open: FloatArray,
     ) -> tuple[int, float, int, float, FloatArray]:  # fmt: skip
         # gate > 0 is refused for these backends by FilterSettings (numba backend only)

@@ -39,7 +39,6 @@ import numpy as np
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.ukf.gate import gate_rows
 from vehicle_state_estimator.ukf.health import cholesky_into, sqrt_or_repair, wrap_angle_scalar
-from vehicle_state_estimator.ukf.layout import work_views
 from vehicle_state_estimator.ukf.unscented import (
     row_residual_into,
     sigma_points_into,
@@ -76,7 +75,7 @@ def ukf_core_ws(
     freeze: FloatArray,
     measure_velocity: bool,
     fallback: FloatArray,
-    work: FloatArray,
+    scratch: tuple,
     xn: FloatArray,
     Pn: FloatArray,
     gate: float,
@@ -91,7 +90,8 @@ def ukf_core_ws(
 
     The rows used are ``idx[:m]`` (row numbers as floats, increasing); the flags
     ``angle_x``, ``angle_z``, ``freeze`` are 0.0 / 1.0; with ``linear_h`` row r of h
-    is state ``h_sel[r]``. ``work`` is scratch of ``layout.work_size(n, len(z))``.
+    is state ``h_sel[r]``. ``scratch`` is ``layout.work_views`` of a work buffer of
+    ``layout.work_size(n, len(z))``.
     Template: ``process_points`` and ``sigma_update_moments`` bound per model.
 
     Returns:
@@ -100,10 +100,7 @@ def ukf_core_ws(
     """
     n = x.shape[0]
     ns = 2 * n + 1
-    mfull = z.shape[0]
-    L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = work_views(
-        work, n, mfull
-    )
+    L, Pc, Pp, T1, X, Xf, xp, dx, Zfull, Z, zp, S, Ls, Pxz, K, KS, dz, tmp, y = scratch
     status = 0
     for a in range(n):
         for b in range(n):

@@ -15,9 +15,12 @@ the UKF code gets a fresh cache entry (numba itself would only see an edit of th
 template's own file).
 
 Calling the compiled step from another numba function (a batch loop): write the
-loop as a template calling ``estimator_step`` as a global and ``specialise`` it with
-``estimator_step=make_kernel(model).estimator_step``; the arguments are those of
-``ukf.step.estimator_step`` with ``StepBuffers(settings).consts / .mem / new_out()``.
+loop as a template calling ``step_views`` and ``step_on_views`` as globals and
+``specialise`` it with those of ``make_kernel(model)``: ``views = step_views(consts,
+mem, out)`` once, with ``StepBuffers(settings).consts / .mem / new_out()``, then
+``step_on_views(..., consts, views)`` per step (the arguments of
+``ukf.step.estimator_step`` up to dt). ``estimator_step`` is the same step building
+the views on every call (what a Python caller uses).
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ class Kernel(NamedTuple):
     estimator_step: Any
     sigma_update_moments: Any
     reinitialise: Any
+    step_views: Any
+    step_on_views: Any
 
 
 def _fingerprint(value: Any) -> str:
@@ -139,18 +144,28 @@ def make_kernel(model: ModelSpec) -> Kernel:
         process_points=model.process_points,
         sigma_update_moments=moments,
     )
-    ukf_step = specialise(step.ukf_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model))
-    estimator_step = specialise(
-        step.estimator_step, tag, ukf_core_ws=ukf_core_ws, **model_constants(model)
+    bind = model_constants(model)
+    ukf_step = specialise(step.ukf_step, tag, ukf_core_ws=ukf_core_ws, **bind)
+    views, on_views, estimator_step = _estimator_step(tag, True, ukf_core_ws, bind)
+    reinitialise = specialise(step.reinitialise, tag, **bind)
+    return Kernel(ukf_core_ws, ukf_step, estimator_step, moments, reinitialise, views, on_views)
+
+
+def _estimator_step(
+    tag: str, jit: bool, core_ws: Callable, bind: dict[str, Any]
+) -> tuple[Any, Any, Any]:
+    """(``step_views``, ``step_on_views``, ``estimator_step``) of ``ukf.step``, bound."""
+    views = specialise(step.step_views, tag, jit=jit, **bind)
+    on_views = specialise(step.step_on_views, tag, jit=jit, ukf_core_ws=core_ws, **bind)
+    fn = specialise(
+        step.estimator_step, tag, jit=jit, step_views=views, step_on_views=on_views, **bind
     )
-    reinitialise = specialise(step.reinitialise, tag, **model_constants(model))
-    return Kernel(ukf_core_ws, ukf_step, estimator_step, moments, reinitialise)
+    return views, on_views, fn
 
 
 def python_estimator_step(model: ModelSpec, core_ws: Callable) -> Callable:
     """``ukf.step.estimator_step`` as Python with ``core_ws`` as the UKF (reference backends)."""
-    bind = model_constants(model)
-    return specialise(step.estimator_step, model.name, jit=False, ukf_core_ws=core_ws, **bind)
+    return _estimator_step(model.name, False, core_ws, model_constants(model))[2]
 
 
 class StepBuffers:

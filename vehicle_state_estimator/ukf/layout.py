@@ -89,21 +89,6 @@ def work_views(work: FloatArray, n: int, mfull: int) -> tuple:
     )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
-def innovation_views(work: FloatArray, n: int, mfull: int) -> tuple:
-    """(y, S) of ``work_views(work, n, mfull)``, without its other 17 views.
-
-    The innovation y (mfull) and its covariance S (mfull, mfull) of the last UKF
-    update (its m rows in the leading entries), for the adaptive R: the same memory
-    as parts 18 and 11 of ``work_views`` (blocks 3 and 5 of ``_work_parts``), at a
-    fifth of the cost of building all 19 views every step.
-    """
-    parts = _work_parts(n, mfull)
-    o_y = _start(parts, 3) + 4 * mfull  # row 4 of the (5, mfull) block: y
-    o_s = _start(parts, 5)  # row 0 of the (2, mfull * mfull) block: S
-    return work[o_y : o_y + mfull], work[o_s : o_s + mfull * mfull].reshape((mfull, mfull))
-
-
 # consts header (its first HEADER entries)
 H_MEASURE_VELOCITY = 0
 H_FREEZE_UNOBSERVABLE = 1

@@ -46,6 +46,7 @@ from vehicle_state_estimator.ukf.layout import (
     const_views,
     mem_views,
     out_offsets,
+    work_views,
 )
 
 STEP_RAN = 0
@@ -101,24 +102,76 @@ def estimator_step(
 ) -> tuple[int, int, int, int, bool]:
     """The numeric part of ``Estimator.step`` in one call (module docstring).
 
+    ``step_on_views`` through the views of this call's buffers (``step_views``); a
+    batch loop builds the views once and calls ``step_on_views`` itself.
+
     Returns:
         (code, status, rows used, mask bits (bit r = row r used), observable).
     """
+    return step_on_views(
+        initialised, steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, dt, consts,
+        step_views(consts, mem, out),
+    )  # fmt: skip
+
+
+def step_views(consts: FloatArray, mem: FloatArray, out: FloatArray) -> tuple:
+    """Every view of ``consts``, ``mem`` and ``out`` a step works through (``ukf.layout``).
+
+    Returns (``const_views``, ``mem_views``, ``aux_views``, ``work_views`` of the
+    work part, (``out``, its velocity (3,), velocity covariance (3, 3), stiffness
+    and stiffness variances)). They depend on the buffers and the variant only, not on a step's
+    rows, so a loop over steps builds them once.
+    """
+    mv = consts[lay.H_MEASURE_VELOCITY] != 0.0
+    mfull = M_VELOCITY if mv else M_BASE
+    mem_parts = mem_views(mem, N, mfull, NPAR, N_INPUT)
+    o_stiff, o_var, o_vel, o_vcov, _, _, _ = out_offsets(N, N_STIFF)
+    out_parts = (
+        out,
+        out[o_vel : o_vel + 3],
+        out[o_vcov : o_vcov + 9].reshape((3, 3)),
+        out[o_stiff : o_stiff + N_STIFF],
+        out[o_var : o_var + N_STIFF],
+    )
+    return (
+        const_views(consts, N, mfull, NPAR),
+        mem_parts,
+        aux_views(mem, N, mfull, NPAR, N_INPUT),
+        work_views(mem_parts[10], N, mfull),
+        out_parts,
+    )
+
+
+def step_on_views(
+    initialised: bool,
+    steer: FloatArray,
+    fx: FloatArray,
+    fy: FloatArray,
+    fz: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    sensor_vx: float,
+    sensor_vy: float,
+    dt: float,
+    consts: FloatArray,
+    views: tuple,
+) -> tuple[int, int, int, int, bool]:
+    """``estimator_step`` through ``views`` (``step_views`` of its consts, mem, out)."""
     for i in range(4):
         if not (math.isfinite(steer[i]) and math.isfinite(fx[i])):
             return STEP_HOLD_INPUT, 0, 0, 0, False
     mv = consts[lay.H_MEASURE_VELOCITY] != 0.0
     mfull = M_VELOCITY if mv else M_BASE
-    (_, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = const_views(
-        consts, N, mfull, NPAR
-    )
+    const_parts, mem_parts, aux_parts, work_parts, out_parts = views
+    (_, x0, P0, params, Q, R, wm, wc, angle_x, angle_z, h_sel, lo, hi, fallback, _) = const_parts
     freeze_unobservable = consts[lay.H_FREEZE_UNOBSERVABLE] != 0.0
     slip_threshold = consts[lay.H_SLIP_THRESHOLD]
     gamma = consts[lay.H_GAMMA]
     q_scale = dt / consts[lay.H_NOMINAL_SAMPLE_TIME]
     linear_h = consts[lay.H_LINEAR_H] != 0.0
-    x, P, xn, Pn, u, z, idx, p, slip, freeze, work, _ = mem_views(mem, N, mfull, NPAR, N_INPUT)
-    aux, Qs, Rs, sig, _ = aux_views(mem, N, mfull, NPAR, N_INPUT)
+    x, P, xn, Pn, u, z, idx, p, slip, freeze, _, _ = mem_parts
+    aux, Qs, Rs, sig, _ = aux_parts
+    out, vel, vcov, stiff_out, stiff_scale = out_parts
     if not initialised:
         ad.aux_reset(aux, mfull)
     for i in range(4):
@@ -194,7 +247,7 @@ def estimator_step(
     gate_open = ad.gate_open_flags(aux, mfull, consts[lay.H_GATE_MAX_TIME])
     status, nis, used, log_det, _ = ukf_core_ws(
         x, P, u, p, dt, z, idx, m, Qs, q_scale, Rs, wm, wc, gamma, angle_x, angle_z, h_sel,
-        linear_h, lo, hi, freeze, mv, fallback, work, xn, Pn, gate, gate_open,
+        linear_h, lo, hi, freeze, mv, fallback, work_parts, xn, Pn, gate, gate_open,
     )  # fmt: skip
     if status == FAILED:
         return STEP_RAN, status, 0, bits, observable
@@ -207,15 +260,13 @@ def estimator_step(
         bits = kept
         ad.update_gate_times(aux, mfull, gated, dt)
     if adapt_time > 0.0 and used > 0:
-        y, S = lay.innovation_views(work, N, mfull)
+        # the innovation y and its covariance S of this update (``layout.work_views``)
+        y, S = work_parts[18], work_parts[11]
         ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
     for j in range(N):
         x[j] = xn[j]
         for k in range(N):
             P[j, k] = Pn[j, k]
-    o_stiff, o_var, o_vel, o_vcov, o_state, o_cov, _ = out_offsets(N, N_STIFF)
-    vel = out[o_vel : o_vel + 3]
-    vcov = out[o_vcov : o_vcov + 9].reshape((3, 3))
     sideslip, svar = pack_estimate(x, P, p[pv.SPEED], vel, vcov)
     out[lay.O_SIDESLIP] = sideslip
     out[lay.O_SIDESLIP_VARIANCE] = svar
@@ -223,12 +274,11 @@ def estimator_step(
     out[lay.O_LOG_DET] = log_det
     out[lay.O_EXCITATION] = exc if exc_window > 0.0 else math.nan
     out[lay.O_GATED] = float(gated)
-    stiff_out = out[o_stiff : o_stiff + N_STIFF]
-    stiff_scale = out[o_var : o_var + N_STIFF]
     stiffness_point(x, u, p, stiff_out, stiff_scale)
     for k in range(N_STIFF):
         i = STIFF[k]
         stiff_scale[k] = P[i, i] * stiff_scale[k] * stiff_scale[k]
+    o_state, o_cov = out_offsets(N, N_STIFF)[4:6]
     for j in range(N):
         out[o_state + j] = x[j]
     for j in range(N):
@@ -317,7 +367,7 @@ def ukf_step(
         frozen,
         mv,
         fallback,
-        work,
+        work_views(work, N, mfull),
         xn,
         Pn,
         0.0,
