@@ -93,7 +93,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--plot", type=Path)
     ap.add_argument("--cars", nargs="*", default=list(CARS))
-    ap.add_argument("--noises", nargs="*", default=list(NOISE_PRESETS))
+    # the documented plan: the derived-force preset is scored on request (--noises derived)
+    ap.add_argument("--noises", nargs="*", default=["spec", "force10x_bias"], choices=NOISE_PRESETS)
     ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
     ap.add_argument(
         "--which",

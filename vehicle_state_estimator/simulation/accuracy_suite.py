@@ -25,7 +25,7 @@ steady phase starts, s):
   30 % per nominal wheel load added), so the plant does not share a load-proportional
   estimator's assumption.
 
-Noise presets: ``sensors.NOISE_PRESETS`` (``spec``, ``force10x_bias``).
+Noise presets: ``sensors.NOISE_PRESETS`` (``spec``, ``force10x_bias``, ``derived``).
 """
 
 from __future__ import annotations

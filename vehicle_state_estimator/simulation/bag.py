@@ -186,6 +186,9 @@ def _sample_messages(
 _LATER_FIELDS = ("ramp_start", "ramp_rate", "ramp_final_kmh", "load_degression", "camber_thrust")
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""
+_LATER_NOISE_FIELDS = ("forces", "accelerometer_offset", "derived_cutoff_hz")
+"""Noise-model fields stored (as ``noise_<field>``) only when they differ from the
+default, for the same reason (the ``force10x_bias`` bags)."""
 
 
 def run_metadata(result: SimulationResult, noise: NoiseModel | None = None) -> dict[str, str]:
@@ -197,7 +200,14 @@ def run_metadata(result: SimulationResult, noise: NoiseModel | None = None) -> d
         if k not in _LATER_FIELDS or v != getattr(default, k)
     }
     if noise is not None and noise != NoiseModel():
-        meta.update({f"noise_{k}": str(v) for k, v in asdict(noise).items()})
+        quiet = NoiseModel()
+        meta.update(
+            {
+                f"noise_{k}": str(v)
+                for k, v in asdict(noise).items()
+                if k not in _LATER_NOISE_FIELDS or v != getattr(quiet, k)
+            }
+        )
     meta["generator"] = "vehicle_state_estimator.simulation"
     return meta
 

@@ -116,7 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(NOISE_PRESETS),
         default="spec",
         help="sensor noise preset: spec (the SPEC R), force10x_bias (force noise x10, "
-        "+300 N on the front-left Fy)",
+        "+300 N on the front-left Fy), derived (no bearings: wheel forces and loads "
+        "computed from the noisy IMU, accelerometer 0.5 m/s^2 + 0.1 m/s^2 offset on y; "
+        "simulation.sensors)",
     )
     return ap
 
