@@ -65,7 +65,8 @@ What they leave out (the model error of such a log): the Fx yaw moment of left/r
 differences, the roll of the sprung mass (its own lateral acceleration and load
 transfer distribution), camber thrust, the per-wheel slip; on top the filter lag and
 the low-passed (coloured, not white) noise: at 1 kHz the gyro's 0.0316 rad/s gives
-dr/dt noise of ~0.3 rad/s^2, ~190 N per axle on the Ford, correlated over ~50 ms.
+dr/dt noise of ~0.29 rad/s^2, ~190 N per axle on the Ford, correlated over ~20 ms;
+the per-wheel Fy error of a Ford circle is 70-135 N RMS with 40-90 N means.
 The bearing-force noise draws are made and discarded, so every other signal of a
 ``derived`` run equals the same seed's ``spec`` run (up to the accelerometer scale).
 
