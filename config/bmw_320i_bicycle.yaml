@@ -159,6 +159,13 @@
     # Default: 1000.0. Can be changed live.
     adaptive_noise_max_scale: 1000.0
 
+    # Coloured measurement noise (forces derived from filtered accelerations): low-pass
+    # time constant of the adaptive R's colour factor, which raises a row's R by how much
+    # its innovations are correlated over this time. 0 = off (white noise). Needs
+    # adaptive_noise_time_constant > 0. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can be
+    # changed live.
+    adaptive_noise_colour_time: 0.01
+
     # Low-pass time constant of the measured wheel loads read by the load-aware models.
     # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
     load_filter_time: 0.05

@@ -60,7 +60,7 @@ def test_adaptive_noise_converges_to_the_true_variance_ratio():
         S = np.diag(hph + s * np.diag(R))
         y = rng.normal(0.0, np.sqrt(hph + np.array([100.0, 4.0]) * np.diag(R)))
         ad.advance_clocks(aux, m, DT)
-        ad.adapt_measurement_noise(aux, R, y, S, idx, m, 1.0, 1000.0)
+        ad.adapt_measurement_noise(aux, R, y, S, idx, m, 1.0, 1000.0, 0.0)
     s = aux[ad.A_RSCALE : ad.A_RSCALE + m]
     assert s == pytest.approx([100.0, 4.0], rel=0.15)
 

@@ -124,7 +124,7 @@ def test_r_adaptation_time_constant_is_in_seconds_at_any_rate() -> None:
             s = aux[ad.A_RSCALE]
             ad.adapt_measurement_noise(
                 aux, R, np.array([sigma * rng.standard_normal()]), np.array([[s]]), idx, 1,
-                1.0, 1000.0,
+                1.0, 1000.0, 0.0,
             )  # fmt: skip
             scale.append(aux[ad.A_RSCALE])
         scale = np.array(scale)

@@ -378,6 +378,18 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=1e6,
     ),
     ParameterSpec(
+        "adaptive_noise_colour_time",
+        "double",
+        _FILTER["adaptive_noise_colour_time"],
+        "Coloured measurement noise (forces derived from filtered accelerations): "
+        "low-pass time constant of the adaptive R's colour factor, which raises a row's "
+        "R by how much its innovations are correlated over this time. 0 = off (white "
+        "noise). Needs adaptive_noise_time_constant > 0.",
+        "s",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
         "load_filter_time",
         "double",
         _FILTER["load_filter_time"],

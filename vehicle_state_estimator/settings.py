@@ -180,6 +180,9 @@ class FilterSettings:
         adaptive_noise_time_constant / adaptive_noise_max_scale: adaptive R
             (``ukf.adaptation``): time constant (s, 0 = off; numba backend only) and
             the largest factor on R.
+        adaptive_noise_colour_time: low-pass time constant of the adaptive R's
+            colour factor (coloured measurement noise, ``ukf.adaptation``), s;
+            0 = off (white noise assumed). Needs the adaptive R on.
         load_filter_time: low-pass time constant of the measured wheel loads the
             load-aware models read, s (0 = raw).
         innovation_gate: chi-square gate per measurement row, in standard deviations
@@ -217,6 +220,7 @@ class FilterSettings:
     excitation_freeze_below: float = 0.5
     adaptive_noise_time_constant: float = 0.0
     adaptive_noise_max_scale: float = 1000.0
+    adaptive_noise_colour_time: float = 0.0
     load_filter_time: float = 0.0
     innovation_gate: float = 0.0
     innovation_gate_max_time: float = 0.1
@@ -314,6 +318,14 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         raise ValueError("adaptive_noise_time_constant > 0 needs ukf_backend 'numba'")
     if not (np.isfinite(s.adaptive_noise_max_scale) and s.adaptive_noise_max_scale >= 1.0):
         raise ValueError("adaptive_noise_max_scale must be finite and >= 1")
+    tc = s.adaptive_noise_colour_time
+    if not (np.isfinite(tc) and tc >= 0.0):
+        raise ValueError(f"adaptive_noise_colour_time must be finite and >= 0, got {tc!r}")
+    if tc > 0.0 and t <= 0.0:
+        raise ValueError(
+            "adaptive_noise_colour_time > 0 needs the adaptive R on "
+            "(adaptive_noise_time_constant > 0)"
+        )
     g = s.innovation_gate
     if not (np.isfinite(g) and g >= 0.0):
         raise ValueError(f"innovation_gate must be finite and >= 0, got {g!r}")

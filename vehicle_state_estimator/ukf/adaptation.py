@@ -49,6 +49,27 @@ and ``ADAPT_MAX_DT`` (the first update after an outage counts one sensor period)
 with y the innovation and S its predicted covariance of the step; the update uses
 R_rs = R_rs sqrt(s_r s_s). Force noise 10x the configured R then raises s to ~100
 within a few T instead of driving the stiffness to its clamp.
+
+Coloured measurement noise (``adaptive_noise_colour_time`` Tc > 0, s, with the
+adaptive R on): forces derived from accelerations (a logger without bearings) carry
+noise low-passed by the logger, correlated over tens of ms. A 1 kHz filter that takes
+it for white noise of the same variance trusts ~1/(1 + 2 sum rho_k) too much of it
+at the low frequencies the states live at, and the sideslip follows the noise. Per
+row the normalised innovation nu_r = y_r / sqrt(S_rr) is band-passed: two low-passes
+l1 += h1 (nu - l1), l2 += h2 (nu - l2), h1 = min(t/Tc, 1), h2 = min(t/(K Tc), 1)
+(K = ``COLOUR_SLOW_RATIO``), b = l1 - l2. The slow low-pass takes out what the
+manoeuvre itself leaves in the innovations (model error, correlated over seconds),
+so only correlation over lags up to ~Tc counts. The colour factor is the band's
+power over what white innovations of the same power give,
+
+    c_r = E[b^2] / (E[nu^2] w),   w = h1/(2-h1) + h2/(2-h2) - 2 h1 h2 / (1 - (1-h1)(1-h2)),
+
+clipped to [1, adaptive_noise_max_scale] (the means with the gain g of s_r); ~1 for
+white innovations, ~1 + 2 sum rho_k (over lags up to ~Tc) for noise correlated over
+less than Tc. The update then uses s_r c_r in place of s_r
+(R_rs sqrt(s_r c_r s_s c_s), and the R part of S_rr in the variance matching is
+s_r c_r R_rr), so s_r keeps estimating the per-sample variance and c_r inflates it to
+the noise's low-frequency level.
 """
 
 from __future__ import annotations
@@ -93,13 +114,19 @@ A_FZ_SINCE = 19  # 4 entries: time since each wheel's last finite load, s
 A_RING = 23  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
-# mfull times since each row's last R adaptation (s) and mfull intervals before it (s)
+# mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
+# then the colour memory: mfull low-passed normalised innovations l_r, mfull means of
+# nu_r^2, mfull means of l_r^2 and mfull colour factors c_r
+A_RBLOCKS = 11
+"""Blocks of mfull entries from A_RSCALE (``aux_size``; block 10: the slow low-pass l2)."""
+COLOUR_SLOW_RATIO = 3.0
+"""Time constant of the colour factor's slow low-pass over that of its fast one."""
 
 
 @numba.njit(cache=True)
 def aux_size(mfull: int) -> int:
     """Length of the adaptation memory for ``mfull`` measurement rows."""
-    return A_RSCALE + 6 * mfull
+    return A_RSCALE + A_RBLOCKS * mfull
 
 
 @numba.njit(cache=True)
@@ -114,6 +141,11 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[A_RSCALE + 3 * mfull + r] = 0.0
         aux[A_RSCALE + 4 * mfull + r] = 0.0
         aux[A_RSCALE + 5 * mfull + r] = 0.0
+        aux[A_RSCALE + 6 * mfull + r] = 0.0
+        aux[A_RSCALE + 7 * mfull + r] = 0.0
+        aux[A_RSCALE + 8 * mfull + r] = 0.0
+        aux[A_RSCALE + 9 * mfull + r] = 1.0
+        aux[A_RSCALE + 10 * mfull + r] = 0.0
 
 
 @numba.njit(cache=True)
@@ -251,6 +283,12 @@ def _update_noise(aux: FloatArray, kf: float, kr: float, dt: float) -> None:
     aux[A_PREV_OK] = 1.0
 
 
+@numba.njit(cache=True, inline="always")
+def _r_scale(aux: FloatArray, mfull: int, r: int) -> float:
+    """The factor on R_rr of row r: s_r c_r, each at least 1 (fresh, zeroed memory too)."""
+    return max(aux[A_RSCALE + r], 1.0) * max(aux[A_RSCALE + 9 * mfull + r], 1.0)
+
+
 @numba.njit(cache=True)
 def scaled_noise(
     Q: FloatArray, R: FloatArray, aux: FloatArray, stiff: tuple, exc: float,
@@ -272,7 +310,7 @@ def scaled_noise(
     if adaptive:
         mean_scale = 0.0
         for a in range(m):
-            mean_scale += max(aux[A_RSCALE + a], 1.0)
+            mean_scale += _r_scale(aux, m, a)
         mean_scale /= m
         if mean_scale > 1.0:
             e /= mean_scale
@@ -286,15 +324,17 @@ def scaled_noise(
         for b in range(m):
             Rs[a, b] = R[a, b]
             if adaptive:
-                Rs[a, b] *= math.sqrt(max(aux[A_RSCALE + a], 1.0) * max(aux[A_RSCALE + b], 1.0))
+                Rs[a, b] *= math.sqrt(_r_scale(aux, m, a) * _r_scale(aux, m, b))
 
 
 @numba.njit(cache=True)
 def adapt_measurement_noise(
     aux: FloatArray, R: FloatArray, y: FloatArray, S: FloatArray, idx: FloatArray, m: int,
-    time_constant: float, max_scale: float,
+    time_constant: float, max_scale: float, colour_time: float,
 ) -> None:  # fmt: skip
-    """Variance matching of the R scale of each used row (module docstring).
+    """Variance matching of the R scale of each used row, and its colour factor.
+
+    Module docstring; the colour factor only when ``colour_time`` > 0.
 
     ``y`` (m,) and ``S`` (m, m) are the innovation and its covariance of the step
     (R already scaled), ``idx[:m]`` the row numbers.
@@ -317,10 +357,28 @@ def adapt_measurement_noise(
         g = min(max(step / time_constant, 1.0 / count), 1.0)
         s = aux[A_RSCALE + r]
         base = R[r, r]
-        hph = S[a, a] - s * base
+        colour = max(aux[A_RSCALE + 9 * mfull + r], 1.0)
+        hph = S[a, a] - s * colour * base
         target = (y[a] * y[a] - hph) / base
         s += g * (target - s)
         aux[A_RSCALE + r] = min(max(s, 1.0), max_scale)
+        if colour_time > 0.0 and S[a, a] > 0.0 and step > 0.0:
+            nu = y[a] / math.sqrt(S[a, a])
+            h1 = min(step / colour_time, 1.0)
+            h2 = min(step / (COLOUR_SLOW_RATIO * colour_time), 1.0)
+            l1 = aux[A_RSCALE + 6 * mfull + r]
+            l1 += h1 * (nu - l1)
+            aux[A_RSCALE + 6 * mfull + r] = l1
+            l2 = aux[A_RSCALE + 10 * mfull + r]
+            l2 += h2 * (nu - l2)
+            aux[A_RSCALE + 10 * mfull + r] = l2
+            band = l1 - l2
+            aux[A_RSCALE + 7 * mfull + r] += g * (nu * nu - aux[A_RSCALE + 7 * mfull + r])
+            aux[A_RSCALE + 8 * mfull + r] += g * (band * band - aux[A_RSCALE + 8 * mfull + r])
+            w = h1 / (2.0 - h1) + h2 / (2.0 - h2) - 2.0 * h1 * h2 / (1.0 - (1.0 - h1) * (1.0 - h2))
+            white = aux[A_RSCALE + 7 * mfull + r] * w
+            c = aux[A_RSCALE + 8 * mfull + r] / white if white > 0.0 else 1.0
+            aux[A_RSCALE + 9 * mfull + r] = min(max(c, 1.0), max_scale)
 
 
 @numba.njit(cache=True)

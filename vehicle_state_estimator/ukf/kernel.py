@@ -204,6 +204,7 @@ class StepBuffers:
         header[lay.H_EXC_FREEZE_BELOW] = settings.excitation_freeze_below
         header[lay.H_ADAPT_R_TIME] = settings.adaptive_noise_time_constant
         header[lay.H_ADAPT_R_MAX] = settings.adaptive_noise_max_scale
+        header[lay.H_ADAPT_R_COLOUR] = settings.adaptive_noise_colour_time
         header[lay.H_LOAD_FILTER_TIME] = settings.load_filter_time
         header[lay.H_GATE] = settings.innovation_gate
         header[lay.H_GATE_MAX_TIME] = settings.innovation_gate_max_time

@@ -106,7 +106,8 @@ H_ADAPT_R_MAX = 11
 H_LOAD_FILTER_TIME = 12
 H_GATE = 13
 H_GATE_MAX_TIME = 14
-HEADER = 15
+H_ADAPT_R_COLOUR = 15
+HEADER = 16
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0

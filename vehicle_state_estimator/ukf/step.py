@@ -262,7 +262,10 @@ def step_on_views(
     if adapt_time > 0.0 and used > 0:
         # the innovation y and its covariance S of this update (``layout.work_views``)
         y, S = work_parts[18], work_parts[11]
-        ad.adapt_measurement_noise(aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX])
+        ad.adapt_measurement_noise(
+            aux, R, y, S, idx, used, adapt_time, consts[lay.H_ADAPT_R_MAX],
+            consts[lay.H_ADAPT_R_COLOUR],
+        )  # fmt: skip
     for j in range(N):
         x[j] = xn[j]
         for k in range(N):
