@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from vehicle_state_estimator import parameters
 from vehicle_state_estimator.models import get_model
-from vehicle_state_estimator.parameters import ParameterSpec, build_configuration, load_yaml
+from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.tune import space as sp
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,14 +89,19 @@ def test_parameters_decided_per_trial_can_be_searched():
             sp.build_space(config, [f"{name}=0.1:1"], decoding)
 
 
-def test_adaptation_parameters_join_the_default_space(monkeypatch):
-    spec = ParameterSpec("adaptation.window", "double", 0.5, "test", "s", 0.05, 5.0)
-    monkeypatch.setitem(parameters.SPECS, spec.name, spec)
-    config = _config("config/bmw_320i.yaml")
-    config = replace(config, values={**config.values, spec.name: 0.5})
-    dims = {d.name: d for d in sp.build_space(config).dimensions}
-    assert (dims["adaptation.window"].low, dims["adaptation.window"].high) == (0.05, 5.0)
-    assert dims["adaptation.window"].base == 0.5
+def test_adaptation_settings_are_searched_only_when_named():
+    """Not in the default space (module docstring: the innovation optimum over them is
+    far from the best sideslip); ``--space`` adds one searched as its value."""
+    config = _config("config/four_wheel.yaml")
+    adaptation = {
+        "excitation_window", "excitation_reference", "adaptive_noise_time_constant",
+        "adaptive_noise_colour_time",
+    }  # fmt: skip
+    assert not adaptation & set(sp.build_space(config).names())
+    space = sp.build_space(config, ["adaptive_noise_colour_time=0.002:0.05"])
+    d = {d.name: d for d in space.dimensions}["adaptive_noise_colour_time"]
+    assert d.family is None and (d.low, d.high) == (0.002, 0.05)
+    assert d.base == config.values["adaptive_noise_colour_time"] == 0.01
 
 
 def test_storage_passwords_are_masked_in_messages_and_reports():

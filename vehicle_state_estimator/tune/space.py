@@ -8,8 +8,13 @@ Two kinds of dimension:
   diagonal entry is scaled by f and a correlation is kept. Default bounds
   [1e-3, 1e3] around the base configuration (factor 1);
 - a *parameter*: any numeric filter parameter of the table (``--space
-  vehicle.relaxation_length=0.01:1``), sampled as its value in [low, high]; the
-  adaptation parameters (``DEFAULT_PARAMETER_PREFIXES``) are in the default space.
+  vehicle.relaxation_length=0.01:1``), sampled as its value in [low, high]. The
+  filter's adaptation settings (excitation, adaptive R and its colour factor) are
+  searched only when named: in the default space the ``innovation`` objective's
+  optimum over them is far from the best sideslip (``test_tune``'s bags: 0.167 deg
+  against 0.074 for the shipped configuration, with the excitation settings alone
+  too), because they change the innovation covariance S that the likelihood scores
+  as well as the estimate.
 
 ``--space name=low:high`` adds a parameter or re-bounds a family (also one not in
 the default set, e.g. ``q.speed``). Both bounds must be finite and > 0 (log scale)
@@ -34,11 +39,6 @@ from vehicle_state_estimator.parameters import SPECS, Configuration
 
 FAMILY_BOUNDS = (1e-3, 1e3)
 """Default bounds of a family factor (around the base configuration)."""
-
-DEFAULT_PARAMETER_PREFIXES: tuple[str, ...] = ("adaptation.",)
-"""Numeric parameters of the table under these prefixes (the filter's adaptation
-settings) join the default space, bounded by their range in the table (when it is
-finite and > 0; others only through ``--space``)."""
 
 
 class SpaceError(ValueError):
@@ -226,18 +226,6 @@ def build_space(
         for f in FAMILIES
         if f.default and present(f)
     }
-    for name, spec in SPECS.items():
-        if (
-            name.startswith(DEFAULT_PARAMETER_PREFIXES)
-            and spec.kind == "double"
-            and not spec.read_only
-            and spec.minimum is not None
-            and spec.maximum is not None
-            and 0.0 < spec.minimum < spec.maximum < math.inf
-        ):
-            chosen[name] = Dimension(
-                name, float(spec.minimum), float(spec.maximum), None, float(config.values[name])
-            )
     for text in extra:
         name, low, high = parse_bounds(text)
         if name in FAMILY_BY_NAME:
