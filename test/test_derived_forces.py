@@ -113,9 +113,9 @@ def test_bag_metadata_names_the_variant(tmp_path):
 
 def test_shipped_four_wheel_config_beats_always_zero_on_the_small_run(tmp_path):
     """config/four_wheel.yaml + the BMW's vehicle block on the derived bag: finite, and
-    its sideslip RMS below the truth's RMS (the always-zero answer). This holds on this
-    short 200 Hz sine (ratio 0.53 when written); on the 1 kHz Ford and BMW runs of the
-    session-6 report the shipped configs do NOT beat zero on several runs."""
+    its sideslip RMS below the truth's RMS (the always-zero answer), on this short
+    200 Hz sine. The 1 kHz runs of the test cars, where the configurations without the
+    adaptive R's colour factor did not beat zero, are in test_adaptive_noise_colour."""
     path = write_bag(run(), derived(), tmp_path / "derived.mcap")
     values = {
         **load_yaml(ROOT / "config/four_wheel.yaml"),
