@@ -161,10 +161,10 @@
 
     # Coloured measurement noise (forces derived from filtered accelerations): low-pass
     # time constant of the adaptive R's colour factor, which raises a row's R by how much
-    # its innovations are correlated over this time. 0 = off (white noise). Needs
-    # adaptive_noise_time_constant > 0. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can be
+    # its innovations are correlated over this time. 0 = off (white noise); no effect while
+    # adaptive_noise_time_constant is 0. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can be
     # changed live.
-    adaptive_noise_colour_time: 0.01
+    adaptive_noise_colour_time: 0.0
 
     # Low-pass time constant of the measured wheel loads read by the load-aware models.
     # Units: s. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.

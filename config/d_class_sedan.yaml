@@ -160,8 +160,8 @@
 
     # Coloured measurement noise (forces derived from filtered accelerations): low-pass
     # time constant of the adaptive R's colour factor, which raises a row's R by how much
-    # its innovations are correlated over this time. 0 = off (white noise). Needs
-    # adaptive_noise_time_constant > 0. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can be
+    # its innovations are correlated over this time. 0 = off (white noise); no effect while
+    # adaptive_noise_time_constant is 0. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can be
     # changed live.
     adaptive_noise_colour_time: 0.0
 

@@ -18,6 +18,8 @@ import pytest
 from vehicle_state_estimator.ukf import adaptation as ad
 
 DT = 1e-3
+COLOUR_TIME = 0.01
+"""The documented value for derived-force logs (s; README, docs/accuracy.md)."""
 
 
 def _colour_factors(rho: np.ndarray, colour_time: float, steps: int, seed: int) -> np.ndarray:
@@ -51,7 +53,7 @@ def _band_power(rho: np.ndarray, h1: float, h2: float) -> np.ndarray:
 
 def test_colour_factor_is_the_analytic_one_for_white_and_ar1_innovations():
     rho = np.array([0.0, 0.5, 0.9])
-    colour_time = 0.01  # the shipped configurations' value
+    colour_time = COLOUR_TIME
     h1, h2 = DT / colour_time, DT / (ad.COLOUR_SLOW_RATIO * colour_time)
     expected = _band_power(rho, h1, h2) / _band_power(np.zeros(1), h1, h2)
     assert expected[2] > 5.0  # a real test: strongly correlated noise, a large factor
@@ -70,7 +72,7 @@ def test_slow_innovations_do_not_count_as_coloured_noise():
     for k in range(100_000):
         nu = rng.normal() + 1.0 * np.sin(2.0 * np.pi * 0.5 * k * DT)  # 0.5 Hz, as a lane change
         ad.advance_clocks(aux, m, DT)
-        ad.adapt_measurement_noise(aux, R, np.array([nu]), S, idx, m, 20.0, 1e6, 0.01)
+        ad.adapt_measurement_noise(aux, R, np.array([nu]), S, idx, m, 20.0, 1e6, COLOUR_TIME)
     assert aux[ad.A_RSCALE + 9 * m] < 1.3  # analytic: 1.07 (against ~8 for 20 ms noise)
 
 
@@ -80,14 +82,15 @@ def test_colour_factor_off_stays_one():
 
 
 @pytest.mark.parametrize(("scenario", "car"), [("step", "vw_vanagon"), ("circle", "bmw_320i")])
-def test_shipped_configs_hold_derived_force_logs_of_the_test_cars(scenario, car):
+def test_colour_factor_holds_derived_force_logs_of_the_test_cars(scenario, car):
     """Forces derived from the IMU (``vse-simulate --noise derived``), test cars, 1 kHz.
 
-    The colour time was chosen on the Ford; here the BMW 320i and VW Vanagon. With it
-    the generic configurations follow the truth (bounds: guards set after seeing the
-    test-car figures of another seed, 0.12-0.18 deg, ratio 0.16-0.45); without it the
-    four-wheel filter is worse than answering zero on such runs (ratio 1.3-4.3), so
-    the factor must at least halve its error.
+    The generic configurations with the documented opt-in ``adaptive_noise_colour_time:
+    0.01`` (chosen on the Ford; here the BMW 320i and VW Vanagon) follow the truth
+    (bounds: guards set after seeing the test-car figures of another seed, 0.12-0.18
+    deg, ratio 0.16-0.45); as shipped (off) the four-wheel filter is worse than
+    answering zero on such runs (ratio 1.3-4.3), so the factor must at least halve its
+    error.
     """
     from accuracy_support import bag
 
@@ -104,7 +107,8 @@ def test_shipped_configs_hold_derived_force_logs_of_the_test_cars(scenario, car)
             **load_yaml(root / f"config/{model}.yaml"),
             **estimator_parameters(car).parameter_values(),
         }
-        assert values["adaptive_noise_colour_time"] > 0.0  # on in the shipped config
+        assert values["adaptive_noise_colour_time"] == 0.0  # shipped off (opt-in)
+        values["adaptive_noise_colour_time"] = COLOUR_TIME
         on = score(replay_bag(path, build_configuration(values)), SCENARIOS[scenario])
         assert on.rms_deg <= 0.25 and on.ratio <= 0.6, (model, on)
         if model == "four_wheel":

@@ -101,7 +101,7 @@ def test_adaptation_settings_are_searched_only_when_named():
     space = sp.build_space(config, ["adaptive_noise_colour_time=0.002:0.05"])
     d = {d.name: d for d in space.dimensions}["adaptive_noise_colour_time"]
     assert d.family is None and (d.low, d.high) == (0.002, 0.05)
-    assert d.base == config.values["adaptive_noise_colour_time"] == 0.01
+    assert d.base == config.values["adaptive_noise_colour_time"]
 
 
 def test_storage_passwords_are_masked_in_messages_and_reports():

@@ -384,7 +384,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "Coloured measurement noise (forces derived from filtered accelerations): "
         "low-pass time constant of the adaptive R's colour factor, which raises a row's "
         "R by how much its innovations are correlated over this time. 0 = off (white "
-        "noise). Needs adaptive_noise_time_constant > 0.",
+        "noise); no effect while adaptive_noise_time_constant is 0.",
         "s",
         minimum=0.0,
         maximum=10.0,

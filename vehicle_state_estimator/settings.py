@@ -182,7 +182,7 @@ class FilterSettings:
             the largest factor on R.
         adaptive_noise_colour_time: low-pass time constant of the adaptive R's
             colour factor (coloured measurement noise, ``ukf.adaptation``), s;
-            0 = off (white noise assumed). Needs the adaptive R on.
+            0 = off (white noise assumed); no effect while the adaptive R is off.
         load_filter_time: low-pass time constant of the measured wheel loads the
             load-aware models read, s (0 = raw).
         innovation_gate: chi-square gate per measurement row, in standard deviations
@@ -321,11 +321,6 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     tc = s.adaptive_noise_colour_time
     if not (np.isfinite(tc) and tc >= 0.0):
         raise ValueError(f"adaptive_noise_colour_time must be finite and >= 0, got {tc!r}")
-    if tc > 0.0 and t <= 0.0:
-        raise ValueError(
-            "adaptive_noise_colour_time > 0 needs the adaptive R on "
-            "(adaptive_noise_time_constant > 0)"
-        )
     g = s.innovation_gate
     if not (np.isfinite(g) and g >= 0.0):
         raise ValueError(f"innovation_gate must be finite and >= 0, got {g!r}")

@@ -66,7 +66,9 @@ power over what white innovations of the same power give,
 
 clipped to [1, adaptive_noise_max_scale] (the means with the gain g of s_r); ~1 for
 white innovations, ~1 + 2 sum rho_k (over lags up to ~Tc) for noise correlated over
-less than Tc. The update then uses s_r c_r in place of s_r
+less than Tc. A sample with |nu| > ``COLOUR_MAX_NU`` is not learnt from (the colour
+of the noise, not of a fault: a speed stuck at zero would otherwise raise R for the
+seconds after it). The update then uses s_r c_r in place of s_r
 (R_rs sqrt(s_r c_r s_s c_s), and the R part of S_rr in the variance matching is
 s_r c_r R_rr), so s_r keeps estimating the per-sample variance and c_r inflates it to
 the noise's low-frequency level.
@@ -121,6 +123,8 @@ A_RBLOCKS = 11
 """Blocks of mfull entries from A_RSCALE (``aux_size``; block 10: the slow low-pass l2)."""
 COLOUR_SLOW_RATIO = 3.0
 """Time constant of the colour factor's slow low-pass over that of its fast one."""
+COLOUR_MAX_NU = 2.0
+"""Largest |normalised innovation| the colour factor learns from (larger: a fault)."""
 
 
 @numba.njit(cache=True)
@@ -362,8 +366,10 @@ def adapt_measurement_noise(
         target = (y[a] * y[a] - hph) / base
         s += g * (target - s)
         aux[A_RSCALE + r] = min(max(s, 1.0), max_scale)
-        if colour_time > 0.0 and S[a, a] > 0.0 and step > 0.0:
-            nu = y[a] / math.sqrt(S[a, a])
+        nu = y[a] / math.sqrt(S[a, a]) if S[a, a] > 0.0 else math.inf
+        # the colour of the noise, not of a fault: an innovation beyond COLOUR_MAX_NU
+        # standard deviations (a wrong speed, a stuck sensor) leaves the factor alone
+        if colour_time > 0.0 and abs(nu) <= COLOUR_MAX_NU and step > 0.0:
             h1 = min(step / colour_time, 1.0)
             h2 = min(step / (COLOUR_SLOW_RATIO * colour_time), 1.0)
             l1 = aux[A_RSCALE + 6 * mfull + r]
