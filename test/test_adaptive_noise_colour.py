@@ -36,7 +36,7 @@ def _colour_factors(rho: np.ndarray, colour_time: float, steps: int, seed: int) 
         nu = rho * nu + np.sqrt(1.0 - rho**2) * rng.normal(size=m)
         ad.advance_clocks(aux, m, DT)
         ad.adapt_measurement_noise(aux, R, 2.0 * nu, S, idx, m, 20.0, 1e6, colour_time)
-    return aux[ad.A_RSCALE + 9 * m : ad.A_RSCALE + 10 * m].copy()
+    return aux[ad.A_RSCALE + ad.B_COLOUR * m : ad.A_RSCALE + (ad.B_COLOUR + 1) * m].copy()
 
 
 def _band_power(rho: np.ndarray, h1: float, h2: float) -> np.ndarray:
@@ -73,7 +73,7 @@ def test_slow_innovations_do_not_count_as_coloured_noise():
         nu = rng.normal() + 1.0 * np.sin(2.0 * np.pi * 0.5 * k * DT)  # 0.5 Hz, as a lane change
         ad.advance_clocks(aux, m, DT)
         ad.adapt_measurement_noise(aux, R, np.array([nu]), S, idx, m, 20.0, 1e6, COLOUR_TIME)
-    assert aux[ad.A_RSCALE + 9 * m] < 1.3  # analytic: 1.07 (against ~8 for 20 ms noise)
+    assert aux[ad.A_RSCALE + ad.B_COLOUR * m] < 1.3  # analytic: 1.07 (against ~8 for 20 ms noise)
 
 
 def test_colour_factor_off_stays_one():

@@ -117,10 +117,19 @@ A_RING = 23  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
-# then the colour memory: mfull low-passed normalised innovations l_r, mfull means of
-# nu_r^2, mfull means of l_r^2 and mfull colour factors c_r
+# then the colour memory (blocks B_*: block b of row r at A_RSCALE + b * mfull + r)
+B_COLOUR_FAST = 6
+"""Colour memory block: the fast low-pass l1 of the normalised innovation nu_r."""
+B_COLOUR_NU2 = 7
+"""Colour memory block: the mean of nu_r^2."""
+B_COLOUR_BAND2 = 8
+"""Colour memory block: the mean of (l1 - l2)^2."""
+B_COLOUR = 9
+"""Colour memory block: the colour factor c_r (1 when off)."""
+B_COLOUR_SLOW = 10
+"""Colour memory block: the slow low-pass l2 of nu_r."""
 A_RBLOCKS = 11
-"""Blocks of mfull entries from A_RSCALE (``aux_size``; block 10: the slow low-pass l2)."""
+"""Blocks of mfull entries from A_RSCALE (``aux_size``)."""
 COLOUR_SLOW_RATIO = 3.0
 """Time constant of the colour factor's slow low-pass over that of its fast one."""
 COLOUR_MAX_NU = 2.0
@@ -145,11 +154,9 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[A_RSCALE + 3 * mfull + r] = 0.0
         aux[A_RSCALE + 4 * mfull + r] = 0.0
         aux[A_RSCALE + 5 * mfull + r] = 0.0
-        aux[A_RSCALE + 6 * mfull + r] = 0.0
-        aux[A_RSCALE + 7 * mfull + r] = 0.0
-        aux[A_RSCALE + 8 * mfull + r] = 0.0
-        aux[A_RSCALE + 9 * mfull + r] = 1.0
-        aux[A_RSCALE + 10 * mfull + r] = 0.0
+        for b in (B_COLOUR_FAST, B_COLOUR_NU2, B_COLOUR_BAND2, B_COLOUR_SLOW):
+            aux[A_RSCALE + b * mfull + r] = 0.0
+        aux[A_RSCALE + B_COLOUR * mfull + r] = 1.0
 
 
 @numba.njit(cache=True)
@@ -290,7 +297,7 @@ def _update_noise(aux: FloatArray, kf: float, kr: float, dt: float) -> None:
 @numba.njit(cache=True, inline="always")
 def _r_scale(aux: FloatArray, mfull: int, r: int) -> float:
     """The factor on R_rr of row r: s_r c_r, each at least 1 (fresh, zeroed memory too)."""
-    return max(aux[A_RSCALE + r], 1.0) * max(aux[A_RSCALE + 9 * mfull + r], 1.0)
+    return max(aux[A_RSCALE + r], 1.0) * max(aux[A_RSCALE + B_COLOUR * mfull + r], 1.0)
 
 
 @numba.njit(cache=True)
@@ -361,30 +368,33 @@ def adapt_measurement_noise(
         g = min(max(step / time_constant, 1.0 / count), 1.0)
         s = aux[A_RSCALE + r]
         base = R[r, r]
-        colour = max(aux[A_RSCALE + 9 * mfull + r], 1.0)
-        hph = S[a, a] - s * colour * base
+        colour = A_RSCALE + B_COLOUR * mfull + r
+        hph = S[a, a] - s * max(aux[colour], 1.0) * base
         target = (y[a] * y[a] - hph) / base
         s += g * (target - s)
         aux[A_RSCALE + r] = min(max(s, 1.0), max_scale)
-        nu = y[a] / math.sqrt(S[a, a]) if S[a, a] > 0.0 else math.inf
+        if colour_time <= 0.0 or step <= 0.0 or not S[a, a] > 0.0:
+            continue
+        nu = y[a] / math.sqrt(S[a, a])
         # the colour of the noise, not of a fault: an innovation beyond COLOUR_MAX_NU
         # standard deviations (a wrong speed, a stuck sensor) leaves the factor alone
-        if colour_time > 0.0 and abs(nu) <= COLOUR_MAX_NU and step > 0.0:
-            h1 = min(step / colour_time, 1.0)
-            h2 = min(step / (COLOUR_SLOW_RATIO * colour_time), 1.0)
-            l1 = aux[A_RSCALE + 6 * mfull + r]
-            l1 += h1 * (nu - l1)
-            aux[A_RSCALE + 6 * mfull + r] = l1
-            l2 = aux[A_RSCALE + 10 * mfull + r]
-            l2 += h2 * (nu - l2)
-            aux[A_RSCALE + 10 * mfull + r] = l2
-            band = l1 - l2
-            aux[A_RSCALE + 7 * mfull + r] += g * (nu * nu - aux[A_RSCALE + 7 * mfull + r])
-            aux[A_RSCALE + 8 * mfull + r] += g * (band * band - aux[A_RSCALE + 8 * mfull + r])
-            w = h1 / (2.0 - h1) + h2 / (2.0 - h2) - 2.0 * h1 * h2 / (1.0 - (1.0 - h1) * (1.0 - h2))
-            white = aux[A_RSCALE + 7 * mfull + r] * w
-            c = aux[A_RSCALE + 8 * mfull + r] / white if white > 0.0 else 1.0
-            aux[A_RSCALE + 9 * mfull + r] = min(max(c, 1.0), max_scale)
+        if abs(nu) > COLOUR_MAX_NU:
+            continue
+        fast = A_RSCALE + B_COLOUR_FAST * mfull + r
+        slow = A_RSCALE + B_COLOUR_SLOW * mfull + r
+        nu2 = A_RSCALE + B_COLOUR_NU2 * mfull + r
+        band2 = A_RSCALE + B_COLOUR_BAND2 * mfull + r
+        h1 = min(step / colour_time, 1.0)
+        h2 = min(step / (COLOUR_SLOW_RATIO * colour_time), 1.0)
+        aux[fast] += h1 * (nu - aux[fast])
+        aux[slow] += h2 * (nu - aux[slow])
+        band = aux[fast] - aux[slow]
+        aux[nu2] += g * (nu * nu - aux[nu2])
+        aux[band2] += g * (band * band - aux[band2])
+        w = h1 / (2.0 - h1) + h2 / (2.0 - h2) - 2.0 * h1 * h2 / (1.0 - (1.0 - h1) * (1.0 - h2))
+        white = aux[nu2] * w
+        c = aux[band2] / white if white > 0.0 else 1.0
+        aux[colour] = min(max(c, 1.0), max_scale)
 
 
 @numba.njit(cache=True)
