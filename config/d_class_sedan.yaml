@@ -111,6 +111,14 @@
     # [0.1, 50.0]. Default: 1.0. Can be changed live.
     min_speed: 1.0
 
+    # After the filter held (speed below min_speed, no speed, a non-finite input) for
+    # longer than this, its next step re-initialises velocity, yaw rate and tyre forces
+    # from the measurements with the initial covariance, as a first step does; the
+    # stiffness, mu and the noise adaptation keep what they learnt. 0 = never (go on from
+    # the held state). 0.5 s: the max_step_dt after which an input outage restarts. Units:
+    # s. Range: [0.0, 60.0]. Default: 0.5. Can be changed live.
+    resume_after_hold: 0.5
+
     # Lower clamp of a tyre's cornering stiffness (an axle: twice). Units: N/rad. Range:
     # [1.0, 10000000.0]. Default: 1000.0. Can be changed live.
     stiffness_min: 1000.0

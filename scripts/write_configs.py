@@ -34,12 +34,13 @@ GENERIC: dict[str, object] = {
     "excitation_freeze_below": 0.5,
     "adaptive_noise_time_constant": 1.0,
     "adaptive_noise_max_scale": 1000.0,
-    # adaptive_noise_colour_time stays 0 (off): for logs whose forces are derived from
-    # accelerations set it to 0.01 (10 ms, chosen on the Ford: sideslip RMS sums over
-    # dlc, sine, step, circle, 2 seeds, both models, bearing + derived forces, Tc 0 / 5 /
-    # 10 / 20 ms: 10.97 / 4.24 / 3.70 / 3.75 deg). Not on by default: it slows the
-    # recovery after a speed-sensor fault (test_faults speed_zero_then_reverse: 0.051 /
-    # 0.055 deg one second after, against a 0.05 deg bound) (docs/accuracy.md).
+    # Colour factor of the adaptive R, Tc = 10 ms (band 10-30 ms): forces derived from
+    # low-passed accelerations (a car without load-sensing bearings) carry noise
+    # correlated over ~20 ms that the filter otherwise follows. On the Ford runs (dlc,
+    # sine, step, circle; 2 seeds; bearing and derived forces) Tc 0 / 5 / 10 / 20 ms
+    # gave sideslip RMS sums, both models, of 10.97 / 4.24 / 3.70 / 3.75 deg; on the
+    # bearing runs alone 1.01 / 1.01 / 1.04 / 1.22 (docs/accuracy.md).
+    "adaptive_noise_colour_time": 0.01,
     "load_filter_time": 0.05,
     "stiffness_min": 6000.0,
     "stiffness_max": 240000.0,

@@ -19,7 +19,7 @@ from vehicle_state_estimator.ukf import adaptation as ad
 
 DT = 1e-3
 COLOUR_TIME = 0.01
-"""The documented value for derived-force logs (s; README, docs/accuracy.md)."""
+"""The shipped value (s; README, docs/accuracy.md)."""
 
 
 def _colour_factors(rho: np.ndarray, colour_time: float, steps: int, seed: int) -> np.ndarray:
@@ -85,12 +85,11 @@ def test_colour_factor_off_stays_one():
 def test_colour_factor_holds_derived_force_logs_of_the_test_cars(scenario, car):
     """Forces derived from the IMU (``vse-simulate --noise derived``), test cars, 1 kHz.
 
-    The generic configurations with the documented opt-in ``adaptive_noise_colour_time:
-    0.01`` (chosen on the Ford; here the BMW 320i and VW Vanagon) follow the truth
-    (bounds: guards set after seeing the test-car figures of another seed, 0.12-0.18
-    deg, ratio 0.16-0.45); as shipped (off) the four-wheel filter is worse than
-    answering zero on such runs (ratio 1.3-4.3), so the factor must at least halve its
-    error.
+    The generic configurations as shipped, ``adaptive_noise_colour_time: 0.01`` (chosen
+    on the Ford; here the BMW 320i and VW Vanagon), follow the truth (bounds: guards set
+    after seeing the test-car figures of another seed, 0.12-0.18 deg, ratio 0.16-0.45);
+    with the factor off the four-wheel filter is worse than answering zero on such runs
+    (ratio 1.3-4.3), so the factor must at least halve its error.
     """
     from accuracy_support import bag
 
@@ -107,8 +106,7 @@ def test_colour_factor_holds_derived_force_logs_of_the_test_cars(scenario, car):
             **load_yaml(root / f"config/{model}.yaml"),
             **estimator_parameters(car).parameter_values(),
         }
-        assert values["adaptive_noise_colour_time"] == 0.0  # shipped off (opt-in)
-        values["adaptive_noise_colour_time"] = COLOUR_TIME
+        assert values["adaptive_noise_colour_time"] == COLOUR_TIME  # shipped on
         on = score(replay_bag(path, build_configuration(values)), SCENARIOS[scenario])
         assert on.rms_deg <= 0.25 and on.ratio <= 0.6, (model, on)
         if model == "four_wheel":

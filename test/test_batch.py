@@ -84,7 +84,11 @@ def test_batch_equals_per_message_on_sample_bags(bag, model, measure_velocity, m
 
 
 def _faults(topic, t, message):
-    """A 0.8 s gap, NaN and absurd inputs, a slow stretch."""
+    """A 0.8 s gap, NaN and absurd inputs, a short and a long slow stretch.
+
+    The long one (0.6 s) is held longer than ``resume_after_hold`` (0.5 s): the step
+    after it re-initialises the motion states (``ukf.step.START_RESUME``).
+    """
     if 1.0 <= t < 1.8:  # a gap longer than max_step_dt: timing restarts
         return None
     k = round(t * 1000)
@@ -92,7 +96,7 @@ def _faults(topic, t, message):
         message.angular_velocity.z = float("nan")  # rejected: non_finite
     if topic == "/wheel_forces/front_left" and k % 89 == 0:
         message.wrench.force.y = 1e6  # rejected: out_of_range
-    if topic == "/vehicle/twist" and 2.2 <= t < 2.3:
+    if topic == "/vehicle/twist" and (0.5 <= t < 0.6 or 2.0 <= t < 2.6):
         message.twist.linear.x = 0.4  # below min_speed: held steps
     return 0, message
 
@@ -117,6 +121,12 @@ def test_batch_equals_per_message_on_a_faulty_bag(tmp_path, model, monkeypatch):
     assert stats.total_rejected() > 20 and sum(stats.held.values()) > 50 and stats.resets >= 1
     _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
     _assert_same_counters(expected.statistics, actual.statistics)
+    # the resume after the long hold ran in both: without it the estimates after 2.6 s differ
+    never = replace(config.filter, resume_after_hold=0.0)
+    assert len(run_compiled(arrays, never).estimates["stamp"]) == len(actual.estimates["stamp"])
+    after = actual.estimates["stamp"] >= actual.estimates["stamp"][0] + 2.5  # none in 2.0-2.6
+    moved = np.abs(run_compiled(arrays, never).estimates["sideslip"] - actual.estimates["sideslip"])
+    assert moved[after].max() > 1e-4 and moved[~after].max() == 0.0
 
 
 def test_reference_loop_is_the_per_message_replay_exactly():

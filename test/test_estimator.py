@@ -260,6 +260,39 @@ def test_retune_keeps_state_and_reset_reinitialises():
     assert e3.state[0] == pytest.approx(12.5, abs=0.05)
 
 
+@pytest.mark.parametrize("model", ["bicycle", "four_wheel"])
+def test_a_hold_longer_than_resume_after_hold_restarts_the_motion_states(model):
+    """After 0.6 s of holds (> resume_after_hold 0.5 s) r restarts from its measurement
+    with its initial variance and the stiffness goes on; after 0.4 s the filter goes on
+    as it does with resume_after_hold 0 (never)."""
+    settings = default_settings(model)
+    assert settings.resume_after_hold == 0.5
+    never = dataclasses.replace(settings, resume_after_hold=0.0)
+    names = Estimator(settings).state_names
+    r = names.index("r")
+    stiff = names.index("c_front" if model == "bicycle" else "c_front_left")
+    for hold_steps, resumes in ((400, False), (600, True)):
+        runs = {}
+        for label, st in (("default", settings), ("never", never)):
+            est = Estimator(st)
+            for _ in range(300):
+                before = est.step(_sig())
+            for _ in range(hold_steps):
+                assert est.step(_sig(speed=0.0)).health.held
+            runs[label] = est.step(_sig())
+        resumed, kept = runs["default"], runs["never"]
+        if not resumes:
+            np.testing.assert_array_equal(resumed.state, kept.state)
+            np.testing.assert_array_equal(resumed.covariance, kept.covariance)
+            continue
+        # r restarted from the initial variance, not that of a converged filter
+        first = Estimator(settings).step(_sig())
+        assert resumed.covariance[r, r] > 3.0 * kept.covariance[r, r]
+        # the stiffness keeps what it learnt (one step from before the hold), not x0
+        assert resumed.state[stiff] == pytest.approx(before.state[stiff], rel=1e-2)
+        assert resumed.state[stiff] != pytest.approx(first.state[stiff], rel=1e-2)
+
+
 def test_process_noise_scales_with_dt():
     a, b = Estimator(default_settings("four_wheel")), Estimator(default_settings("four_wheel"))
     a.step(_sig())

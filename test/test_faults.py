@@ -12,6 +12,7 @@ within 0.05 deg of the fault-free run.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 from fault_cases import (
@@ -105,3 +106,35 @@ def test_clean_run_is_valid_at_every_step() -> None:
         assert {level for _, level in clean.levels} == {"valid"}
         assert clean.rejected == 0 and len(clean.stamps) == 7000
         assert math.isfinite(float(clean.sideslip.sum()))
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_a_long_speed_hold_resumes_from_the_measurements(model: str) -> None:
+    """Speed at 0 then reversing for 1 s of a lane change: the filter holds through it.
+
+    The state it held is 1 s old when the speed returns. With ``resume_after_hold``
+    (0.5 s) the first step re-initialises velocity, yaw rate and forces from the
+    measurements and keeps the stiffness and mu: from 0.25 s after the fault the
+    sideslip is within 0.05 deg of the fault-free run. Going on from the held state
+    (0 = never) refuses the measurements as outliers while mu absorbs the difference:
+    0.37-0.82 deg off over the same time (measured with this bag).
+    """
+    config, items, t0, clean = _baseline(model)
+    (fault,) = [f for f in FAULTS if f.name == "speed_zero_then_reverse"]
+    faulty_items = fault.inject(items, t0, fault.start, fault.start + fault.duration)
+    never = replace(config, filter=replace(config.filter, resume_after_hold=0.0))
+    errors = {}
+    for label, cfg in (("resumed", config), ("never", never)):
+        reference = clean if cfg is config else run_pipeline(never, items)
+        faulty = run_pipeline(cfg, faulty_items)
+        index = {s: i for i, s in enumerate(reference.stamps)}
+        window = (faulty.stamps >= t0 + 4_250_000_000) & (faulty.stamps < t0 + 5_000_000_000)
+        diff = [
+            abs(faulty.sideslip[i] - reference.sideslip[index[s]])
+            for i, s in enumerate(faulty.stamps)
+            if window[i] and s in index
+        ]
+        assert len(diff) > 600
+        errors[label] = math.degrees(max(diff))
+    assert errors["resumed"] <= 0.05, errors
+    assert errors["never"] > 0.2, errors

@@ -20,6 +20,13 @@ Behaviour worth knowing (all reported in ``FilterHealth``):
   without a Vx state, the bicycle) or below ``min_speed`` (reversing included, the
   models divide by Vx > 0). A model with a Vx state (four-wheel) with NaN speed
   uses the state's Vx for the test and drops the Vx row.
+- Resume after a hold: when the holds since the last step with measurements span
+  more than ``resume_after_hold`` (summed dt), the next step with measurements
+  takes the motion states (velocity, yaw rate, tyre forces) from x0, P0 and
+  ``init_point`` as a first step does, and keeps the tyre states (stiffness, mu)
+  and the adaptation memory: a state held through a second of driving is stale,
+  and the filter would otherwise refuse its measurements as outliers while mu
+  absorbed the difference.
 - Bicycle from four wheels: axle Fy = left + right (a NaN in either wheel
   drops the row), axle Fx = left + right, axle steer = mean of the two wheels;
   Vx is the step's measured speed. Velocity variants: bicycle measures
@@ -65,7 +72,12 @@ from vehicle_state_estimator.ukf.layout import (
     O_SIDESLIP_VARIANCE,
     mem_views,
 )
-from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT
+from vehicle_state_estimator.ukf.step import (
+    START_FRESH,
+    START_RESUME,
+    START_RUNNING,
+    STEP_HOLD_INPUT,
+)
 
 
 def _frozen(a: FloatArray) -> FloatArray:
@@ -85,6 +97,8 @@ class Estimator:
         self._keys = self._model.stiffness_keys
         self._used_names: dict[int, tuple[str, ...]] = {}
         self._initialised = False
+        self._held_time = 0.0
+        """Summed dt of the holds since the last step that used measurements, s."""
         self._last_speed = float("nan")
         self._bind(settings, None)
 
@@ -145,6 +159,7 @@ class Estimator:
         self._x = np.array(self._settings.initial_state, dtype=float)
         self._P = np.array(self._settings.initial_covariance, dtype=float)
         self._initialised = False
+        self._held_time = 0.0
 
     # --- the step
     def step(self, signals: VehicleSignals) -> Estimate:
@@ -199,13 +214,21 @@ class Estimator:
         row = out_block.used
         out_block.used = row + 1
         out = out_block.rows[row]
+        if not self._initialised:
+            start = START_FRESH
+        elif 0.0 < self._settings.resume_after_hold < self._held_time:
+            start = START_RESUME
+        else:
+            start = START_RUNNING
         code, status, used, bits, observable = self._kernel(
-            self._initialised, steer, fx, fy, fz, speed, float(s.yaw_rate),
+            start, steer, fx, fy, fz, speed, float(s.yaw_rate),
             float(s.sensor_vx), float(s.sensor_vy), dt, buffers.consts, buffers.mem, out,
         )  # fmt: skip
         if code == STEP_HOLD_INPUT:
             return self._hold(s, "non-finite input (steer or fx)")
         self._initialised = True
+        if used > 0 or status == FAILED:  # a prediction-only step resumes nothing
+            self._held_time = 0.0
         if status == FAILED:
             return self._failed(s, speed, bool(observable))
         if math.isfinite(speed):
@@ -297,6 +320,9 @@ class Estimator:
         return self._hold(s, reason)
 
     def _hold(self, s: VehicleSignals, reason: str) -> Estimate:
+        dt = float(s.dt)
+        if math.isfinite(dt) and dt > 0.0:
+            self._held_time += dt
         speed = float(s.speed) if math.isfinite(float(s.speed)) else self._last_speed
         return self._estimate(s, speed, FilterHealth(held=True, hold_reason=reason))
 

@@ -283,6 +283,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=50.0,
     ),
     ParameterSpec(
+        "resume_after_hold",
+        "double",
+        _FILTER["resume_after_hold"],
+        "After the filter held (speed below min_speed, no speed, a non-finite input) for "
+        "longer than this, its next step re-initialises velocity, yaw rate and tyre forces "
+        "from the measurements with the initial covariance, as a first step does; the "
+        "stiffness, mu and the noise adaptation keep what they learnt. 0 = never (go on "
+        "from the held state). 0.5 s: the max_step_dt after which an input outage restarts.",
+        "s",
+        minimum=0.0,
+        maximum=60.0,
+    ),
+    ParameterSpec(
         "stiffness_min",
         "double",
         _FILTER["stiffness_min"],

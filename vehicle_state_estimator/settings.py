@@ -162,6 +162,12 @@ class FilterSettings:
             ``friction_reversion_time`` pull-back returns to.
         initial_covariance: P0, n x n, positive definite.
         min_speed: below this measured |Vx| (m/s) the filter holds (the models divide by Vx).
+        resume_after_hold: after the filter held (speed below min_speed, no speed, a
+            non-finite input) for longer than this (s, summed step dt), its next step
+            re-initialises the motion states (velocity, yaw rate, tyre forces) from x0,
+            P0 and the measurements, as a first step does, and keeps the tyre states
+            (stiffness, mu) and the adaptation memory; 0 = never (it goes on from the
+            held state).
         nominal_sample_time: the sample time Q refers to, s.
         stiffness_min / stiffness_max: clamp of every cornering stiffness state
             after each update, per TYRE, N/rad (an axle state uses 2x).
@@ -208,6 +214,7 @@ class FilterSettings:
     initial_state: FloatArray
     initial_covariance: FloatArray
     min_speed: float = 1.0
+    resume_after_hold: float = 0.5
     nominal_sample_time: float = 0.001
     stiffness_min: float = 1.0e3
     stiffness_max: float = 1.0e6
@@ -298,6 +305,9 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     sat = s.friction_adapt_saturation
     if not (np.isfinite(sat) and 0.0 <= sat <= 1.0):
         raise ValueError(f"friction_adapt_saturation must be in [0, 1], got {sat!r}")
+    hold = s.resume_after_hold
+    if not (np.isfinite(hold) and 0.0 <= hold <= 60.0):
+        raise ValueError(f"resume_after_hold must be in [0, 60] s, got {hold!r}")
     rev = s.friction_reversion_time
     if not (np.isfinite(rev) and 0.0 <= rev <= 1000.0):
         raise ValueError(f"friction_reversion_time must be in [0, 1000] s, got {rev!r}")

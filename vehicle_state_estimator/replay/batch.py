@@ -188,7 +188,8 @@ class CompiledRunner:
         absurd = np.empty(steps, dtype=np.bool_)
         self._run_steps(
             buffers.consts, mem, buffers.new_out(), self._x0, self._P0,
-            bool(st.measure_velocity), float(st.min_speed), arrays.dt, arrays.speed,
+            bool(st.measure_velocity), float(st.min_speed), float(st.resume_after_hold),
+            arrays.dt, arrays.speed,
             arrays.yaw_rate, arrays.sensor_vx, arrays.sensor_vy, arrays.steer, arrays.fx,
             arrays.fy, arrays.fz, arrays.reset_before, arrays.publishable, arrays.judged,
             float(arrays.max_speed), float(arrays.max_sideslip), est, code, check, status,

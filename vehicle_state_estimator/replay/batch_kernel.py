@@ -42,7 +42,13 @@ from vehicle_state_estimator.ukf.kernel import (
     once_per_model,
     specialise,
 )
-from vehicle_state_estimator.ukf.step import FAILED, STEP_HOLD_INPUT
+from vehicle_state_estimator.ukf.step import (
+    FAILED,
+    START_FRESH,
+    START_RESUME,
+    START_RUNNING,
+    STEP_HOLD_INPUT,
+)
 
 RAN = 0
 HOLD_INPUT = 1
@@ -138,6 +144,7 @@ def run_steps(
     P0: np.ndarray,
     measure_velocity: bool,
     min_speed: float,
+    resume_after_hold: float,
     dt: np.ndarray,
     speed: np.ndarray,
     yaw_rate: np.ndarray,
@@ -172,6 +179,9 @@ def run_steps(
         P0: initial covariance of the settings.
         measure_velocity: the variant (unused: the compiled step reads it from ``consts``).
         min_speed: the hold threshold, m/s.
+        resume_after_hold: holds since the last step with measurements spanning longer
+            than this (summed dt, s; 0 = never) make the next step with measurements
+            re-initialise the motion states (``ukf.step.START_RESUME``).
         dt: ``StepArrays.dt``, s.
         speed: ``StepArrays.speed``, m/s.
         yaw_rate: ``StepArrays.yaw_rate``, rad/s.
@@ -202,11 +212,13 @@ def run_steps(
     width = est.shape[1]
     views = step_views(consts, mem, out)  # once: the step's views of consts, mem and out
     initialised = False
+    held = 0.0  # summed dt of the holds since the last step that used measurements, s
     last_speed = math.nan
     for k in range(dt.shape[0]):
         if reset_before[k]:
             _restart(x, P, x0, P0)
             initialised = False
+            held = 0.0
         dtk = dt[k]
         sp = speed[k]
         c = RAN
@@ -236,14 +248,22 @@ def run_steps(
                     if not (math.isfinite(steer[k, i]) and math.isfinite(fx[k, i])):
                         c = HOLD_INPUT
         if c == RAN:
+            if not initialised:
+                start = START_FRESH
+            elif 0.0 < resume_after_hold < held:
+                start = START_RESUME
+            else:
+                start = START_RUNNING
             result, st, used, _, obs = step_on_views(
-                initialised, steer[k], fx[k], fy[k], fz[k], sp, yaw_rate[k], sensor_vx[k],
+                start, steer[k], fx[k], fy[k], fz[k], sp, yaw_rate[k], sensor_vx[k],
                 sensor_vy[k], dtk, consts, views,
             )  # fmt: skip
             if result == STEP_HOLD_INPUT:
                 c = HOLD_INPUT
             else:
                 initialised = True
+                if used > 0 or st == FAILED:  # a prediction-only step resumes nothing
+                    held = 0.0
                 status[k] = st
                 observable[k] = obs
                 if st == FAILED:
@@ -261,6 +281,8 @@ def run_steps(
                     gated[k] = np.int64(out[lay.O_GATED])
         code[k] = c
         if c != RAN:
+            if math.isfinite(dtk) and dtk > 0.0:
+                held += dtk
             _pack_row(x, P, sp if math.isfinite(sp) else last_speed, est[k])
         elif publishable[k] and status[k] != FAILED:
             row = est[k]
@@ -269,6 +291,7 @@ def run_steps(
                 absurd[k] = True
                 _restart(x, P, x0, P0)
                 initialised = False
+                held = 0.0
             else:
                 published[k] = True
 

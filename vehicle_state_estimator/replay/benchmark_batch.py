@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.ukf.step import START_FRESH, START_RUNNING
+
 
 def _median_time(fn: Callable[[], Any], repeats: int) -> float:
     times = []
@@ -54,13 +56,13 @@ def _steps_only(
     As the trial calls it: the views built once (``ukf.kernel`` module docstring).
     """
     views = step_views(consts, mem, out)  # noqa: F821 - bound by ``_ukf_only``
-    initialised = False
+    start = START_FRESH
     for k in range(dt.shape[0]):
         step_on_views(  # noqa: F821 - bound by ``_ukf_only``
-            initialised, steer[k], fx[k], fy[k], fz[k], speed[k], yaw_rate[k], sensor_vx[k],
+            start, steer[k], fx[k], fy[k], fz[k], speed[k], yaw_rate[k], sensor_vx[k],
             sensor_vy[k], dt[k], consts, views,
         )  # fmt: skip
-        initialised = True
+        start = START_RUNNING
 
 
 def _ukf_only(config: Any, arrays: Any) -> Callable[[], None]:

@@ -11,13 +11,15 @@ backend, an adapter around the numpy / filterpy backend otherwise) and either
 compiles it (numba) or runs it as Python (the slow reference backends).
 
 One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
-initialise x/P in place when not ``initialised`` (x0, P0, then the model's
-``init_point``), set the speed parameter (measured speed, or the speed state when
-the speed is missing), compute the axle slip angles, observability and frozen gain
-rows (for a model with a road-friction state, ``MU_STATE_INDEX`` >= 0, also mu's
-saturation gate and its pull back to x0, ``models.friction_state``), run the UKF
-with Q * dt / nominal_sample_time and, unless it failed, write the posterior into x
-and P and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
+initialise x/P in place when ``start`` is ``START_FRESH`` (x0, P0, then the model's
+``init_point``; the adaptation memory reset) or, after a long hold, ``START_RESUME``
+(the motion states from x0, P0 and ``init_point``; the tyre states kept), set the
+speed parameter (measured speed, or the speed state when the speed is missing),
+compute the axle slip angles, observability and frozen gain rows (for a model with
+a road-friction state, ``MU_STATE_INDEX`` >= 0, also mu's saturation gate and its
+pull back to x0, ``models.friction_state``), run the UKF with
+Q * dt / nominal_sample_time and, unless it failed, write the posterior into x and P
+and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
 """
 
 from __future__ import annotations
@@ -55,6 +57,14 @@ STEP_HOLD_INPUT = 1
 """``estimator_step`` code: a steer or Fx entry is not finite; nothing was changed."""
 FAILED = 2
 """UKF status of a failed step (``health.FAILED``)."""
+START_FRESH = 0
+"""``start`` of a step: a fresh filter (x0, P0, ``init_point``, adaptation memory reset)."""
+START_RUNNING = 1
+"""``start`` of a step: the filter goes on from its state."""
+START_RESUME = 2
+"""``start`` of a step: the filter goes on after a long hold; a step with measurement rows
+re-initialises the motion states (x0, P0, ``init_point``) and keeps the tyre states, a
+prediction-only step runs as ``START_RUNNING``."""
 NPAR = pv.SIZE
 
 # --- per-model compile-time constants and functions (bound by ukf.kernel.make_kernel)
@@ -86,7 +96,7 @@ step_inputs = init_point = slip_point = pack_estimate = stiffness_point = ukf_co
 
 
 def estimator_step(
-    initialised: bool,
+    start: int,
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
@@ -109,7 +119,7 @@ def estimator_step(
         (code, status, rows used, mask bits (bit r = row r used), observable).
     """
     return step_on_views(
-        initialised, steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, dt, consts,
+        start, steer, fx, fy, fz, speed, yaw_rate, sensor_vx, sensor_vy, dt, consts,
         step_views(consts, mem, out),
     )  # fmt: skip
 
@@ -143,7 +153,7 @@ def step_views(consts: FloatArray, mem: FloatArray, out: FloatArray) -> tuple:
 
 
 def step_on_views(
-    initialised: bool,
+    start: int,
     steer: FloatArray,
     fx: FloatArray,
     fy: FloatArray,
@@ -172,7 +182,7 @@ def step_on_views(
     x, P, xn, Pn, u, z, idx, p, slip, freeze, _, _ = mem_parts
     aux, Qs, Rs, sig, _ = aux_parts
     out, vel, vcov, stiff_out, stiff_scale = out_parts
-    if not initialised:
+    if start == START_FRESH:
         ad.aux_reset(aux, mfull)
     for i in range(4):
         sig[SIG_STEER + i] = steer[i]
@@ -194,11 +204,29 @@ def step_on_views(
             m += 1
         else:
             z[r] = 0.0
-    if not initialised:
+    if start == START_FRESH:
         for j in range(N):
             x[j] = x0[j]
             for k in range(N):
                 P[j, k] = P0[j, k]
+        init_point(x, sig, mv)
+    elif start == START_RESUME and m > 0:
+        # after a long hold the motion states (velocity, yaw rate, forces) are stale:
+        # back to x0, P0 and init_point, with no covariance to the tyre states (the
+        # stiffnesses and the states after them), which keep what they learnt;
+        # ``freeze`` marks the tyre states here (it is set for the update below)
+        last_tyre = STIFF[N_STIFF - 1]
+        for j in range(N):
+            tyre = j > last_tyre
+            for k in range(N_STIFF):
+                tyre = tyre or j == STIFF[k]
+            freeze[j] = 1.0 if tyre else 0.0
+        for j in range(N):
+            if freeze[j] == 0.0:
+                x[j] = x0[j]
+                for k in range(N):
+                    P[j, k] = P0[j, k] if freeze[k] == 0.0 else 0.0
+                    P[k, j] = P[j, k]
         init_point(x, sig, mv)
     for j in range(NPAR):
         p[j] = params[j]
