@@ -221,6 +221,13 @@
     # Range: [0.001, 60.0]. Default: 0.5. Can be changed live.
     max_step_dt: 0.5
 
+    # How long before its header stamp a wheel-force message describes the tyres: 0 for
+    # load-sensing bearings; for forces derived from low-passed accelerations the filter's
+    # group delay (a 2nd-order Butterworth of cutoff fc: sqrt(2)/(2 pi fc), 22 ms at 10
+    # Hz). The estimate of a step is released this much later. Units: s. Range: [0.0, 0.5].
+    # Default: 0.0. Read-only (set at start-up).
+    wheel_force_delay: 0.0
+
     limits:
 
       # Yaw-rate magnitude beyond which an IMU message is refused. Units: rad/s. Range:

@@ -129,6 +129,24 @@ def test_batch_equals_per_message_on_a_faulty_bag(tmp_path, model, monkeypatch):
     assert moved[after].max() > 1e-4 and moved[~after].max() == 0.0
 
 
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_batch_equals_per_message_with_delayed_wheel_forces(tmp_path, model, monkeypatch):
+    """``wheel_force_delay`` is applied once, where steps are assembled: both paths agree,
+    on a faulty bag too, and the delay changes the estimates."""
+    bag = tmp_path / "faulty.mcap"
+    _faulty_bag(ROOT / "bags/dlc_80kmh.mcap", bag)
+    config = _config(model, False, wheel_force_delay=0.02)
+    expected = replay_bag(bag, config)
+    actual = _batch_replay(bag, config, monkeypatch)
+    _assert_same_estimates(expected.estimates, actual.estimates, 1e-9)
+    _assert_same_counters(expected.statistics, actual.statistics)
+    undelayed = replay_bag(bag, _config(model, False))
+    first = min(len(undelayed.estimates["sideslip"]), len(actual.estimates["sideslip"]))
+    moved = np.abs(undelayed.estimates["sideslip"][:first] - actual.estimates["sideslip"][:first])
+    assert np.nanmax(moved) > 1e-4
+    assert actual.report()["wheel_force_lag"]["configured_s"] == 0.02
+
+
 def test_reference_loop_is_the_per_message_replay_exactly():
     config = _config("four_wheel", True)
     bag = ROOT / "bags/sine_80kmh.mcap"

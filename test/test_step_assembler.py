@@ -225,3 +225,64 @@ def test_topics_far_out_of_step_are_waited_for_within_the_sync_window():
     assert len(steps) == n
     assert all(s.stale_inputs == () for s in steps)
     assert [s.signals.fy[2] for s in steps] == [100.0 * k + 2 for k in range(n)]
+
+
+def test_delayed_wheel_forces_are_paired_with_the_inputs_of_their_own_time():
+    """wheel_force_delay 7 ms: the forces stamped t + 7 ms belong to the step at t, which
+    waits for them in stamp order (sync window 5 ms < 7 ms) and is released 7 ms later."""
+    delay = 7
+    assembler = StepAssembler(TimingSettings(wheel_force_delay=delay * 1e-3), INPUTS)
+    released_after: dict[int, int] = {}
+    steps = []
+    for k in range(40):  # every input stamped as it is published, forces describing k - 7
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name in WHEEL_INPUTS:
+                j = k - delay  # the tyres of step j
+                if j < 0:
+                    continue
+                sample = WheelForceSample(T0 + MS * k, sample.wheel, sample.fx, 100.0 * j, 4000.0)
+            new = assembler.add(name, sample)
+            for step in new:
+                released_after[round((step.signals.stamp_ns - T0) / MS)] = k
+            steps += new
+    assert len(steps) == 40 - delay
+    for k in range(5, 40 - delay):
+        step = steps[k]
+        assert step.stale_inputs == ()
+        assert step.signals.yaw_rate == pytest.approx(0.001 * k)
+        assert step.signals.fy[2] == pytest.approx(100.0 * k)  # the tyres of its own time
+        assert released_after[k] == k + delay
+
+
+def test_without_a_delay_the_same_stream_pairs_the_newest_forces():
+    """The control of the test above: delay 0 pairs step k with the forces of k - 7."""
+    assembler = StepAssembler(TimingSettings(), INPUTS)
+    steps = []
+    for k in range(40):
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name in WHEEL_INPUTS:
+                sample = WheelForceSample(T0 + MS * k, sample.wheel, sample.fx, 100.0 * (k - 7), 1)
+            steps += assembler.add(name, sample)
+    assert steps[20].signals.fy[2] == pytest.approx(100.0 * 13)
+
+
+def test_a_refused_delayed_force_is_refused_at_its_own_time():
+    assembler = StepAssembler(TimingSettings(wheel_force_delay=0.003), INPUTS)
+    steps = []
+    for k in range(20):
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name == WHEEL_INPUTS[0] and k == 10:
+                assembler.mark_refused(name, sample.stamp_ns)  # describes step 7
+            else:
+                steps += assembler.add(name, sample)
+    steps += assembler.flush()
+    stale = [
+        round((s.signals.stamp_ns - T0) / MS) for s in steps if WHEEL_INPUTS[0] in s.stale_inputs
+    ]
+    assert stale == [7]
+
+
+@pytest.mark.parametrize("delay", [-0.001, math.nan, math.inf])
+def test_a_bad_wheel_force_delay_is_refused(delay):
+    with pytest.raises(ValueError, match="wheel_force_delay"):
+        TimingSettings(wheel_force_delay=delay)

@@ -493,6 +493,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.001,
         maximum=60.0,
     ),
+    ParameterSpec(
+        "wheel_force_delay",
+        "double",
+        _TIMING.wheel_force_delay,
+        "How long before its header stamp a wheel-force message describes the tyres: 0 "
+        "for load-sensing bearings; for forces derived from low-passed accelerations the "
+        "filter's group delay (a 2nd-order Butterworth of cutoff fc: sqrt(2)/(2 pi fc), "
+        "22 ms at 10 Hz). The estimate of a step is released this much later.",
+        "s",
+        minimum=0.0,
+        maximum=0.5,
+        read_only=True,
+    ),
     # Input validation.
     ParameterSpec(
         "limits.max_yaw_rate",

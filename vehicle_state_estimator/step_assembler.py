@@ -28,6 +28,11 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   Fx and its Fy/Fz rows are dropped; the ``hold_inputs`` keep their last value for at
   most ``max_step_dt`` (listed in ``substituted`` while they stand in). A refused
   message (``mark_refused``) makes its input stale from that stamp on.
+* Delayed forces (``wheel_force_delay`` d > 0, e.g. forces derived from low-passed
+  accelerations): a wheel-force sample stamped t describes the tyres at t - d, so it
+  enters the buffers, the checks and the steps with the stamp t - d, and a step waits
+  up to ``sync_window`` + d for it. The step at t then combines the other inputs at t
+  with the forces of t; its estimate is of t and is released d later.
 """
 
 from __future__ import annotations
@@ -161,7 +166,11 @@ class StepAssembler:
     def _derive(self) -> None:
         """Cache what the per-sample path reads of the timing and the expected inputs."""
         self._n_expected = len(self._expected)
-        self._sync_window_ns = self._ns.sync_window
+        self._delay = self._ns.delay
+        # a step waits for its delayed inputs as long as for the others, after their delay
+        self._sync_window_ns = self._ns.sync_window + max(
+            self._delay[name] for name in self._expected
+        )
         self._ahead_ns = self._ns.ahead
         self._min_interval = self._ns.min_interval
         self._check_steer = self._streams.max_steer_rate > 0.0
@@ -219,8 +228,10 @@ class StepAssembler:
 
         The input is stale from ``stamp`` until its next good sample (its last good
         measurement is not reused), and the stamp counts as delivered (steps do not
-        wait for a replacement). A stamp out of line is ignored.
+        wait for a replacement). A stamp out of line is ignored. ``stamp`` is the
+        message's header stamp (a delayed input's is moved as in ``add``).
         """
+        stamp -= self._delay[name]
         previous = self._last_stamp.get(name)
         if previous is None or not previous < stamp <= self._newest + self._ns.ahead:
             return
@@ -245,6 +256,11 @@ class StepAssembler:
             StampRejected: the stamp does not fit the stream (``stamp_not_increasing``,
                 ``too_close``, ``stamp_ahead``, ``time_jump_pending``).
         """
+        delay = self._delay[name]
+        if delay and type(sample) is WheelForceSample:
+            sample = WheelForceSample(
+                sample.stamp_ns - delay, sample.wheel, sample.fx, sample.fy, sample.fz
+            )
         stamp = sample.stamp_ns
         previous = self._last_stamp.get(name)
         newest = self._newest

@@ -32,6 +32,9 @@ class TimingSettings:
         sync_window: longest wait, in message time, for the other inputs of a step, s.
         max_step_dt: a gap (or backward jump) longer than this restarts timing, s.
         nominal_sample_time: dt of the first step after a (re)start, s.
+        wheel_force_delay: the wheel-force samples describe the tyres this long before
+            their header stamp, s (0: at it). A sample stamped t is used as the sample
+            of t - wheel_force_delay, and a step waits that much longer for its forces.
     """
 
     trigger: str = IMU
@@ -39,6 +42,7 @@ class TimingSettings:
     sync_window: float = 0.005
     max_step_dt: float = 0.5
     nominal_sample_time: float = 0.001
+    wheel_force_delay: float = 0.0
 
     def __post_init__(self) -> None:
         if self.trigger not in TRIGGER_CHOICES:
@@ -47,6 +51,10 @@ class TimingSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(self.wheel_force_delay) and self.wheel_force_delay >= 0.0):
+            raise ValueError(
+                f"wheel_force_delay must be finite and >= 0, got {self.wheel_force_delay!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -107,6 +115,7 @@ class TimingNs:
 
     __slots__ = (
         "ahead",
+        "delay",
         "fresh",
         "max_step_dt",
         "min_interval",
@@ -118,6 +127,9 @@ class TimingNs:
         self.sensor_timeout = round(timing.sensor_timeout * 1e9)
         self.sync_window = round(timing.sync_window * 1e9)
         self.max_step_dt = round(timing.max_step_dt * 1e9)
+        wheel_delay = round(timing.wheel_force_delay * 1e9)
+        self.delay = {name: wheel_delay if name in WHEEL_INPUTS else 0 for name in ALL_INPUTS}
+        """Per input, how long before its header stamp a sample describes the vehicle, ns."""
         self.ahead = round(max(streams.future_tolerance, timing.sync_window) * 1e9)
         intervals = {
             name: round(streams.min_interval_fraction * period * 1e9)

@@ -40,6 +40,7 @@ import numpy as np
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
+from vehicle_state_estimator.replay.force_lag import ForceLag, measure_force_lag
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
 from vehicle_state_estimator.replay.truth import TruthCollector, TruthSeries
 from vehicle_state_estimator.signals import Estimate, FloatArray, VehicleSignals
@@ -350,4 +351,19 @@ def _stack(signals: list[VehicleSignals], reset_before: list[bool]) -> StepArray
         published=np.ones(n, dtype=np.bool_),
         publishable=np.ones(n, dtype=np.bool_),
         judged=np.zeros(n, dtype=np.bool_),
+    )
+
+
+def force_lag_of(arrays: StepArrays, config: Configuration) -> ForceLag:
+    """``force_lag.measure_force_lag`` of decoded steps, with ``config``'s vehicle and delay."""
+    values = config.values
+    return measure_force_lag(
+        arrays.stamp_ns * 1e-9,
+        arrays.yaw_rate,
+        arrays.steer,
+        arrays.fx,
+        arrays.fy,
+        float(values["vehicle.cog_to_front_axle"]),
+        float(values["vehicle.cog_to_rear_axle"]),
+        float(values["wheel_force_delay"]),
     )

@@ -64,6 +64,7 @@ _DECODING_PARAMETERS = (
     "sync_window",
     "max_step_dt",
     "nominal_sample_time",
+    "wheel_force_delay",
     # the pipeline's fault policy (its message checks and the plausibility limit)
     "stamp_tolerance",
     "time_jump_confirmations",

@@ -34,7 +34,7 @@ from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay import batch_kernel as bk
-from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay
+from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay, force_lag_of
 from vehicle_state_estimator.replay.arrays_cache import (
     cached_arrays,
     config_hash,
@@ -321,6 +321,7 @@ def replay_bag_batch(
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
         path="batch (cached arrays)",
+        force_lag=force_lag_of(arrays, config),
     )
 
 
@@ -340,4 +341,5 @@ def _per_message(
     if progress is not None:
         progress(len(arrays))
     fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(ReplayResult)}
+    fields["force_lag"] = force_lag_of(arrays, config)
     return BatchReplayResult(**fields, path=f"per-message ({why})")

@@ -37,6 +37,7 @@ from vehicle_state_estimator.parameters import (
     parse_override,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
+from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
@@ -197,6 +198,20 @@ def run_description(args: argparse.Namespace, config: Configuration) -> dict[str
     }
 
 
+def force_lag_note(report: dict[str, Any]) -> str:
+    """A hint when a bag's wheel forces lag its yaw rate like filtered ones ("" if not)."""
+    lag = report.get("wheel_force_lag")
+    if not lag or not lag["determined"] or abs(lag["lag_s"]) < NOTE_ABOVE_S:
+        return ""
+    return (
+        f"{report['bag']}: its wheel forces lag the yaw-moment balance by "
+        f"{1e3 * lag['lag_s']:.1f} ms (correlation {lag['correlation']:.3f}) beyond "
+        f"wheel_force_delay {lag['configured_s']:g} s; if they are derived from filtered "
+        f"accelerations, set wheel_force_delay: {lag['suggested_s']:g} (vse-tune measures "
+        "it and keeps it only where it scores better)"
+    )
+
+
 def _fmt(value: Any, digits: int = 3) -> str:
     if isinstance(value, float):
         return "nan" if math.isnan(value) else f"{value:.{digits}f}"
@@ -301,6 +316,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"vse-replay: {entry['bag']}: diverged: {'; '.join(entry['divergence'])}",
                 file=sys.stderr,
             )
+    for entry in reports:
+        note = force_lag_note(entry)
+        if note:
+            print(f"vse-replay: note: {note}", file=sys.stderr)
     if args.report is not None:
         document = {"run": run_description(args, config), "bags": reports, "failed": failed}
         try:

@@ -21,6 +21,7 @@ from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import message_count, read_contents
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
+from vehicle_state_estimator.replay.force_lag import ForceLag
 from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
 from vehicle_state_estimator.signals import FloatArray
@@ -60,6 +61,8 @@ class ReplayResult:
     imu_time: FloatArray = field(default_factory=lambda: np.zeros(0))
     imu_lateral_acceleration: FloatArray = field(default_factory=lambda: np.zeros(0))
     """linear_acceleration.y of every IMU message (any bag), m/s^2, at its log time, s."""
+    force_lag: ForceLag | None = None
+    """The wheel forces' lag behind the yaw rate (the batch path measures it), or None."""
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry of this bag (``diverged``: see ``divergence``)."""
@@ -97,6 +100,7 @@ class ReplayResult:
             ),
             **adaptation_summary(self.estimates),
             **accuracy(self.estimates, self.truth),
+            **({} if self.force_lag is None else {"wheel_force_lag": self.force_lag.report()}),
         }
 
 

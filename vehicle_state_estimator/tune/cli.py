@@ -3,10 +3,12 @@
     vse-tune BAG... --params BASE.yaml [--model bicycle|four_wheel] [--set NAME=VALUE ...]
         --objective truth|innovation --trials N [--jobs N] [--storage URL] [--study NAME]
         [--test BAG... | --split FRACTION] [--space NAME=LOW:HIGH ...] [--sampler tpe|cmaes]
-        --output TUNED.yaml --report TUNE.json [--plot TUNE.png]
+        [--force-delay measure|keep] --output TUNED.yaml --report TUNE.json [--plot TUNE.png]
 
 Each bag is decoded once (cached on disk by content); every trial runs the
-compiled estimator over the decoded steps. The study lives in ``--storage``
+compiled estimator over the decoded steps. Before the search, ``wheel_force_delay``
+is measured on the training bags and kept when it lowers the objective
+(``tune.force_delay``). The study lives in ``--storage``
 (default: a journal file beside ``--output``); rerunning the same command resumes
 it, Ctrl-C keeps the finished trials and still writes the outputs. Exit status 0
 on success, 2 on a usage, parameter, search-space or bag error (a message naming
@@ -37,6 +39,8 @@ from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.cli import configuration_from_args
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
+from vehicle_state_estimator.tune.force_delay import choose_force_delay
 from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, make_part
 from vehicle_state_estimator.tune.report import write_outputs
 from vehicle_state_estimator.tune.space import SpaceError, build_space
@@ -75,6 +79,14 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NAME=LOW:HIGH",
         help="search a parameter, or re-bound a family (q.lateral, q.yaw_rate, q.force, "
         "q.stiffness, q.speed, r.speed, r.yaw_rate, r.force, r.velocity)",
+    )
+    parser.add_argument(
+        "--force-delay",
+        choices=("measure", "keep"),
+        default="measure",
+        help="measure: set wheel_force_delay from the training bags' force lag when that "
+        "lowers the objective of the base configuration (forces derived from filtered "
+        "accelerations); keep: the base value (also when --set gives it)",
     )
     parser.add_argument("--sampler", choices=st.SAMPLERS, default="tpe", help="Optuna sampler")
     parser.add_argument("--seed", type=int, default=0, help="sampler seed")
@@ -124,6 +136,18 @@ def build_setup(args: argparse.Namespace) -> Setup:
                     f"{part.name}: no ground truth ({SIDESLIP_TOPIC}); --objective truth needs "
                     "it (use --objective innovation for bags without truth)"
                 )
+    base_train, base_test, delay_choice = train, test, None
+    explicit = any(item.split("=", 1)[0].strip() == FORCE_DELAY for item in args.set)
+    if args.force_delay == "measure" and not explicit:
+        try:
+            chosen, delay_choice = choose_force_delay(
+                args.bags, config, args.split, args.jobs, args.objective, args.stiffness_weight
+            )
+            if chosen is not config:  # the trials run with it; the report's base without
+                config = chosen
+                train, test, _ = _parts(args, config)
+        except BagError as error:
+            raise UsageError(str(error)) from error
     storage = args.storage or st.default_storage(args.output)
     key = {
         "objective": args.objective,
@@ -138,7 +162,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
     worker = st.WorkerSettings(
         storage, name, args.sampler, args.seed, args.trials, shared=args.storage is not None
     )
-    return Setup(args, config, space, train, test, worker)
+    return Setup(args, config, space, train, test, worker, delay_choice, base_train, base_test)
 
 
 def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part], list[Part], list]:

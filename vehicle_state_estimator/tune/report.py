@@ -74,10 +74,12 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
         "test_parts": [p.name for p in setup.test],
         "base": {
             "params": base_point,
-            "train": _scores(setup, base_point, setup.train),
-            "test": _scores(setup, base_point, setup.test),
+            "train": _scores(setup, base_point, setup.base_train or setup.train),
+            "test": _scores(setup, base_point, setup.base_test or setup.test),
         },
     }
+    if setup.force_delay is not None:
+        report["wheel_force_delay"] = setup.force_delay.report()
     if best is None:
         warnings.append(f"no completed trial yet: {args.output} not written")
     else:
@@ -139,8 +141,12 @@ def _write_yaml(
         "Factors on the base configuration: "
         + ", ".join(f"{name} {value:.4g}" for name, value in point.items())
         + ".",
-        "",
     ]
+    if setup.force_delay is not None:
+        title.append(
+            f"wheel_force_delay {setup.force_delay.chosen_s:g} s: {setup.force_delay.reason}."
+        )
+    title.append("")
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(render(values, title))
 

@@ -8,6 +8,7 @@ from typing import Any
 
 from vehicle_state_estimator.parameters import Configuration, build_configuration
 from vehicle_state_estimator.tune import study as st
+from vehicle_state_estimator.tune.force_delay import DelayChoice
 from vehicle_state_estimator.tune.objective import Part, evaluate
 from vehicle_state_estimator.tune.space import SearchSpace
 
@@ -22,6 +23,12 @@ class Setup:
     train: list[Part]
     test: list[Part]
     worker: st.WorkerSettings
+    force_delay: DelayChoice | None = None
+    """How ``wheel_force_delay`` was settled (None: kept as given, not measured)."""
+    base_train: list[Part] | None = None
+    """The training parts decoded with the base configuration's own delay (None: ``train``)."""
+    base_test: list[Part] | None = None
+    """The same of the test parts (None: ``test``)."""
 
     def evaluate(self, point: dict[str, float]) -> tuple[float, dict[str, Any]]:
         """Score of ``point`` on the training parts (``study.Evaluate``)."""
