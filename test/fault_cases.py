@@ -135,6 +135,18 @@ def edit(name: str, **values: float) -> FaultFn:
     return fault
 
 
+def edit_each(names: tuple[str, ...], **values: float) -> FaultFn:
+    """``edit`` of several inputs at once (e.g. every wheel)."""
+
+    def fault(items: Items, t0: int, start: float, end: float) -> Items:
+        return [
+            (n, rebuilt(n, m, **values)) if n in names and _in(m, t0, start, end) else (n, m)
+            for n, m in items
+        ]
+
+    return fault
+
+
 def speed_zero_then_reverse(items: Items, t0: int, start: float, end: float) -> Items:
     middle = 0.5 * (start + end)
     out = []
@@ -260,6 +272,8 @@ FAULTS: tuple[Fault, ...] = (
     Fault("joints_swapped", steering_layout("swapped"), duration=0.2, detect_steps=6),
     Fault("joints_duplicate", steering_layout("duplicate"), detect_steps=6),
     Fault("malformed_messages", malformed, duration=0.2, detect="refused"),
+    # a logger that stops filling Fz: static loads stand in (robustness.implausible_loads)
+    Fault("wheel_loads_zero", edit_each(WHEEL_INPUTS, fz=0.0), duration=1.0),
 )
 
 

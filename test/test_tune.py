@@ -165,7 +165,8 @@ def test_bag_without_the_needed_topics_is_a_clear_error(tmp_path, cache, capsys)
         ("q.stiffness=10:1", "low bound 10.0 must be below high bound 1.0"),
         ("r.force=0:10", "low bound 0.0 must be finite and > 0"),
         ("r.force=-1:10", "must be finite and > 0"),
-        ("vehicle.mass=1e-3:10", "below its minimum"),
+        ("vehicle.yaw_inertia=1e-3:10", "below its minimum"),
+        ("vehicle.mass=1000:2000", "decoded"),  # the pipeline's wheel-load check reads it
         ("q.stiffness=1:inf", "must be finite"),
         ("nonsense=1:2", "not a parameter nor a family"),
         ("sync_window=0.001:0.01", "decoded"),

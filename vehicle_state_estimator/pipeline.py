@@ -41,6 +41,7 @@ from vehicle_state_estimator.pipeline_statistics import (
 from vehicle_state_estimator.robustness import (
     RobustnessSettings,
     check_configuration,
+    implausible_loads,
     robustness_settings,
     speed_is_input,
 )
@@ -268,6 +269,7 @@ class EstimationPipeline:
         append = estimates.append
         count_health = stats.count_health
         validity = self._validity
+        weight = self._robust.vehicle_weight
         for step in steps:
             if step.restarted and stats.steps > 0 and not self._reset_requested:
                 self._estimator.reset()
@@ -277,6 +279,9 @@ class EstimationPipeline:
                 )
             self._reset_requested = False
             signals = step.signals
+            loads_note = implausible_loads(signals.fz, weight)
+            if loads_note:  # the models use the static loads
+                signals = replace(signals, fz=np.full(4, math.nan))
             if validity.outage:
                 self._end_outage(step)
             if signals.dt > self._gap_dt and not step.restarted:
@@ -298,8 +303,9 @@ class EstimationPipeline:
                 or health.reset
                 or health.covariance_repaired
                 or health.gated_rows
+                or loads_note
             ):
-                level = validity.judge(step, estimate)
+                level = validity.judge(step, estimate, loads_note)
             else:
                 level = validity.plain(estimate)
             if level is not INVALID:

@@ -21,6 +21,10 @@ ROS-free and filter-free: it reads a validated ``Configuration`` and an ``Estima
     sqrt(n + kappa) sqrt(P) columns).
 * ``implausible``: why an estimate must not be published (non-finite, |Vx| beyond
   limits.max_speed, |beta| beyond max_sideslip, a negative variance), or "".
+* ``implausible_loads``: why a step's measured wheel loads cannot be the car's (their
+  sum outside ``LOAD_SUM_RANGE`` times its weight m g: a logger that fills Fz with 0,
+  or loads in other units), or "". The pipeline then gives the models no loads (they
+  use the static ones) and flags the step degraded.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import numpy as np
 
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.signals import Estimate
+from vehicle_state_estimator.signals import Estimate, FloatArray
 from vehicle_state_estimator.step_timing import (
     ALL_INPUTS,
     IMU,
@@ -70,6 +74,37 @@ _DEFAULTS: dict[str, Any] = {
 """Used when a configuration lacks a parameter of the faults block (built by hand)."""
 
 
+GRAVITY = 9.81
+"""m/s^2."""
+LOAD_SUM_RANGE = (0.3, 3.0)
+"""Smallest and largest plausible sum of the four measured wheel loads, in multiples of
+the vehicle's weight m g: wheels off the ground, bumps and kerbs, aerodynamic downforce
+stay inside; all-zero loads (not measured), kN or lbf do not."""
+
+
+def implausible_loads(fz: FloatArray, weight: float) -> str:
+    """Why wheel loads ``fz`` cannot be those of a car of ``weight`` (N), or "".
+
+    ``fz``: N, FL FR RL RR, NaN = missing; with fewer than two present there is nothing
+    to judge, else the sum of the present loads is scaled to four wheels.
+    """
+    values = fz.tolist()
+    low, high = LOAD_SUM_RANGE[0] * weight, LOAD_SUM_RANGE[1] * weight
+    total = sum(values)
+    if low <= total <= high:  # the common case, every load present (NaN compares False)
+        return ""
+    present = [v for v in values if v == v]  # not NaN
+    if len(present) < 2:
+        return ""
+    total = sum(present) * 4.0 / len(present)
+    if low <= total <= high:
+        return ""
+    return (
+        f"wheel loads implausible (sum {total:.0f} N for a weight of {weight:.0f} N): "
+        "static loads used"
+    )
+
+
 def speed_is_input(config: Configuration) -> bool:
     """True when the model's Vx is the step's measured speed (it has no Vx state).
 
@@ -92,6 +127,7 @@ class RobustnessSettings:
         max_speed: |Vx|, |Vy| beyond which an estimate is absurd, m/s.
         input_hold_time: longest use of a stale steering / speed value, s.
         hardware_id: hardware_id of the diagnostics ("" = the node's name).
+        vehicle_weight: m g of the vehicle block, N (``implausible_loads``).
     """
 
     streams: StreamSettings
@@ -102,6 +138,7 @@ class RobustnessSettings:
     max_speed: float
     input_hold_time: float
     hardware_id: str
+    vehicle_weight: float = math.inf
 
 
 def _value(values: Mapping[str, Any], name: str) -> Any:
@@ -131,6 +168,7 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         max_speed=float(config.limits.max_speed),
         input_hold_time=hold,
         hardware_id=str(_value(values, "hardware_id")),
+        vehicle_weight=float(config.filter.vehicle.mass) * GRAVITY,
     )
 
 

@@ -6,7 +6,8 @@
   ``input_hold_time``, every wheel missing beyond ``input_hold_time``; a numerical
   reset; an absurd estimate (``robustness.implausible``: the filter is reset, ERROR).
 * DEGRADED (published, flagged): an input stale or held (its rows dropped, its last
-  value standing in), the covariance repaired, a row refused by the innovation gate.
+  value standing in), the wheel loads implausible (static loads used), the covariance
+  repaired, a row refused by the innovation gate.
 * VALID otherwise.
 
 Every judgement updates ``PipelineStatistics`` (counts by level and reason, the
@@ -77,8 +78,12 @@ class StepValidity:
             self._stats.status = VALID_STATUS
         return VALID
 
-    def judge(self, step: AssembledStep, estimate: Estimate) -> str:
-        """Level of a step that is not plainly valid; updates the status and counters."""
+    def judge(self, step: AssembledStep, estimate: Estimate, loads_note: str = "") -> str:
+        """Level of a step that is not plainly valid; updates the status and counters.
+
+        ``loads_note``: the step's wheel loads were implausible and replaced by the
+        static ones (``robustness.implausible_loads``): degraded, with this reason.
+        """
         stats = self._stats
         health = estimate.health
         invalid: list[str] = []
@@ -123,6 +128,8 @@ class StepValidity:
                 degraded.append(f"{name} missing ({age:.3f} s)")
         if missing_wheels == len(WHEEL_INPUTS):
             invalid.append("every wheel missing for longer than input_hold_time")
+        if loads_note:
+            degraded.append(loads_note)
         if health.covariance_repaired:
             degraded.append("covariance repaired")
         if health.gated_rows:

@@ -65,6 +65,7 @@ _DECODING_PARAMETERS = (
     "max_step_dt",
     "nominal_sample_time",
     "wheel_force_delay",
+    "vehicle.mass",  # the pipeline's wheel-load plausibility check (robustness)
     # the pipeline's fault policy (its message checks and the plausibility limit)
     "stamp_tolerance",
     "time_jump_confirmations",
