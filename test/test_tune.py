@@ -295,3 +295,13 @@ def test_cma_es_sampler_runs_the_study(tmp_path, cache):
     result = json.loads(report.read_text())
     assert result["sampler"] == "cmaes" and result["trials_completed"] == 4
     assert len({tuple(t["params"].values()) for t in result["trials"]}) == 4
+
+
+def test_innovation_optimum_worse_on_a_test_bag_with_truth_is_warned():
+    from vehicle_state_estimator.tune.report import _worse_sideslip
+
+    base = {"a": {"sideslip_rms_deg": 0.2}, "b": {"sideslip_rms_deg": 0.1}, "c": {}}
+    tuned = {"a": {"sideslip_rms_deg": 0.1}, "b": {"sideslip_rms_deg": 0.3}, "c": {}}
+    (warning,) = _worse_sideslip(base, tuned)
+    assert "b 0.100 -> 0.300 deg" in warning and "a " not in warning
+    assert _worse_sideslip(base, base) == []

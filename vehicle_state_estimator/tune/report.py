@@ -54,6 +54,25 @@ def _scores(setup: Setup, point: dict[str, float], parts: list[Part]) -> dict[st
     return {"score": value, "parts": metrics}
 
 
+def _worse_sideslip(base: dict[str, Any], tuned: dict[str, Any]) -> list[str]:
+    """A warning when the innovation optimum's sideslip is worse on a test bag with truth."""
+    worse = [
+        f"{name} {base[name]['sideslip_rms_deg']:.3f} -> {figures['sideslip_rms_deg']:.3f} deg"
+        for name, figures in tuned.items()
+        if "sideslip_rms_deg" in figures
+        and "sideslip_rms_deg" in base.get(name, {})
+        and figures["sideslip_rms_deg"] > base[name]["sideslip_rms_deg"]
+    ]
+    if not worse:
+        return []
+    return [
+        "on test bags with ground truth the tuned sideslip RMS is worse than the base's ("
+        + "; ".join(worse)
+        + "): the innovation likelihood improved where the estimate did not; tune on logs "
+        "with the same kind of driving"
+    ]
+
+
 def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
     """Write TUNE.json, TUNED.yaml and the plot; return the warnings to print."""
     args = setup.args
@@ -98,6 +117,8 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
                 for name, figures in tuned[part]["parts"].items()
                 if "sideslip_rms_deg" in figures
             }
+            base_parts = report["base"]["test"]["parts"]
+            warnings.extend(_worse_sideslip(base_parts, tuned["test"]["parts"]))
         base_test, tuned_test = report["base"]["test"]["score"], tuned["test"]["score"]
         if base_test is not None and tuned_test is not None and tuned_test > base_test:
             warnings.append(
