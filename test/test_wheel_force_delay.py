@@ -12,6 +12,7 @@ difference, half a sample more); the accuracy is against the plant's truth.
 from __future__ import annotations
 
 import functools
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -92,15 +93,41 @@ def test_the_measured_delay_halves_the_sideslip_error_of_derived_forces(bags, mo
     assert aligned.rms_deg <= 0.15
 
 
-def test_vse_tune_keeps_the_measured_delay_only_where_it_is_likelier(bags):
-    """No truth used: the innovation likelihood decides (``tune.force_delay``)."""
+def test_vse_tune_takes_a_delay_and_scores_a_small_lag(bags):
+    """No truth used (``tune.force_delay``): a lag of 10 ms or more is taken, a 5-10 ms
+    one (the bearing sample bag, 5.5 ms) is kept only if the innovation likelihood
+    improves, which it does not."""
     config = _config("bicycle")
     chosen, choice = choose_force_delay([bags["derived"]], config, None, 1)
     assert choice.candidate_s is not None and choice.chosen_s == choice.candidate_s
     assert chosen.values["wheel_force_delay"] == choice.candidate_s
-    assert choice.score_candidate < choice.score_configured
+    assert "taken as the forces' delay" in choice.reason  # 10 ms or more: not scored
     sample = ROOT / "bags/dlc_80kmh.mcap"
     bmw = build_configuration(load_yaml(ROOT / "config/bmw_320i_bicycle.yaml"))
     kept, bearing = choose_force_delay([sample], bmw, None, 1)
     assert bearing.candidate_s is not None  # measured and tried ...
+    assert bearing.score_candidate > bearing.score_configured
     assert bearing.chosen_s == 0.0 and kept.values["wheel_force_delay"] == 0.0  # ... refused
+
+
+def test_vse_replay_replays_a_derived_force_bag_with_its_measured_delay(bags, tmp_path, capsys):
+    from vehicle_state_estimator.replay.cli import main
+
+    vehicle = [f"--set={k}={v}" for k, v in estimator_parameters(CAR).parameter_values().items()]
+    common = [str(bags["derived"]), "--params", str(ROOT / "config/bicycle.yaml"), *vehicle]
+    assert main([*common, "--report", str(tmp_path / "m.json"), "--quiet"]) == 0
+    assert "replayed with wheel_force_delay 0.02" in capsys.readouterr().err
+    assert main([*common, "--report", str(tmp_path / "k.json"), "--quiet", "--force-delay",
+                 "keep"]) == 0  # fmt: skip
+    assert "set wheel_force_delay: 0.02" in capsys.readouterr().err  # the hint only
+    measured = json.loads((tmp_path / "m.json").read_text())["bags"][0]
+    kept = json.loads((tmp_path / "k.json").read_text())["bags"][0]
+    assert measured["wheel_force_delay"]["chosen_s"] == pytest.approx(FILTER_DELAY, abs=0.003)
+    assert "wheel_force_delay" not in kept
+    assert measured["sideslip_rms_deg"] <= 0.7 * kept["sideslip_rms_deg"]
+    # a bearing bag: nothing changes, nothing said
+    sample = [str(ROOT / "bags/dlc_80kmh.mcap"), "--params", str(ROOT / "config/bmw_320i.yaml")]
+    assert main([*sample, "--report", str(tmp_path / "s.json"), "--quiet"]) == 0
+    assert "wheel_force_delay" not in capsys.readouterr().err
+    entry = json.loads((tmp_path / "s.json").read_text())["bags"][0]["wheel_force_delay"]
+    assert entry["chosen_s"] == entry["configured_s"] == 0.0

@@ -101,6 +101,15 @@ class BatchRun:
         ran = np.isfinite(self.log_det)
         return float(np.sum(self.log_det[ran]) + np.sum(self.nis[ran]))
 
+    def updates(self) -> int:
+        """Steps with a measurement update (those ``innovation_nll`` sums over)."""
+        return int(np.count_nonzero(np.isfinite(self.log_det)))
+
+    def innovation_nll_per_update(self) -> float:
+        """``innovation_nll`` divided by ``updates`` (NaN without updates)."""
+        updates = self.updates()
+        return self.innovation_nll() / updates if updates else math.nan
+
 
 def run_reference(arrays: StepArrays, settings: FilterSettings) -> BatchRun:
     """``Estimator.step`` row after row, with the pipeline's resets, decisions and counters."""

@@ -78,6 +78,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--plot", type=Path, help="PNG of estimate against truth (a directory with several bags)"
     )
+    parser.add_argument(
+        "--force-delay",
+        choices=("measure", "keep"),
+        default="measure",
+        help="measure: time each bag's wheel forces against its yaw rate and, when they lag "
+        "by 10 ms or more beyond wheel_force_delay (forces derived from filtered "
+        "accelerations), replay it with the measured delay (said on stderr and in the "
+        "report); keep: the configured value (also when --set gives it)",
+    )
     parser.add_argument("--jobs", type=int, default=0, help="parallel processes (0: auto)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     return parser
@@ -137,6 +146,7 @@ def _run_one(
     output: Path | None,
     plot: Path | None,
     show_progress: bool,
+    measure_delay: bool = False,
 ) -> dict[str, Any]:
     from vehicle_state_estimator.replay.run import count_messages, replay_bag
 
@@ -157,6 +167,14 @@ def _run_one(
     finally:
         if bar is not None:
             bar.close()
+    choice = None
+    if measure_delay and config.filter.backend == "numba" and result.force_lag is not None:
+        from vehicle_state_estimator.replay.delay_choice import replay_force_delay
+
+        chosen, choice = replay_force_delay(bag, config, result.force_lag)
+        if choice.changed:
+            config = chosen
+            result = run(bag, config)
     if output is not None:
         from vehicle_state_estimator.replay.output_bag import write_estimates
 
@@ -172,6 +190,8 @@ def _run_one(
     report["model"] = config.filter.model
     report["measure_velocity"] = config.filter.measure_velocity
     report["backend"] = config.filter.backend
+    if choice is not None:
+        report["wheel_force_delay"] = choice.report()
     return report
 
 
@@ -198,11 +218,31 @@ def run_description(args: argparse.Namespace, config: Configuration) -> dict[str
     }
 
 
+def _given(overrides: Sequence[str], name: str) -> bool:
+    """``name`` is set by one of the ``--set NAME=VALUE`` overrides."""
+    return any(item.split("=", 1)[0].strip() == name for item in overrides)
+
+
+def force_delay_note(report: dict[str, Any]) -> str:
+    """What ``--force-delay measure`` changed for a bag ("" if nothing)."""
+    choice = report.get("wheel_force_delay")
+    if not choice or choice["chosen_s"] == choice["configured_s"]:
+        return ""
+    return (
+        f"{report['bag']}: replayed with wheel_force_delay {choice['chosen_s']:g} s instead "
+        f"of {choice['configured_s']:g} ({choice['reason']}); the node needs "
+        f"wheel_force_delay: {choice['chosen_s']:g} in its parameters to match "
+        "(--force-delay keep replays as configured)"
+    )
+
+
 def force_lag_note(report: dict[str, Any]) -> str:
     """A hint when a bag's wheel forces lag its yaw rate like filtered ones ("" if not)."""
     lag = report.get("wheel_force_lag")
     if not lag or not lag["determined"] or abs(lag["lag_s"]) < NOTE_ABOVE_S:
         return ""
+    if "wheel_force_delay" in report:
+        return ""  # --force-delay measure decided (force_delay_note)
     return (
         f"{report['bag']}: its wheel forces lag the yaw-moment balance by "
         f"{1e3 * lag['lag_s']:.1f} ms (correlation {lag['correlation']:.3f}) beyond "
@@ -297,6 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _target(args.output, bag, several, ".mcap"),
             _target(args.plot, bag, several, ".png"),
             not args.quiet and not several and sys.stderr.isatty(),
+            args.force_delay == "measure" and not _given(args.set, "wheel_force_delay"),
         )
         for bag in args.bags
     ]
@@ -317,7 +358,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
     for entry in reports:
-        note = force_lag_note(entry)
+        note = force_delay_note(entry) or force_lag_note(entry)
         if note:
             print(f"vse-replay: note: {note}", file=sys.stderr)
     if args.report is not None:

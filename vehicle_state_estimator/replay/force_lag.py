@@ -28,9 +28,9 @@ Forces computed from the gyro and the accelerometer then show their filter's del
 Bearing forces measure the tyres, whose moment also carries the body's roll coupling
 and the aligning torques: the simulator's bearing bags show 5-10 ms at rho >= 0.999,
 which is not a sensor delay (setting it helps the lane changes and hurts the circles,
-and the innovation likelihood rejects it: docs/accuracy.md). So a measured lag is a
-candidate, which ``vse-tune`` keeps only when it lowers the objective. The
-correlation does not depend on the scale of M, so only lf and lr enter, not Iz.
+and the innovation likelihood rejects it: docs/accuracy.md). What is done with a
+measured lag (taken from 10 ms, scored between 5 and 10 ms) is ``delay_choice``'s.
+The correlation does not depend on the scale of M, so only lf and lr enter, not Iz.
 """
 
 from __future__ import annotations

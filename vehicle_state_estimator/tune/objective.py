@@ -63,13 +63,11 @@ def run_part(part: Part, settings: FilterSettings) -> BatchRun:
 
 def part_metrics(part: Part, run: BatchRun) -> dict[str, Any]:
     """Per-part figures of the report: innovation NLL, sideslip and stiffness errors."""
-    ran = int(np.count_nonzero(np.isfinite(run.log_det)))
-    nll = run.innovation_nll()
     out: dict[str, Any] = {
         "steps": run.steps,
-        "updates": ran,
-        "innovation_nll": nll,
-        "innovation_nll_per_update": nll / ran if ran else math.nan,
+        "updates": run.updates(),
+        "innovation_nll": run.innovation_nll(),
+        "innovation_nll_per_update": run.innovation_nll_per_update(),
     }
     if part.has_truth:
         report = accuracy(run.estimates, part.truth)
