@@ -9,7 +9,7 @@ measured from it (``replay.force_lag``, no truth) and both generic configuration
 Prints one markdown row per run: sideslip RMS deg (ratio to the truth's RMS),
 four-wheel / bicycle.
 
-    PYTHONPATH=. .venv/bin/python scripts/force_delay_table.py --cars bmw_320i vw_vanagon \
+    PYTHONPATH=.:scripts .venv/bin/python scripts/force_delay_table.py --cars bmw_320i vw_vanagon \
         --rates 100 1000 --seed 907
 """
 
@@ -20,7 +20,9 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from vehicle_state_estimator.parameters import Configuration, build_configuration, load_yaml
+from accuracy_table import config_values
+
+from vehicle_state_estimator.parameters import Configuration, build_configuration
 from vehicle_state_estimator.replay.arrays import decode_bag, force_lag_of
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, scenario_config
@@ -28,9 +30,7 @@ from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import simulate
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
-from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 
-ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("four_wheel", "bicycle")
 FILTER_DELAY = math.sqrt(2.0) / (2.0 * math.pi * NOISE_PRESETS["derived"].derived_cutoff_hz)
 
@@ -46,12 +46,7 @@ def bag_of(work: Path, scenario: str, car: str, rate: float, seed: int) -> Path:
 
 def configuration(model: str, car: str, delay: float) -> Configuration:
     """The generic configuration of ``model`` with ``car``'s vehicle block and ``delay``."""
-    values = {
-        **load_yaml(ROOT / f"config/{model}.yaml"),
-        **estimator_parameters(car).parameter_values(),
-        "wheel_force_delay": delay,
-    }
-    return build_configuration(values)
+    return build_configuration({**config_values(model, car, "after"), "wheel_force_delay": delay})
 
 
 def main() -> None:

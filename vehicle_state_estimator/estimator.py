@@ -72,12 +72,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_SIDESLIP_VARIANCE,
     mem_views,
 )
-from vehicle_state_estimator.ukf.step import (
-    START_FRESH,
-    START_RESUME,
-    START_RUNNING,
-    STEP_HOLD_INPUT,
-)
+from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT, start_of
 
 
 def _frozen(a: FloatArray) -> FloatArray:
@@ -214,12 +209,7 @@ class Estimator:
         row = out_block.used
         out_block.used = row + 1
         out = out_block.rows[row]
-        if not self._initialised:
-            start = START_FRESH
-        elif 0.0 < self._settings.resume_after_hold < self._held_time:
-            start = START_RESUME
-        else:
-            start = START_RUNNING
+        start = start_of(self._initialised, self._held_time, self._settings.resume_after_hold)
         code, status, used, bits, observable = self._kernel(
             start, steer, fx, fy, fz, speed, float(s.yaw_rate),
             float(s.sensor_vx), float(s.sensor_vy), dt, buffers.consts, buffers.mem, out,

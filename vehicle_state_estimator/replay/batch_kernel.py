@@ -42,13 +42,7 @@ from vehicle_state_estimator.ukf.kernel import (
     once_per_model,
     specialise,
 )
-from vehicle_state_estimator.ukf.step import (
-    FAILED,
-    START_FRESH,
-    START_RESUME,
-    START_RUNNING,
-    STEP_HOLD_INPUT,
-)
+from vehicle_state_estimator.ukf.step import FAILED, STEP_HOLD_INPUT, start_of_compiled
 
 RAN = 0
 HOLD_INPUT = 1
@@ -248,12 +242,7 @@ def run_steps(
                     if not (math.isfinite(steer[k, i]) and math.isfinite(fx[k, i])):
                         c = HOLD_INPUT
         if c == RAN:
-            if not initialised:
-                start = START_FRESH
-            elif 0.0 < resume_after_hold < held:
-                start = START_RESUME
-            else:
-                start = START_RUNNING
+            start = start_of_compiled(initialised, held, resume_after_hold)
             result, st, used, _, obs = step_on_views(
                 start, steer[k], fx[k], fy[k], fz[k], sp, yaw_rate[k], sensor_vx[k],
                 sensor_vy[k], dtk, consts, views,

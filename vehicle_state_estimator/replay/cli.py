@@ -37,6 +37,7 @@ from vehicle_state_estimator.parameters import (
     parse_override,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
+from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
 from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
@@ -218,7 +219,7 @@ def run_description(args: argparse.Namespace, config: Configuration) -> dict[str
     }
 
 
-def _given(overrides: Sequence[str], name: str) -> bool:
+def is_set(overrides: Sequence[str], name: str) -> bool:
     """``name`` is set by one of the ``--set NAME=VALUE`` overrides."""
     return any(item.split("=", 1)[0].strip() == name for item in overrides)
 
@@ -337,7 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _target(args.output, bag, several, ".mcap"),
             _target(args.plot, bag, several, ".png"),
             not args.quiet and not several and sys.stderr.isatty(),
-            args.force_delay == "measure" and not _given(args.set, "wheel_force_delay"),
+            args.force_delay == "measure" and not is_set(args.set, FORCE_DELAY),
         )
         for bag in args.bags
     ]

@@ -103,44 +103,38 @@ def choose_force_delay(
             delays.append(lag.delay_s)
 
     def decided(
+        chosen: Configuration,
         candidate: float | None,
-        keep: bool,
         reason: str,
         scores: tuple[float | None, float | None] = (None, None),
     ) -> tuple[Configuration, DelayChoice]:
-        chosen = configured
-        result = config
-        if keep and candidate is not None:
-            chosen = candidate
-            result = build_configuration({**config.values, PARAMETER: candidate})
-        choice = DelayChoice(configured, chosen, candidate, objective, *scores, measured, reason)
-        return result, choice
+        used = float(chosen.values[PARAMETER])
+        choice = DelayChoice(configured, used, candidate, objective, *scores, measured, reason)
+        return chosen, choice
 
     if not delays:
-        return decided(
-            None, False, "no bag determines the forces' lag (not excited, or not a delay)"
-        )
+        reason = "no bag determines the forces' lag (not excited, or not a delay)"
+        return decided(config, None, reason)
     candidate = round(max(0.0, float(np.median(delays))), 4)
     change = abs(candidate - configured)
     measured_text = f"measured {1e3 * candidate:.1f} ms"
     if change < min_change_s:
-        return decided(candidate, False, f"{measured_text}: the configured delay fits")
-    if change >= TRUST_ABOVE_S:
-        reason = (
-            f"{measured_text}, {1e3 * TRUST_ABOVE_S:.0f} ms or more from the configured "
-            "delay: taken as the forces' delay"
-        )
-        return decided(candidate, True, reason)
-    if score is None:
-        return decided(candidate, False, f"{measured_text}: under 10 ms, not used without a score")
+        return decided(config, candidate, f"{measured_text}: the configured delay fits")
+    trust_text = f"{1e3 * TRUST_ABOVE_S:.0f} ms"
+    if change < TRUST_ABOVE_S and score is None:
+        reason = f"{measured_text}: under {trust_text}, not used without a score"
+        return decided(config, candidate, reason)
     trial = build_configuration({**config.values, PARAMETER: candidate})
+    if change >= TRUST_ABOVE_S:
+        reason = f"{measured_text}, {trust_text} or more from the configured delay"
+        return decided(trial, candidate, f"{reason}: taken as the forces' delay")
     before, after = score(config), score(trial)
     keep = math.isfinite(after) and after < before
     verdict = "lowers" if keep else "does not lower"
     reason = (
         f"{measured_text}, which {verdict} the {objective} objective ({before:.5g} -> {after:.5g})"
     )
-    return decided(candidate, keep, reason, (before, after))
+    return decided(trial if keep else config, candidate, reason, (before, after))
 
 
 def replay_force_delay(

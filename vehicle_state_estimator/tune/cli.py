@@ -36,7 +36,7 @@ from vehicle_state_estimator.replay.arrays_cache import (
     warm_cache,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
-from vehicle_state_estimator.replay.cli import configuration_from_args
+from vehicle_state_estimator.replay.cli import configuration_from_args, is_set
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
@@ -137,8 +137,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
                     "it (use --objective innovation for bags without truth)"
                 )
     base_train, base_test, delay_choice = train, test, None
-    explicit = any(item.split("=", 1)[0].strip() == FORCE_DELAY for item in args.set)
-    if args.force_delay == "measure" and not explicit:
+    if args.force_delay == "measure" and not is_set(args.set, FORCE_DELAY):
         try:
             chosen, delay_choice = choose_force_delay(
                 args.bags, config, args.split, args.jobs, args.objective, args.stiffness_weight

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from vehicle_state_estimator.models import friction_state as fs
@@ -66,6 +67,25 @@ START_RESUME = 2
 re-initialises the motion states (x0, P0, ``init_point``) and keeps the tyre states, a
 prediction-only step runs as ``START_RUNNING``."""
 NPAR = pv.SIZE
+
+
+def start_of(initialised: bool, held: float, resume_after_hold: float) -> int:
+    """The ``start`` of the next step that runs.
+
+    Args:
+        initialised: the filter has run a step since its last (re)initialisation.
+        held: summed dt of the holds since the last step that used measurements, s.
+        resume_after_hold: ``FilterSettings.resume_after_hold``, s (0 = never resume).
+    """
+    if not initialised:
+        return START_FRESH
+    if 0.0 < resume_after_hold < held:
+        return START_RESUME
+    return START_RUNNING
+
+
+start_of_compiled = numba.njit(cache=True)(start_of)
+"""``start_of`` for compiled callers (the batch loop); Python callers use the function."""
 
 # --- per-model compile-time constants and functions (bound by ukf.kernel.make_kernel)
 N = 1
