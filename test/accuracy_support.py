@@ -16,7 +16,7 @@ from pathlib import Path
 
 from vehicle_state_estimator.simulation.accuracy_suite import TEST_SEED, scenario_config
 from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import SimulationResult, simulate
+from vehicle_state_estimator.simulation.runner import SimulationConfig, SimulationResult, simulate
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +27,13 @@ SIMULATION = ROOT / "vehicle_state_estimator" / "simulation"
 @functools.cache
 def run(scenario: str, car: str) -> SimulationResult:
     """The truth of ``scenario`` on ``car`` at the test seed."""
-    return simulate(scenario_config(scenario, car, TEST_SEED))
+    return simulated(scenario_config(scenario, car, TEST_SEED))
+
+
+@functools.cache
+def simulated(config: SimulationConfig) -> SimulationResult:
+    """The truth of ``config`` (simulated once per session)."""
+    return simulate(config)
 
 
 @functools.cache
@@ -41,12 +47,21 @@ def _source_hash() -> str:
 @functools.cache
 def bag(scenario: str, car: str, noise: str = "spec") -> Path:
     """The bag of ``scenario`` on ``car`` with the noise preset ``noise`` (written once)."""
-    config = scenario_config(scenario, car, TEST_SEED)
+    return config_bag(scenario_config(scenario, car, TEST_SEED), noise, f"{scenario}_{car}")
+
+
+@functools.cache
+def config_bag(config: SimulationConfig, noise: str, label: str) -> Path:
+    """The bag of any run ``config`` with the noise preset ``noise`` (written once).
+
+    ``label`` starts the file name; the rest is a hash of the run, the noise and the
+    simulator's source.
+    """
     key = f"{config!r}|{NOISE_PRESETS[noise]!r}|{_source_hash()}"
-    name = f"{scenario}_{car}_{noise}_{hashlib.sha1(key.encode()).hexdigest()[:12]}.mcap"
+    name = f"{label}_{noise}_{hashlib.sha1(key.encode()).hexdigest()[:12]}.mcap"
     path = CACHE / name
     if not path.is_file():
-        result = run(scenario, car)
+        result = simulated(config)
         sensors = measure(result, result.config.seed, NOISE_PRESETS[noise])
         CACHE.mkdir(parents=True, exist_ok=True)
         tmp = CACHE / f".{name}.{os.getpid()}.mcap"

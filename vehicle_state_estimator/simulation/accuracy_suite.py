@@ -25,6 +25,17 @@ steady phase starts, s):
   30 % per nominal wheel load added), so the plant does not share a load-proportional
   estimator's assumption.
 
+Outside the plan, ``HIGH_FRICTION``: a car above the prior friction of the generic
+configurations (mu 1.0), as on racing tyres: the road's mu 1.4 (peak Fy/Fz 1.47) and the
+sprung-mass CoG lowered to ``HIGH_FRICTION_COG_HEIGHT`` so that the commonroad cars corner
+at 1.2 g without lifting a wheel (the real log of the accuracy issue reaches 1.25 g):
+
+- ``sweep``: R = 40 m, speed swept 50 -> 78 km/h at 1 m/s^2 from 4 s, 1.2 g (limit,
+  steady from 4 s);
+- ``brake_turn``: 85 km/h on R = 60 m (1.0 g), steer held and -4 m/s^2 from 7 s to 45
+  km/h (steady from 4 s);
+- ``sine``: 100 km/h, 2.5 deg road wheel, 0.5 Hz, 4 periods, 1.0 g (transient).
+
 Noise presets: ``sensors.NOISE_PRESETS`` (``spec``, ``force10x_bias``, ``derived``).
 """
 
@@ -86,6 +97,25 @@ SCENARIOS: dict[str, Scenario] = {
                  preview_time=0.49, duration=7.0, load_degression=0.3)),
     )
 }  # fmt: skip
+
+
+HIGH_FRICTION_COG_HEIGHT = 0.35
+"""Sprung-mass CoG height of the ``HIGH_FRICTION`` runs, m (the cars' own: 0.5-0.6 m)."""
+_HIGH = replace(_BASE, mu=1.4, cog_height=HIGH_FRICTION_COG_HEIGHT)
+HIGH_FRICTION: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("sweep", "limit", replace(_HIGH, maneuver="circle", speed_kmh=50.0,
+                 radius=40.0, duration=16.0, ramp_start=4.0, ramp_rate=1.0,
+                 ramp_final_kmh=78.0), 4.0),
+        Scenario("brake_turn", "steady", replace(_HIGH, maneuver="brake_turn", speed_kmh=85.0,
+                 radius=60.0, duration=12.0, ramp_start=7.0, ramp_rate=-4.0,
+                 ramp_final_kmh=45.0), 4.0),
+        Scenario("sine", "transient", replace(_HIGH, maneuver="sine", speed_kmh=100.0,
+                 amplitude_deg=2.5, frequency_hz=0.5, cycles=4.0, duration=10.0)),
+    )
+}  # fmt: skip
+"""Runs of a car above the prior friction (module docstring), 1 kHz unless replaced."""
 
 
 def scenario_config(name: str, car: str, seed: int) -> SimulationConfig:

@@ -183,7 +183,14 @@ def _sample_messages(
     return out
 
 
-_LATER_FIELDS = ("ramp_start", "ramp_rate", "ramp_final_kmh", "load_degression", "camber_thrust")
+_LATER_FIELDS = (
+    "ramp_start",
+    "ramp_rate",
+    "ramp_final_kmh",
+    "load_degression",
+    "camber_thrust",
+    "cog_height",
+)
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""
 _LATER_NOISE_FIELDS = ("forces", "accelerometer_offset", "derived_cutoff_hz")

@@ -106,6 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="plant tyre stiffness per load falls by this per nominal load (0 = proportional)",
     )
     ap.add_argument(
+        "--cog-height",
+        type=float,
+        default=d.cog_height,
+        help="sprung-mass CoG height, m (0 = the parameter set's; lower it, with --mu above "
+        "1, for a car that corners at 1.2 g without lifting a wheel)",
+    )
+    ap.add_argument(
         "--no-camber-thrust",
         dest="camber_thrust",
         action="store_false",
@@ -146,6 +153,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         ramp_final_kmh=args.ramp_final_kmh,
         load_degression=args.load_degression,
         camber_thrust=args.camber_thrust,
+        cog_height=args.cog_height,
     )
 
 

@@ -69,6 +69,8 @@ class SimulationConfig:
             Fz; see ``tyres``).
         camber_thrust: False zeroes the plant tyres' camber terms (a diagnostic
             variant, ``vehicles.plant_parameters``).
+        cog_height: sprung-mass CoG height h_s, m (0 = the parameter set's; a low
+            one with ``mu`` > 1 stands in for a car on racing tyres).
 
     ``brake_turn`` = the steady-circle driver until ``ramp_start``, then the steer
     held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
@@ -98,6 +100,7 @@ class SimulationConfig:
     ramp_final_kmh: float = 0.0
     load_degression: float = 0.0
     camber_thrust: bool = True
+    cog_height: float = 0.0
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -115,6 +118,8 @@ class SimulationConfig:
             raise ValueError("a speed ramp needs ramp_final_kmh >= 10")
         if not 0.0 <= self.load_degression < 1.0:
             raise ValueError("load_degression must be in [0, 1)")
+        if not (self.cog_height == 0.0 or 0.1 <= self.cog_height <= 2.0):
+            raise ValueError("cog_height must be 0 (the parameter set's) or in [0.1, 2] m")
 
 
 @dataclass
@@ -188,6 +193,7 @@ def simulate(config: SimulationConfig) -> SimulationResult:
         config.steer_rate_max,
         config.load_degression,
         config.camber_thrust,
+        config.cog_height,
     )
     plant = MultibodyPlant(p)
     speed = config.speed_kmh / 3.6

@@ -88,6 +88,7 @@ def plant_parameters(
     steer_rate_max: float | None = None,
     load_degression: float = 0.0,
     camber_thrust: bool = True,
+    cog_height: float = 0.0,
 ) -> VehicleParameters:
     """Return a fresh commonroad parameter set, friction and steer-rate limit applied.
 
@@ -108,6 +109,7 @@ def plant_parameters(
             0.4 rad/s); None keeps the package value.
         load_degression: d, - (0 = the package's tyre).
         camber_thrust: keep the package's camber terms (False: zero them).
+        cog_height: sprung-mass CoG height ``h_s``, m (0 keeps the package value).
 
     Returns:
         A new ``VehicleParameters`` (never shared with another caller).
@@ -130,6 +132,8 @@ def plant_parameters(
             setattr(p.tire, name, 0.0)
     p.tire.p_dy1 *= mu
     p.tire.p_dx1 *= mu
+    if cog_height > 0.0:
+        p.h_s = float(cog_height)
     if steer_rate_max is not None:
         p.steering.v_max = float(steer_rate_max)
         p.steering.v_min = -float(steer_rate_max)
