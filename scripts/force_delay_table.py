@@ -16,7 +16,6 @@ four-wheel / bicycle.
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 MODELS = ("four_wheel", "bicycle")
-FILTER_DELAY = math.sqrt(2.0) / (2.0 * math.pi * NOISE_PRESETS["derived"].derived_cutoff_hz)
+FILTER_DELAY = NOISE_PRESETS["derived"].force_delay
 
 
 def bag_of(work: Path, scenario: str, car: str, rate: float, seed: int) -> Path:

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 from accuracy_table import config_values
-from force_delay_table import FILTER_DELAY
 
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
@@ -84,12 +83,12 @@ def main() -> None:
         for name in args.runs:
             cells = []
             for noise, rate in SENSORS:
-                delay = FILTER_DELAY if noise == "derived" else 0.0
+                delay = round(NOISE_PRESETS[noise].force_delay, 4)
                 text, peak = cell(
                     bag_of(args.work, name, car, noise, rate),
                     name,
                     car,
-                    {"wheel_force_delay": round(delay, 4)},
+                    {"wheel_force_delay": delay},
                 )
                 cells.append(text)
             text, _ = cell(

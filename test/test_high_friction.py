@@ -34,11 +34,13 @@ from vehicle_state_estimator.simulation.accuracy_suite import (
 from vehicle_state_estimator.simulation.cli import main as simulate_main
 from vehicle_state_estimator.simulation.runner import SimulationConfig
 from vehicle_state_estimator.simulation.scoring import score
+from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters, plant_parameters
 
 MODELS = ("four_wheel", "bicycle")
-DERIVATION_DELAY = 0.0225
-"""Group delay of the simulated logger's force derivation filter, s (``wheel_force_delay``)."""
+DERIVATION_DELAY = round(NOISE_PRESETS["derived"].force_delay, 4)
+"""Group delay of the simulated logger's force derivation filter, 22.5 ms (as
+``scripts/high_friction_table.py`` replays it)."""
 
 
 def test_cog_height_sets_the_plants_and_is_range_checked():

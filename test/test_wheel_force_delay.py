@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -34,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CAR = "bmw_320i"
 SEED = 43
 RATE_HZ = 100.0
-FILTER_DELAY = math.sqrt(2.0) / (2.0 * math.pi * NOISE_PRESETS["derived"].derived_cutoff_hz)
+FILTER_DELAY = NOISE_PRESETS["derived"].force_delay
 
 
 @pytest.fixture(autouse=True)

@@ -109,6 +109,17 @@ class NoiseModel:
     derived_cutoff_hz: float = 10.0
     """Low-pass cutoff of the derived forces' accelerations and yaw rate, Hz."""
 
+    @property
+    def force_delay(self) -> float:
+        """How late the published wheel forces are, s (the ``wheel_force_delay`` they need).
+
+        0 for bearing forces; for derived ones the group delay of their 2nd-order
+        Butterworth, sqrt(2) / (2 pi fc): 22.5 ms at 10 Hz.
+        """
+        if self.forces != "derived":
+            return 0.0
+        return math.sqrt(2.0) / (2.0 * math.pi * self.derived_cutoff_hz)
+
 
 NOISE_PRESETS: dict[str, NoiseModel] = {
     "spec": NoiseModel(),
