@@ -32,7 +32,7 @@ from vehicle_state_estimator.simulation.accuracy_suite import (
     TUNING_SEED,
 )
 from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 from vehicle_state_estimator.simulation.vehicles import plant_parameters
@@ -42,15 +42,24 @@ SENSORS = (("derived", 100.0), ("spec", 100.0), ("spec", 1000.0))
 """(noise preset, sensor rate Hz) of the three bags of a run."""
 
 
-def bag_of(work: Path, name: str, car: str, noise: str, rate: float) -> Path:
-    """The bag of one run (simulated on first use)."""
+def run_bag(
+    work: Path, label: str, config: SimulationConfig, car: str, noise: str, rate: float
+) -> Path:
+    """The bag of ``config`` on ``car`` at ``rate`` Hz with ``noise`` (simulated on first use).
+
+    The tuning car runs at the tuning seed, the others at the test seed.
+    """
     seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
-    path = work / f"high_friction_{name}_{car}_{seed}_{noise}_{int(rate)}.mcap"
+    path = work / f"{label}_{car}_{seed}_{noise}_{int(rate)}.mcap"
     if not path.exists():
-        config = replace(HIGH_FRICTION[name].config, vehicle=car, seed=seed, rate_hz=rate)
-        result = simulate(config)
+        result = simulate(replace(config, vehicle=car, seed=seed, rate_hz=rate))
         write_bag(result, measure(result, seed, NOISE_PRESETS[noise]), path)
     return path
+
+
+def bag_of(work: Path, name: str, car: str, noise: str, rate: float) -> Path:
+    """The bag of one ``HIGH_FRICTION`` run."""
+    return run_bag(work, f"high_friction_{name}", HIGH_FRICTION[name].config, car, noise, rate)
 
 
 def cell(bag: Path, name: str, car: str, extra: dict[str, float]) -> tuple[str, float]:

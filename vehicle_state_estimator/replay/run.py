@@ -126,7 +126,7 @@ def divergence_reasons(stats: PipelineStatistics) -> list[str]:
 
 
 def replay_bag(
-    bag: Path,
+    bag: Path | str,
     config: Configuration,
     progress: Callable[[int], None] | None = None,
     pipeline_factory: Callable[[Configuration], EstimationPipeline] = EstimationPipeline,
@@ -147,7 +147,7 @@ def replay_bag(
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        return _replay(bag, config, progress, pipeline_factory)
+        return _replay(Path(bag), config, progress, pipeline_factory)
     finally:
         if gc_was_enabled:
             gc.enable()

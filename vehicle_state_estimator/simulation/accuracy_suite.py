@@ -36,6 +36,16 @@ at 1.2 g without lifting a wheel (the real log of the accuracy issue reaches 1.2
   km/h (steady from 4 s);
 - ``sine``: 100 km/h, 2.5 deg road wheel, 0.5 Hz, 4 periods, 1.0 g (transient).
 
+Laps, ``LAPS`` (``track.COURSE``: 1.4 km of straights and corners of radius 35-120 m in
+both directions, braking before each corner and accelerating out; a minute or more of
+driving, like a log, where every other run lasts 7-16 s):
+
+- ``road_lap``: mu 1.0, the car's own CoG, corners planned at 0.5 g (0.55 g reached),
+  top speed 120 km/h, 80 s;
+- ``race_lap``: a ``HIGH_FRICTION`` car (mu 1.4) with the CoG at 0.3 m, corners
+  planned at 0.75 x 1.4 g (1.25 g reached), top speed 140 km/h, 60 s: a stand-in for
+  the accuracy issue's race-car log.
+
 Noise presets: ``sensors.NOISE_PRESETS`` (``spec``, ``force10x_bias``, ``derived``).
 """
 
@@ -125,3 +135,16 @@ def scenario_config(name: str, car: str, seed: int) -> SimulationConfig:
         KeyError: unknown scenario.
     """
     return replace(SCENARIOS[name].config, vehicle=car, seed=seed)
+
+
+RACE_LAP_COG_HEIGHT = 0.3
+"""Sprung-mass CoG height of ``race_lap``, m (at 0.35 m the Ford lifts a wheel in it)."""
+LAPS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("road_lap", "transient", replace(_BASE, maneuver="lap", speed_kmh=120.0,
+                 lap_grip=0.5, duration=80.0)),
+        Scenario("race_lap", "transient", replace(_HIGH, maneuver="lap", speed_kmh=140.0,
+                 lap_grip=0.75, duration=60.0, cog_height=RACE_LAP_COG_HEIGHT)),
+    )
+}  # fmt: skip

@@ -190,6 +190,7 @@ _LATER_FIELDS = (
     "load_degression",
     "camber_thrust",
     "cog_height",
+    "lap_grip",
 )
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""

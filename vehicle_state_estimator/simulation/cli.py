@@ -113,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
         "1, for a car that corners at 1.2 g without lifting a wheel)",
     )
     ap.add_argument(
+        "--lap-grip",
+        type=float,
+        default=d.lap_grip,
+        help="lap: the lateral acceleration planned in the corners, as a share of mu g "
+        "(speed-kmh is the top speed on the straights)",
+    )
+    ap.add_argument(
         "--no-camber-thrust",
         dest="camber_thrust",
         action="store_false",
@@ -154,6 +161,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         load_degression=args.load_degression,
         camber_thrust=args.camber_thrust,
         cog_height=args.cog_height,
+        lap_grip=args.lap_grip,
     )
 
 

@@ -272,9 +272,19 @@ class SpeedController:
             return self.ramp_final, 0.0
         return v, self.ramp_rate
 
-    def acceleration(self, vx: float, dt: float, t: float = -math.inf) -> float:
-        """Return the commanded longitudinal acceleration, m/s^2 (``t``: recording time, s)."""
-        v_ref, a_ff = self.reference(t)
+    def acceleration(
+        self,
+        vx: float,
+        dt: float,
+        t: float = -math.inf,
+        reference: tuple[float, float] | None = None,
+    ) -> float:
+        """Return the commanded longitudinal acceleration, m/s^2.
+
+        ``t``: recording time, s; ``reference``: (v_ref in m/s, a_ff in m/s^2) given by
+        the manoeuvre (a lap's speed profile) instead of ``target`` and the ramp.
+        """
+        v_ref, a_ff = self.reference(t) if reference is None else reference
         err = v_ref - vx
         self._integral += err * dt
         a = a_ff + self.kp * err + self.ki * self._integral

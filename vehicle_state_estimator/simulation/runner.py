@@ -31,10 +31,15 @@ from vehicle_state_estimator.simulation.maneuvers import (
     StepSteer,
 )
 from vehicle_state_estimator.simulation.plant import MultibodyPlant, sae_steer_rate
+from vehicle_state_estimator.simulation.track import LapDriver
 from vehicle_state_estimator.simulation.tyres import smoothed_tyre_model
 from vehicle_state_estimator.simulation.vehicles import plant_parameters
 
-MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step", "brake_turn")
+MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step", "brake_turn", "lap")
+LAP_ACCELERATION_MAX = 10.0
+"""The speed controller's limit on a ``lap``, m/s^2 (it brakes harder than 5 m/s^2)."""
+GRAVITY = 9.81
+"""m/s^2."""
 MAX_STEP = 1.0e-3
 """Largest RK4 step, s."""
 
@@ -71,11 +76,15 @@ class SimulationConfig:
             variant, ``vehicles.plant_parameters``).
         cog_height: sprung-mass CoG height h_s, m (0 = the parameter set's; a low
             one with ``mu`` > 1 stands in for a car on racing tyres).
+        lap_grip: ``lap``: the lateral acceleration the driver plans in the corners,
+            as a share of mu g (``track.LapDriver``).
 
     ``brake_turn`` = the steady-circle driver until ``ramp_start``, then the steer
     held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
     A speed sweep on a circle towards the friction limit is ``circle`` with
-    ``ramp_rate`` > 0.
+    ``ramp_rate`` > 0. ``lap`` drives ``track.COURSE`` (1.4 km of corners and
+    straights) with ``speed_kmh`` the top speed, braking before each corner and
+    accelerating out of it.
     """
 
     maneuver: str = "sine"
@@ -101,6 +110,7 @@ class SimulationConfig:
     load_degression: float = 0.0
     camber_thrust: bool = True
     cog_height: float = 0.0
+    lap_grip: float = 0.5
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -120,6 +130,8 @@ class SimulationConfig:
             raise ValueError("load_degression must be in [0, 1)")
         if not (self.cog_height == 0.0 or 0.1 <= self.cog_height <= 2.0):
             raise ValueError("cog_height must be 0 (the parameter set's) or in [0.1, 2] m")
+        if not 0.1 <= self.lap_grip <= 1.0:
+            raise ValueError("lap_grip must be in [0.1, 1] (a share of mu g)")
 
 
 @dataclass
@@ -169,6 +181,9 @@ def build_maneuver(config: SimulationConfig, wheelbase: float) -> Maneuver:
         return DoubleLaneChange(wheelbase, config.preview_time, config.dlc_offset)
     if config.maneuver == "brake_turn":
         return SteerHold(SteadyCircle(config.radius, wheelbase), config.ramp_start)
+    if config.maneuver == "lap":
+        lateral = config.lap_grip * config.mu * GRAVITY
+        return LapDriver(wheelbase, config.speed_kmh / 3.6, lateral, config.preview_time)
     return SteadyCircle(config.radius, wheelbase)
 
 
@@ -201,6 +216,7 @@ def simulate(config: SimulationConfig) -> SimulationResult:
     servo = SteeringServo(rate_max=config.steer_rate_max)
     cruise = SpeedController(
         speed,
+        a_max=LAP_ACCELERATION_MAX if isinstance(maneuver, LapDriver) else SpeedController.a_max,
         ramp_start=config.ramp_start,
         ramp_rate=config.ramp_rate,
         ramp_final=config.ramp_final_kmh / 3.6,
@@ -230,7 +246,7 @@ def simulate(config: SimulationConfig) -> SimulationResult:
                 states.append(x.copy())
                 path_error.append(
                     maneuver.path_error(body.x, body.y)
-                    if isinstance(maneuver, DoubleLaneChange)
+                    if isinstance(maneuver, (DoubleLaneChange, LapDriver))
                     else float("nan")
                 )
             view = DriverView(
@@ -238,7 +254,8 @@ def simulate(config: SimulationConfig) -> SimulationResult:
             )
             command = maneuver.steer_command(view) if k >= 0 else 0.0
             steer_rate = servo.rate(command, view.steer)
-            accel = cruise.acceleration(body.vx, dt, t)
+            reference = maneuver.speed_reference(view) if isinstance(maneuver, LapDriver) else None
+            accel = cruise.acceleration(body.vx, dt, t, reference)
             u = (sae_steer_rate(steer_rate), accel)
             for _ in range(substeps):
                 x = plant.step(x, u, h)

@@ -42,8 +42,8 @@ and ``r_m`` pass one causal 2nd-order Butterworth low-pass of ``derived_cutoff_h
 (10 Hz; group delay ~ sqrt(2)/(2 pi fc) = 22 ms), started at rest on the first
 sample; ``dr/dt`` is the backward difference of the low-passed yaw rate times the
 sample rate, rad/s^2. With m, Iz, lf, lr, L = lf + lr (the estimator's vehicle block,
-``vehicles.estimator_parameters``), h = ``h_cg`` and the tracks Tf, Tr of the
-commonroad set (m, kg, kg m^2):
+``vehicles.estimator_parameters``), h = ``h_cg`` (the run's: ``cog_height`` moves it
+with the sprung mass) and the tracks Tf, Tr of the commonroad set (m, kg, kg m^2):
 
 - axle lateral forces (wheel frame, N) from the single-track balance
   ``Fyf cos(delta) + Fyr = m ay``, ``lf Fyf cos(delta) - lr Fyr = Iz dr/dt``:
@@ -203,7 +203,7 @@ def derived_forces(
     """
     cfg = result.config
     v = estimator_parameters(cfg.vehicle)
-    p = plant_parameters(cfg.vehicle)
+    p = plant_parameters(cfg.vehicle, cog_height=cfg.cog_height)
     m, iz, lf, lr = v.mass, v.yaw_inertia, v.lf, v.lr
     wheelbase = lf + lr
     h = float(p.h_cg)

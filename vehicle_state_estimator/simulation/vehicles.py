@@ -109,7 +109,8 @@ def plant_parameters(
             0.4 rad/s); None keeps the package value.
         load_degression: d, - (0 = the package's tyre).
         camber_thrust: keep the package's camber terms (False: zero them).
-        cog_height: sprung-mass CoG height ``h_s``, m (0 keeps the package value).
+        cog_height: sprung-mass CoG height ``h_s``, m (0 keeps the package value);
+            the whole car's ``h_cg`` moves by m_s / m times the change.
 
     Returns:
         A new ``VehicleParameters`` (never shared with another caller).
@@ -133,6 +134,9 @@ def plant_parameters(
     p.tire.p_dy1 *= mu
     p.tire.p_dx1 *= mu
     if cog_height > 0.0:
+        # the whole car's CoG (h_cg, which the multibody plant does not read but the
+        # simulated logger's load transfer does) moves with the sprung mass
+        p.h_cg += (p.m_s / p.m) * (float(cog_height) - p.h_s)
         p.h_s = float(cog_height)
     if steer_rate_max is not None:
         p.steering.v_max = float(steer_rate_max)
