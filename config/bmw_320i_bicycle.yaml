@@ -130,12 +130,18 @@
 
     # Slip angle every axle must exceed for the stiffness to count as observable. Units:
     # rad. Range: [0.0, 0.2]. Default: 0.003490658503988659. Can be changed live.
-    observability_slip_threshold: 0.003490658503988659
+    observability_slip_threshold: 0.0026
 
     # While an axle's slip angle is below observability_slip_threshold, zero the Kalman
-    # gain of its stiffness states (they keep their value). Off: on the simulated
-    # crossovers it did not reduce the error. Default: false. Can be changed live.
-    freeze_unobservable_stiffness: false
+    # gain of its stiffness states (they keep their value), once it has stayed below it for
+    # observability_dwell_time. Default: false. Can be changed live.
+    freeze_unobservable_stiffness: true
+
+    # With freeze_unobservable_stiffness: how long an axle's slip angle must stay below
+    # observability_slip_threshold before its stiffness is frozen; a lane change's zero
+    # crossings are shorter, a corner's exit onto a straight is not. Units: s. Range: [0.0,
+    # 10.0]. Default: 0.0. Can be changed live.
+    observability_dwell_time: 0.2
 
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the

@@ -53,6 +53,18 @@ GENERIC: dict[str, object] = {
     # and cost up to 0.22 deg; T 10 / 15 / 20 / 30 s: the limit and low-mu runs level,
     # 15 s the smallest worst case over the Ford runs (docs/accuracy.md).
     "friction_reversion_time": 15.0,
+    # An axle's stiffness frozen once its slip angle has stayed below 0.15 deg for 0.2 s:
+    # where a corner's exit runs onto a straight the excitation window still counts as
+    # excited while the slips are near zero, and the four-wheel stiffnesses wandered
+    # (Ford road lap, 100 Hz bearings: one tyre to 0.1 of its truth, 0.205 deg). On the
+    # Ford's 84 runs (the plan at 1 kHz with both noise presets and at 100 Hz with bearing
+    # and derived forces, and its six laps), threshold 0.15 / 0.2 deg with dwell 0 /
+    # 0.2 / 0.4 s: without the dwell every lane change and sine lost 0.003-0.012 deg;
+    # 0.15 deg, 0.2 s leaves no run more than 0.009 deg worse and the laps up to 0.094
+    # better (0.2 deg costs the bicycle's x10 limit 0.031; docs/accuracy.md, Laps).
+    "freeze_unobservable_stiffness": True,
+    "observability_slip_threshold": 0.0026,
+    "observability_dwell_time": 0.2,
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 

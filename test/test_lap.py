@@ -9,7 +9,7 @@
   planned 0.5 g, and both generic configurations (the car's vehicle block, forces
   derived from the IMU at 100 Hz, the kind of log a team without bearings has,
   replayed with their filter delay) stay within a guard set after seeing the
-  figures (docs/accuracy.md, "Laps": BMW 0.064 / 0.105 deg, VW 0.097 / 0.080 deg).
+  figures (docs/accuracy.md, "Laps": BMW 0.064 / 0.099 deg, VW 0.096 / 0.078 deg).
 """
 
 from __future__ import annotations

@@ -35,7 +35,8 @@ Behaviour worth knowing (all reported in ``FilterHealth``):
   this step's input; four-wheel axle = mean of its two wheels) above
   ``observability_slip_threshold`` for every axle. With
   ``freeze_unobservable_stiffness`` the Kalman-gain rows of the stiffness
-  states of an axle below the threshold are zeroed for that update.
+  states of an axle below the threshold are zeroed for that update, once the
+  axle has stayed below it for ``observability_dwell_time``.
 - Numerical trouble: the backend symmetrises P every step and repairs it by
   eigenvalue flooring (covariance_repaired=True); if that fails or anything
   becomes non-finite the estimator resets to initial state/covariance with the

@@ -327,8 +327,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "bool",
         _FILTER["freeze_unobservable_stiffness"],
         "While an axle's slip angle is below observability_slip_threshold, zero the "
-        "Kalman gain of its stiffness states (they keep their value). Off: on the "
-        "simulated crossovers it did not reduce the error.",
+        "Kalman gain of its stiffness states (they keep their value), once it has "
+        "stayed below it for observability_dwell_time.",
+    ),
+    ParameterSpec(
+        "observability_dwell_time",
+        "double",
+        _FILTER["observability_dwell_time"],
+        "With freeze_unobservable_stiffness: how long an axle's slip angle must stay "
+        "below observability_slip_threshold before its stiffness is frozen; a lane "
+        "change's zero crossings are shorter, a corner's exit onto a straight is not.",
+        "s",
+        minimum=0.0,
+        maximum=10.0,
     ),
     # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
     # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).

@@ -176,6 +176,10 @@ class FilterSettings:
         freeze_unobservable_stiffness: when an axle's |slip angle| is below the
             threshold, zero the Kalman-gain rows of that axle's stiffness states
             (the stiffness keeps its value; only process noise grows its variance).
+        observability_dwell_time: with ``freeze_unobservable_stiffness``, an axle's
+            stiffness is frozen only once its |slip angle| has stayed below the
+            threshold for this long, s (0: at once). A lane change's zero crossings
+            then keep their gain; a corner's exit onto a straight does not.
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -220,6 +224,7 @@ class FilterSettings:
     stiffness_max: float = 1.0e6
     observability_slip_threshold: float = float(np.deg2rad(0.2))
     freeze_unobservable_stiffness: bool = False
+    observability_dwell_time: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -305,6 +310,9 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     sat = s.friction_adapt_saturation
     if not (np.isfinite(sat) and 0.0 <= sat <= 1.0):
         raise ValueError(f"friction_adapt_saturation must be in [0, 1], got {sat!r}")
+    dwell = s.observability_dwell_time
+    if not (np.isfinite(dwell) and 0.0 <= dwell <= 10.0):
+        raise ValueError(f"observability_dwell_time must be in [0, 10] s, got {dwell!r}")
     hold = s.resume_after_hold
     if not (np.isfinite(hold) and 0.0 <= hold <= 60.0):
         raise ValueError(f"resume_after_hold must be in [0, 60] s, got {hold!r}")

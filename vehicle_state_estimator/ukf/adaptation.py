@@ -113,7 +113,8 @@ A_PREV_OK = 16
 A_SINCE = 17  # time since the last fed step, s
 A_GAIN = 18  # low-pass gain of the last fed step
 A_FZ_SINCE = 19  # 4 entries: time since each wheel's last finite load, s
-A_RING = 23  # 2 * RING entries
+A_LOW_SLIP = 23  # 2 entries: time each axle's |slip| has been at or below the threshold, s
+A_RING = 25  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -157,6 +158,20 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         for b in (B_COLOUR_FAST, B_COLOUR_NU2, B_COLOUR_BAND2, B_COLOUR_SLOW):
             aux[A_RSCALE + b * mfull + r] = 0.0
         aux[A_RSCALE + B_COLOUR * mfull + r] = 1.0
+
+
+@numba.njit(cache=True)
+def low_slip_time(aux: FloatArray, axle: int, low: bool, dt: float) -> float:
+    """Time axle ``axle``'s |slip angle| has been at or below the threshold, s.
+
+    ``low``: it is at this step. The clock runs while it is and restarts at 0 when it
+    is not (``FilterSettings.observability_dwell_time``; reset with the memory).
+    """
+    if low:
+        aux[A_LOW_SLIP + axle] += dt
+    else:
+        aux[A_LOW_SLIP + axle] = 0.0
+    return aux[A_LOW_SLIP + axle]
 
 
 @numba.njit(cache=True)

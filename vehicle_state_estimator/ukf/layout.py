@@ -107,7 +107,8 @@ H_LOAD_FILTER_TIME = 12
 H_GATE = 13
 H_GATE_MAX_TIME = 14
 H_ADAPT_R_COLOUR = 15
-HEADER = 16
+H_OBS_DWELL = 16
+HEADER = 17
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0

@@ -261,9 +261,13 @@ def step_on_views(
     for j in range(N):
         freeze[j] = 0.0
     if freeze_unobservable:
+        # frozen once the slip has stayed small for the dwell time (0: at once)
+        dwell = consts[lay.H_OBS_DWELL]
+        low0 = ad.low_slip_time(aux, 0, not ok0, dt) >= dwell and not ok0
+        low1 = ad.low_slip_time(aux, 1, not ok1, dt) >= dwell and not ok1
         for k in range(N_STIFF):
-            ok = ok0 if STIFF_AXLE[k] == 0 else ok1
-            freeze[STIFF[k]] = 0.0 if ok else 1.0
+            low = low0 if STIFF_AXLE[k] == 0 else low1
+            freeze[STIFF[k]] = 1.0 if low else 0.0
     # excitation-aware stiffness adaptation and adaptive R (ukf.adaptation)
     exc_window = consts[lay.H_EXC_WINDOW]
     exc = ad.update_excitation(
