@@ -30,7 +30,7 @@ from vehicle_state_estimator.simulation.maneuvers import (
     SteeringServo,
     StepSteer,
 )
-from vehicle_state_estimator.simulation.plant import MultibodyPlant, sae_steer_rate
+from vehicle_state_estimator.simulation.plant import GRAVITY, MultibodyPlant, sae_steer_rate
 from vehicle_state_estimator.simulation.track import LapDriver
 from vehicle_state_estimator.simulation.tyres import smoothed_tyre_model
 from vehicle_state_estimator.simulation.vehicles import plant_parameters
@@ -38,8 +38,6 @@ from vehicle_state_estimator.simulation.vehicles import plant_parameters
 MANEUVERS: tuple[str, ...] = ("sine", "dlc", "circle", "step", "brake_turn", "lap")
 LAP_ACCELERATION_MAX = 10.0
 """The speed controller's limit on a ``lap``, m/s^2 (it brakes harder than 5 m/s^2)."""
-GRAVITY = 9.81
-"""m/s^2."""
 MAX_STEP = 1.0e-3
 """Largest RK4 step, s."""
 
