@@ -185,14 +185,19 @@ class LapDriver:
             min(ACCELERATION_MAX, self.lateral),
         )
 
-    def _local(self, view: DriverView) -> tuple[float, float, float]:
-        """The car's (x, y, yaw) in the course frame (origin: the car at t = 0)."""
-        if self._origin is None:
-            self._origin = (view.x, view.y, view.yaw)
+    def _course_xy(self, x: float, y: float) -> tuple[float, float]:
+        """Global (x, y) in the course frame (origin and axes: the car at t = 0), m."""
+        assert self._origin is not None
         x0, y0, yaw0 = self._origin
         c, s = math.cos(yaw0), math.sin(yaw0)
-        dx, dy = view.x - x0, view.y - y0
-        return c * dx + s * dy, -s * dx + c * dy, view.yaw - yaw0
+        dx, dy = x - x0, y - y0
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def _local(self, view: DriverView) -> tuple[float, float, float]:
+        """The car's (x, y, yaw) in the course frame (the origin set on the first call)."""
+        if self._origin is None:
+            self._origin = (view.x, view.y, view.yaw)
+        return (*self._course_xy(view.x, view.y), view.yaw - self._origin[2])
 
     def _advance(self, x: float, y: float) -> int:
         """Index of the centreline point nearest (x, y), searched forward from the last."""
@@ -228,9 +233,7 @@ class LapDriver:
         """Lateral distance of global (x, y) from the nearest centreline point, m."""
         if self._origin is None:
             return float("nan")
-        x0, y0, yaw0 = self._origin
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        lx, ly = c * (x - x0) + s * (y - y0), -s * (x - x0) + c * (y - y0)
+        lx, ly = self._course_xy(x, y)
         i = self._index
         h = self.path.heading[i]
         return -math.sin(h) * (lx - self.path.x[i]) + math.cos(h) * (ly - self.path.y[i])
