@@ -143,6 +143,26 @@
     # 10.0]. Default: 0.0. Can be changed live.
     observability_dwell_time: 0.2
 
+    # Zero error of the measured front road-wheel angles (measured = true + offset), taken
+    # off them before the filter; a steering sensor's zero a few tenths of a degree off
+    # biases the sideslip by about as much. Units: rad. Range: [-0.05, 0.05]. Default: 0.0.
+    # Can be changed live.
+    steering_offset: 0.0
+
+    # Bias of the gyro's yaw rate (measured = true + bias), taken off it before the filter
+    # (read it at standstill). Units: rad/s. Range: [-0.1, 0.1]. Default: 0.0. Can be
+    # changed live.
+    yaw_rate_bias: 0.0
+
+    # Learn what remains of the front steering offset online, where both axles carry almost
+    # no lateral force (abs(sum Fy) < 2 % of the axle load above 5 m/s: the slip angles are
+    # ~0, so the front wheels point along atan(L r / Vx)): the mean of those samples, an
+    # exponential one of this time constant once this much time has been seen; kept through
+    # holds, started again by a filter reset. 0 = off (steering_offset only). The offset in
+    # use is in the diagnostics (steering_offset_deg). Units: s. Range: [0.0, 3600.0].
+    # Default: 0.0. Can be changed live.
+    steering_offset_learning_time: 30.0
+
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.

@@ -65,6 +65,15 @@ GENERIC: dict[str, object] = {
     "freeze_unobservable_stiffness": True,
     "observability_slip_threshold": 0.0026,
     "observability_dwell_time": 0.2,
+    # The front steering offset learnt where both axles carry almost no lateral force
+    # (a mean, exponential with T = 30 s once 30 s have been seen): a steering sensor's
+    # zero 0.29 deg off took the Ford's 100 Hz road lap (bearings, four-wheel) from 0.111
+    # to 0.330 deg and its 1 kHz lane change from 0.083 to 0.181; learnt, 0.109 and
+    # 0.091. On the Ford's clean runs it moved no run of the plan (1 kHz, both noise
+    # presets, 36 runs) by more than 0.006 deg, and no lane change, step, circle or road
+    # lap at 100 Hz / 1 kHz with bearing or derived forces by more than 0.008 (T 5 and
+    # 30 s alike there; docs/accuracy.md, Sensor zero errors).
+    "steering_offset_learning_time": 30.0,
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 

@@ -306,5 +306,6 @@ class DiagnosticsWindow:
                 if statistics.excitation_steps
                 else "nan"
             ),
+            "steering_offset_deg": f"{math.degrees(statistics.last_steering_offset):.3f}",
         }
         return level, message, values

@@ -71,6 +71,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_NIS,
     O_SIDESLIP,
     O_SIDESLIP_VARIANCE,
+    O_STEER_OFFSET,
     mem_views,
 )
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT, start_of
@@ -246,6 +247,7 @@ class Estimator:
                 "innovation_log_det": head[O_LOG_DET],
                 "gated_rows": () if gated == 0.0 else self._row_names(int(gated)),
                 "excitation": head[O_EXCITATION],
+                "steering_offset": head[O_STEER_OFFSET],
             },
         )
         stiffness, stiffness_variance = self._stiffness_dicts(head)

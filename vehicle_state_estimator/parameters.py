@@ -341,6 +341,42 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=10.0,
     ),
+    ParameterSpec(
+        "steering_offset",
+        "double",
+        _FILTER["steering_offset"],
+        "Zero error of the measured front road-wheel angles (measured = true + offset), "
+        "taken off them before the filter; a steering sensor's zero a few tenths of a "
+        "degree off biases the sideslip by about as much.",
+        "rad",
+        minimum=-0.05,
+        maximum=0.05,
+    ),
+    ParameterSpec(
+        "yaw_rate_bias",
+        "double",
+        _FILTER["yaw_rate_bias"],
+        "Bias of the gyro's yaw rate (measured = true + bias), taken off it before the "
+        "filter (read it at standstill).",
+        "rad/s",
+        minimum=-0.1,
+        maximum=0.1,
+    ),
+    ParameterSpec(
+        "steering_offset_learning_time",
+        "double",
+        _FILTER["steering_offset_learning_time"],
+        "Learn what remains of the front steering offset online, where both axles carry "
+        "almost no lateral force (abs(sum Fy) < 2 % of the axle load above 5 m/s: the slip "
+        "angles are ~0, so the front wheels point along atan(L r / Vx)): the mean of those "
+        "samples, an exponential one of this time constant once this much time has been "
+        "seen; kept through holds, started again by a filter reset. 0 = off "
+        "(steering_offset only). The offset in use is in the diagnostics "
+        "(steering_offset_deg).",
+        "s",
+        minimum=0.0,
+        maximum=3600.0,
+    ),
     # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
     # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).
     ParameterSpec(

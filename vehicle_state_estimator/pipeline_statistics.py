@@ -102,6 +102,8 @@ class PipelineStatistics:
         last_excitation: the latest step's stiffness excitation level in [0, 1]
             (``FilterHealth.excitation``; NaN before the first step or when not computed).
         excitation_sum, excitation_steps: sum and count of the finite excitation levels.
+        last_steering_offset: the front steering offset of the latest step that ran
+            the filter, rad (``FilterHealth.steering_offset``; NaN before one).
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
@@ -128,6 +130,7 @@ class PipelineStatistics:
     last_excitation: float = math.nan
     excitation_sum: float = 0.0
     excitation_steps: int = 0
+    last_steering_offset: float = math.nan
     last_stamp: float = math.nan
     valid_steps: int = 0
     degraded_steps: int = 0
@@ -177,6 +180,9 @@ class PipelineStatistics:
             self.excitation_steps += 1
         if observable:
             self.observable_steps += 1
+        offset = health.steering_offset
+        if offset == offset:
+            self.last_steering_offset = offset
 
     def total_rejected(self) -> int:
         """All refused messages of all inputs."""

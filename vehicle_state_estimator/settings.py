@@ -180,6 +180,12 @@ class FilterSettings:
             stiffness is frozen only once its |slip angle| has stayed below the
             threshold for this long, s (0: at once). A lane change's zero crossings
             then keep their gain; a corner's exit onto a straight does not.
+        steering_offset: zero error of the measured front road-wheel angles, rad
+            (measured = true + offset); the step takes it off them.
+        yaw_rate_bias: bias of the measured yaw rate, rad/s; taken off it.
+        steering_offset_learning_time: T > 0 learns the rest of the front steering
+            offset where both axles carry almost no lateral force
+            (``ukf.adaptation.learn_steering_offset``), s; 0 = off.
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -225,6 +231,9 @@ class FilterSettings:
     observability_slip_threshold: float = float(np.deg2rad(0.2))
     freeze_unobservable_stiffness: bool = False
     observability_dwell_time: float = 0.0
+    steering_offset: float = 0.0
+    yaw_rate_bias: float = 0.0
+    steering_offset_learning_time: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -313,6 +322,13 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     dwell = s.observability_dwell_time
     if not (np.isfinite(dwell) and 0.0 <= dwell <= 10.0):
         raise ValueError(f"observability_dwell_time must be in [0, 10] s, got {dwell!r}")
+    for name, bound in (("steering_offset", 0.05), ("yaw_rate_bias", 0.1)):
+        value = getattr(s, name)
+        if not (np.isfinite(value) and abs(value) <= bound):
+            raise ValueError(f"{name} must be in [-{bound}, {bound}], got {value!r}")
+    learn = s.steering_offset_learning_time
+    if not (np.isfinite(learn) and 0.0 <= learn <= 3600.0):
+        raise ValueError(f"steering_offset_learning_time must be in [0, 3600] s, got {learn!r}")
     hold = s.resume_after_hold
     if not (np.isfinite(hold) and 0.0 <= hold <= 60.0):
         raise ValueError(f"resume_after_hold must be in [0, 60] s, got {hold!r}")

@@ -81,6 +81,9 @@ class FilterHealth:
             covariance of the rows used; NaN when no update ran).
         gated_rows: measurement rows refused by an innovation gate (() if none).
         excitation: stiffness excitation level in [0, 1] (NaN: not computed).
+        steering_offset: front steering offset taken off the measured road-wheel
+            angles at this step, rad (``steering_offset`` plus what the filter learnt;
+            NaN on steps that did not run the filter).
     """
 
     held: bool = False
@@ -94,6 +97,7 @@ class FilterHealth:
     innovation_log_det: float = float("nan")
     gated_rows: tuple[str, ...] = ()
     excitation: float = float("nan")
+    steering_offset: float = float("nan")
 
 
 @dataclass(frozen=True)

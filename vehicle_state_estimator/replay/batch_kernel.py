@@ -58,6 +58,7 @@ O_SIDESLIP_VARIANCE = lay.O_SIDESLIP_VARIANCE
 O_NIS = lay.O_NIS
 O_LOG_DET = lay.O_LOG_DET
 O_EXCITATION = lay.O_EXCITATION
+O_STEER_OFFSET = lay.O_STEER_OFFSET
 O_STIFF = lay.OUT_HEAD
 
 # --- bound per model by ``runner``

@@ -40,6 +40,7 @@ class EstimateLog:
                 health.nis_dof,
                 health.stiffness_observable,
                 getattr(health, "excitation", float("nan")),
+                getattr(health, "steering_offset", float("nan")),
             )
         )
         velocity = estimate.velocity
@@ -76,8 +77,8 @@ class EstimateLog:
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
-        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 8
-        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation = columns
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 9
+        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset = columns
         out: dict[str, FloatArray] = {
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
@@ -91,6 +92,7 @@ class EstimateLog:
             "nis_dof": np.asarray(nis_dof),
             "observable": np.asarray(observable, dtype=bool),
             "excitation": np.asarray(excitation, dtype=float),
+            "steering_offset": np.asarray(offset, dtype=float),
         }
         if self._other_stiffness is not None:
             for tyre, values in self._other_stiffness.items():

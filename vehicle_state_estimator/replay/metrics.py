@@ -85,7 +85,9 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     ``excitation_mean``: mean stiffness excitation level in [0, 1] (NaN when the
     estimator does not compute it, ``excitation_window`` 0);
     ``stiffness_observable_fraction``: share of the steps whose stiffness counted as
-    observable (excitation at or above ``excitation_freeze_below``, or the slip test).
+    observable (excitation at or above ``excitation_freeze_below``, or the slip test);
+    ``steering_offset_deg``: the front steering offset taken off at the last step that
+    ran the filter, deg (the configured one plus what was learnt).
     """
     exc = estimates.get("excitation", np.zeros(0))
     finite = exc[np.isfinite(exc)] if exc.size else exc
@@ -95,4 +97,11 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
         "stiffness_observable_fraction": (
             float(np.mean(observable)) if observable.size else math.nan
         ),
+        "steering_offset_deg": _last_finite_deg(estimates.get("steering_offset", np.zeros(0))),
     }
+
+
+def _last_finite_deg(values: FloatArray) -> float:
+    """The last finite entry of ``values`` (rad) in deg, NaN if none."""
+    finite = values[np.isfinite(values)]
+    return float(np.degrees(finite[-1])) if finite.size else math.nan

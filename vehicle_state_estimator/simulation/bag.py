@@ -194,7 +194,13 @@ _LATER_FIELDS = (
 )
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""
-_LATER_NOISE_FIELDS = ("forces", "accelerometer_offset", "derived_cutoff_hz")
+_LATER_NOISE_FIELDS = (
+    "forces",
+    "accelerometer_offset",
+    "derived_cutoff_hz",
+    "steer_offset",
+    "yaw_rate_offset",
+)
 """Noise-model fields stored (as ``noise_<field>``) only when they differ from the
 default, for the same reason (the ``force10x_bias`` bags)."""
 

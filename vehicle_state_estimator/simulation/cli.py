@@ -17,6 +17,7 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -134,6 +135,19 @@ def build_parser() -> argparse.ArgumentParser:
         "computed from the noisy IMU, accelerometer 0.5 m/s^2 + 0.1 m/s^2 offset on y; "
         "simulation.sensors)",
     )
+    ap.add_argument(
+        "--steer-offset-deg",
+        type=float,
+        default=0.0,
+        help="zero error added to the published front road-wheel angles, deg "
+        "(a steering sensor's; the estimator's steering_offset)",
+    )
+    ap.add_argument(
+        "--yaw-rate-offset-deg-s",
+        type=float,
+        default=0.0,
+        help="bias added to the published yaw rate, deg/s (the estimator's yaw_rate_bias)",
+    )
     return ap
 
 
@@ -185,12 +199,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         print(f"vse-simulate: error: {err}", file=sys.stderr)
         return 2
+    for flag, value in (
+        ("--steer-offset-deg", args.steer_offset_deg),
+        ("--yaw-rate-offset-deg-s", args.yaw_rate_offset_deg_s),
+    ):
+        if not (math.isfinite(value) and abs(value) <= 10.0):
+            print(
+                f"vse-simulate: error: {flag} must be in [-10, 10], got {value!r}", file=sys.stderr
+            )
+            return 2
     try:
         result = simulate(config)
     except SimulationDivergedError as err:
         print(f"vse-simulate: error: simulation diverged, no bag written: {err}", file=sys.stderr)
         return EXIT_DIVERGED
-    sensors = measure(result, config.seed, NOISE_PRESETS[args.noise])
+    noise = replace(
+        NOISE_PRESETS[args.noise],
+        steer_offset=math.radians(args.steer_offset_deg),
+        yaw_rate_offset=math.radians(args.yaw_rate_offset_deg_s),
+    )
+    sensors = measure(result, config.seed, noise)
     try:
         path = write_bag(result, sensors, args.output, args.storage)
     except ValueError as err:

@@ -29,7 +29,10 @@ Presets (``NOISE_PRESETS``, ``vse-simulate --noise``): ``spec`` = the table abov
 and a constant +300 N on the front-left Fy (a mis-calibrated bearing), the rest as
 ``spec``; ``derived`` = a car without load-sensing bearings whose published wheel
 forces are computed from the noisy IMU (``derived_forces``): accelerometer
-0.5 m/s^2 with a +0.1 m/s^2 offset on y, the rest as ``spec``.
+0.5 m/s^2 with a +0.1 m/s^2 offset on y, the rest as ``spec``. Any of them can carry
+the zero errors of a real car's sensors on top (``steer_offset`` on the front
+road-wheel angles, ``yaw_rate_offset`` on the gyro; ``vse-simulate --steer-offset-deg
+--yaw-rate-offset-deg-s``); a derived-force logger then works from the offset signals.
 
 Derived forces (``NoiseModel.forces == "derived"``, ``derived_forces``), what a
 logger without bearings publishes. Inputs are the *published* signals of the same
@@ -108,6 +111,10 @@ class NoiseModel:
     """Constant offset of the accelerometer x, y, z, m/s^2."""
     derived_cutoff_hz: float = 10.0
     """Low-pass cutoff of the derived forces' accelerations and yaw rate, Hz."""
+    steer_offset: float = 0.0
+    """Zero error of the front road-wheel angles (a steering sensor's), rad: added to FL, FR."""
+    yaw_rate_offset: float = 0.0
+    """Bias of the gyro's yaw rate, rad/s."""
 
     @property
     def force_delay(self) -> float:
@@ -245,6 +252,7 @@ def measure(result: SimulationResult, seed: int, noise: NoiseModel | None = None
     n = result.t.size
     gyro_true = np.stack([result.roll_rate, result.pitch_rate, result.yaw_rate], axis=1)
     gyro = gyro_true + rng.normal(0.0, noise.gyro, (n, 3))
+    gyro[:, 2] += noise.yaw_rate_offset
     accel_error = rng.normal(0.0, noise.accelerometer, (n, 3)) + np.asarray(
         noise.accelerometer_offset
     )
@@ -253,6 +261,7 @@ def measure(result: SimulationResult, seed: int, noise: NoiseModel | None = None
     fy = result.fy + rng.normal(0.0, noise.force, (n, 4)) + np.asarray(noise.fy_bias)
     fz = result.fz + rng.normal(0.0, noise.force, (n, 4))
     steer = result.steer + rng.normal(0.0, noise.steer, (n, 4))
+    steer[:, :2] += noise.steer_offset
     velocity = np.stack([result.vx, result.vy], axis=1) + rng.normal(
         0.0, noise.velocity_sensor, (n, 2)
     )

@@ -72,6 +72,24 @@ seconds after it). The update then uses s_r c_r in place of s_r
 (R_rs sqrt(s_r c_r s_s c_s), and the R part of S_rr in the variance matching is
 s_r c_r R_rr), so s_r keeps estimating the per-sample variance and c_r inflates it to
 the noise's low-frequency level.
+
+Steering offset (``steering_offset_learning_time`` T > 0, s): what is left of a
+zero error of the measured front road-wheel angles after the configured
+``steering_offset``. Where both axles carry almost no lateral force (the
+low-passed ratios |sum Fy| / sum Fz of each axle below ``ZERO_FORCE_FRACTION``,
+``AXLE_FORCE_FILTER_TIME``) at a speed above ``OFFSET_MIN_SPEED``, every slip angle
+is ~0 whatever the stiffness, so the rear kinematics give Vy = lr r and the front
+wheels point along atan(L r / Vx), L = lf + lr. Each such sample
+
+    o = (d_FL + d_FR) / 2 - atan(L r / Vx)   (rad)
+
+updates o_mean += (t / min(t_sum, T)) (o - o_mean), t the time the sample stands for
+(since the previous force sample, at most ``ADAPT_MAX_DT``) and t_sum the time
+learnt from so far: a plain mean until T has been seen, then an exponential one of
+time constant T. The offset taken off is o_hat = o_mean t_sum / (t_sum + t0), t0 =
+``OFFSET_PRIOR_TIME`` (a prior of zero offset worth t0 of samples). Samples with
+|o| > ``OFFSET_MAX_SAMPLE`` are not learnt from. The memory is kept through holds
+and reset with the rest of it (a fresh filter starts again from 0).
 """
 
 from __future__ import annotations
@@ -114,7 +132,13 @@ A_SINCE = 17  # time since the last fed step, s
 A_GAIN = 18  # low-pass gain of the last fed step
 A_FZ_SINCE = 19  # 4 entries: time since each wheel's last finite load, s
 A_LOW_SLIP = 23  # 2 entries: time each axle's |slip| has been at or below the threshold, s
-A_RING = 25  # 2 * RING entries
+A_STEER_OFFSET = 25  # the learnt front steering offset, rad
+A_STEER_OFFSET_TIME = 26  # the time it has learnt from, s
+A_AXLE_RATIO = 27  # 2 entries: low-passed axle force ratios sum Fy / sum Fz, front and rear
+A_AXLE_RATIO_INIT = 29  # 1 once they hold a sample
+A_FORCE_SINCE = 30  # time since the last step with every wheel's Fy and Fz, s
+A_STEER_OFFSET_MEAN = 31  # the mean of the offset samples, rad
+A_RING = 32  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -135,6 +159,25 @@ COLOUR_SLOW_RATIO = 3.0
 """Time constant of the colour factor's slow low-pass over that of its fast one."""
 COLOUR_MAX_NU = 2.0
 """Largest |normalised innovation| the colour factor learns from (larger: a fault)."""
+ZERO_FORCE_FRACTION = 0.02
+"""Largest low-passed |sum Fy| / sum Fz of an axle at which the steering offset is learnt.
+
+At a normalised stiffness of 15-20 /rad it bounds the slip angle the learnt sample
+assumes to be zero by ~0.07 deg; 0.01 left two of the tuning car's 100 Hz derived-force
+runs with no sample at all (the accelerometer's 0.1 m/s^2 offset alone gives 0.01)."""
+AXLE_FORCE_FILTER_TIME = 0.1
+"""Time constant of the axle force ratios' low-pass, s."""
+OFFSET_MIN_SPEED = 5.0
+"""Speed below which the steering offset is not learnt, m/s."""
+OFFSET_PRIOR_TIME = 0.3
+"""The learnt steering offset is the samples' mean times t_sum / (t_sum + this), s: shrunk
+towards 0 until a second or two has been seen (the 0.1-0.2 s of free rolling in a short
+manoeuvre's run-in give a mean 0.02-0.05 deg off at 100 Hz). On the tuning car's 32
+runs (lane change, step, circle, road lap; 100 Hz and 1 kHz; bearing and derived
+forces) 1 s / 0.3 s: sideslip RMS sums 3.832 / 3.831 deg clean (3.848 not learnt),
+4.163 / 3.965 with the front angles 0.29 deg off (7.258 not learnt)."""
+OFFSET_MAX_SAMPLE = 0.05
+"""Largest |steering offset sample| learnt from, rad (2.9 deg: beyond it, not a zero error)."""
 
 
 @numba.njit(cache=True)
@@ -172,6 +215,72 @@ def low_slip_time(aux: FloatArray, axle: int, low: bool, dt: float) -> float:
     else:
         aux[A_LOW_SLIP + axle] = 0.0
     return aux[A_LOW_SLIP + axle]
+
+
+@numba.njit(cache=True)
+def learn_steering_offset(
+    aux: FloatArray,
+    steer: FloatArray,
+    static_offset: float,
+    fy: FloatArray,
+    fz: FloatArray,
+    speed: float,
+    yaw_rate: float,
+    wheelbase: float,
+    dt: float,
+    learning_time: float,
+) -> float:
+    """The learnt front steering offset o_hat, rad (module docstring; 0 when T <= 0).
+
+    Args:
+        aux: the adaptation memory (``A_STEER_OFFSET`` ... ``A_STEER_OFFSET_MEAN``).
+        steer: measured road-wheel angles FL FR RL RR, rad.
+        static_offset: the configured ``steering_offset``, rad, taken off the front
+            angles first, so that o_hat is what remains.
+        fy: wheel-frame Fy (4,), N.
+        fz: the (low-passed) wheel loads (4,), N.
+        speed: Vx, m/s.
+        yaw_rate: r with its configured bias removed, rad/s.
+        wheelbase: L = lf + lr, m.
+        dt: this step's time, s.
+        learning_time: T, s.
+    """
+    if learning_time <= 0.0:
+        return 0.0
+    aux[A_FORCE_SINCE] += dt
+    load_f = fz[0] + fz[1]
+    load_r = fz[2] + fz[3]
+    if not (load_f > 0.0 and load_r > 0.0):  # missing (NaN) or absurd loads
+        return aux[A_STEER_OFFSET]
+    ratio_f = (fy[0] + fy[1]) / load_f
+    ratio_r = (fy[2] + fy[3]) / load_r
+    if not (math.isfinite(ratio_f) and math.isfinite(ratio_r)):
+        return aux[A_STEER_OFFSET]
+    t = min(aux[A_FORCE_SINCE], ADAPT_MAX_DT)
+    aux[A_FORCE_SINCE] = 0.0
+    if aux[A_AXLE_RATIO_INIT] == 0.0:
+        aux[A_AXLE_RATIO] = ratio_f
+        aux[A_AXLE_RATIO + 1] = ratio_r
+        aux[A_AXLE_RATIO_INIT] = 1.0
+    else:
+        g = min(t / AXLE_FORCE_FILTER_TIME, 1.0)
+        aux[A_AXLE_RATIO] += g * (ratio_f - aux[A_AXLE_RATIO])
+        aux[A_AXLE_RATIO + 1] += g * (ratio_r - aux[A_AXLE_RATIO + 1])
+    free_rolling = (
+        abs(aux[A_AXLE_RATIO]) < ZERO_FORCE_FRACTION
+        and abs(aux[A_AXLE_RATIO + 1]) < ZERO_FORCE_FRACTION
+        and speed > OFFSET_MIN_SPEED
+    )
+    if not (free_rolling and math.isfinite(yaw_rate)):
+        return aux[A_STEER_OFFSET]
+    sample = 0.5 * (steer[0] + steer[1]) - static_offset - math.atan(wheelbase * yaw_rate / speed)
+    if not abs(sample) <= OFFSET_MAX_SAMPLE:
+        return aux[A_STEER_OFFSET]
+    aux[A_STEER_OFFSET_TIME] += t
+    learnt = aux[A_STEER_OFFSET_TIME]
+    aux[A_STEER_OFFSET_MEAN] += t / min(learnt, learning_time) * (sample - aux[A_STEER_OFFSET_MEAN])
+    aux[A_STEER_OFFSET] = aux[A_STEER_OFFSET_MEAN] * learnt / (learnt + OFFSET_PRIOR_TIME)
+    return aux[A_STEER_OFFSET]
 
 
 @numba.njit(cache=True)

@@ -107,7 +107,8 @@ def model_tag(model: ModelSpec) -> str:
     bound = model_constants(model)
     # called as module globals (not bound): fingerprinted so an edit recompiles
     for name in ("aux_reset", "advance_clocks", "filter_loads", "update_excitation",
-                 "scaled_noise", "adapt_measurement_noise", "low_slip_time"):  # fmt: skip
+                 "scaled_noise", "adapt_measurement_noise", "low_slip_time",
+                 "learn_steering_offset"):  # fmt: skip
         bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
     text += "|" + _SOURCE_HASH
@@ -196,6 +197,9 @@ class StepBuffers:
         header[lay.H_FREEZE_UNOBSERVABLE] = float(settings.freeze_unobservable_stiffness)
         header[lay.H_SLIP_THRESHOLD] = settings.observability_slip_threshold
         header[lay.H_OBS_DWELL] = settings.observability_dwell_time
+        header[lay.H_STEER_OFFSET] = settings.steering_offset
+        header[lay.H_YAW_RATE_BIAS] = settings.yaw_rate_bias
+        header[lay.H_STEER_OFFSET_TIME] = settings.steering_offset_learning_time
         header[lay.H_GAMMA] = pb.weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
         header[lay.H_LINEAR_H] = float(pb.linear_h)

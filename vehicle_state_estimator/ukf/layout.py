@@ -108,7 +108,10 @@ H_GATE = 13
 H_GATE_MAX_TIME = 14
 H_ADAPT_R_COLOUR = 15
 H_OBS_DWELL = 16
-HEADER = 17
+H_STEER_OFFSET = 17
+H_YAW_RATE_BIAS = 18
+H_STEER_OFFSET_TIME = 19
+HEADER = 20
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
@@ -117,7 +120,8 @@ O_NIS = 2
 O_LOG_DET = 3
 O_EXCITATION = 4
 O_GATED = 5  # bits of the rows refused by the innovation gate (bit r = row r), as float
-OUT_HEAD = 6
+O_STEER_OFFSET = 6  # the steering offset taken off the front road-wheel angles, rad
+OUT_HEAD = 7
 
 
 @numba.njit(cache=True, inline="always")

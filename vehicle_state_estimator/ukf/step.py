@@ -10,7 +10,9 @@ a UKF core (``ukf_core_ws``: the compiled one of ``ukf.core`` for the numba
 backend, an adapter around the numpy / filterpy backend otherwise) and either
 compiles it (numba) or runs it as Python (the slow reference backends).
 
-One step: check steer/Fx, build u, z and the row mask (NaN rows dropped),
+One step: check steer/Fx, take the sensor zero errors off the steer and yaw rate
+(the configured ``steering_offset`` and ``yaw_rate_bias``, plus the steering offset
+learnt by ``adaptation.learn_steering_offset``), build u, z and the row mask (NaN rows dropped),
 initialise x/P in place when ``start`` is ``START_FRESH`` (x0, P0, then the model's
 ``init_point``; the adaptation memory reset) or, after a long hold, ``START_RESUME``
 (the motion states from x0, P0 and ``init_point``; the tyre states kept), set the
@@ -205,13 +207,21 @@ def step_on_views(
     if start == START_FRESH:
         ad.aux_reset(aux, mfull)
     for i in range(4):
-        sig[SIG_STEER + i] = steer[i]
         sig[SIG_FX + i] = fx[i]
         sig[SIG_FY + i] = fy[i]
     ad.advance_clocks(aux, mfull, dt)
     ad.filter_loads(aux, fz, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
+    # sensor zero errors: the configured ones, plus the learnt front steering offset
+    yaw_rate_true = yaw_rate - consts[lay.H_YAW_RATE_BIAS]
+    steer_offset = consts[lay.H_STEER_OFFSET]
+    steer_offset += ad.learn_steering_offset(
+        aux, steer, steer_offset, fy, sig[SIG_FZ : SIG_FZ + 4], speed, yaw_rate_true,
+        params[pv.LF] + params[pv.LR], dt, consts[lay.H_STEER_OFFSET_TIME],
+    )  # fmt: skip
+    for i in range(4):
+        sig[SIG_STEER + i] = steer[i] - steer_offset if i < 2 else steer[i]
     sig[SIG_SPEED] = speed
-    sig[SIG_YAW_RATE] = yaw_rate
+    sig[SIG_YAW_RATE] = yaw_rate_true
     sig[SIG_SENSOR_VX] = sensor_vx
     sig[SIG_SENSOR_VY] = sensor_vy
     step_inputs(sig, mv, u, z)
@@ -271,7 +281,7 @@ def step_on_views(
     # excitation-aware stiffness adaptation and adaptive R (ukf.adaptation)
     exc_window = consts[lay.H_EXC_WINDOW]
     exc = ad.update_excitation(
-        aux, steer, yaw_rate, p[pv.SPEED], p[pv.LF], p[pv.LR], dt, exc_window,
+        aux, steer, yaw_rate_true, p[pv.SPEED], p[pv.LF], p[pv.LR], dt, exc_window,
         consts[lay.H_EXC_REFERENCE], consts[lay.H_EXC_FILTER_TIME],
     )  # fmt: skip
     if exc_window > 0.0:
@@ -329,6 +339,7 @@ def step_on_views(
     out[lay.O_LOG_DET] = log_det
     out[lay.O_EXCITATION] = exc if exc_window > 0.0 else math.nan
     out[lay.O_GATED] = float(gated)
+    out[lay.O_STEER_OFFSET] = steer_offset
     stiffness_point(x, u, p, stiff_out, stiff_scale)
     for k in range(N_STIFF):
         i = STIFF[k]
