@@ -14,6 +14,8 @@ the error (same plant, seed and noise; ``simulation.sensors.NoiseModel``):
   RMS of the clean run's (0.065 against 0.055), where without it the error is over
   2x the clean one (0.40); on the clean run the learnt offset stays within 0.02 deg
   of zero;
+- ``vse-replay`` notes a learnt offset with the value to configure, and no offset on
+  the clean bag;
 - the settings are range-checked.
 """
 
@@ -25,8 +27,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
+from vehicle_state_estimator.replay.cli import main as replay_main
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.accuracy_suite import LAPS, TEST_SEED
 from vehicle_state_estimator.simulation.bag import write_bag
@@ -112,6 +116,21 @@ def test_the_steering_offset_is_learnt_on_a_lap(lap_bags):
     assert learnt_run.report()["steering_offset_deg"] == pytest.approx(math.degrees(offset[-1]))
     on_clean = replay_bag(lap_bags["clean"], build_configuration(learn)).estimates
     assert np.max(np.abs(np.degrees(on_clean["steering_offset"]))) < 0.02
+
+
+def test_vse_replay_notes_the_learnt_offset(lap_bags, tmp_path, capsys):
+    params = tmp_path / "params.yaml"
+    params.write_text(
+        yaml.safe_dump(
+            {"vehicle_state_estimator": {"ros__parameters": _values(
+                steering_offset_learning_time=30.0)}}
+        )
+    )  # fmt: skip
+    for bag, noted in (("steer", True), ("clean", False)):
+        rc = replay_main([str(lap_bags[bag]), "--params", str(params), "--quiet"])
+        err = capsys.readouterr().err
+        assert rc == 0, err
+        assert ("set steering_offset: 0.0052" in err) is noted, err
 
 
 @pytest.mark.parametrize(("name", "bad"), [

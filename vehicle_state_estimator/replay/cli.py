@@ -253,6 +253,26 @@ def force_lag_note(report: dict[str, Any]) -> str:
     )
 
 
+STEERING_NOTE_ABOVE_DEG = 0.1
+"""A learnt steering offset this far (deg) from the configured one is worth a note."""
+
+
+def steering_offset_note(report: dict[str, Any], configured: float) -> str:
+    """A hint when the filter learnt a front steering offset ("" if none worth one).
+
+    ``configured``: the run's ``steering_offset``, rad; the report's
+    ``steering_offset_deg`` is the offset in use at the end (configured + learnt).
+    """
+    used = report.get("steering_offset_deg", math.nan)
+    if not abs(used - math.degrees(configured)) >= STEERING_NOTE_ABOVE_DEG:
+        return ""
+    return (
+        f"{report['bag']}: the front road-wheel angles read {used:.3f} deg off (learnt where "
+        f"both axles carried no lateral force); set steering_offset: {math.radians(used):.6f} "
+        "so that the start of every log is corrected too"
+    )
+
+
 def _fmt(value: Any, digits: int = 3) -> str:
     if isinstance(value, float):
         return "nan" if math.isnan(value) else f"{value:.{digits}f}"
@@ -359,9 +379,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
     for entry in reports:
-        note = force_delay_note(entry) or force_lag_note(entry)
-        if note:
-            print(f"vse-replay: note: {note}", file=sys.stderr)
+        notes = (
+            force_delay_note(entry) or force_lag_note(entry),
+            steering_offset_note(entry, config.filter.steering_offset),
+        )
+        for note in notes:
+            if note:
+                print(f"vse-replay: note: {note}", file=sys.stderr)
     if args.report is not None:
         document = {"run": run_description(args, config), "bags": reports, "failed": failed}
         try:
