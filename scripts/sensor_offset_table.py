@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from accuracy_table import config_values
+from high_friction_table import MODELS
 
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
@@ -36,7 +37,6 @@ from vehicle_state_estimator.simulation.runner import simulate
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
-MODELS = ("four_wheel", "bicycle")
 RUNS = {"dlc": SCENARIOS["dlc"], "step": SCENARIOS["step"], "circle": SCENARIOS["circle"],
         "road_lap": LAPS["road_lap"]}  # fmt: skip
 ERRORS = {"clean": {}, "steer": {"steer_offset": 0.005}, "gyro": {"yaw_rate_offset": 0.005}}
