@@ -163,6 +163,18 @@
     # Default: 0.0. Can be changed live.
     steering_offset_learning_time: 30.0
 
+    # Learn what remains of the gyro's yaw-rate bias online, where both axles have carried
+    # almost no lateral force for 0.3 s (abs(sum Fy) < 2 % of the axle load above 5 m/s:
+    # driving straight or nearly, so the true yaw rate is ay / Vx with ay from the forces):
+    # the mean of the yaw rate less ay / Vx there, shrunk towards 0 while it is noisier
+    # than a typical bias, an exponential one of this time constant once this much time has
+    # been seen; kept through holds, started again by a filter reset. 0 = off
+    # (yaw_rate_bias only), the default: it pays on logs with straights (a biased gyro's
+    # laps back to their clean figures) but costs short clean runs at 100 Hz up to 0.13
+    # deg. The bias in use is in the diagnostics (yaw_rate_bias_deg_s). Units: s. Range:
+    # [0.0, 3600.0]. Default: 0.0. Can be changed live.
+    yaw_rate_bias_learning_time: 0.0
+
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.

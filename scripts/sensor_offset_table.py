@@ -4,11 +4,11 @@ For each car, run (``accuracy_suite`` lane change, step steer, circle and road l
 sensor rate and force source, the same plant run is published three times: clean,
 with the front road-wheel angles 0.005 rad (0.29 deg) off (``NoiseModel.steer_offset``)
 and with the yaw rate 0.005 rad/s (0.29 deg/s) off (``yaw_rate_offset``). Each bag is
-replayed with the generic configurations plus the car's vehicle block, with the
-steering offset learnt (``steering_offset_learning_time`` as shipped) and without it
-(0); the gyro bias is not learnt (only the configured ``yaw_rate_bias`` takes it
-off), its bags are replayed as shipped. Prints one markdown row per run and sensor
-set: sideslip RMS deg, four-wheel / bicycle.
+replayed with the generic configurations plus the car's vehicle block: with nothing
+learnt (``steering_offset_learning_time`` 0), as shipped (the steering offset learnt)
+and with the yaw-rate bias learnt too (``yaw_rate_bias_learning_time`` 30 s, off in
+the shipped configurations). Prints one markdown row per run and sensor set: sideslip
+RMS deg, four-wheel / bicycle.
 
     PYTHONPATH=.:scripts .venv/bin/python scripts/sensor_offset_table.py \
         --cars ford_escort bmw_320i vw_vanagon
@@ -57,14 +57,21 @@ def bags(work: Path, run: str, car: str, noise: str, rate: float) -> dict[str, P
     return paths
 
 
-def rms(bag: Path, run: str, car: str, noise: str, learn: bool) -> str:
-    """'4w / bicycle' sideslip RMS, deg."""
+LEARNT: dict[str, dict[str, float]] = {
+    "none": {"steering_offset_learning_time": 0.0, "yaw_rate_bias_learning_time": 0.0},
+    "shipped": {},
+    "both": {"yaw_rate_bias_learning_time": 30.0},
+}
+"""What each replay sets on top of the shipped configuration."""
+
+
+def rms(bag: Path, run: str, car: str, noise: str, learnt: str) -> str:
+    """'4w / bicycle' sideslip RMS, deg, with the settings of ``LEARNT[learnt]``."""
     out = []
     for model in MODELS:
         values = {**config_values(model, car, "after"),
-                  "wheel_force_delay": NOISE_PRESETS[noise].force_delay}  # fmt: skip
-        if not learn:
-            values["steering_offset_learning_time"] = 0.0
+                  "wheel_force_delay": NOISE_PRESETS[noise].force_delay,
+                  **LEARNT[learnt]}  # fmt: skip
         out.append(f"{score(replay_bag(bag, build_configuration(values)), RUNS[run]).rms_deg:.3f}")
     return " / ".join(out)
 
@@ -77,18 +84,22 @@ def main() -> None:
     ap.add_argument("--runs", nargs="+", default=list(RUNS), choices=RUNS)
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    print("| car | run | forces | clean: not learnt -> learnt | steering offset: not learnt "
-          "-> learnt | gyro bias, shipped (learnt) |")  # fmt: skip
+    print("| car | run | forces | clean: none / shipped / both learnt | steering offset: "
+          "none -> both learnt | gyro bias: shipped -> both learnt |")  # fmt: skip
     print("|---|---|---|---|---|---|")
+    columns = (
+        ("clean", ("none", "shipped", "both"), " / "),
+        ("steer", ("none", "both"), " -> "),
+        ("gyro", ("shipped", "both"), " -> "),
+    )
     for car in args.cars:
         for run in args.runs:
             for noise, rate in SENSORS:
                 paths = bags(args.work, run, car, noise, rate)
                 cells = [
-                    " -> ".join(rms(paths[e], run, car, noise, learn) for learn in (False, True))
-                    for e in ("clean", "steer")
+                    sep.join(f"{rms(paths[e], run, car, noise, learnt)}" for learnt in kinds)
+                    for e, kinds, sep in columns
                 ]
-                cells.append(rms(paths["gyro"], run, car, noise, True))
                 label = f"{'derived' if noise == 'derived' else 'bearings'} {int(rate)} Hz"
                 print(f"| {car} | {run} | {label} | {' | '.join(cells)} |", flush=True)
 

@@ -74,6 +74,13 @@ GENERIC: dict[str, object] = {
     # lap at 100 Hz / 1 kHz with bearing or derived forces by more than 0.008 (T 5 and
     # 30 s alike there; docs/accuracy.md, Sensor zero errors).
     "steering_offset_learning_time": 30.0,
+    # yaw_rate_bias_learning_time stays 0 (off): learning the gyro's bias while driving
+    # straight (the yaw rate less ay / Vx where both axles have rolled free for 0.3 s)
+    # scored best on the Ford (32 runs, clean 3.831 -> 3.527 deg, with a 0.29 deg/s bias
+    # 6.547 -> 4.038), but on the test cars it cost clean short runs with bearing forces
+    # at 100 Hz up to 0.13 deg (their run-in too short to average the force noise in the
+    # sample), while it took a biased gyro's 1 kHz laps back to their clean figures:
+    # turn it on for logs with straights (docs/accuracy.md, Sensor zero errors).
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 

@@ -49,12 +49,15 @@ def bag_items(config: Configuration, bag: Path | None = None) -> Items:
     return [(topic_to_input[topic], message) for topic, message in contents.messages]
 
 
-def diagnostic_ticks(model: str, items: Items, period_s: float = 1.0) -> list[list[tuple]]:
+def diagnostic_ticks(
+    model: str, items: Items, period_s: float = 1.0, config: Configuration | None = None
+) -> list[list[tuple]]:
     """``DiagnosticsWindow.statuses`` at every ``period_s`` of message time, ``items`` fed
-    through EstimationPipeline as the node feeds it (its sim-time clock in a playback)."""
+    through EstimationPipeline as the node feeds it (its sim-time clock in a playback);
+    ``config`` defaults to ``configuration(model)``."""
     from vehicle_state_estimator.diagnostics import DiagnosticsWindow
 
-    config = configuration(model)
+    config = configuration(model) if config is None else config
     pipeline = EstimationPipeline(config)
     window = DiagnosticsWindow(pipeline.robustness.rate_window)
     ticks: list[list[tuple]] = []

@@ -307,5 +307,6 @@ class DiagnosticsWindow:
                 else "nan"
             ),
             "steering_offset_deg": f"{math.degrees(statistics.last_steering_offset):.3f}",
+            "yaw_rate_bias_deg_s": f"{math.degrees(statistics.last_yaw_rate_bias):.3f}",
         }
         return level, message, values

@@ -72,6 +72,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_SIDESLIP,
     O_SIDESLIP_VARIANCE,
     O_STEER_OFFSET,
+    O_YAW_RATE_BIAS,
     mem_views,
 )
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT, start_of
@@ -248,6 +249,7 @@ class Estimator:
                 "gated_rows": () if gated == 0.0 else self._row_names(int(gated)),
                 "excitation": head[O_EXCITATION],
                 "steering_offset": head[O_STEER_OFFSET],
+                "yaw_rate_bias": head[O_YAW_RATE_BIAS],
             },
         )
         stiffness, stiffness_variance = self._stiffness_dicts(head)

@@ -104,6 +104,8 @@ class PipelineStatistics:
         excitation_sum, excitation_steps: sum and count of the finite excitation levels.
         last_steering_offset: the front steering offset of the latest step that ran
             the filter, rad (``FilterHealth.steering_offset``; NaN before one).
+        last_yaw_rate_bias: the yaw-rate bias of that step, rad/s
+            (``FilterHealth.yaw_rate_bias``; NaN before one).
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
@@ -131,6 +133,7 @@ class PipelineStatistics:
     excitation_sum: float = 0.0
     excitation_steps: int = 0
     last_steering_offset: float = math.nan
+    last_yaw_rate_bias: float = math.nan
     last_stamp: float = math.nan
     valid_steps: int = 0
     degraded_steps: int = 0
@@ -183,6 +186,9 @@ class PipelineStatistics:
         offset = health.steering_offset
         if offset == offset:
             self.last_steering_offset = offset
+        bias = health.yaw_rate_bias
+        if bias == bias:
+            self.last_yaw_rate_bias = bias
 
     def total_rejected(self) -> int:
         """All refused messages of all inputs."""

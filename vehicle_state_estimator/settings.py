@@ -186,6 +186,9 @@ class FilterSettings:
         steering_offset_learning_time: T > 0 learns the rest of the front steering
             offset where both axles carry almost no lateral force
             (``ukf.adaptation.learn_steering_offset``), s; 0 = off.
+        yaw_rate_bias_learning_time: T > 0 learns the rest of the yaw-rate bias
+            where both axles have rolled free for a while
+            (``ukf.adaptation.learn_yaw_rate_bias``), s; 0 = off.
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -234,6 +237,7 @@ class FilterSettings:
     steering_offset: float = 0.0
     yaw_rate_bias: float = 0.0
     steering_offset_learning_time: float = 0.0
+    yaw_rate_bias_learning_time: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -326,9 +330,10 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         value = getattr(s, name)
         if not (np.isfinite(value) and abs(value) <= bound):
             raise ValueError(f"{name} must be in [-{bound}, {bound}], got {value!r}")
-    learn = s.steering_offset_learning_time
-    if not (np.isfinite(learn) and 0.0 <= learn <= 3600.0):
-        raise ValueError(f"steering_offset_learning_time must be in [0, 3600] s, got {learn!r}")
+    for name in ("steering_offset_learning_time", "yaw_rate_bias_learning_time"):
+        learn = getattr(s, name)
+        if not (np.isfinite(learn) and 0.0 <= learn <= 3600.0):
+            raise ValueError(f"{name} must be in [0, 3600] s, got {learn!r}")
     hold = s.resume_after_hold
     if not (np.isfinite(hold) and 0.0 <= hold <= 60.0):
         raise ValueError(f"resume_after_hold must be in [0, 60] s, got {hold!r}")

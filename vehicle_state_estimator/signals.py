@@ -84,6 +84,9 @@ class FilterHealth:
         steering_offset: front steering offset taken off the measured road-wheel
             angles at this step, rad (``steering_offset`` plus what the filter learnt;
             NaN on steps that did not run the filter).
+        yaw_rate_bias: yaw-rate bias taken off the measured yaw rate at this step,
+            rad/s (``yaw_rate_bias`` plus what the filter learnt; NaN on steps that
+            did not run the filter).
     """
 
     held: bool = False
@@ -98,6 +101,7 @@ class FilterHealth:
     gated_rows: tuple[str, ...] = ()
     excitation: float = float("nan")
     steering_offset: float = float("nan")
+    yaw_rate_bias: float = float("nan")
 
 
 @dataclass(frozen=True)

@@ -253,22 +253,36 @@ def force_lag_note(report: dict[str, Any]) -> str:
     )
 
 
-STEERING_NOTE_ABOVE_DEG = 0.1
-"""A learnt steering offset this far (deg) from the configured one is worth a note."""
+ZERO_ERROR_NOTE_ABOVE = 0.1
+"""A learnt zero error this far (deg, deg/s) from the configured one is worth a note."""
+ZERO_ERROR_NOTES: dict[str, tuple[str, str]] = {
+    "steering_offset": (
+        "steering_offset_deg",
+        "the front road-wheel angles read {used:.3f} deg off (learnt where both axles "
+        "carried no lateral force)",
+    ),
+    "yaw_rate_bias": (
+        "yaw_rate_bias_deg_s",
+        "the yaw rate reads {used:.3f} deg/s off (learnt while driving straight; or read "
+        "it at standstill)",
+    ),
+}
+"""Setting -> (its REPORT.json key, in deg or deg/s; what the note says it reads)."""
 
 
-def steering_offset_note(report: dict[str, Any], configured: float) -> str:
-    """A hint when the filter learnt a front steering offset ("" if none worth one).
+def zero_error_note(report: dict[str, Any], name: str, configured: float) -> str:
+    """A hint when the filter learnt a sensor zero error ("" if none worth one).
 
-    ``configured``: the run's ``steering_offset``, rad; the report's
-    ``steering_offset_deg`` is the offset in use at the end (configured + learnt).
+    ``name``: ``steering_offset`` or ``yaw_rate_bias``; ``configured``: the run's
+    setting, rad or rad/s. The report's key holds the value in use at the end
+    (configured + learnt); the note names the setting that corrects a log's start too.
     """
-    used = report.get("steering_offset_deg", math.nan)
-    if not abs(used - math.degrees(configured)) >= STEERING_NOTE_ABOVE_DEG:
+    key, reads = ZERO_ERROR_NOTES[name]
+    used = report.get(key, math.nan)
+    if not abs(used - math.degrees(configured)) >= ZERO_ERROR_NOTE_ABOVE:
         return ""
     return (
-        f"{report['bag']}: the front road-wheel angles read {used:.3f} deg off (learnt where "
-        f"both axles carried no lateral force); set steering_offset: {math.radians(used):.6f} "
+        f"{report['bag']}: {reads.format(used=used)}; set {name}: {math.radians(used):.6f} "
         "so that the start of every log is corrected too"
     )
 
@@ -381,7 +395,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for entry in reports:
         notes = (
             force_delay_note(entry) or force_lag_note(entry),
-            steering_offset_note(entry, config.filter.steering_offset),
+            zero_error_note(entry, "steering_offset", config.filter.steering_offset),
+            zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
         )
         for note in notes:
             if note:

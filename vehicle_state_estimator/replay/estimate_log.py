@@ -41,6 +41,7 @@ class EstimateLog:
                 health.stiffness_observable,
                 getattr(health, "excitation", float("nan")),
                 getattr(health, "steering_offset", float("nan")),
+                getattr(health, "yaw_rate_bias", float("nan")),
             )
         )
         velocity = estimate.velocity
@@ -77,8 +78,10 @@ class EstimateLog:
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
-        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 9
-        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset = columns
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 10
+        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset, bias = (
+            columns
+        )
         out: dict[str, FloatArray] = {
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
@@ -93,6 +96,7 @@ class EstimateLog:
             "observable": np.asarray(observable, dtype=bool),
             "excitation": np.asarray(excitation, dtype=float),
             "steering_offset": np.asarray(offset, dtype=float),
+            "yaw_rate_bias": np.asarray(bias, dtype=float),
         }
         if self._other_stiffness is not None:
             for tyre, values in self._other_stiffness.items():

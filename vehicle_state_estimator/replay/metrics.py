@@ -87,7 +87,9 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     ``stiffness_observable_fraction``: share of the steps whose stiffness counted as
     observable (excitation at or above ``excitation_freeze_below``, or the slip test);
     ``steering_offset_deg``: the front steering offset taken off at the last step that
-    ran the filter, deg (the configured one plus what was learnt).
+    ran the filter, deg (the configured one plus what was learnt);
+    ``yaw_rate_bias_deg_s``: the yaw-rate bias taken off at that step, deg/s (the
+    same).
     """
     exc = estimates.get("excitation", np.zeros(0))
     finite = exc[np.isfinite(exc)] if exc.size else exc
@@ -98,6 +100,7 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
             float(np.mean(observable)) if observable.size else math.nan
         ),
         "steering_offset_deg": _last_finite_deg(estimates.get("steering_offset", np.zeros(0))),
+        "yaw_rate_bias_deg_s": _last_finite_deg(estimates.get("yaw_rate_bias", np.zeros(0))),
     }
 
 

@@ -90,6 +90,34 @@ time constant T. The offset taken off is o_hat = o_mean t_sum / (t_sum + t0), t0
 ``OFFSET_PRIOR_TIME`` (a prior of zero offset worth t0 of samples). Samples with
 |o| > ``OFFSET_MAX_SAMPLE`` are not learnt from. The memory is kept through holds
 and reset with the rest of it (a fresh filter starts again from 0).
+
+Yaw-rate bias (``yaw_rate_bias_learning_time`` T > 0, s): what is left of the gyro's
+bias after the configured ``yaw_rate_bias``. With both axles free rolling (the test
+above) the lateral acceleration is below ~0.02 g: the car drives straight or nearly so,
+and in steady driving r = ay / Vx, with ay = g sum Fy / sum Fz from the same low-passed
+force ratios (``free_rolling_time``). Each sample is
+
+    b = r_lp - ay / Vx   (rad/s)
+
+with r_lp the yaw rate low-passed like the forces (``AXLE_FORCE_FILTER_TIME``), so
+that the bound ``BIAS_MAX_SAMPLE`` refuses faults, not noise. Free rolling must have
+lasted ``BIAS_DWELL_TIME`` without a break, so that a lane change's zero crossing of
+the low-passed forces (the forces and yaw rate far from steady) is not taken for
+straight driving. The learnt bias is
+
+    b_hat = b_mean t_sum / (t_sum + q / s_b^2)
+
+with b_mean the time-weighted mean as for the steering offset, s_b =
+``BIAS_PRIOR_SCALE`` and q the gyro's white-noise density, (rad/s)^2 s, estimated from
+consecutive samples, q = E[(r_k - r_k-1)^2] / 2 dt (over ``BIAS_NOISE_TIME``): the
+posterior mean of a bias with a zero-mean prior of s_b given a mean of variance q /
+t_sum. A noisy 100 Hz gyro is so trusted only after a second of straight running
+(0.0316 rad/s per sample: q / s_b^2 = 0.4 s), a 1 kHz one of the same noise per sample
+after a tenth of that. What b_hat holds is the yaw-rate offset that makes the measured
+forces and yaw rate agree in straight driving: an offset of the forces' (a lateral
+accelerometer's, for derived forces) or a road's crossfall enters it as -a / Vx, which
+is what the filter's lateral balance m (dVy/dt + r Vx) = sum Fy then needs. The
+steering offset's samples use the yaw rate with b_hat taken off.
 """
 
 from __future__ import annotations
@@ -98,6 +126,7 @@ import math
 
 import numba
 
+from vehicle_state_estimator.models.load_tyre import GRAVITY
 from vehicle_state_estimator.signals import FloatArray
 
 RING = 500
@@ -138,7 +167,17 @@ A_AXLE_RATIO = 27  # 2 entries: low-passed axle force ratios sum Fy / sum Fz, fr
 A_AXLE_RATIO_INIT = 29  # 1 once they hold a sample
 A_FORCE_SINCE = 30  # time since the last step with every wheel's Fy and Fz, s
 A_STEER_OFFSET_MEAN = 31  # the mean of the offset samples, rad
-A_RING = 32  # 2 * RING entries
+A_YAW_BIAS = 32  # the learnt yaw-rate bias, rad/s
+A_YAW_BIAS_TIME = 33  # the time it has learnt from, s
+A_YAW_BIAS_MEAN = 34  # the mean of the bias samples, rad/s
+A_FREE_TIME = 35  # time both axles have been free rolling without a break, s
+A_YAW_LP = 36  # the low-passed yaw rate, rad/s
+A_YAW_SINCE = 37  # time since the last finite yaw rate, s
+A_YAW_LP_INIT = 38  # 1 once the low-pass holds a sample
+A_YAW_PREV = 39  # the previous finite yaw rate, rad/s
+A_YAW_NOISE = 40  # the yaw rate's white-noise density q, (rad/s)^2 s
+A_YAW_NOISE_TIME = 41  # the time q has been estimated over, s
+A_RING = 42  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -178,6 +217,25 @@ forces) 1 s / 0.3 s: sideslip RMS sums 3.832 / 3.831 deg clean (3.848 not learnt
 4.163 / 3.965 with the front angles 0.29 deg off (7.258 not learnt)."""
 OFFSET_MAX_SAMPLE = 0.05
 """Largest |steering offset sample| learnt from, rad (2.9 deg: beyond it, not a zero error)."""
+BIAS_DWELL_TIME = 0.3
+"""Free rolling must have lasted this long before the yaw rate is taken for its bias, s.
+
+On the tuning car's 32 runs (lane change, step, circle, road lap; 100 Hz and 1 kHz;
+bearing and derived forces; both models), clean and with the gyro 0.29 deg/s off,
+0.3 / 0.5 s gave sideslip RMS sums of 3.527 / 4.208 deg clean (3.831 not learnt) and
+4.038 / 5.355 with the bias (6.547 not learnt): a short manoeuvre's run-in at 100 Hz
+holds only a few tenths of a second of free rolling, and with fewer straight samples
+a circle's turn-in weighs more (docs/accuracy.md, Sensor zero errors)."""
+BIAS_PRIOR_SCALE = 0.005
+"""Standard deviation of the prior of zero bias, rad/s.
+
+0.29 deg/s, what an uncalibrated MEMS gyro carries; not tuned. A fixed prior of 0.1 s
+of samples instead cost the tuning car's clean 100 Hz circle 0.035 deg, this one 0.010
+(both with the raw yaw rate as the sample, before the ay / Vx term)."""
+BIAS_NOISE_TIME = 10.0
+"""Time over which the yaw rate's noise density is averaged, s."""
+BIAS_MAX_SAMPLE = 0.035
+"""Largest |yaw rate| learnt from as a bias, rad/s (2 deg/s)."""
 
 
 @numba.njit(cache=True)
@@ -218,44 +276,36 @@ def low_slip_time(aux: FloatArray, axle: int, low: bool, dt: float) -> float:
 
 
 @numba.njit(cache=True)
-def learn_steering_offset(
-    aux: FloatArray,
-    steer: FloatArray,
-    static_offset: float,
-    fy: FloatArray,
-    fz: FloatArray,
-    speed: float,
-    yaw_rate: float,
-    wheelbase: float,
-    dt: float,
-    learning_time: float,
-) -> float:
-    """The learnt front steering offset o_hat, rad (module docstring; 0 when T <= 0).
+def free_rolling_time(
+    aux: FloatArray, fy: FloatArray, fz: FloatArray, speed: float, dt: float
+) -> tuple[float, float, float]:
+    """(t, dwell, ay): the sample's time and how long the axles have rolled free, s; ay m/s^2.
+
+    Low-passes each axle's sum Fy / sum Fz (``AXLE_FORCE_FILTER_TIME``); both below
+    ``ZERO_FORCE_FRACTION`` above ``OFFSET_MIN_SPEED`` is free rolling. ``t`` is the
+    time since the previous step with every wheel's Fy and Fz (at most
+    ``ADAPT_MAX_DT``), 0 on a step without them or when the axles are not free rolling
+    (nothing to learn from); ``dwell`` is the time free rolling has lasted without a
+    break (0 once it broke; unchanged on a step without forces);
+    ``ay`` the lateral acceleration the low-passed forces give, g (sum Fy / sum Fz) with
+    the axle ratios weighed by the loads (a flat road: sum Fz = m g).
 
     Args:
-        aux: the adaptation memory (``A_STEER_OFFSET`` ... ``A_STEER_OFFSET_MEAN``).
-        steer: measured road-wheel angles FL FR RL RR, rad.
-        static_offset: the configured ``steering_offset``, rad, taken off the front
-            angles first, so that o_hat is what remains.
+        aux: the adaptation memory (``A_AXLE_RATIO`` ... ``A_FORCE_SINCE``, ``A_FREE_TIME``).
         fy: wheel-frame Fy (4,), N.
         fz: the (low-passed) wheel loads (4,), N.
         speed: Vx, m/s.
-        yaw_rate: r with its configured bias removed, rad/s.
-        wheelbase: L = lf + lr, m.
         dt: this step's time, s.
-        learning_time: T, s.
     """
-    if learning_time <= 0.0:
-        return 0.0
     aux[A_FORCE_SINCE] += dt
     load_f = fz[0] + fz[1]
     load_r = fz[2] + fz[3]
     if not (load_f > 0.0 and load_r > 0.0):  # missing (NaN) or absurd loads
-        return aux[A_STEER_OFFSET]
+        return 0.0, aux[A_FREE_TIME], 0.0
     ratio_f = (fy[0] + fy[1]) / load_f
     ratio_r = (fy[2] + fy[3]) / load_r
     if not (math.isfinite(ratio_f) and math.isfinite(ratio_r)):
-        return aux[A_STEER_OFFSET]
+        return 0.0, aux[A_FREE_TIME], 0.0
     t = min(aux[A_FORCE_SINCE], ADAPT_MAX_DT)
     aux[A_FORCE_SINCE] = 0.0
     if aux[A_AXLE_RATIO_INIT] == 0.0:
@@ -266,20 +316,137 @@ def learn_steering_offset(
         g = min(t / AXLE_FORCE_FILTER_TIME, 1.0)
         aux[A_AXLE_RATIO] += g * (ratio_f - aux[A_AXLE_RATIO])
         aux[A_AXLE_RATIO + 1] += g * (ratio_r - aux[A_AXLE_RATIO + 1])
-    free_rolling = (
+    free = (
         abs(aux[A_AXLE_RATIO]) < ZERO_FORCE_FRACTION
         and abs(aux[A_AXLE_RATIO + 1]) < ZERO_FORCE_FRACTION
         and speed > OFFSET_MIN_SPEED
     )
-    if not (free_rolling and math.isfinite(yaw_rate)):
+    if free:
+        aux[A_FREE_TIME] += t
+    else:
+        aux[A_FREE_TIME] = 0.0
+        t = 0.0
+    ay = GRAVITY * (aux[A_AXLE_RATIO] * load_f + aux[A_AXLE_RATIO + 1] * load_r) / (load_f + load_r)
+    return t, aux[A_FREE_TIME], ay
+
+
+@numba.njit(cache=True, inline="always")
+def _learn_mean(
+    aux: FloatArray,
+    i_mean: int,
+    i_time: int,
+    sample: float,
+    t: float,
+    learning_time: float,
+    prior_time: float,
+) -> float:
+    """One sample into a learnt zero error: the mean shrunk towards 0 (module docstring).
+
+    ``aux[i_time]`` (t_sum, s) grows by ``t``; ``aux[i_mean]`` is the time-weighted mean
+    of the samples, a plain one until ``learning_time`` T has been seen and an
+    exponential one of time constant T after; returns mean t_sum / (t_sum + t0), t0 =
+    ``prior_time`` (s).
+    """
+    aux[i_time] += t
+    learnt = aux[i_time]
+    aux[i_mean] += t / min(learnt, learning_time) * (sample - aux[i_mean])
+    return aux[i_mean] * learnt / (learnt + prior_time)
+
+
+@numba.njit(cache=True)
+def learn_yaw_rate_bias(
+    aux: FloatArray,
+    t: float,
+    dwell: float,
+    ay: float,
+    yaw_rate: float,
+    speed: float,
+    dt: float,
+    learning_time: float,
+) -> float:
+    """The learnt yaw-rate bias b_hat, rad/s (module docstring; 0 when T <= 0).
+
+    Args:
+        aux: the adaptation memory (``A_YAW_BIAS`` ... ``A_YAW_LP_INIT``).
+        t: ``free_rolling_time``'s t of this step (0: not free rolling), s.
+        dwell: ``free_rolling_time``'s dwell of this step, s.
+        ay: ``free_rolling_time``'s lateral acceleration, m/s^2.
+        yaw_rate: measured r less the configured ``yaw_rate_bias``, rad/s.
+        speed: Vx, m/s (above ``OFFSET_MIN_SPEED`` wherever t > 0).
+        dt: this step's time, s.
+        learning_time: T, s.
+    """
+    if learning_time <= 0.0:
+        return 0.0
+    aux[A_YAW_SINCE] += dt
+    if math.isfinite(yaw_rate):
+        since = aux[A_YAW_SINCE]
+        aux[A_YAW_SINCE] = 0.0
+        if aux[A_YAW_LP_INIT] == 0.0:
+            aux[A_YAW_LP] = yaw_rate
+            aux[A_YAW_LP_INIT] = 1.0
+        elif since <= ADAPT_MAX_DT:
+            # low-passed like the axle forces, so that the sample bound below cuts
+            # faults, not the gyro's noise (a cut of noisy samples would shrink the mean)
+            aux[A_YAW_LP] += min(since / AXLE_FORCE_FILTER_TIME, 1.0) * (yaw_rate - aux[A_YAW_LP])
+            # white-noise density from consecutive samples: E[(r_k - r_k-1)^2] / 2 = sigma^2
+            diff = yaw_rate - aux[A_YAW_PREV]
+            aux[A_YAW_NOISE_TIME] += since
+            g = since / min(aux[A_YAW_NOISE_TIME], BIAS_NOISE_TIME)
+            aux[A_YAW_NOISE] += g * (0.5 * diff * diff * since - aux[A_YAW_NOISE])
+        else:  # after a gap: start the low-pass again
+            aux[A_YAW_LP] = yaw_rate
+        aux[A_YAW_PREV] = yaw_rate
+    # a step without a yaw rate (an outage) teaches nothing: the low-pass is stale
+    if not (t > 0.0 and dwell >= BIAS_DWELL_TIME and math.isfinite(yaw_rate)):
+        return aux[A_YAW_BIAS]
+    # what the yaw rate has beyond the forces' ay = r Vx (steady driving)
+    sample = aux[A_YAW_LP] - ay / speed
+    if not abs(sample) <= BIAS_MAX_SAMPLE:
+        return aux[A_YAW_BIAS]
+    # prior of zero bias, sd BIAS_PRIOR_SCALE, against the mean's noise variance q / t_sum
+    prior_time = aux[A_YAW_NOISE] / (BIAS_PRIOR_SCALE * BIAS_PRIOR_SCALE)
+    aux[A_YAW_BIAS] = _learn_mean(
+        aux, A_YAW_BIAS_MEAN, A_YAW_BIAS_TIME, sample, t, learning_time, prior_time
+    )
+    return aux[A_YAW_BIAS]
+
+
+@numba.njit(cache=True)
+def learn_steering_offset(
+    aux: FloatArray,
+    t: float,
+    steer: FloatArray,
+    static_offset: float,
+    speed: float,
+    yaw_rate: float,
+    wheelbase: float,
+    learning_time: float,
+) -> float:
+    """The learnt front steering offset o_hat, rad (module docstring; 0 when T <= 0).
+
+    Args:
+        aux: the adaptation memory (``A_STEER_OFFSET`` ... ``A_STEER_OFFSET_MEAN``).
+        t: ``free_rolling_time`` of this step (0: not free rolling), s.
+        steer: measured road-wheel angles FL FR RL RR, rad.
+        static_offset: the configured ``steering_offset``, rad, taken off the front
+            angles first, so that o_hat is what remains.
+        speed: Vx, m/s.
+        yaw_rate: r with its configured and learnt bias removed, rad/s.
+        wheelbase: L = lf + lr, m.
+        learning_time: T, s.
+    """
+    if learning_time <= 0.0:
+        return 0.0
+    if not (t > 0.0 and math.isfinite(yaw_rate)):
         return aux[A_STEER_OFFSET]
     sample = 0.5 * (steer[0] + steer[1]) - static_offset - math.atan(wheelbase * yaw_rate / speed)
     if not abs(sample) <= OFFSET_MAX_SAMPLE:
         return aux[A_STEER_OFFSET]
-    aux[A_STEER_OFFSET_TIME] += t
-    learnt = aux[A_STEER_OFFSET_TIME]
-    aux[A_STEER_OFFSET_MEAN] += t / min(learnt, learning_time) * (sample - aux[A_STEER_OFFSET_MEAN])
-    aux[A_STEER_OFFSET] = aux[A_STEER_OFFSET_MEAN] * learnt / (learnt + OFFSET_PRIOR_TIME)
+    aux[A_STEER_OFFSET] = _learn_mean(
+        aux, A_STEER_OFFSET_MEAN, A_STEER_OFFSET_TIME, sample, t, learning_time,
+        OFFSET_PRIOR_TIME,
+    )  # fmt: skip
     return aux[A_STEER_OFFSET]
 
 

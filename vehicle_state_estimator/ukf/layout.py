@@ -111,7 +111,8 @@ H_OBS_DWELL = 16
 H_STEER_OFFSET = 17
 H_YAW_RATE_BIAS = 18
 H_STEER_OFFSET_TIME = 19
-HEADER = 20
+H_YAW_RATE_BIAS_TIME = 20
+HEADER = 21
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
@@ -121,7 +122,8 @@ O_LOG_DET = 3
 O_EXCITATION = 4
 O_GATED = 5  # bits of the rows refused by the innovation gate (bit r = row r), as float
 O_STEER_OFFSET = 6  # the steering offset taken off the front road-wheel angles, rad
-OUT_HEAD = 7
+O_YAW_RATE_BIAS = 7  # the yaw-rate bias taken off the measured yaw rate, rad/s
+OUT_HEAD = 8
 
 
 @numba.njit(cache=True, inline="always")

@@ -211,13 +211,21 @@ def step_on_views(
         sig[SIG_FY + i] = fy[i]
     ad.advance_clocks(aux, mfull, dt)
     ad.filter_loads(aux, fz, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
-    # sensor zero errors: the configured ones, plus the learnt front steering offset
-    yaw_rate_true = yaw_rate - consts[lay.H_YAW_RATE_BIAS]
+    # sensor zero errors: the configured ones, plus what is learnt while free rolling
+    yaw_bias = consts[lay.H_YAW_RATE_BIAS]
     steer_offset = consts[lay.H_STEER_OFFSET]
-    steer_offset += ad.learn_steering_offset(
-        aux, steer, steer_offset, fy, sig[SIG_FZ : SIG_FZ + 4], speed, yaw_rate_true,
-        params[pv.LF] + params[pv.LR], dt, consts[lay.H_STEER_OFFSET_TIME],
-    )  # fmt: skip
+    learn_steer = consts[lay.H_STEER_OFFSET_TIME]
+    learn_bias = consts[lay.H_YAW_RATE_BIAS_TIME]
+    if learn_steer > 0.0 or learn_bias > 0.0:
+        t_free, dwell, ay = ad.free_rolling_time(aux, fy, sig[SIG_FZ : SIG_FZ + 4], speed, dt)
+        yaw_bias += ad.learn_yaw_rate_bias(
+            aux, t_free, dwell, ay, yaw_rate - yaw_bias, speed, dt, learn_bias
+        )
+        steer_offset += ad.learn_steering_offset(
+            aux, t_free, steer, steer_offset, speed, yaw_rate - yaw_bias,
+            params[pv.LF] + params[pv.LR], learn_steer,
+        )  # fmt: skip
+    yaw_rate_true = yaw_rate - yaw_bias
     for i in range(4):
         sig[SIG_STEER + i] = steer[i] - steer_offset if i < 2 else steer[i]
     sig[SIG_SPEED] = speed
@@ -340,6 +348,7 @@ def step_on_views(
     out[lay.O_EXCITATION] = exc if exc_window > 0.0 else math.nan
     out[lay.O_GATED] = float(gated)
     out[lay.O_STEER_OFFSET] = steer_offset
+    out[lay.O_YAW_RATE_BIAS] = yaw_bias
     stiffness_point(x, u, p, stiff_out, stiff_scale)
     for k in range(N_STIFF):
         i = STIFF[k]
