@@ -235,7 +235,7 @@ of samples instead cost the tuning car's clean 100 Hz circle 0.035 deg, this one
 BIAS_NOISE_TIME = 10.0
 """Time over which the yaw rate's noise density is averaged, s."""
 BIAS_MAX_SAMPLE = 0.035
-"""Largest |yaw rate| learnt from as a bias, rad/s (2 deg/s)."""
+"""Largest |bias sample| r_lp - ay / Vx learnt from, rad/s (2 deg/s: beyond it, a fault)."""
 
 
 @numba.njit(cache=True)
@@ -286,9 +286,9 @@ def free_rolling_time(
     time since the previous step with every wheel's Fy and Fz (at most
     ``ADAPT_MAX_DT``), 0 on a step without them or when the axles are not free rolling
     (nothing to learn from); ``dwell`` is the time free rolling has lasted without a
-    break (0 once it broke; unchanged on a step without forces);
-    ``ay`` the lateral acceleration the low-passed forces give, g (sum Fy / sum Fz) with
-    the axle ratios weighed by the loads (a flat road: sum Fz = m g).
+    break (0 once it broke; unchanged on a step without forces); ``ay`` is the lateral
+    acceleration of the low-passed forces, g sum Fy / sum Fz (the axle ratios weighed
+    by their loads; on a flat road sum Fz = m g).
 
     Args:
         aux: the adaptation memory (``A_AXLE_RATIO`` ... ``A_FORCE_SINCE``, ``A_FREE_TIME``).
@@ -367,7 +367,7 @@ def learn_yaw_rate_bias(
     """The learnt yaw-rate bias b_hat, rad/s (module docstring; 0 when T <= 0).
 
     Args:
-        aux: the adaptation memory (``A_YAW_BIAS`` ... ``A_YAW_LP_INIT``).
+        aux: the adaptation memory (``A_YAW_BIAS`` ... ``A_YAW_NOISE_TIME``).
         t: ``free_rolling_time``'s t of this step (0: not free rolling), s.
         dwell: ``free_rolling_time``'s dwell of this step, s.
         ay: ``free_rolling_time``'s lateral acceleration, m/s^2.
@@ -427,7 +427,7 @@ def learn_steering_offset(
 
     Args:
         aux: the adaptation memory (``A_STEER_OFFSET`` ... ``A_STEER_OFFSET_MEAN``).
-        t: ``free_rolling_time`` of this step (0: not free rolling), s.
+        t: ``free_rolling_time``'s t of this step (0: not free rolling), s.
         steer: measured road-wheel angles FL FR RL RR, rad.
         static_offset: the configured ``steering_offset``, rad, taken off the front
             angles first, so that o_hat is what remains.
