@@ -358,3 +358,22 @@ def test_default_settings_shapes():
             assert not s.process_noise.flags.writeable
     assert default_settings("bicycle", True).measurement_noise[0, 0] == pytest.approx(3e-6)
     assert default_settings("four_wheel", True).measurement_noise[1, 1] == pytest.approx(4e-4)
+
+
+@pytest.mark.parametrize("model", ["bicycle", "four_wheel"])
+def test_the_warm_up_compiles_the_signature_the_steps_call(model):
+    """Building an Estimator compiles (or loads) the step the node calls: the first
+    message of a fresh install must not stall while numba compiles a second signature."""
+    from vehicle_state_estimator.models import get_model
+    from vehicle_state_estimator.ukf.kernel import make_kernel
+
+    est = Estimator(default_settings(model))
+    dispatcher = make_kernel(get_model(model)).estimator_step
+    signatures = list(dispatcher.signatures)
+    assert len(signatures) >= 1
+    est.step(_sig())  # START_FRESH
+    est.step(_sig(stamp=1e-3))  # START_RUNNING
+    est.step(_sig(stamp=2e-3, speed=float("nan")))  # no speed measured
+    est.reset()
+    est.step(_sig(stamp=3e-3))
+    assert list(dispatcher.signatures) == signatures

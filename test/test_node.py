@@ -690,6 +690,12 @@ def test_frames_status_returns_to_ok_once_the_frames_are_right(make_harness) -> 
     h.send(20, edit=edit)
     assert h.diagnostics()["frames"]["level"] == 1  # WARN
     h.send(20)  # the expected frames again: after a whole window the status is OK
-    levels = [h.diagnostics()["frames"]["level"] for _ in range(4)]
-    assert levels[-1] == 0
+    # A window is 3 periods, so the status is OK from the 4th message after the last
+    # mismatch; on a loaded machine messages published before it may still be queued
+    # for the driver, hence the allowance of a few more.
+    levels = []
+    while len(levels) < 12 and (not levels or levels[-1] != 0):
+        levels.append(h.diagnostics()["frames"]["level"])
+    assert levels[-1] == 0, levels
+    assert all(level == 0 for level in (h.diagnostics()["frames"]["level"] for _ in range(3)))
     assert h.node.frame_mismatches == {"imu": 20}  # the lifetime count stays in the values

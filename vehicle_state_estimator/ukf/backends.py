@@ -79,7 +79,7 @@ def make_step(settings: FilterSettings, buffers: StepBuffers) -> Callable[..., t
         fn = python_estimator_step(model, backend_core(make_backend(settings)))
     zero4 = np.zeros(4)
     fn(
-        False,
+        step.START_FRESH,  # an int, as start_of gives: a bool would compile another signature
         zero4,
         zero4,
         zero4,
