@@ -175,6 +175,16 @@
     # [0.0, 3600.0]. Default: 0.0. Can be changed live.
     yaw_rate_bias_learning_time: 0.0
 
+    # Learn the gyro's yaw-rate bias while the car stands still (measured abs(Vx) <= 0.05
+    # m/s for 1 s, in the held steps below min_speed, no axle carrying more than 5 % of its
+    # load laterally where loads are measured): the true yaw rate is 0 there, so the bias
+    # is the mean yaw rate, shrunk towards 0 while it is noisier than a typical bias; an
+    # exponential mean of this time constant once this much time has been seen. Taken off
+    # the yaw rate when driving on; kept through filter resets. 0 = off (yaw_rate_bias
+    # only). The bias in use is in the diagnostics (yaw_rate_bias_deg_s). Units: s. Range:
+    # [0.0, 3600.0]. Default: 0.0. Can be changed live.
+    yaw_rate_bias_standstill_time: 30.0
+
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.

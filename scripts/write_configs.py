@@ -74,6 +74,11 @@ GENERIC: dict[str, object] = {
     # lap at 100 Hz / 1 kHz with bearing or derived forces by more than 0.008 (T 5 and
     # 30 s alike there; docs/accuracy.md, Sensor zero errors).
     "steering_offset_learning_time": 30.0,
+    # The gyro's bias learnt while the car stands still (measured |Vx| <= 0.05 m/s for
+    # 1 s): the true yaw rate is 0 there, so nothing else can pass for a bias; what a
+    # logger's start and stops give (docs/accuracy.md, Sensor zero errors). No run of
+    # the accuracy suites stands still, so it moves none of their figures.
+    "yaw_rate_bias_standstill_time": 30.0,
     # yaw_rate_bias_learning_time stays 0 (off): learning the gyro's bias while driving
     # straight (the yaw rate less ay / Vx where both axles have rolled free for 0.3 s)
     # scored best on the Ford (32 runs, clean 3.831 -> 3.527 deg, with a 0.29 deg/s bias

@@ -61,10 +61,13 @@ from vehicle_state_estimator.signals import (
     VehicleSignals,
 )
 from vehicle_state_estimator.signals import record_from_fields as _record
+from vehicle_state_estimator.ukf.adaptation import learn_standstill_bias
 from vehicle_state_estimator.ukf.backends import make_reinitialise, make_step
 from vehicle_state_estimator.ukf.health import FAILED, REPAIRED
 from vehicle_state_estimator.ukf.kernel import StepBuffers
 from vehicle_state_estimator.ukf.layout import (
+    H_STANDSTILL_BIAS_TIME,
+    H_YAW_RATE_BIAS,
     O_EXCITATION,
     O_GATED,
     O_LOG_DET,
@@ -73,6 +76,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_SIDESLIP_VARIANCE,
     O_STEER_OFFSET,
     O_YAW_RATE_BIAS,
+    aux_views,
     mem_views,
 )
 from vehicle_state_estimator.ukf.step import STEP_HOLD_INPUT, start_of
@@ -149,8 +153,14 @@ class Estimator:
         self._head_size = buffers.o_vel
         self._out_block = _OutBlock(buffers)
         self._stiffness_dicts = _stiffness_dicts(self._keys, buffers.o_stiff, buffers.o_var)
-        views = mem_views(buffers.mem, buffers.n, buffers.mfull, pv.SIZE, self._model.n_input)
+        sizes = (buffers.n, buffers.mfull, pv.SIZE, self._model.n_input)
+        views = mem_views(buffers.mem, *sizes)
         self._tyre_dicts = tyre_dicts_function(self._model, views[4], views[7])  # u, p
+        self._aux = aux_views(buffers.mem, *sizes)[0]
+        self._yaw_rate_bias = float(buffers.consts[H_YAW_RATE_BIAS])
+        self._standstill_time = float(buffers.consts[H_STANDSTILL_BIAS_TIME])
+        zero4 = np.zeros(4)
+        learn_standstill_bias(self._aux, 0.0, 0.0, zero4, zero4, 1e-3, 0.0)  # compile now
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""
@@ -198,9 +208,7 @@ class Estimator:
                 return check
         min_speed = self._settings.min_speed
         if not check >= min_speed:
-            return self._input_or_speed_hold(
-                s, steer, fx, f"speed {check:.3f} m/s below min_speed {min_speed} m/s"
-            )
+            return self._slow_hold(s, steer, fx, fy, fz, speed, dt, check)
         buffers = self._buffers
         if self._x is not buffers.x or self._P is not buffers.P:  # state rebound: take it in
             buffers.x[:] = self._x
@@ -305,6 +313,23 @@ class Estimator:
             self._last_speed = speed
         hl = FilterHealth(reset=True, stiffness_observable=observable)
         return self._estimate(s, p_speed, hl)
+
+    def _slow_hold(
+        self, s: VehicleSignals, steer: FloatArray, fx: FloatArray, fy: FloatArray,
+        fz: FloatArray, speed: float, dt: float, check: float,
+    ) -> Estimate:  # fmt: skip
+        """The hold below min_speed (``check``, m/s); at standstill the gyro's bias is learnt.
+
+        The input check comes first, as in ``_input_or_speed_hold``.
+        """
+        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
+            return self._hold(s, "non-finite input (steer or fx)")
+        learn_standstill_bias(
+            self._aux, float(s.yaw_rate) - self._yaw_rate_bias, speed, fy, fz, dt,
+            self._standstill_time,
+        )  # fmt: skip
+        min_speed = self._settings.min_speed
+        return self._hold(s, f"speed {check:.3f} m/s below min_speed {min_speed} m/s")
 
     def _input_or_speed_hold(
         self, s: VehicleSignals, steer: FloatArray, fx: FloatArray, reason: str

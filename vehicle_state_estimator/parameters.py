@@ -395,6 +395,22 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=3600.0,
     ),
+    ParameterSpec(
+        "yaw_rate_bias_standstill_time",
+        "double",
+        _FILTER["yaw_rate_bias_standstill_time"],
+        "Learn the gyro's yaw-rate bias while the car stands still (measured abs(Vx) <= "
+        "0.05 m/s for 1 s, in the held steps below min_speed, no axle carrying more than 5 "
+        "% of its load laterally where loads are measured): the true yaw rate is 0 there, "
+        "so the bias is the mean yaw rate, shrunk towards 0 while it is noisier than a "
+        "typical bias; an exponential mean of this time constant once this much time has "
+        "been seen. Taken off the yaw rate when driving on; kept through filter resets. "
+        "0 = off (yaw_rate_bias only). The bias in use is in the diagnostics "
+        "(yaw_rate_bias_deg_s).",
+        "s",
+        minimum=0.0,
+        maximum=3600.0,
+    ),
     # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
     # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).
     ParameterSpec(

@@ -189,6 +189,10 @@ class FilterSettings:
         yaw_rate_bias_learning_time: T > 0 learns the rest of the yaw-rate bias
             where both axles have rolled free for a while
             (``ukf.adaptation.learn_yaw_rate_bias``), s; 0 = off.
+        yaw_rate_bias_standstill_time: T > 0 learns the yaw-rate bias while the
+            car stands still (held steps: measured |Vx| <= 0.05 m/s for 1 s;
+            ``ukf.adaptation.learn_standstill_bias``), s; 0 = off. Kept through
+            filter resets (a property of the gyro, not of the filter's state).
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -238,6 +242,7 @@ class FilterSettings:
     yaw_rate_bias: float = 0.0
     steering_offset_learning_time: float = 0.0
     yaw_rate_bias_learning_time: float = 0.0
+    yaw_rate_bias_standstill_time: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -330,7 +335,11 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         value = getattr(s, name)
         if not (np.isfinite(value) and abs(value) <= bound):
             raise ValueError(f"{name} must be in [-{bound}, {bound}], got {value!r}")
-    for name in ("steering_offset_learning_time", "yaw_rate_bias_learning_time"):
+    for name in (
+        "steering_offset_learning_time",
+        "yaw_rate_bias_learning_time",
+        "yaw_rate_bias_standstill_time",
+    ):
         learn = getattr(s, name)
         if not (np.isfinite(learn) and 0.0 <= learn <= 3600.0):
             raise ValueError(f"{name} must be in [0, 3600] s, got {learn!r}")

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from vehicle_state_estimator.models import ModelSpec
+from vehicle_state_estimator.ukf import adaptation as ad
 from vehicle_state_estimator.ukf import layout as lay
 from vehicle_state_estimator.ukf.kernel import (
     make_kernel,
@@ -207,6 +208,8 @@ def run_steps(
     P = mem[N : N + N * N].reshape((N, N))
     width = est.shape[1]
     views = step_views(consts, mem, out)  # once: the step's views of consts, mem and out
+    aux = views[2][0]
+    bias, standstill_time = consts[lay.H_YAW_RATE_BIAS], consts[lay.H_STANDSTILL_BIAS_TIME]
     initialised = False
     held = 0.0  # summed dt of the holds since the last step that used measurements, s
     last_speed = math.nan
@@ -243,6 +246,10 @@ def run_steps(
                 for i in range(4):
                     if not (math.isfinite(steer[k, i]) and math.isfinite(fx[k, i])):
                         c = HOLD_INPUT
+            if c == HOLD_SLOW:
+                ad.learn_standstill_bias(
+                    aux, yaw_rate[k] - bias, sp, fy[k], fz[k], dtk, standstill_time
+                )
         if c == RAN:
             start = start_of_compiled(initialised, held, resume_after_hold)
             result, st, used, _, obs = step_on_views(

@@ -177,7 +177,18 @@ A_YAW_LP_INIT = 38  # 1 once the low-pass holds a sample
 A_YAW_PREV = 39  # the previous finite yaw rate, rad/s
 A_YAW_NOISE = 40  # the yaw rate's white-noise density q, (rad/s)^2 s
 A_YAW_NOISE_TIME = 41  # the time q has been estimated over, s
-A_RING = 42  # 2 * RING entries
+A_STILL = 42  # first entry of the standstill memory, which aux_reset keeps:
+A_STILL_BIAS = 42  # the yaw-rate bias learnt at standstill, rad/s
+A_STILL_MEAN = 43  # the mean of its samples, rad/s
+A_STILL_TIME = 44  # the time it has learnt from, s
+A_STILL_DWELL = 45  # the time the car has stood still without a break, s
+A_STILL_SINCE = 46  # time since the last finite yaw rate at standstill, s
+A_STILL_PREV = 47  # that yaw rate, rad/s
+A_STILL_HAVE_PREV = 48  # 1 once this standstill has had a finite yaw rate
+A_STILL_NOISE = 49  # the gyro's white-noise density at standstill, (rad/s)^2 s
+A_STILL_NOISE_TIME = 50  # the time it has been estimated over, s
+A_STILL_END = 51  # one past the standstill memory
+A_RING = 51  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -234,6 +245,17 @@ of samples instead cost the tuning car's clean 100 Hz circle 0.035 deg, this one
 (both with the raw yaw rate as the sample, before the ay / Vx term)."""
 BIAS_NOISE_TIME = 10.0
 """Time over which the yaw rate's noise density is averaged, s."""
+STANDSTILL_SPEED = 0.05
+"""Largest measured |Vx| of a standstill, m/s."""
+STANDSTILL_DWELL = 1.0
+"""The car must have stood still this long before its yaw rate is taken for the bias, s
+(the stop itself, and a car creeping below the speed sensor's resolution, pass)."""
+STANDSTILL_FORCE_FRACTION = 0.05
+"""Largest |sum Fy| / sum Fz of an axle at which a standstill's yaw rate is learnt from
+(5 %: above the bearings' noise, below a turn's ay of 0.5 m/s^2)."""
+STANDSTILL_MAX_RATE = 0.2
+"""Largest |yaw rate| learnt from at standstill, rad/s (11 deg/s: beyond it, the car
+turns or the gyro fails; a white noise of up to ~0.05 rad/s per sample passes whole)."""
 BIAS_MAX_SAMPLE = 0.035
 """Largest |bias sample| r_lp - ay / Vx learnt from, rad/s (2 deg/s: beyond it, a fault)."""
 
@@ -246,8 +268,14 @@ def aux_size(mfull: int) -> int:
 
 @numba.njit(cache=True)
 def aux_reset(aux: FloatArray, mfull: int) -> None:
-    """Back to the start: no excitation seen, no load filtered, every R scale 1."""
-    for i in range(A_RSCALE):
+    """Back to the start: no excitation seen, no load filtered, every R scale 1.
+
+    The standstill memory (``A_STILL`` ... ``A_STILL_END``) is kept: a gyro's bias
+    learnt while the car stood still holds for the filter that starts afterwards.
+    """
+    for i in range(A_STILL):
+        aux[i] = 0.0
+    for i in range(A_STILL_END, A_RSCALE):
         aux[i] = 0.0
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
@@ -410,6 +438,79 @@ def learn_yaw_rate_bias(
         aux, A_YAW_BIAS_MEAN, A_YAW_BIAS_TIME, sample, t, learning_time, prior_time
     )
     return aux[A_YAW_BIAS]
+
+
+@numba.njit(cache=True)
+def learn_standstill_bias(
+    aux: FloatArray,
+    yaw_rate: float,
+    speed: float,
+    fy: FloatArray,
+    fz: FloatArray,
+    dt: float,
+    learning_time: float,
+) -> None:
+    """Learn the gyro's bias from a held step at standstill into ``aux[A_STILL_BIAS]``.
+
+    Standing still the true yaw rate is 0, so the measured one is bias + noise. Once
+    the measured |Vx| has stayed at or below ``STANDSTILL_SPEED`` for
+    ``STANDSTILL_DWELL``, each finite yaw rate r (less the configured ``yaw_rate_bias``)
+    with |r| <= ``STANDSTILL_MAX_RATE`` is a sample, weighed by the time since the
+    previous one (at most ``ADAPT_MAX_DT``), unless an axle carries a lateral force
+    (|sum Fy| > ``STANDSTILL_FORCE_FRACTION`` of its measured load: a car moving with
+    its speed reading 0 turns; checked where the loads are measured):
+
+        b_still = r_mean t_sum / (t_sum + q / s_b^2)
+
+    r_mean the time-weighted mean (exponential with T once T has been seen), q the
+    gyro's white-noise density from consecutive samples at standstill
+    (E[(r_k - r_k-1)^2] / 2 dt), s_b = ``BIAS_PRIOR_SCALE``: the posterior mean under a
+    zero prior, as for the bias learnt while driving. The step takes b_still off the
+    yaw rate (``ukf.step``); the memory survives ``aux_reset``.
+
+    Args:
+        aux: the adaptation memory (``A_STILL`` ... ``A_STILL_END``).
+        yaw_rate: measured r less the configured ``yaw_rate_bias``, rad/s (NaN: none).
+        speed: measured Vx, m/s (NaN: none, not a standstill).
+        fy: wheel-frame Fy (4,), N.
+        fz: measured wheel loads (4,), N (NaN: not measured).
+        dt: this step's time, s.
+        learning_time: T, s (<= 0: off).
+    """
+    if learning_time <= 0.0:
+        return
+    if not abs(speed) <= STANDSTILL_SPEED:  # moving, or no speed measured
+        aux[A_STILL_DWELL] = 0.0
+        aux[A_STILL_HAVE_PREV] = 0.0
+        return
+    aux[A_STILL_DWELL] += dt
+    aux[A_STILL_SINCE] += dt
+    if not (math.isfinite(yaw_rate) and abs(yaw_rate) <= STANDSTILL_MAX_RATE):
+        return
+    load_f = fz[0] + fz[1]
+    load_r = fz[2] + fz[3]
+    if load_f > 0.0 and load_r > 0.0:
+        lateral_f = abs(fy[0] + fy[1]) <= STANDSTILL_FORCE_FRACTION * load_f
+        if not (lateral_f and abs(fy[2] + fy[3]) <= STANDSTILL_FORCE_FRACTION * load_r):
+            return
+    since = aux[A_STILL_SINCE]
+    aux[A_STILL_SINCE] = 0.0
+    have_prev = aux[A_STILL_HAVE_PREV] != 0.0
+    aux[A_STILL_HAVE_PREV] = 1.0
+    diff = yaw_rate - aux[A_STILL_PREV]
+    aux[A_STILL_PREV] = yaw_rate
+    if not (have_prev and since <= ADAPT_MAX_DT):
+        return
+    # white-noise density from consecutive samples: E[(r_k - r_k-1)^2] / 2 = sigma^2
+    aux[A_STILL_NOISE_TIME] += since
+    g = since / min(aux[A_STILL_NOISE_TIME], BIAS_NOISE_TIME)
+    aux[A_STILL_NOISE] += g * (0.5 * diff * diff * since - aux[A_STILL_NOISE])
+    if aux[A_STILL_DWELL] < STANDSTILL_DWELL:
+        return
+    prior_time = aux[A_STILL_NOISE] / (BIAS_PRIOR_SCALE * BIAS_PRIOR_SCALE)
+    aux[A_STILL_BIAS] = _learn_mean(
+        aux, A_STILL_MEAN, A_STILL_TIME, yaw_rate, since, learning_time, prior_time
+    )
 
 
 @numba.njit(cache=True)

@@ -108,7 +108,8 @@ def model_tag(model: ModelSpec) -> str:
     # called as module globals (not bound): fingerprinted so an edit recompiles
     for name in ("aux_reset", "advance_clocks", "filter_loads", "update_excitation",
                  "scaled_noise", "adapt_measurement_noise", "low_slip_time",
-                 "free_rolling_time", "learn_yaw_rate_bias", "learn_steering_offset"):  # fmt: skip
+                 "free_rolling_time", "learn_yaw_rate_bias", "learn_steering_offset",
+                 "learn_standstill_bias"):  # fmt: skip
         bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
     text += "|" + _SOURCE_HASH
@@ -201,6 +202,7 @@ class StepBuffers:
         header[lay.H_YAW_RATE_BIAS] = settings.yaw_rate_bias
         header[lay.H_STEER_OFFSET_TIME] = settings.steering_offset_learning_time
         header[lay.H_YAW_RATE_BIAS_TIME] = settings.yaw_rate_bias_learning_time
+        header[lay.H_STANDSTILL_BIAS_TIME] = settings.yaw_rate_bias_standstill_time
         header[lay.H_GAMMA] = pb.weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
         header[lay.H_LINEAR_H] = float(pb.linear_h)

@@ -112,7 +112,8 @@ H_STEER_OFFSET = 17
 H_YAW_RATE_BIAS = 18
 H_STEER_OFFSET_TIME = 19
 H_YAW_RATE_BIAS_TIME = 20
-HEADER = 21
+H_STANDSTILL_BIAS_TIME = 21
+HEADER = 22
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0

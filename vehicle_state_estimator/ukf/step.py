@@ -211,8 +211,11 @@ def step_on_views(
         sig[SIG_FY + i] = fy[i]
     ad.advance_clocks(aux, mfull, dt)
     ad.filter_loads(aux, fz, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
-    # sensor zero errors: the configured ones, plus what is learnt while free rolling
-    yaw_bias = consts[lay.H_YAW_RATE_BIAS]
+    # sensor zero errors: the configured ones, plus what was learnt at standstill (in
+    # the holds, ad.learn_standstill_bias) and what is learnt while free rolling
+    aux[ad.A_STILL_DWELL] = 0.0  # moving: a standstill starts again
+    aux[ad.A_STILL_HAVE_PREV] = 0.0
+    yaw_bias = consts[lay.H_YAW_RATE_BIAS] + aux[ad.A_STILL_BIAS]
     steer_offset = consts[lay.H_STEER_OFFSET]
     learn_steer = consts[lay.H_STEER_OFFSET_TIME]
     learn_bias = consts[lay.H_YAW_RATE_BIAS_TIME]

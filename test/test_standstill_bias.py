@@ -1,0 +1,157 @@
+"""The gyro's bias learnt while the car stands still (``yaw_rate_bias_standstill_time``).
+
+A sample bag's lane change (1 kHz, BMW) with 5 s of standstill before it and the yaw
+rate 0.005 rad/s (0.29 deg/s) off throughout:
+
+- the bias learnt at standstill is the published one within 0.1 deg/s (the mean of
+  4 s of a 0.0316 rad/s noise has a standard deviation of 0.029 deg/s);
+- driving on, the sideslip is within a third of the unlearnt error of the run without
+  the bias (truth independent: the same steps, clean gyro, no standstill);
+- the compiled batch loop and ``Estimator.step`` give the same estimates, and a filter
+  reset keeps the bias;
+- a car whose speed reads 0 while it turns (an axle carrying lateral force) teaches
+  nothing, nor does a car creeping above 0.05 m/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehicle_state_estimator.parameters import build_configuration, defaults, load_yaml
+from vehicle_state_estimator.replay.arrays import StepArrays, _stack, decode_bag
+from vehicle_state_estimator.replay.batch import run_compiled, run_reference
+from vehicle_state_estimator.settings import FilterSettings
+from vehicle_state_estimator.signals import VehicleSignals
+
+ROOT = Path(__file__).resolve().parents[1]
+BIAS = 0.005
+"""Published yaw-rate bias, rad/s."""
+STANDSTILL_STEPS = 5000
+"""Steps (1 ms) of standstill before the lane change."""
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VSE_CACHE_DIR", str(tmp_path / "cache"))
+
+
+@pytest.fixture(scope="module")
+def shipped() -> FilterSettings:
+    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
+    assert config.filter.yaw_rate_bias_standstill_time > 0.0  # on as shipped
+    return config.filter
+
+
+@pytest.fixture(scope="module")
+def lane_change() -> StepArrays:
+    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
+    return decode_bag(ROOT / "bags/dlc_80kmh.mcap", config)
+
+
+def _with_standstill(
+    arrays: StepArrays, speed: float = 0.0, lateral: float = 0.0, turning: float = 0.0
+) -> tuple[StepArrays, int]:
+    """``arrays`` after a standstill, the yaw rate ``BIAS`` off; the index of the first drive.
+
+    ``lateral``: each axle's sum Fy at "standstill" as a fraction of its load;
+    ``turning``: the true yaw rate there, rad/s.
+    """
+    rng = np.random.default_rng(5)
+    first = arrays.signals(0)
+    loads = np.asarray(first.fz, dtype=float)
+    fy = (
+        np.array([0.5, 0.5, 0.5, 0.5])
+        * lateral
+        * np.array([loads[0] + loads[1]] * 2 + [loads[2] + loads[3]] * 2)
+    )
+    start = int(first.stamp_ns) - STANDSTILL_STEPS * 1_000_000
+    signals = [
+        VehicleSignals(
+            stamp=(start + k * 1_000_000) * 1e-9,
+            dt=1e-3,
+            speed=speed,
+            yaw_rate=turning + BIAS + float(rng.normal(0.0, math.sqrt(1e-3))),
+            steer=np.zeros(4),
+            fx=np.zeros(4),
+            fy=fy + rng.normal(0.0, 30.0, 4),
+            fz=loads,
+            stamp_ns=start + k * 1_000_000,
+        )  # fmt: skip
+        for k in range(STANDSTILL_STEPS)
+    ]
+    for k in range(len(arrays)):
+        s = arrays.signals(k)
+        signals.append(replace(s, yaw_rate=s.yaw_rate + BIAS))
+    reset_before = [False] * len(signals)
+    out = _stack(signals, reset_before)
+    out.max_speed, out.max_sideslip = arrays.max_speed, arrays.max_sideslip
+    return out, STANDSTILL_STEPS
+
+
+def _driving(estimates: dict, arrays: StepArrays, first_drive: int) -> np.ndarray:
+    return estimates["stamp"] >= arrays.stamp_ns[first_drive] * 1e-9 - 1e-6
+
+
+def test_a_standstill_teaches_the_bias_and_the_drive_after_it_is_as_clean(
+    shipped, lane_change
+) -> None:
+    clean = run_compiled(lane_change, shipped).estimates
+    arrays, first_drive = _with_standstill(lane_change)
+    learnt = run_compiled(arrays, shipped).estimates
+    unlearnt = run_compiled(arrays, replace(shipped, yaw_rate_bias_standstill_time=0.0)).estimates
+    drive = _driving(learnt, arrays, first_drive)
+    bias = learnt["yaw_rate_bias"][drive]
+    assert np.all(bias == bias[0])  # learnt at standstill only
+    assert abs(math.degrees(bias[0] - BIAS)) < 0.1
+    assert np.all(unlearnt["yaw_rate_bias"][drive] == 0.0)
+
+    def error(estimates: dict) -> float:
+        rows = _driving(estimates, arrays, first_drive)
+        assert np.array_equal(estimates["stamp"][rows], clean["stamp"])
+        return math.degrees(
+            math.sqrt(np.mean((estimates["sideslip"][rows] - clean["sideslip"]) ** 2))
+        )
+
+    assert error(unlearnt) > 0.05
+    assert error(learnt) < error(unlearnt) / 3.0
+
+
+def test_the_batch_loop_equals_the_estimator_and_a_reset_keeps_the_bias(
+    shipped, lane_change
+) -> None:
+    arrays, first_drive = _with_standstill(lane_change)
+    arrays.reset_before[first_drive + 100] = True
+    batch = run_compiled(arrays, shipped).estimates
+    reference = run_reference(arrays, shipped).estimates
+    assert set(batch) == set(reference)
+    for key, value in reference.items():
+        a, b = np.asarray(value, dtype=float), np.asarray(batch[key], dtype=float)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        assert np.nanmax(np.abs(a - b), initial=0.0) <= 1e-9, key
+    drive = _driving(batch, arrays, first_drive)
+    bias = batch["yaw_rate_bias"][drive]
+    assert abs(math.degrees(bias[0] - BIAS)) < 0.1 and np.all(bias == bias[0])
+
+
+@pytest.mark.parametrize(
+    ("speed", "lateral", "turning"),
+    [(0.0, 0.1, 0.05), (0.08, 0.0, 0.0)],
+    ids=["turning with its speed reading 0", "creeping"],
+)
+def test_no_bias_is_learnt_from_a_car_that_moves(
+    shipped, lane_change, speed, lateral, turning
+) -> None:
+    arrays, first_drive = _with_standstill(lane_change, speed, lateral, turning)
+    estimates = run_compiled(arrays, shipped).estimates
+    assert np.all(estimates["yaw_rate_bias"][_driving(estimates, arrays, first_drive)] == 0.0)
+
+
+def test_the_setting_is_range_checked() -> None:
+    for bad in (-1.0, 4000.0, math.nan):
+        with pytest.raises(ValueError, match="yaw_rate_bias_standstill_time"):
+            build_configuration({"yaw_rate_bias_standstill_time": bad})
