@@ -322,7 +322,7 @@ class Estimator:
 
         The input check comes first, as in ``_input_or_speed_hold``.
         """
-        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
+        if not _inputs_finite(steer, fx):
             return self._hold(s, "non-finite input (steer or fx)")
         learn_standstill_bias(
             self._aux, float(s.yaw_rate) - self._yaw_rate_bias, speed, fy, fz, dt,
@@ -335,7 +335,7 @@ class Estimator:
         self, s: VehicleSignals, steer: FloatArray, fx: FloatArray, reason: str
     ) -> Estimate:
         """A speed hold; the input check comes first (the kernel checks it on a step)."""
-        if not (np.all(np.isfinite(steer)) and np.all(np.isfinite(fx))):
+        if not _inputs_finite(steer, fx):
             return self._hold(s, "non-finite input (steer or fx)")
         return self._hold(s, reason)
 
@@ -377,6 +377,12 @@ _ndarray = np.ndarray
 _FLOAT64 = np.dtype(np.float64)
 _SHAPE_4 = (4,)
 _NO_LOADS = np.full(4, np.nan)
+
+
+def _inputs_finite(steer: FloatArray, fx: FloatArray) -> bool:
+    """Every steer and Fx entry finite (what a hold checks before its own reason)."""
+    return bool(np.all(np.isfinite(steer)) and np.all(np.isfinite(fx)))
+
 
 _OUT_ROWS = 64
 """Steps per ``_OutBlock``."""

@@ -359,6 +359,19 @@ def free_rolling_time(
 
 
 @numba.njit(cache=True, inline="always")
+def _noise_density(aux: FloatArray, i_noise: int, i_time: int, diff: float, since: float) -> None:
+    """The gyro's white-noise density q, (rad/s)^2 s, from one first difference.
+
+    For white noise of variance sigma^2 per sample E[(r_k - r_k-1)^2] / 2 = sigma^2, and
+    q = sigma^2 dt: ``aux[i_noise]`` averages 0.5 diff^2 since over ``BIAS_NOISE_TIME``
+    (plainly until that has been seen; ``aux[i_time]`` is the time so far, s).
+    """
+    aux[i_time] += since
+    g = since / min(aux[i_time], BIAS_NOISE_TIME)
+    aux[i_noise] += g * (0.5 * diff * diff * since - aux[i_noise])
+
+
+@numba.njit(cache=True, inline="always")
 def _learn_mean(
     aux: FloatArray,
     i_mean: int,
@@ -417,11 +430,7 @@ def learn_yaw_rate_bias(
             # low-passed like the axle forces, so that the sample bound below cuts
             # faults, not the gyro's noise (a cut of noisy samples would shrink the mean)
             aux[A_YAW_LP] += min(since / AXLE_FORCE_FILTER_TIME, 1.0) * (yaw_rate - aux[A_YAW_LP])
-            # white-noise density from consecutive samples: E[(r_k - r_k-1)^2] / 2 = sigma^2
-            diff = yaw_rate - aux[A_YAW_PREV]
-            aux[A_YAW_NOISE_TIME] += since
-            g = since / min(aux[A_YAW_NOISE_TIME], BIAS_NOISE_TIME)
-            aux[A_YAW_NOISE] += g * (0.5 * diff * diff * since - aux[A_YAW_NOISE])
+            _noise_density(aux, A_YAW_NOISE, A_YAW_NOISE_TIME, yaw_rate - aux[A_YAW_PREV], since)
         else:  # after a gap: start the low-pass again
             aux[A_YAW_LP] = yaw_rate
         aux[A_YAW_PREV] = yaw_rate
@@ -501,10 +510,7 @@ def learn_standstill_bias(
     aux[A_STILL_PREV] = yaw_rate
     if not (have_prev and since <= ADAPT_MAX_DT):
         return
-    # white-noise density from consecutive samples: E[(r_k - r_k-1)^2] / 2 = sigma^2
-    aux[A_STILL_NOISE_TIME] += since
-    g = since / min(aux[A_STILL_NOISE_TIME], BIAS_NOISE_TIME)
-    aux[A_STILL_NOISE] += g * (0.5 * diff * diff * since - aux[A_STILL_NOISE])
+    _noise_density(aux, A_STILL_NOISE, A_STILL_NOISE_TIME, diff, since)
     if aux[A_STILL_DWELL] < STANDSTILL_DWELL:
         return
     prior_time = aux[A_STILL_NOISE] / (BIAS_PRIOR_SCALE * BIAS_PRIOR_SCALE)
