@@ -17,15 +17,11 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from accuracy_table import config_values
-from high_friction_table import MODELS
+from sensor_offset_table import rms_values
 
-from vehicle_state_estimator.parameters import build_configuration
-from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_SEED, TUNING_CAR
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import simulate
-from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 RUNS = ("dlc", "step", "circle")
@@ -50,17 +46,6 @@ def bags(work: Path, run: str, rate: float, seed: int) -> dict[str, Path]:
     return paths
 
 
-def rms(bag: Path, run: str, learning_time: float) -> tuple[float, ...]:
-    """Sideslip RMS, deg, per model (``MODELS`` order)."""
-    out = []
-    for model in MODELS:
-        values = {**config_values(model, TUNING_CAR, "after"),
-                  "wheel_force_delay": NOISE_PRESETS["spec"].force_delay,
-                  "yaw_rate_bias_learning_time": learning_time}  # fmt: skip
-        out.append(score(replay_bag(bag, build_configuration(values)), SCENARIOS[run]).rms_deg)
-    return tuple(out)
-
-
 def main() -> None:
     """Entry point (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -77,7 +62,8 @@ def main() -> None:
                 for error, path in bags(args.work, run, rate, seed).items():
                     cells = []
                     for learning_time in LEARNING_TIMES:
-                        values = rms(path, run, learning_time)
+                        extra = {"yaw_rate_bias_learning_time": learning_time}
+                        values = rms_values(path, run, TUNING_CAR, "spec", extra)
                         sums[error, learning_time] += sum(values)
                         cells.append(" / ".join(f"{v:.3f}" for v in values))
                     print(f"{run} {int(rate)} Hz seed {seed} {error}: "

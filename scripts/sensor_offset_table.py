@@ -65,15 +65,22 @@ LEARNT: dict[str, dict[str, float]] = {
 """What each replay sets on top of the shipped configuration."""
 
 
-def rms(bag: Path, run: str, car: str, noise: str, learnt: str) -> str:
-    """'4w / bicycle' sideslip RMS, deg, with the settings of ``LEARNT[learnt]``."""
+def rms_values(
+    bag: Path, run: str, car: str, noise: str, extra: dict[str, float]
+) -> tuple[float, ...]:
+    """Sideslip RMS per model (``MODELS`` order), deg, generic configuration + ``extra``."""
     out = []
     for model in MODELS:
         values = {**config_values(model, car, "after"),
                   "wheel_force_delay": NOISE_PRESETS[noise].force_delay,
-                  **LEARNT[learnt]}  # fmt: skip
-        out.append(f"{score(replay_bag(bag, build_configuration(values)), RUNS[run]).rms_deg:.3f}")
-    return " / ".join(out)
+                  **extra}  # fmt: skip
+        out.append(score(replay_bag(bag, build_configuration(values)), RUNS[run]).rms_deg)
+    return tuple(out)
+
+
+def rms(bag: Path, run: str, car: str, noise: str, learnt: str) -> str:
+    """'4w / bicycle' sideslip RMS, deg, with the settings of ``LEARNT[learnt]``."""
+    return " / ".join(f"{v:.3f}" for v in rms_values(bag, run, car, noise, LEARNT[learnt]))
 
 
 def main() -> None:

@@ -363,17 +363,22 @@ def test_default_settings_shapes():
 @pytest.mark.parametrize("model", ["bicycle", "four_wheel"])
 def test_the_warm_up_compiles_the_signature_the_steps_call(model):
     """Building an Estimator compiles (or loads) the step the node calls: the first
-    message of a fresh install must not stall while numba compiles a second signature."""
+    message of a fresh install must not stall while numba compiles a second signature
+    (nor the first standstill, the standstill bias learner's)."""
     from vehicle_state_estimator.models import get_model
+    from vehicle_state_estimator.ukf.adaptation import learn_standstill_bias
     from vehicle_state_estimator.ukf.kernel import make_kernel
 
     est = Estimator(default_settings(model))
     dispatcher = make_kernel(get_model(model)).estimator_step
     signatures = list(dispatcher.signatures)
-    assert len(signatures) >= 1
+    standstill = list(learn_standstill_bias.signatures)
+    assert len(signatures) >= 1 and len(standstill) >= 1
     est.step(_sig())  # START_FRESH
     est.step(_sig(stamp=1e-3))  # START_RUNNING
     est.step(_sig(stamp=2e-3, speed=float("nan")))  # no speed measured
+    est.step(_sig(stamp=2.5e-3, speed=0.0, fz=np.full(4, 3000.0)))  # standstill hold
     est.reset()
     est.step(_sig(stamp=3e-3))
     assert list(dispatcher.signatures) == signatures
+    assert list(learn_standstill_bias.signatures) == standstill

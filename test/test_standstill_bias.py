@@ -64,11 +64,8 @@ def _with_standstill(
     rng = np.random.default_rng(5)
     first = arrays.signals(0)
     loads = np.asarray(first.fz, dtype=float)
-    fy = (
-        np.array([0.5, 0.5, 0.5, 0.5])
-        * lateral
-        * np.array([loads[0] + loads[1]] * 2 + [loads[2] + loads[3]] * 2)
-    )
+    front, rear = loads[0] + loads[1], loads[2] + loads[3]
+    fy = 0.5 * lateral * np.array([front, front, rear, rear])  # each wheel half its axle's
     start = int(first.stamp_ns) - STANDSTILL_STEPS * 1_000_000
     signals = [
         VehicleSignals(
