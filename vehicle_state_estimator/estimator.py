@@ -61,7 +61,7 @@ from vehicle_state_estimator.signals import (
     VehicleSignals,
 )
 from vehicle_state_estimator.signals import record_from_fields as _record
-from vehicle_state_estimator.ukf.adaptation import learn_standstill_bias
+from vehicle_state_estimator.ukf.adaptation import learn_standstill_bias, restart_learnt
 from vehicle_state_estimator.ukf.backends import make_reinitialise, make_step
 from vehicle_state_estimator.ukf.health import FAILED, REPAIRED
 from vehicle_state_estimator.ukf.kernel import StepBuffers
@@ -86,6 +86,28 @@ def _frozen(a: FloatArray) -> FloatArray:
     out = np.array(a, dtype=float)
     out.setflags(write=False)
     return out
+
+
+def _learners_to_restart(old: FilterSettings, new: FilterSettings) -> tuple[bool, bool, bool]:
+    """(steering offset, yaw-rate bias while driving, at standstill): which learnt ones restart.
+
+    A learnt zero error restarts when its configured value or its learning time
+    changes; the steering offset also when the wheelbase does (its samples use it),
+    the yaw-rate bias learnt while driving also when the standstill one restarts (it
+    learns what the standstill bias leaves).
+    """
+    wheelbase = (old.vehicle.cog_to_front_axle + old.vehicle.cog_to_rear_axle) != (
+        new.vehicle.cog_to_front_axle + new.vehicle.cog_to_rear_axle
+    )
+    bias = old.yaw_rate_bias != new.yaw_rate_bias
+    standstill = bias or old.yaw_rate_bias_standstill_time != new.yaw_rate_bias_standstill_time
+    steering = (
+        wheelbase
+        or old.steering_offset != new.steering_offset
+        or old.steering_offset_learning_time != new.steering_offset_learning_time
+    )
+    driving = standstill or old.yaw_rate_bias_learning_time != new.yaw_rate_bias_learning_time
+    return steering, driving, standstill
 
 
 class Estimator:
@@ -122,7 +144,12 @@ class Estimator:
 
     # --- lifecycle
     def retune(self, settings: FilterSettings) -> None:
-        """Swap in new Q/R/vehicle/UKF/limits; state and covariance are kept.
+        """Swap in new Q/R/vehicle/UKF/limits; state, covariance and what was learnt are kept.
+
+        The adaptation's memory (excitation, adaptive R, load filter, learnt zero
+        errors) carries over, so a retune to the same settings changes no estimate. A
+        learnt zero error starts again when what it refines changes
+        (``_learners_to_restart``).
 
         Raises:
             ValueError: model, measure_velocity or backend differ from the current ones.
@@ -134,11 +161,23 @@ class Estimator:
                     f"retune cannot change {name} ({getattr(old, name)!r} -> "
                     f"{getattr(settings, name)!r}); build a new Estimator"
                 )
-        self._bind(settings, (self._x, self._P))
+        self._bind(settings, (self._x, self._P), self._buffers.mem)
+        restart_learnt(self._aux, *_learners_to_restart(old, settings))
 
-    def _bind(self, settings: FilterSettings, state: tuple[FloatArray, FloatArray] | None) -> None:
-        """Constants, memory and step function of ``settings``; the state is kept if given."""
+    def _bind(
+        self,
+        settings: FilterSettings,
+        state: tuple[FloatArray, FloatArray] | None,
+        memory: FloatArray | None = None,
+    ) -> None:
+        """Constants, memory and step function of ``settings``.
+
+        The state is kept if given, and the step's memory (same model and variant: same
+        layout) copied from ``memory`` if given.
+        """
         buffers = StepBuffers(settings)
+        if memory is not None:
+            buffers.mem[:] = memory
         self._kernel = make_step(settings, buffers)
         self._reinitialise = make_reinitialise(settings)
         if state is None:

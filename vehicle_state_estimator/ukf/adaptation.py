@@ -289,6 +289,34 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
         aux[A_RSCALE + B_COLOUR * mfull + r] = 1.0
 
 
+def restart_learnt(
+    aux: FloatArray, steering_offset: bool, yaw_rate_bias: bool, standstill_bias: bool
+) -> None:
+    """Forget the chosen learnt zero errors of ``aux``; the rest of the memory is kept.
+
+    For a retune (``Estimator.retune``), which keeps the whole memory otherwise: a
+    learnt value refines a configured one, so it starts again when that configuration
+    changes. The sensor statistics (the yaw rate's low-pass and noise density, the
+    standstill dwell) stay, they do not depend on the settings.
+
+    Args:
+        aux: the adaptation memory.
+        steering_offset: forget the learnt steering offset (``A_STEER_OFFSET`` ...).
+        yaw_rate_bias: forget the yaw-rate bias learnt while driving (``A_YAW_BIAS`` ...).
+        standstill_bias: forget the yaw-rate bias learnt at standstill (``A_STILL_BIAS``,
+            its mean and time).
+    """
+    blocks = (
+        (steering_offset, (A_STEER_OFFSET, A_STEER_OFFSET_TIME, A_STEER_OFFSET_MEAN)),
+        (yaw_rate_bias, (A_YAW_BIAS, A_YAW_BIAS_TIME, A_YAW_BIAS_MEAN)),
+        (standstill_bias, (A_STILL_BIAS, A_STILL_MEAN, A_STILL_TIME)),
+    )
+    for forget, entries in blocks:
+        if forget:
+            for i in entries:
+                aux[i] = 0.0
+
+
 @numba.njit(cache=True)
 def low_slip_time(aux: FloatArray, axle: int, low: bool, dt: float) -> float:
     """Time axle ``axle``'s |slip angle| has been at or below the threshold, s.
