@@ -524,6 +524,22 @@ def test_silent_wheel_topic_is_stale(harness: Harness) -> None:
     assert all_finite(harness)
 
 
+def test_a_status_that_stays_the_same_is_logged_once_not_every_period(harness) -> None:
+    """A node up before its inputs: "no message yet" once per input, not once a second.
+
+    Diagnostics every 0.1 s for 2.5 s; the topic carries each period, the log each kind
+    of message once (again after ``STATUS_REMINDER_PERIOD``) and again when it changes.
+    """
+    harness.spin_for(2.5)
+    lines = [w for w in harness.node.warnings if "input imu: no message yet" in w]
+    assert len(lines) == 1, harness.node.warnings
+    assert harness.diagnostics()["input imu"]["message"] == "no message yet"
+    harness.send(30)
+    harness.send(100, skip=("wheel_rear_right",))
+    stale = [w for w in harness.node.warnings if "wheel_rear_right: stale" in w]
+    assert len(stale) == 1  # the age in the message changes every period, its kind does not
+
+
 def test_wheel_never_seen_does_not_block(make_harness) -> None:
     h = make_harness()
     h.send(60, skip=("wheel_front_left",))
@@ -673,7 +689,7 @@ def test_unexpected_input_frame_is_counted_and_warned_once(make_harness) -> None
 
     h.send(30, edit=edit)
     assert h.node.frame_mismatches == {"imu": 30}
-    assert sum("frame_id 'imu_link'" in w for w in h.node.warnings) == 1
+    assert sum("frame_id 'imu_link'" in w for w in h.node.warnings) == 1, list(h.node.warnings)
     frames = h.diagnostics()["frames"]
     assert frames["values"]["mismatches.imu"] == "30"
     assert frames["values"]["expected.imu"] == "base_link"

@@ -20,6 +20,7 @@ config/bmw_320i.yaml (add -p use_sim_time:=true for bag playback).
 
 from __future__ import annotations
 
+import re
 import sys
 import threading
 import time
@@ -49,12 +50,21 @@ from vehicle_state_estimator.parameters import (
 )
 from vehicle_state_estimator.pipeline import EstimationPipeline
 from vehicle_state_estimator.ros import parameters as ros_parameters
-from vehicle_state_estimator.ros.command_line import NODE_NAME, exit_now, parse_arguments
+from vehicle_state_estimator.ros.command_line import (
+    NODE_NAME,
+    exit_now,
+    parse_arguments,
+    ros_argument_problems,
+)
 from vehicle_state_estimator.ros.executors import EXECUTORS, spin
 from vehicle_state_estimator.ros.frame_checks import FrameChecks
 from vehicle_state_estimator.ros.interfaces import INPUT_TYPES, OUTPUT_QOS, OUTPUT_TYPES, input_qos
 from vehicle_state_estimator.ros.outputs import EstimatePublishers, KeyedThrottle
 from vehicle_state_estimator.signals import Estimate
+
+STATUS_REMINDER_PERIOD = 10.0
+"""A diagnostic status that stays the same kind of not-OK is logged again after this, s."""
+_DIGITS = re.compile(r"[-+]?\d[\d.]*(e[-+]?\d+)?")
 
 
 class VehicleStateEstimatorNode(Node):
@@ -75,6 +85,9 @@ class VehicleStateEstimatorNode(Node):
         self._ros_clock = self.get_clock()
         self._lock = threading.Lock()
         self._throttle = KeyedThrottle(period_s=1.0)
+        self._status_reminder = KeyedThrottle(period_s=STATUS_REMINDER_PERIOD)
+        self._status_kinds: dict[str, str] = {}
+        """Diagnostic status name -> the kind of its last message ("" when OK)."""
         self.warnings: deque[str] = deque(maxlen=200)
         """Recent warning lines, newest last (also logged, throttled per reason)."""
 
@@ -153,11 +166,11 @@ class VehicleStateEstimatorNode(Node):
         """The configuration in force."""
         return self._config
 
-    def log_summary(self) -> None:
+    def summary(self) -> str:
         """One line of what the node did (logged at shutdown)."""
         stats = self._pipeline.statistics
         received = sum(s.received for s in stats.inputs.values())
-        self.get_logger().info(
+        return (
             f"stopped: {received} message(s) received, {stats.total_rejected()} refused, "
             f"{stats.steps} filter step(s), {self._outputs.statistics.published} estimate(s) "
             f"published ({stats.invalid_steps} withheld as invalid)"
@@ -263,9 +276,25 @@ class VehicleStateEstimatorNode(Node):
             )
             statuses.append(self._frames.status(name, self._hardware_id))
         for level, name, message, _, _ in statuses:
-            if level != OK:
-                self._warn(f"diagnostics.{name}", f"{name}: {message}")
+            self._log_status(level, name, message)
         self._diagnostics.publish(diagnostic_array_message(OUTPUT_TYPES, now, statuses))
+
+    def _log_status(self, level: int, name: str, message: str) -> None:
+        """A status that is not OK is logged when its kind changes, else every 10 s.
+
+        The kind is the message without its numbers ("stale: last message # s ago"), so
+        a node started before its inputs says "no message yet" once per input, not
+        once a second; the diagnostics topic carries every period's figures.
+        """
+        kind = _DIGITS.sub("#", message) if level != OK else ""
+        changed = self._status_kinds.get(name, "") != kind
+        self._status_kinds[name] = kind
+        if level != OK and (changed or self._status_reminder.allow(name)):
+            if changed:
+                self._status_reminder.allow(name)  # the reminder period starts now
+            line = f"{name}: {message}"
+            self.warnings.append(line)
+            self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ reset service
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -339,12 +368,22 @@ def main(args: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: list[str]) -> int:
-    options = parse_arguments(remove_ros_args(argv))
-    rclpy.init(args=argv)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    problems = ros_argument_problems(argv)
+    for problem in problems:
+        logger.fatal(f"invalid parameters: {problem}")
+    if problems:
+        return 1
+    try:
+        options = parse_arguments(remove_ros_args(argv))
+        rclpy.init(args=argv)
+    except RuntimeError as error:  # rcl's own refusal of an argument (RCLError family)
+        logger.fatal(f"invalid ROS arguments: {error} (the forms rcl accepts: --help)")
+        return 1
     try:
         node = VehicleStateEstimatorNode()
     except (ValueError, ParameterException) as error:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"invalid parameters: {error}")
+        logger.fatal(f"invalid parameters: {error}")
         rclpy.try_shutdown()
         return 1
     except (KeyboardInterrupt, ExternalShutdownException, RuntimeError) as error:
@@ -353,7 +392,7 @@ def _run(argv: list[str]) -> int:
         # context down so that the next rcl call of the constructor failed. A stop.
         if not isinstance(error, KeyboardInterrupt) and rclpy.ok():
             raise
-        rclpy.logging.get_logger(NODE_NAME).info("interrupted while starting")
+        logger.info("interrupted while starting")
         rclpy.try_shutdown()
         return 0
     executor = EXECUTORS[options.executor]()
@@ -363,8 +402,11 @@ def _run(argv: list[str]) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.log_summary()
+        summary, logger_name = node.summary(), node.get_logger().name
         node.destroy_node()
+        # after the node: its logger no longer publishes to /rosout, whose context a
+        # Ctrl-C has already shut down (rcl would print "publisher's context is invalid")
+        rclpy.logging.get_logger(f"{logger_name}.shutdown").info(summary)
         rclpy.try_shutdown()
     return 0
 

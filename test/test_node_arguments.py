@@ -1,0 +1,98 @@
+"""The node's start refuses bad ROS arguments with one line, before rcl sees them.
+
+What a newcomer types wrong: a parameter file path that does not exist, a YAML
+file with a syntax error, ``-p name`` without ``:=``, a namespace without its '/',
+and a parameter name with a typo (rcl would keep ``vehicle.mas:=1500`` without a
+word and leave the mass at its default). Each is one FATAL line naming the file or
+the parameter (with the names close to it) and exit status 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vehicle_state_estimator.ros.command_line import ros_argument_problems, ros_arguments
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def typo_file(tmp_path: Path) -> Path:
+    path = tmp_path / "typo.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters:\n    model: four_wheel_friction\n"
+        "    vehicle:\n      mas: 1500.0\n"
+    )
+    return path
+
+
+def test_a_shipped_file_and_good_arguments_pass() -> None:
+    argv = [
+        "vehicle_state_estimator", "--executor", "events", "--ros-args", "--params-file",
+        str(ROOT / "config/bmw_320i.yaml"), "-p", "vehicle.mass:=1500.0", "-p",
+        "use_sim_time:=true", "-r", "__ns:=/car1", "-r", "__node:=front_estimator",
+        "-p", "qos_overrides./diagnostics.publisher.depth:=5",
+    ]  # fmt: skip
+    assert ros_argument_problems(argv) == []
+    args = ros_arguments(argv)
+    assert args.node_name_and_namespace() == ("front_estimator", "/car1")
+
+
+def test_an_unknown_parameter_from_a_file_or_p_is_named_with_its_neighbours(typo_file) -> None:
+    (problem,) = ros_argument_problems(["x", "--ros-args", "--params-file", str(typo_file)])
+    assert "'vehicle.mas'" in problem and "vehicle.mass" in problem
+    (problem,) = ros_argument_problems(["x", "--ros-args", "-p", "min_sped:=2.0"])
+    assert "'min_sped'" in problem and "min_speed" in problem
+    # a -p for another node is that node's business
+    assert ros_argument_problems(["x", "--ros-args", "-p", "other_node:gain:=2.0"]) == []
+    # a file section for another node only: nothing applies (the node warns at start)
+    other = typo_file.with_name("other.yaml")
+    other.write_text("some_other_node:\n  ros__parameters:\n    gain: 2.0\n")
+    assert ros_argument_problems(["x", "--ros-args", "--params-file", str(other)]) == []
+
+
+@pytest.mark.parametrize(
+    ("arguments", "said"),
+    [
+        (["--params-file", "/nonexistent/params.yaml"], "/nonexistent/params.yaml: no such file"),
+        (["-p", "vehicle.mass"], "expected name:=value"),
+        (["-p"], "-p needs a value"),
+        (["-r", "__ns:=car1"], "a namespace starts with '/'"),
+        (["-r", "__ns:=/car-1"], "letters, digits and '_'"),
+        (["-r", "__node:=9front"], "a node name is letters"),
+    ],
+)
+def test_malformed_arguments_are_named(arguments: list[str], said: str) -> None:
+    problems = ros_argument_problems(["x", "--ros-args", *arguments])
+    assert len(problems) == 1 and said in problems[0], problems
+
+
+def test_a_yaml_syntax_error_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "broken.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    model: [four\n")
+    (problem,) = ros_argument_problems(["x", "--ros-args", "--params-file", str(path)])
+    assert f"parameter file {path}: not valid YAML" in problem and "line 3" in problem
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--params-file", "/nonexistent/params.yaml"],
+        ["-p", "vehicle.mas:=1500.0"],
+        ["-r", "__ns:=car1"],
+    ],
+)
+def test_the_console_entry_refuses_with_one_line_and_status_1(arguments: list[str]) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "vehicle_state_estimator.ros.node", "--ros-args", *arguments],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    output = done.stdout + done.stderr
+    assert done.returncode == 1, output
+    assert "Traceback" not in output
+    fatal = [line for line in output.splitlines() if "[FATAL]" in line]
+    assert len(fatal) == 1 and "invalid parameters" in fatal[0], output
