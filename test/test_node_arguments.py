@@ -96,3 +96,37 @@ def test_the_console_entry_refuses_with_one_line_and_status_1(arguments: list[st
     assert "Traceback" not in output
     fatal = [line for line in output.splitlines() if "[FATAL]" in line]
     assert len(fatal) == 1 and "invalid parameters" in fatal[0], output
+
+
+def test_ctrl_c_while_the_first_start_compiles_stops_at_once(tmp_path: Path) -> None:
+    """SIGINT during the first start's kernel compile (an empty numba cache) ends the
+    process within seconds, with one line and no traceback (a KeyboardInterrupt that
+    landed in a compiler finaliser was reported and ignored, and the compile went on
+    for 20-40 s)."""
+    import os
+    import signal
+    import time
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "vehicle_state_estimator.ros.node", "--ros-args",
+         "--params-file", str(ROOT / "config/bmw_320i.yaml")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env,
+    )  # fmt: skip
+    assert process.stdout is not None
+    lines = []
+    for line in process.stdout:  # until the node says it compiles
+        lines.append(line)
+        if "building the numba UKF kernels" in line:
+            break
+    time.sleep(1.0)
+    sent = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    rest, _ = process.communicate(timeout=60)
+    waited = time.monotonic() - sent
+    output = "".join(lines) + rest
+    assert process.returncode == 0, output
+    assert "interrupted while starting" in output
+    assert "Traceback" not in output and "Exception ignored" not in output, output
+    assert "numba UKF ready" not in output  # it did not compile to the end first
+    assert waited < 10.0, waited  # the compile takes 20-40 s

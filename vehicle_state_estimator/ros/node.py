@@ -21,6 +21,7 @@ config/bmw_320i.yaml (add -p use_sim_time:=true for bag playback).
 from __future__ import annotations
 
 import re
+import signal
 import sys
 import threading
 import time
@@ -363,12 +364,42 @@ def main(args: Sequence[str] | None = None) -> int:
     soon as the node is destroyed and rclpy shut down (``exit_now``).
     """
     if args is None:
-        exit_now(_run(sys.argv))
+        exit_now(_run(sys.argv, stop_at_once_while_starting=True))
     return _run(list(args))
 
 
-def _run(argv: list[str]) -> int:
+class _StopWhileStarting:
+    """SIGINT handler of the console script: while the node starts, end the process at once.
+
+    The first start of an install compiles the kernels for 20-40 s, and a
+    KeyboardInterrupt raised there can land in a finaliser of the compiler, which
+    Python only reports ("Exception ignored in ... __del__"): the Ctrl-C was lost
+    and the node went on compiling. Installed before ``rclpy.init``, whose handler
+    runs first and then this one; once the node has started it raises
+    KeyboardInterrupt as Python's default handler does.
+    """
+
+    def __init__(self, logger: Any) -> None:
+        self.starting = True
+        self._logger = logger
+
+    def __call__(self, signum: int, frame: object) -> None:
+        if not self.starting:
+            raise KeyboardInterrupt
+        self.log_interrupted()
+        exit_now(0)
+
+    def log_interrupted(self) -> None:
+        """The line of a stop before the node started."""
+        self._logger.info("interrupted while starting")
+
+
+def _run(argv: list[str], stop_at_once_while_starting: bool = False) -> int:
     logger = rclpy.logging.get_logger(NODE_NAME)
+    # not the node's own logger, whose /rosout publisher a Ctrl-C has already shut down
+    stop = _StopWhileStarting(rclpy.logging.get_logger(f"{NODE_NAME}.start"))
+    if stop_at_once_while_starting:
+        signal.signal(signal.SIGINT, stop)
     problems = ros_argument_problems(argv)
     for problem in problems:
         logger.fatal(f"invalid parameters: {problem}")
@@ -392,9 +423,10 @@ def _run(argv: list[str]) -> int:
         # context down so that the next rcl call of the constructor failed. A stop.
         if not isinstance(error, KeyboardInterrupt) and rclpy.ok():
             raise
-        logger.info("interrupted while starting")
+        stop.log_interrupted()
         rclpy.try_shutdown()
         return 0
+    stop.starting = False
     executor = EXECUTORS[options.executor]()
     try:
         executor.add_node(node)
