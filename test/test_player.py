@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +28,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from vehicle_state_estimator.ros.player import (  # noqa: E402
     BagPlayer,
     executor_sleep,
+    main,
     read_messages,
     to_rclpy,
 )
@@ -270,3 +273,58 @@ def test_player_drives_the_node_in_process(context) -> None:
         executor.shutdown()
         player_node.destroy_node()
         node.destroy_node()
+
+
+DLC_BAG = Path(__file__).resolve().parents[1] / "bags" / "dlc_80kmh.mcap"
+BAD_BAGS = {
+    "missing": "no such bag (file or directory)",
+    "random_bytes": "cannot be read as a rosbag2 bag (File magic is invalid.)",
+    "truncated": "cannot be read as a rosbag2 bag (File end magic is invalid.)",
+    "empty_directory": "not a rosbag2 directory (no metadata.yaml) and not an .mcap/.db3 file",
+}
+"""Bad bag -> the reason ``vse-play`` gives after the bag's name."""
+
+
+def bad_bag(kind: str, folder: Path) -> Path:
+    """A bag of ``BAD_BAGS`` in ``folder``."""
+    if kind == "missing":
+        return folder / "missing.mcap"
+    if kind == "random_bytes":
+        path = folder / "random.mcap"
+        path.write_bytes(np.random.default_rng(1).bytes(4000))
+        return path
+    if kind == "truncated":
+        path = folder / "truncated.mcap"
+        data = DLC_BAG.read_bytes()
+        path.write_bytes(data[: int(0.3 * len(data))])
+        return path
+    path = folder / "empty"
+    path.mkdir()
+    return path
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_BAGS))
+def test_vse_play_bad_bag_is_one_line_and_status_2(
+    kind: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """As vse-replay: one line naming the bag and the reason, exit status 2, no traceback."""
+    path = bad_bag(kind, tmp_path)
+    assert main(["vse-play", str(path), "--duration", "1"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == f"vse-play: error: {path}: {BAD_BAGS[kind]}\n"
+    assert "Traceback" not in captured.out + captured.err
+
+
+def test_vse_play_process_on_a_corrupt_bag_exits_2_without_traceback(tmp_path: Path) -> None:
+    """The command in its own process (what a user runs) on random bytes."""
+    path = bad_bag("random_bytes", tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "vehicle_state_estimator.ros.player", str(path)],
+        env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID)),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [f"vse-play: error: {path}: {BAD_BAGS['random_bytes']}"]
+    assert "Traceback" not in done.stdout + done.stderr

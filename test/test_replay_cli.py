@@ -1,14 +1,17 @@
 """vse-replay end to end: outputs, report fields, and the errors a user meets."""
 
 import json
+import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
+from bag_edits import rewrite
 from mcap.reader import make_reader
 
 from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
-from vehicle_state_estimator.replay.cli import main
+from vehicle_state_estimator.replay.cli import main, results_table
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -208,3 +211,90 @@ def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
     assert "dlc_80kmh.mcap: diverged: " in err and "NIS inconsistent" in err
     entry = json.loads(report.read_text())["bags"][0]
     assert entry["diverged"] and entry["nis_mean_per_dof"] > 100
+
+
+def _without_truth(topic: str, t: float, message: Any) -> tuple[int, Any] | None:
+    """``bag_edits.Change`` that drops the /ground_truth/* topics and keeps the rest."""
+    return None if topic.startswith("/ground_truth/") else (0, message)
+
+
+@pytest.fixture(scope="module")
+def short_bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The first 3 s of the sample lane change, with (``truth``) and without (``notruth``)."""
+    folder = tmp_path_factory.mktemp("short")
+    bags = {"truth": folder / "truth.mcap", "notruth": folder / "notruth.mcap"}
+    rewrite(BAG, bags["truth"], 3.0, lambda topic, t, message: (0, message))
+    rewrite(BAG, bags["notruth"], 3.0, _without_truth)
+    return bags
+
+
+def _row(table: str, bag: str) -> list[str]:
+    """The cells of the table row of ``bag``."""
+    (line,) = [line for line in table.splitlines() if line.startswith(f"| {bag} |")]
+    return [cell.strip() for cell in line.strip("|").split("|")]
+
+
+def test_a_bag_without_truth_reads_no_truth_not_nan(
+    short_bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    report = tmp_path / "r.json"
+    args = [str(short_bags["notruth"]), "--params", str(PARAMS), "--report", str(report)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "nan" not in out.lower()
+    cells = _row(out, "notruth.mcap")
+    assert cells[2:7] == ["no truth", "-", "-", "-", "-"]
+    assert float(cells[7]) > 0  # the realtime factor is still there
+    entry = json.loads(report.read_text())["bags"][0]
+    assert "sideslip_rms_deg" not in entry and "cornering_stiffness" not in entry
+
+
+def test_a_figure_that_cannot_be_computed_reads_a_dash() -> None:
+    """Straight driving: truth RMS 0, so the ratio is NaN; a zero-length run: no realtime."""
+    report = {
+        "bag": "straight.mcap",
+        "model": "bicycle",
+        "sideslip_rms_deg": 0.01,
+        "sideslip_max_abs_deg": 0.02,
+        "sideslip_truth_rms_deg": 0.0,
+        "sideslip_rms_ratio": math.nan,
+        "cornering_stiffness": {"front": {"relative_rms": math.nan}},
+        "realtime_factor": math.nan,
+    }
+    table = results_table([report])
+    assert "nan" not in table.lower()
+    assert _row(table, "straight.mcap")[2:] == ["0.010", "0.020", "0.000", "-", "front: -", "-"]
+
+
+def test_a_directory_without_metadata_names_the_missing_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "empty_dir"
+    empty.mkdir()
+    assert main([str(empty), "--params", str(PARAMS), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"vse-replay: error: {empty}: not a rosbag2 directory (no metadata.yaml) and not an "
+        ".mcap/.db3 file\n"
+    )
+    holding = tmp_path / "holding"
+    holding.mkdir()
+    shutil.copy(BAG, holding / "dlc_80kmh.mcap")
+    assert main([str(holding), "--params", str(PARAMS), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "(no metadata.yaml)" in err and "it holds dlc_80kmh.mcap: pass that file" in err
+    assert len(err.splitlines()) == 1
+
+
+def test_without_params_a_note_names_the_shipped_files(
+    short_bags: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag = str(short_bags["truth"])
+    main([bag, "--quiet"])  # 0 or 1: the defaults may diverge on this car
+    notes = [line for line in capsys.readouterr().err.splitlines() if "built-in defaults" in line]
+    assert len(notes) == 1
+    assert notes[0].startswith("vse-replay: note: no --params: running on the built-in defaults")
+    assert "--params config/four_wheel.yaml" in notes[0]
+    assert "--params config/bmw_320i.yaml" in notes[0]
+    assert main([bag, "--params", str(PARAMS), "--quiet"]) == 0
+    assert "built-in defaults" not in capsys.readouterr().err

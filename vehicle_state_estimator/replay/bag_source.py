@@ -27,10 +27,34 @@ class BagError(RuntimeError):
     """A bag cannot be replayed (missing, empty, corrupt, or without a needed topic)."""
 
 
+def not_a_bag_directory(path: Path) -> str:
+    """Why the directory ``path`` is not a rosbag2 bag ("" when it has its metadata.yaml).
+
+    rosbags says "Expected metadata file '<the directory>' does not exist", naming the
+    directory instead of the file it looked for; this names the missing metadata.yaml
+    and, when the directory holds storage files, the way to read one of them.
+    """
+    if not path.is_dir() or (path / "metadata.yaml").exists():
+        return ""
+    text = f"{path}: not a rosbag2 directory (no metadata.yaml) and not an .mcap/.db3 file"
+    try:
+        storage = sorted(p.name for p in path.iterdir() if p.suffix in (".mcap", ".db3"))
+    except OSError:
+        storage = []
+    if storage:
+        more = ", ..." if len(storage) > 3 else ""
+        which = "that file" if len(storage) == 1 else "one of those files"
+        text += f" (it holds {', '.join(storage[:3])}{more}: pass {which} instead)"
+    return text
+
+
 def open_reader(path: Path) -> Reader:
     """Open ``path`` with rosbags, turning every failure into a BagError naming the file."""
     if not path.exists():
         raise BagError(f"{path}: no such bag (file or directory)")
+    problem = not_a_bag_directory(path)
+    if problem:
+        raise BagError(problem)
     try:
         reader = Reader(path)
         reader.open()

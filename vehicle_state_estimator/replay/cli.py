@@ -7,7 +7,10 @@
 With several bags, ``--output`` and ``--plot`` name directories that get one file
 per bag (``<bag stem>.mcap`` / ``.png``); REPORT.json always holds one entry per bag
 that could be replayed, the bags that could not (``failed``), and what reproduces the
-run (``run``: params file, each --set, model, backend, package version).
+run (``run``: params file, each --set, model, backend, package version). Without
+--params it runs on the built-in defaults (the study's D-class sedan) and says so on
+stderr, naming the shipped files to start from. In the table, a bag without ground
+truth reads ``no truth`` and ``-`` in the truth columns.
 Exit status: 0 on success; 1 when a run diverged (the filter re-initialised itself
 after a numerical failure or an absurd estimate, or its NIS was inconsistent over
 the whole bag; the bag is named); 2 on a usage, parameter or bag error (the message
@@ -287,14 +290,28 @@ def zero_error_note(report: dict[str, Any], name: str, configured: float) -> str
     )
 
 
+NO_VALUE = "-"
+"""A table cell without a figure (no truth, or nothing to compute it from)."""
+NO_TRUTH = "no truth"
+"""The first truth column of a bag without ground truth (its sideslip errors are unknown)."""
+
+
 def _fmt(value: Any, digits: int = 3) -> str:
+    """A table cell: a float to ``digits`` decimals, NaN or a missing figure as ``-``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return NO_VALUE
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else f"{value:.{digits}f}"
+        return f"{value:.{digits}f}"
     return str(value)
 
 
 def results_table(reports: Sequence[dict[str, Any]]) -> str:
-    """Markdown table: one row per bag with sideslip and stiffness errors and speed."""
+    """Markdown table: one row per bag with sideslip and stiffness errors and speed.
+
+    A bag without ground truth (its report has no ``sideslip_rms_deg``) reads
+    ``no truth`` in the first error column and ``-`` in the other truth columns; any
+    other figure that could not be computed (NaN) reads ``-``.
+    """
     lines = [
         "| bag | model | sideslip RMS [deg] | max [deg] | truth RMS [deg] | RMS/truth | "
         "stiffness rel. RMS | realtime x |",
@@ -304,14 +321,24 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
         stiffness = r.get("cornering_stiffness", {})
         tyres = ", ".join(f"{t}: {_fmt(v['relative_rms'], 2)}" for t, v in stiffness.items())
         model = r["model"] + (" +velocity" if r.get("measure_velocity") else "")
+        rms = NO_TRUTH if "sideslip_rms_deg" not in r else _fmt(r["sideslip_rms_deg"])
         lines.append(
-            f"| {Path(r['bag']).name} | {model} | {_fmt(r.get('sideslip_rms_deg', math.nan))} | "
-            f"{_fmt(r.get('sideslip_max_abs_deg', math.nan))} | "
-            f"{_fmt(r.get('sideslip_truth_rms_deg', math.nan))} | "
-            f"{_fmt(r.get('sideslip_rms_ratio', math.nan), 2)} | {tyres} | "
+            f"| {Path(r['bag']).name} | {model} | {rms} | "
+            f"{_fmt(r.get('sideslip_max_abs_deg'))} | "
+            f"{_fmt(r.get('sideslip_truth_rms_deg'))} | "
+            f"{_fmt(r.get('sideslip_rms_ratio'), 2)} | {tyres or NO_VALUE} | "
             f"{_fmt(r['realtime_factor'], 1)} |"
         )
     return "\n".join(lines)
+
+
+DEFAULTS_NOTE = (
+    "no --params: running on the built-in defaults (the study's D-class sedan, as "
+    "config/d_class_sedan.yaml); for a new car start from --params config/four_wheel.yaml "
+    "with its vehicle.* block filled in, for the sample bags (a BMW 320i) use "
+    "--params config/bmw_320i.yaml"
+)
+"""Said on stderr when no --params file is given (the defaults diverge on other cars)."""
 
 
 def _error(text: str) -> None:
@@ -359,6 +386,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError) as error:
         _error(str(error))
         return EXIT_ERROR
+    if args.params is None:
+        print(f"vse-replay: note: {DEFAULTS_NOTE}", file=sys.stderr)
     several = len(args.bags) > 1
     problem = _prepare_outputs(args, several)
     if problem:

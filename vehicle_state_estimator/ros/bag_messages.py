@@ -3,6 +3,9 @@
 A bag is a rosbag2 directory, a single ``.mcap`` or a single ``.db3`` file, read with
 ``rosbags``. A message stays its recorded CDR bytes (``BagMessage.data``), so a player
 can publish it without deserialising; ``to_rclpy`` makes an rclpy object of it.
+
+A bag that cannot be read (missing, not a bag, corrupt, truncated, empty) is a
+``BagError`` naming the file and the reason, as in ``vse-replay``.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message
-from rosbags.rosbag2 import Reader
+
+from vehicle_state_estimator.replay.bag_source import BagError, open_reader
 
 
 @dataclass(frozen=True)
@@ -36,20 +40,30 @@ class BagMessage:
 
 
 def bag_topics(path: str | Path) -> dict[str, str]:
-    """Topic -> message type of every connection of the bag at ``path``."""
-    with Reader(Path(path)) as reader:
+    """Topic -> message type of every connection of the bag at ``path``.
+
+    Raises:
+        BagError: the bag is missing, unreadable or holds no messages (named).
+    """
+    reader = open_reader(Path(path))
+    try:
         return {c.topic: c.msgtype for c in reader.connections}
+    finally:
+        reader.close()
 
 
 def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
     """The bag's messages in log-time order, optionally only those of ``topics``.
 
     Raises:
-        FileNotFoundError: no bag at ``path``.
+        BagError: the bag is missing, unreadable, holds no messages, or its data is
+            corrupt where it is read (the file and the reason named).
         ValueError: a connection is not CDR-encoded.
     """
     wanted = None if topics is None else set(topics)
-    with Reader(Path(path)) as reader:
+    path = Path(path)
+    reader = open_reader(path)
+    try:
         connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         for c in connections:
             encoding = getattr(c.ext, "serialization_format", "cdr")
@@ -57,8 +71,17 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
                 raise ValueError(f"{c.topic}: message encoding {encoding!r} is not CDR")
         if not connections:
             return
-        for connection, timestamp, raw in reader.messages(connections=connections):
+        records = reader.messages(connections=connections)
+        while True:
+            try:
+                connection, timestamp, raw = next(records)
+            except StopIteration:
+                return
+            except Exception as error:  # rosbags raises several types for corrupt data
+                raise BagError(f"{path}: corrupt data while reading ({error})") from error
             yield BagMessage(connection.topic, connection.msgtype, int(timestamp), bytes(raw))
+    finally:
+        reader.close()
 
 
 def message_class(msgtype: str) -> type:

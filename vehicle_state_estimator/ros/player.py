@@ -13,6 +13,10 @@ so a node with ``use_sim_time`` runs on bag time.
 
 ``BagPlayer`` is the reusable part: give it a node and a ``sleep`` function (the
 default sleeps; an in-process test passes one that spins its executor).
+
+Exit status: 0 on success; 2 on a bad option or a bag that cannot be played (missing,
+not a bag, corrupt, truncated, empty): one line ``vse-play: error: ...`` on stderr
+naming the bag and the reason, as ``vse-replay``.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from vehicle_state_estimator import cli_help
+from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.ros.bag_messages import (
     BagMessage,
     bag_topics,
@@ -79,6 +84,9 @@ SPIN_SLICE_S = 0.001
 
 YIELD_BATCH = 8
 """--max-speed: call ``sleep(0)`` every this many messages (lets an in-process executor spin)."""
+
+EXIT_ERROR = 2
+"""Exit status of a bad option or bag (``vse-replay``'s ``EXIT_ERROR``)."""
 
 
 def executor_sleep(executor: Executor) -> Callable[[float], None]:
@@ -163,6 +171,7 @@ class BagPlayer:
 
         Raises:
             ValueError: bad rate, unknown topic or unavailable message type.
+            BagError: the bag is missing, unreadable or holds no messages (named).
         """
         if not rate > 0.0:
             raise ValueError(f"rate must be > 0, got {rate}")
@@ -320,10 +329,20 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     return parser.parse_args(list(argv)[1:])
 
 
+def _error(text: str) -> int:
+    """One line ``vse-play: error: text`` on stderr; the exit status of an error."""
+    print(f"vse-play: error: {text}", file=sys.stderr)
+    return EXIT_ERROR
+
+
 def main(args: Sequence[str] | None = None) -> int:
-    """Play a bag; 0 on success, 1 on a bad bag or option."""
+    """Play a bag; 0 on success, 2 on a bad bag or option (one line on stderr)."""
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(remove_ros_args(argv))
+    try:
+        bag_topics(options.bag)  # a bad bag is said before ROS starts
+    except BagError as error:
+        return _error(str(error))
     rclpy.init(args=argv)
     node = rclpy.create_node("vse_player")
     logger = node.get_logger()
@@ -348,9 +367,10 @@ def main(args: Sequence[str] | None = None) -> int:
             )
             if not options.loop or not rclpy.ok():
                 break
-    except (FileNotFoundError, ValueError) as error:
-        logger.error(str(error))
-        return 1
+    except BagError as error:
+        return _error(str(error))
+    except ValueError as error:  # a bad --rate or --topics (the message names it)
+        return _error(str(error))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
