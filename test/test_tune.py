@@ -281,10 +281,14 @@ def test_warns_and_still_writes_when_tuned_is_worse_on_test(tmp_path, cache, cap
     assert code == 0 and output.exists()
     result = json.loads(report.read_text())
     assert result["tuned"]["test"]["score"] > result["base"]["test"]["score"]
-    assert (
-        len(result["warnings"]) == 1 and "worse than the base on the test" in result["warnings"][0]
-    )
-    assert "warning: the tuned parameters score worse" in capsys.readouterr().err
+    assert result["tuned"]["train"]["score"] > result["base"]["train"]["score"]
+    # The base is not a trial (outside the space), so the tuned file is worse on train too.
+    outside, train, test = result["warnings"]
+    assert "base configuration is outside the search space" in outside
+    assert "worse than the base on the training part" in train
+    assert "worse than the base on the test part" in test
+    err = capsys.readouterr().err
+    assert f"warning: {train}" in err and f"warning: {test}" in err
 
 
 def test_cma_es_sampler_runs_the_study(tmp_path, cache):

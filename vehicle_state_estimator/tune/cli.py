@@ -8,9 +8,12 @@
 Each bag is decoded once (cached on disk by content); every trial runs the
 compiled estimator over the decoded steps. Before the search, ``wheel_force_delay``
 is measured on the training bags and kept when it lowers the objective
-(``tune.force_delay``). The study lives in ``--storage``
-(default: a journal file beside ``--output``); rerunning the same command resumes
-it, Ctrl-C keeps the finished trials and still writes the outputs. Exit status 0
+(``tune.force_delay``). Trial 0 of a new study is the base configuration with
+that delay (``tune.study.enqueue_base``); it counts towards ``--trials``. The study
+lives in ``--storage`` (default: a journal file beside ``--output``); rerunning the
+same command resumes it, Ctrl-C keeps the finished trials and still writes the
+outputs. The progress bar is on stderr, the closing summary (best against base,
+files written) on stdout, warnings on stderr. Exit status 0
 on success, 2 on a usage, parameter, search-space or bag error (a message naming
 it), 130 when interrupted.
 """
@@ -42,7 +45,7 @@ from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
 from vehicle_state_estimator.tune.force_delay import choose_force_delay
 from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, make_part
-from vehicle_state_estimator.tune.report import write_outputs
+from vehicle_state_estimator.tune.report import summary, write_outputs
 from vehicle_state_estimator.tune.space import SpaceError, build_space
 from vehicle_state_estimator.tune.trial import Setup
 
@@ -63,7 +66,12 @@ def _parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
     )
     parser.add_argument("--objective", choices=OBJECTIVES, required=True, help="what to minimise")
-    parser.add_argument("--trials", type=int, required=True, help="completed trials of the study")
+    parser.add_argument(
+        "--trials",
+        type=int,
+        required=True,
+        help="completed trials of the study, the first the base configuration",
+    )
     parser.add_argument("--jobs", type=int, default=1, help="worker processes on this machine")
     parser.add_argument("--storage", help="Optuna storage URL (default: journal beside --output)")
     parser.add_argument("--study", help="study name (default: derived from the command)")
@@ -158,8 +166,9 @@ def build_setup(args: argparse.Namespace) -> Setup:
         "sampler": args.sampler,
     }
     name = args.study or st.default_study_name(key)
+    base = None if space.base_outside() else space.base_point()  # trial 0 of a new study
     worker = st.WorkerSettings(
-        storage, name, args.sampler, args.seed, args.trials, shared=args.storage is not None
+        storage, name, args.sampler, args.seed, args.trials, args.storage is not None, base
     )
     return Setup(args, config, space, train, test, worker, delay_choice, base_train, base_test)
 
@@ -230,25 +239,48 @@ def _worker_process(argv: list[str], index: int) -> int:
         return 0
 
 
+class _Progress:
+    """The progress bar on stderr (tqdm): completed trials and the best so far.
+
+    tqdm draws a line when it is created and one when it is closed. In between a
+    line is drawn only when the count or the best trial changed (on a terminal,
+    where a line overwrites the last, also to tick the elapsed time), and the full
+    count is left to ``close``: a log file gets the 0 % and the 100 % line once each.
+    """
+
+    def __init__(self, total: int) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, unit="trial", desc="vse-tune", file=sys.stderr)
+        self._total = total
+        self._drawn: tuple[int, int | None] = (0, None)
+        self._tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+    def show(self, completed: int, best: Any) -> None:
+        """Show ``completed`` trials and the best one (a FrozenTrial, or None)."""
+        n = min(completed, self._total)
+        self._bar.n = n
+        state = (n, None if best is None else best.number)
+        if best is not None:
+            self._bar.set_postfix_str(f"best {best.value:.5g} (#{best.number})", refresh=False)
+        if n < self._total and (state != self._drawn or self._tty):
+            self._bar.refresh()
+            self._drawn = state
+
+    def close(self) -> None:
+        """Draw the last line and end it."""
+        self._bar.close()
+
+
 def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
     """Run the study to its budget, or until Ctrl-C (``interrupt.requested``)."""
     args = setup.args
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=args.trials, unit="trial", desc="vse-tune", file=sys.stderr)
+    bar = None if args.quiet else _Progress(args.trials)
     study = st.open_study(setup.worker.storage, setup.worker.study_name)
 
     def show() -> None:
-        if bar is None:
-            return
-        trials = st.scored_trials(study)
-        bar.n = min(len(trials), args.trials)
-        best = st.best_trial(study)
-        if best is not None:
-            bar.set_postfix_str(f"best {best.value:.5g} (#{best.number})", refresh=False)
-        bar.refresh()
+        if bar is not None:
+            bar.show(len(st.scored_trials(study)), st.best_trial(study))
 
     processes: list[Any] = []
     try:
@@ -305,6 +337,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         setup = build_setup(args)
         study = st.open_study(setup.worker.storage, setup.worker.study_name)
+        st.enqueue_base(study, setup.worker.base)  # before any --jobs worker starts
+        completed_before = len(st.scored_trials(study))
     except (UsageError, ValueError) as error:
         print(f"vse-tune: error: {error}", file=sys.stderr)
         return 2
@@ -320,14 +354,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGINT, previous)
     try:
-        warnings = write_outputs(setup, study)
+        report = write_outputs(setup, study)
     except KeyboardInterrupt:
         print("vse-tune: interrupted while writing the outputs", file=sys.stderr)
         return 130
     except ValueError as error:
         print(f"vse-tune: error: {error}", file=sys.stderr)
         return 2
-    for warning in warnings:
+    completed = report["trials_completed"]
+    for line in summary(report, args, completed - completed_before):
+        print(f"vse-tune: {line}")
+    sys.stdout.flush()  # before the warnings on stderr
+    for warning in report["warnings"]:
         print(f"vse-tune: warning: {warning}", file=sys.stderr)
     if interrupt.requested:
         done = len(st.scored_trials(study))

@@ -10,7 +10,8 @@ training parts (``innovation``: the innovation negative log-likelihood per updat
 lag is the body's roll coupling, do not pass with ``innovation`` (the NLL rises).
 
 TUNE.json's ``base`` is the base configuration as given (its delay); the trials and
-TUNED.yaml run with the chosen one. ``--force-delay keep`` or an explicit ``--set
+TUNED.yaml run with the chosen one, and so does the base trial (the report's
+``base_with_force_delay``). ``--force-delay keep`` or an explicit ``--set
 wheel_force_delay=...`` skips this.
 """
 

@@ -5,14 +5,21 @@ TUNE.json::
     {"objective", "model", "measure_velocity", "study", "storage", "sampler",
      "space": [{name, low, high, log, kind, base}],
      "train_parts": [...], "test_parts": [...],
-     "base":  {"params", "train": {"score", "parts": {part: figures}}, "test": {...}},
+     "base":  {"params", "train": {"score", "parts": {part: figures}}, "test": {...},
+               "trial": number of the base trial or null},
+     "base_with_force_delay": {"wheel_force_delay", "train", "test"}   (delay changed)
      "tuned": {... the same for the best trial ..., "trial": number},
      "sideslip_rms_deg_at_innovation_optimum": {part: deg}   (innovation, parts with truth)
-     "trials": [{number, state, params, score}],  "warnings": [...]}
+     "trials": [{number, state, params, score (, base: true)}],  "warnings": [...]}
 
+``base`` is the base configuration with its own ``wheel_force_delay``;
+``base_with_force_delay`` is the same with the delay the trials run with (as the
+base trial runs it), present when ``vse-tune`` changed the delay. The tuned
+train score is compared with the latter: no worse when the base is a trial.
 Per-part figures: steps, updates, innovation NLL (total and per update) and,
 with truth, sideslip RMS (deg), its truth RMS and the stiffness relative RMS per
-tyre. Non-finite numbers are written as null.
+tyre. Scores: ``truth`` in deg, ``innovation`` in nats per update. Non-finite
+numbers are written as null.
 """
 
 from __future__ import annotations
@@ -27,6 +34,8 @@ from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.objective import Part, evaluate, score
 
 if TYPE_CHECKING:
+    import argparse
+
     import optuna
 
     from vehicle_state_estimator.tune.trial import Setup
@@ -73,11 +82,63 @@ def _worse_sideslip(base: dict[str, Any], tuned: dict[str, Any]) -> list[str]:
     ]
 
 
-def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
-    """Write TUNE.json, TUNED.yaml and the plot; return the warnings to print."""
+def _outside_space(setup: Setup) -> list[str]:
+    """A warning when the base lies outside the ``--space`` bounds (not a trial)."""
+    outside = setup.space.base_outside()
+    if not outside:
+        return []
+    dims = "; ".join(f"{d.name} {d.base:g} not in [{d.low:g}, {d.high:g}]" for d in outside)
+    return [
+        f"the base configuration is outside the search space ({dims}): it is not a trial "
+        "of the study, and the tuned parameters can score worse than it"
+    ]
+
+
+def _train_not_better(
+    setup: Setup,
+    best: optuna.trial.FrozenTrial,
+    base_number: int | None,
+    reference: float | None,
+) -> list[str]:
+    """A warning when the best trial does not beat the base on the training part.
+
+    ``reference`` is the base's train score as the trials run it (the chosen delay).
+    """
     args = setup.args
-    warnings: list[str] = []
+    tuned = best.value
+    if tuned is None or reference is None or tuned < reference:
+        return []
+    delay = (
+        f" with wheel_force_delay {setup.force_delay.chosen_s:g} s"
+        if setup.delay_changed and setup.force_delay is not None
+        else ""
+    )
+    if best.number == base_number:
+        return [
+            f"no trial beat the base configuration on the training part ({tuned:.6g}, "
+            f"{args.objective}); {args.output} is the base{delay}"
+        ]
+    if tuned > reference:
+        return [
+            f"the tuned parameters score worse than the base{delay} on the training part "
+            f"({tuned:.6g} > {reference:.6g}, {args.objective}); {args.output} is written anyway"
+        ]
+    return [
+        f"no trial beat the base configuration{delay} on the training part ({tuned:.6g}, "
+        f"{args.objective}); {args.output} (trial {best.number}) scores the same"
+    ]
+
+
+def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
+    """Write TUNE.json, TUNED.yaml and the plot; return the report (its ``warnings`` to print).
+
+    The returned dict is the report as written, before non-finite numbers become null.
+    """
+    args = setup.args
+    warnings: list[str] = _outside_space(setup)
     best = st.best_trial(study)
+    base = st.base_trial(study)
+    base_number = None if base is None else base.number
     base_point = setup.space.base_point()
     report: dict[str, Any] = {
         "objective": args.objective,
@@ -95,8 +156,16 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
             "params": base_point,
             "train": _scores(setup, base_point, setup.base_train or setup.train),
             "test": _scores(setup, base_point, setup.base_test or setup.test),
+            "trial": base_number,
         },
     }
+    searched = report["base"]
+    if setup.delay_changed and setup.force_delay is not None:
+        searched = report["base_with_force_delay"] = {
+            "wheel_force_delay": setup.force_delay.chosen_s,
+            "train": _scores(setup, base_point, setup.train),
+            "test": _scores(setup, base_point, setup.test),
+        }
     if setup.force_delay is not None:
         report["wheel_force_delay"] = setup.force_delay.report()
     if best is None:
@@ -110,6 +179,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
             "test": _scores(setup, point, setup.test),
         }
         report["tuned"] = tuned
+        warnings.extend(_train_not_better(setup, best, base_number, searched["train"]["score"]))
         if args.objective == "innovation":
             report["sideslip_rms_deg_at_innovation_optimum"] = {
                 name: figures["sideslip_rms_deg"]
@@ -133,7 +203,47 @@ def write_outputs(setup: Setup, study: optuna.Study) -> list[str]:
     args.report.write_text(json.dumps(_clean(report), indent=2) + "\n")
     if args.plot is not None:
         _plot(study, args.plot, args.objective)
-    return warnings
+    return report
+
+
+_UNITS = {"truth": "deg", "innovation": "NLL per update"}
+
+
+def summary(report: dict[str, Any], args: argparse.Namespace, new_trials: int) -> list[str]:
+    """The closing lines of a run: trials, best vs base scores, the files written.
+
+    Args:
+        report: what ``write_outputs`` returned.
+        args: the command line (``output``, ``report``, ``plot``, ``objective``).
+        new_trials: completed trials this command added to the study.
+    """
+
+    def fmt(value: Any) -> str:
+        return "n/a" if value is None or not math.isfinite(value) else f"{value:.6g}"
+
+    completed = report["trials_completed"]
+    lines = [f"{completed} completed trials in study {report['study']} ({new_trials} run now)"]
+    tuned = report.get("tuned")
+    if tuned is None:
+        return [*lines, f"no completed trial; wrote {args.report}"]
+    base, searched = report["base"], report.get("base_with_force_delay")
+    is_base = tuned["trial"] == base["trial"]
+    lines[0] += f"; best: trial {tuned['trial']}" + (" (the base configuration)" if is_base else "")
+    parts = ("train", "test") if report["test_parts"] else ("train",)
+    for part in parts:
+        line = (
+            f"{part} score ({args.objective}, {_UNITS[args.objective]}): base "
+            f"{fmt(base[part]['score'])}"
+        )
+        if searched is not None:
+            line += (
+                f", base with wheel_force_delay {searched['wheel_force_delay']:g} s "
+                f"{fmt(searched[part]['score'])}"
+            )
+        lines.append(f"{line} -> tuned {fmt(tuned[part]['score'])}")
+    written = [args.output, args.report, *([args.plot] if args.plot is not None else [])]
+    lines.append("wrote " + ", ".join(str(p) for p in written))
+    return lines
 
 
 def _write_yaml(
@@ -146,6 +256,7 @@ def _write_yaml(
 ) -> None:
     args = setup.args
     base = report["base"]
+    searched = report.get("base_with_force_delay")
     values = setup.space.values(point, setup.config)
 
     def fmt(value: Any) -> str:
@@ -156,8 +267,9 @@ def _write_yaml(
         f"Training bags: {', '.join(b.name for b in args.bags)}"
         + (f" (first {args.split:g} of each)" if args.split is not None else "")
         + ".",
-        f"Best of {report['trials_completed']} trials: trial {number}; "
-        f"score train {fmt(base['train']['score'])} -> {fmt(tuned['train']['score'])}, "
+        f"Best of {report['trials_completed']} trials: trial {number}"
+        + (" (the base configuration)" if number == base["trial"] else "")
+        + f"; score train {fmt(base['train']['score'])} -> {fmt(tuned['train']['score'])}, "
         f"test {fmt(base['test']['score'])} -> {fmt(tuned['test']['score'])}.",
         "Factors on the base configuration: "
         + ", ".join(f"{name} {value:.4g}" for name, value in point.items())
@@ -166,6 +278,12 @@ def _write_yaml(
     if setup.force_delay is not None:
         title.append(
             f"wheel_force_delay {setup.force_delay.chosen_s:g} s: {setup.force_delay.reason}."
+        )
+    if searched is not None:
+        title.append(
+            f"The base with wheel_force_delay {searched['wheel_force_delay']:g} s, as the trials "
+            f"run it, scores train {fmt(searched['train']['score'])}, "
+            f"test {fmt(searched['test']['score'])}."
         )
     title.append("")
     output.parent.mkdir(parents=True, exist_ok=True)

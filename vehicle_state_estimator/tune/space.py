@@ -133,8 +133,20 @@ class SearchSpace:
         return tuple(d.name for d in self.dimensions)
 
     def base_point(self) -> dict[str, float]:
-        """The point of the base configuration (factors 1, parameters as configured)."""
+        """The point of the base configuration (factors 1, parameters as configured).
+
+        ``values(base_point(), config)`` reproduces ``config``'s Q, R and searched
+        parameters exactly (a factor of 1 leaves its entries as they are).
+        """
         return {d.name: d.base for d in self.dimensions}
+
+    def base_outside(self) -> tuple[Dimension, ...]:
+        """The dimensions whose base value lies outside their bounds (``--space``).
+
+        When there is one, the base configuration is not a point of the space and
+        cannot be a trial of the study.
+        """
+        return tuple(d for d in self.dimensions if not d.low <= d.base <= d.high)
 
     def values(self, point: Mapping[str, float], config: Configuration) -> dict[str, Any]:
         """Parameter values of ``point``: the base values with Q, R and parameters set.

@@ -16,6 +16,14 @@ interrupted) counts as running for ``STALE_S`` after its start (RDB storages fai
 it after ``GRACE_S`` through the heartbeat). So concurrent workers finish a study with exactly
 ``trials`` completed trials, none run twice; a rerun with the same command finds
 them done, or continues the count where an interrupted run stopped.
+
+Base trial: a new study's first trial is the base configuration (``enqueue_base``:
+the point of factors 1 and configured parameter values, enqueued only while the
+study holds no trial, so a resume or a second worker does not add it again). It
+counts towards ``trials``, so the best trial never scores worse on the training
+parts than the base as the trials run it. Two workers that start a new study at
+the same moment may both enqueue it; the later copy is recorded as ``surplus``
+when it is popped, never scored.
 """
 
 from __future__ import annotations
@@ -44,6 +52,8 @@ HEARTBEAT_S = 10
 GRACE_S = 60
 _COUNTED = (TrialState.COMPLETE, TrialState.RUNNING)
 STALE_S = 3600.0
+BASE_ATTR = "base"
+"""User attribute of the enqueued base-configuration trial."""
 optuna.logging.set_verbosity(optuna.logging.ERROR)  # progress bar and report instead
 _STOP = {"requested": False}
 
@@ -163,6 +173,38 @@ class WorkerSettings:
     trials: int
     shared: bool = False
     """The storage was given (--storage): other commands may run the same study."""
+    base: dict[str, float] | None = None
+    """The base configuration's point, enqueued as the first trial of a new study
+    (None: it lies outside the space's bounds and is not enqueued)."""
+
+
+def enqueue_base(study: optuna.Study, point: dict[str, float] | None) -> bool:
+    """Enqueue ``point`` (the base configuration) when the study holds no trial yet.
+
+    Returns True when it was enqueued. A study that has a trial (a resume, or
+    another worker got there first) is left as it is, unless its base trial failed
+    (aborted by a second Ctrl-C), which is enqueued again. A copy enqueued by a
+    worker racing this one is dropped when popped (``run_worker``).
+    """
+    if point is None:
+        return False
+    trials = study.get_trials(deepcopy=False)
+    if trials:
+        bases = [t for t in trials if t.user_attrs.get(BASE_ATTR)]
+        if not bases or any(t.state != TrialState.FAIL for t in bases):
+            return False
+    study.enqueue_trial(dict(point), user_attrs={BASE_ATTR: True})
+    return True
+
+
+def base_trial(study: optuna.Study) -> FrozenTrial | None:
+    """The completed base-configuration trial of the study (None if it has none)."""
+    bases = [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if t.user_attrs.get(BASE_ATTR)
+    ]
+    return min(bases, key=lambda t: t.number) if bases else None
 
 
 def worker_seed(seed: int, worker_index: int, existing: int, shared: bool) -> int:
@@ -200,6 +242,7 @@ def run_worker(
     propagates after the running trial is recorded as failed (Optuna's optimize).
     """
     probe = open_study(settings.storage, settings.study_name)
+    enqueue_base(probe, settings.base)
     existing = len(probe.get_trials(deepcopy=False))
     seed = worker_seed(settings.seed, worker_index, existing, settings.shared)
     sampler = make_sampler(settings.sampler, seed, space, settings.trials)
@@ -213,6 +256,9 @@ def run_worker(
             trial.set_user_attr("surplus", True)
             study.stop()
             raise optuna.TrialPruned("budget reached by other workers")
+        if trial.user_attrs.get(BASE_ATTR) and _earlier_base(study, trial.number):
+            trial.set_user_attr("surplus", True)  # a racing worker's copy: not run twice
+            raise optuna.TrialPruned("the base configuration is already a trial")
         point = {
             d.name: trial.suggest_float(d.name, d.low, d.high, log=True) for d in space.dimensions
         }
@@ -235,6 +281,19 @@ def run_worker(
 
     study.optimize(objective, callbacks=[after], catch=(InvalidTrial,), gc_after_trial=False)
     return done
+
+
+def _earlier_base(study: optuna.Study, number: int) -> bool:
+    """True when a base-configuration trial numbered before ``number`` is still live.
+
+    Live: waiting, running or complete; a failed one does not count (its
+    re-enqueued copy runs).
+    """
+    live = (TrialState.WAITING, TrialState.RUNNING, TrialState.COMPLETE)
+    return any(
+        t.number < number and t.user_attrs.get(BASE_ATTR)
+        for t in study.get_trials(deepcopy=False, states=live)
+    )
 
 
 def _ahead(study: optuna.Study, number: int) -> int:
@@ -270,6 +329,7 @@ def trial_records(study: optuna.Study) -> list[dict[str, Any]]:
                 "state": trial.state.name,
                 "params": dict(trial.params),
                 "score": trial.value,
+                **({"base": True} if trial.user_attrs.get(BASE_ATTR) else {}),
                 **({"error": trial.user_attrs["error"]} if "error" in trial.user_attrs else {}),
             }
         )

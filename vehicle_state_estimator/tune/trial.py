@@ -30,6 +30,11 @@ class Setup:
     base_test: list[Part] | None = None
     """The same of the test parts (None: ``test``)."""
 
+    @property
+    def delay_changed(self) -> bool:
+        """The trials run with a ``wheel_force_delay`` other than the base's own."""
+        return self.base_train is not None and self.base_train is not self.train
+
     def evaluate(self, point: dict[str, float]) -> tuple[float, dict[str, Any]]:
         """Score of ``point`` on the training parts (``study.Evaluate``)."""
         settings = self.settings_of(point)
