@@ -392,6 +392,14 @@
     # 0.02. Can be changed live.
     steer_step_tolerance: 0.02
 
+    # An IMU or wheel-force message whose values (yaw rate and ay; Fx, Fy and Fz) are those
+    # of the input's messages for longer than this is refused (frozen: a stuck sensor or a
+    # logger repeating its last value) until a value changes; a wheel is then left out, a
+    # frozen IMU stops the steps. Noisy sensors never repeat every field; set 0 (off) for a
+    # quantised or sample-and-hold signal. Units: s. Range: [0.0, 10.0]. Default: 0.0. Can
+    # be changed live.
+    frozen_input_time: 0.1
+
     # Longest use of the last steering / speed value while that input is stale; after it no
     # estimate is published until the input returns. Units: s. Range: [0.0, 5.0]. Default:
     # 0.2. Can be changed live.

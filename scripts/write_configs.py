@@ -79,6 +79,13 @@ GENERIC: dict[str, object] = {
     # logger's start and stops give (docs/accuracy.md, Sensor zero errors). No run of
     # the accuracy suites stands still, so it moves none of their figures.
     "yaw_rate_bias_standstill_time": 30.0,
+    # a stuck IMU or wheel-force sensor (every field repeated for 0.1 s) is refused: on
+    # the sample lane change a front-left wheel frozen for 2 s took the four-wheel /
+    # bicycle sideslip 2.2 / 4.6 deg off, every step valid (bicycle still 3.6 deg off
+    # 1 s after); refused, 0.30 / 0.73 deg with the wheel left out, 0.05 / 0.04 after.
+    # 0.02-0.05 s scored the same within 0.03 deg; 0.1 s leaves room for loggers that
+    # repeat a slower signal (docs/faults.md)
+    "frozen_input_time": 0.1,
     # yaw_rate_bias_learning_time stays 0 (off): learning the gyro's bias while driving
     # straight (the yaw rate less ay / Vx where both axles have rolled free for 0.3 s)
     # scored best on the Ford (32 runs, clean 3.831 -> 3.527 deg, with a 0.29 deg/s bias

@@ -150,6 +150,27 @@ def edit_each(names: tuple[str, ...], **values: float) -> FaultFn:
     return fault
 
 
+def frozen(name: str) -> FaultFn:
+    """A stuck sensor: every message of ``name`` in the window repeats the first one's values."""
+
+    def fault(items: Items, t0: int, start: float, end: float) -> Items:
+        held: object | None = None
+        out = []
+        for n, m in items:
+            if n == name and _in(m, t0, start, end):
+                held = m if held is None else held
+                if name == IMU:
+                    yaw, ay = held.angular_velocity.z, held.linear_acceleration.y  # type: ignore[attr-defined]
+                    m = rebuilt(n, m, yaw_rate=yaw, ay=ay)
+                else:
+                    f = held.wrench.force  # type: ignore[attr-defined]
+                    m = rebuilt(n, m, fx=f.x, fy=f.y, fz=f.z)
+            out.append((n, m))
+        return out
+
+    return fault
+
+
 def speed_zero_then_reverse(items: Items, t0: int, start: float, end: float) -> Items:
     middle = 0.5 * (start + end)
     out = []
@@ -277,6 +298,9 @@ FAULTS: tuple[Fault, ...] = (
     Fault("malformed_messages", malformed, duration=0.2, detect="refused"),
     # a logger that stops filling Fz: static loads stand in (robustness.implausible_loads)
     Fault("wheel_loads_zero", edit_each(WHEEL_INPUTS, fz=0.0), duration=1.0),
+    # a stuck sensor repeating its last values: refused after frozen_input_time (0.1 s)
+    Fault("wheel_frozen", frozen(FL), duration=1.0, detect_steps=105),
+    Fault("imu_frozen", frozen(IMU), duration=0.5, detect="refused"),
 )
 
 

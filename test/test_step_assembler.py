@@ -286,3 +286,42 @@ def test_a_refused_delayed_force_is_refused_at_its_own_time():
 def test_a_bad_wheel_force_delay_is_refused(delay):
     with pytest.raises(ValueError, match="wheel_force_delay"):
         TimingSettings(wheel_force_delay=delay)
+
+
+def _frozen_run(frozen_time: float, frozen_from: int = 10, frozen_to: int = 30):
+    """40 steps; the front-left wheel repeats step 10's values over steps [10, 30) and
+    the IMU repeats (0.02 rad/s, no ay) over the same steps; steering and speed are
+    constant throughout (legitimately: they are not checked)."""
+    streams = StreamSettings(frozen_time=frozen_time)
+    assembler = StepAssembler(TimingSettings(sensor_timeout=0.05), INPUTS, streams)
+    order = []
+    for k in range(40):
+        t = T0 + MS * k
+        for name, sample in samples_at(t, k):
+            held = frozen_from <= k < frozen_to
+            if name == WHEEL_INPUTS[0] and held:
+                sample = WheelForceSample(t, 0, 0.0, 100.0 * frozen_from, 4000.0)
+            elif name == IMU and held:
+                sample = YawRateSample(t, 0.02, math.nan)
+            elif name == STEERING:
+                sample = SteeringSample(t, (0.01, 0.01, 0.0, 0.0))
+            elif name == TWIST:
+                sample = SpeedSample(t, 20.0)
+            order.append((name, sample))
+    return _feed(assembler, order)
+
+
+def test_a_frozen_imu_or_wheel_is_refused_once_its_values_held_longer_than_frozen_time():
+    steps, refused = _frozen_run(0.0105)  # 10.5 ms: from the 11th ms of the same values
+    # held k - 10 ms > 10.5 ms from k = 21 to 29; the change at k = 30 is accepted
+    assert sorted(refused) == sorted([(IMU, "frozen")] * 9 + [(WHEEL_INPUTS[0], "frozen")] * 9)
+    stamps = {round((s.signals.stamp_ns - T0) / MS): s for s in steps}
+    assert not any(21 <= k < 30 for k in stamps)  # the frozen IMU triggers no step
+    assert stamps[20].signals.yaw_rate == 0.02 and WHEEL_INPUTS[0] not in stamps[20].stale_inputs
+    assert stamps[30].signals.fy[0] == 3000.0 and not stamps[30].stale_inputs
+    assert len(steps) == 40 - 9
+
+
+def test_frozen_time_0_checks_nothing():
+    steps, refused = _frozen_run(0.0)
+    assert refused == [] and len(steps) == 40

@@ -768,6 +768,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=1.0,
     ),
     ParameterSpec(
+        "frozen_input_time",
+        "double",
+        0.0,
+        "An IMU or wheel-force message whose values (yaw rate and ay; Fx, Fy and Fz) are "
+        "those of the input's messages for longer than this is refused (frozen: a stuck "
+        "sensor or a logger repeating its last value) until a value changes; a wheel is then "
+        "left out, a frozen IMU stops the steps. Noisy sensors never repeat every field; "
+        "set 0 (off) for a quantised or sample-and-hold signal.",
+        "s",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
         "input_hold_time",
         "double",
         0.2,

@@ -64,6 +64,7 @@ _DEFAULTS: dict[str, Any] = {
     "min_interval_fraction": 0.5,
     "max_steer_rate": 2.0,
     "steer_step_tolerance": 0.02,
+    "frozen_input_time": 0.0,
     "input_hold_time": 0.2,
     "rate_tolerance": 0.1,
     "rate_window": 5,
@@ -158,6 +159,7 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         hold_inputs=(STEERING, TWIST) if speed_is_input(config) else (STEERING,),
         max_steer_rate=float(_value(values, "max_steer_rate")),
         steer_step_tolerance=float(_value(values, "steer_step_tolerance")),
+        frozen_time=float(_value(values, "frozen_input_time")),
     )
     return RobustnessSettings(
         streams=streams,

@@ -120,6 +120,21 @@ wide ``sync_window``) before its oldest samples are dropped. Consumed samples ar
 pruned at every step, so in steady state a buffer holds one or two."""
 
 
+def frozen_values(sample: Sample) -> tuple[float, ...] | None:
+    """The fields the ``frozen`` check compares, for the inputs it checks (None: not checked).
+
+    The IMU (yaw rate, ay) and the wheel forces (Fx, Fy, Fz): noisy sensors whose every
+    field repeats only when the sensor or its logger is stuck. The steering and the
+    speed are legitimately constant (straight running, standstill, a quantised
+    signal) and are not checked.
+    """
+    if type(sample) is WheelForceSample:
+        return (sample.fx, sample.fy, sample.fz)
+    if type(sample) is YawRateSample:
+        return (sample.yaw_rate, sample.lateral_acceleration)
+    return None
+
+
 class StepAssembler:
     """Buffers samples per input and releases filter steps (see the module docstring)."""
 
@@ -174,6 +189,7 @@ class StepAssembler:
         self._ahead_ns = self._ns.ahead
         self._min_interval = self._ns.min_interval
         self._check_steer = self._streams.max_steer_rate > 0.0
+        self._check_frozen = self._streams.frozen_time > 0.0
         expected = self._expected_set
         # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
         timeouts = self._ns.fresh
@@ -281,6 +297,14 @@ class StepAssembler:
             except StampRejected:
                 self.mark_refused(STEERING, stamp)  # its values, not its stamp, are wrong
                 raise
+        elif self._check_frozen:
+            values = frozen_values(sample)
+            if values is not None:
+                try:
+                    self._checks.check_frozen(name, values, stamp)
+                except StampRejected:
+                    self.mark_refused(name, stamp)
+                    raise
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending

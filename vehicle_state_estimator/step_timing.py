@@ -75,6 +75,9 @@ class StreamSettings:
             steering plausibility check).
         steer_step_tolerance: change of a steer angle allowed between two samples on
             top of ``max_steer_rate`` times their stamp difference (sensor noise), rad.
+        frozen_time: an IMU or wheel-force sample whose values equal those of the
+            input's samples for longer than this is refused (``frozen``: a stuck sensor
+            or logger), s; 0 disables.
     """
 
     future_tolerance: float = 0.1
@@ -84,8 +87,11 @@ class StreamSettings:
     hold_inputs: tuple[str, ...] = (STEERING,)
     max_steer_rate: float = 0.0
     steer_step_tolerance: float = 0.02
+    frozen_time: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.frozen_time) and self.frozen_time >= 0.0):
+            raise ValueError(f"frozen_time must be finite and >= 0, got {self.frozen_time!r}")
         if not (math.isfinite(self.max_steer_rate) and self.max_steer_rate >= 0.0):
             raise ValueError(f"max_steer_rate must be finite and >= 0, got {self.max_steer_rate!r}")
         if not (math.isfinite(self.steer_step_tolerance) and self.steer_step_tolerance >= 0.0):
@@ -117,6 +123,7 @@ class TimingNs:
         "ahead",
         "delay",
         "fresh",
+        "frozen",
         "max_step_dt",
         "min_interval",
         "sensor_timeout",
@@ -127,6 +134,7 @@ class TimingNs:
         self.sensor_timeout = round(timing.sensor_timeout * 1e9)
         self.sync_window = round(timing.sync_window * 1e9)
         self.max_step_dt = round(timing.max_step_dt * 1e9)
+        self.frozen = round(streams.frozen_time * 1e9)
         wheel_delay = round(timing.wheel_force_delay * 1e9)
         self.delay = {name: wheel_delay if name in WHEEL_INPUTS else 0 for name in ALL_INPUTS}
         """Per input, how long before its header stamp a sample describes the vehicle, ns."""

@@ -14,7 +14,12 @@ either passes or raises ``StampRejected`` with a short reason code:
   asks its caller to restart timing);
 * ``steer_implausible``: a steer angle moved from the last accepted one by more than
   ``max_steer_rate`` * (stamp difference) + ``steer_step_tolerance``; a run of such
-  refusals longer than ``max_step_dt`` accepts the new level (a real step).
+  refusals longer than ``max_step_dt`` accepts the new level (a real step);
+* ``frozen``: an IMU or wheel-force sample whose values (yaw rate and ay; Fx, Fy and
+  Fz) are those of the input's samples for longer than ``frozen_time``: a stuck sensor,
+  or a logger repeating its last value. A noisy sensor never repeats every field of a
+  sample; a frozen one, left in, is followed by the filter as if the car held that
+  force or yaw rate. Refused until a value changes.
 """
 
 from __future__ import annotations
@@ -51,6 +56,8 @@ class StreamChecks:
         self._jump_expiry = 0
         self._steer_ok: SteeringSample | None = None  # last steering sample accepted
         self._steer_refused_since: int | None = None  # stamp of the first refusal of a run
+        self._same: dict[str, tuple[tuple[float | None, ...], int]] = {}
+        """Input -> (its latest values, stamp of the first sample with them)."""
 
     def configure(self, ns: TimingNs, streams: StreamSettings) -> None:
         """Put new durations and stream settings in force (the state is kept)."""
@@ -62,6 +69,28 @@ class StreamChecks:
         self._jump.clear()
         self._steer_ok = None
         self._steer_refused_since = None
+        self._same.clear()
+
+    def check_frozen(self, name: str, values: tuple[float, ...], stamp: int) -> None:
+        """Refuse a sample whose values have not changed for longer than ``frozen_time``.
+
+        ``values``: the sample's fields (NaN: absent, compared as absent).
+
+        Raises:
+            StampRejected: ``frozen``; the caller marks the input refused at the
+                sample's stamp (its values, not its stamp, are wrong).
+        """
+        key = tuple(v if v == v else None for v in values)
+        same = self._same.get(name)
+        if same is None or same[0] != key or stamp < same[1]:
+            self._same[name] = (key, stamp)
+            return
+        held = stamp - same[1]
+        if held > self._ns.frozen:
+            raise StampRejected(
+                "frozen",
+                f"the same values {values} for {held * 1e-9:.3f} s (a stuck sensor or logger)",
+            )
 
     def check_stamp(
         self, name: str, stamp: int, previous: int | None, newest: int, now_ns: int
