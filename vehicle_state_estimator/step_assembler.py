@@ -120,7 +120,7 @@ wide ``sync_window``) before its oldest samples are dropped. Consumed samples ar
 pruned at every step, so in steady state a buffer holds one or two."""
 
 
-def frozen_values(sample: Sample) -> tuple[float, ...] | None:
+def frozen_values(sample: Sample) -> tuple[float | None, ...] | None:
     """The fields the ``frozen`` check compares, for the inputs it checks (None: not checked).
 
     The IMU (yaw rate, ay) and the wheel forces (Fx, Fy, Fz): noisy sensors whose every
@@ -128,10 +128,13 @@ def frozen_values(sample: Sample) -> tuple[float, ...] | None:
     speed are legitimately constant (straight running, standstill, a quantised
     signal) and are not checked.
     """
+    # NaN (a field absent) as None, which compares equal to itself
     if type(sample) is WheelForceSample:
-        return (sample.fx, sample.fy, sample.fz)
+        fx, fy, fz = sample.fx, sample.fy, sample.fz
+        return (fx if fx == fx else None, fy if fy == fy else None, fz if fz == fz else None)
     if type(sample) is YawRateSample:
-        return (sample.yaw_rate, sample.lateral_acceleration)
+        r, ay = sample.yaw_rate, sample.lateral_acceleration
+        return (r if r == r else None, ay if ay == ay else None)
     return None
 
 

@@ -71,19 +71,19 @@ class StreamChecks:
         self._steer_refused_since = None
         self._same.clear()
 
-    def check_frozen(self, name: str, values: tuple[float, ...], stamp: int) -> None:
+    def check_frozen(self, name: str, values: tuple[float | None, ...], stamp: int) -> None:
         """Refuse a sample whose values have not changed for longer than ``frozen_time``.
 
-        ``values``: the sample's fields (NaN: absent, compared as absent).
+        ``values``: the sample's fields, an absent one (NaN) as None
+        (``step_assembler.frozen_values``).
 
         Raises:
             StampRejected: ``frozen``; the caller marks the input refused at the
                 sample's stamp (its values, not its stamp, are wrong).
         """
-        key = tuple(v if v == v else None for v in values)
         same = self._same.get(name)
-        if same is None or same[0] != key or stamp < same[1]:
-            self._same[name] = (key, stamp)
+        if same is None or same[0] != values or stamp < same[1]:
+            self._same[name] = (values, stamp)
             return
         held = stamp - same[1]
         if held > self._ns.frozen:
