@@ -540,6 +540,33 @@ def test_a_status_that_stays_the_same_is_logged_once_not_every_period(harness) -
     assert len(stale) == 1  # the age in the message changes every period, its kind does not
 
 
+def test_a_flapping_status_is_logged_at_most_once_a_second(harness, monkeypatch) -> None:
+    """OK / problem alternating every period: one line a second, as the old throttle;
+    a new kind of problem a second later is logged; the same kind again only after 10 s."""
+    from vehicle_state_estimator.diagnostics import OK, WARN
+    from vehicle_state_estimator.ros import node as node_module
+
+    clock = {"t": 1000.0}
+    monkeypatch.setattr(node_module.time, "monotonic", lambda: clock["t"])
+    node = harness.node
+    before = len(node.warnings)
+
+    def tick(level: int, message: str, dt: float = 0.1) -> None:
+        clock["t"] += dt
+        node._log_status(level, "x: input imu", message)  # noqa: SLF001 - the unit
+
+    for k in range(9):  # 0.9 s of flapping
+        tick(WARN if k % 2 == 0 else OK, f"rate {900 + k}.0 Hz outside [900.0, 1100.0] Hz")
+    assert len(node.warnings) - before == 1
+    tick(WARN, "stale: last message 0.012 s ago", dt=0.2)  # a new kind, 1.1 s later
+    assert len(node.warnings) - before == 2
+    for _ in range(50):  # the same kind for 5 s: not again
+        tick(WARN, "stale: last message 0.512 s ago")
+    assert len(node.warnings) - before == 2
+    tick(WARN, "stale: last message 6.0 s ago", dt=5.0)  # 10.1 s after: a reminder
+    assert len(node.warnings) - before == 3
+
+
 def test_wheel_never_seen_does_not_block(make_harness) -> None:
     h = make_harness()
     h.send(60, skip=("wheel_front_left",))

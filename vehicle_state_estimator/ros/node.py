@@ -65,6 +65,8 @@ from vehicle_state_estimator.signals import Estimate
 
 STATUS_REMINDER_PERIOD = 10.0
 """A diagnostic status that stays the same kind of not-OK is logged again after this, s."""
+STATUS_MIN_PERIOD = 1.0
+"""Least time between two log lines of one diagnostic status, s."""
 _DIGITS = re.compile(r"[-+]?\d[\d.]*(e[-+]?\d+)?")
 
 
@@ -86,9 +88,8 @@ class VehicleStateEstimatorNode(Node):
         self._ros_clock = self.get_clock()
         self._lock = threading.Lock()
         self._throttle = KeyedThrottle(period_s=1.0)
-        self._status_reminder = KeyedThrottle(period_s=STATUS_REMINDER_PERIOD)
-        self._status_kinds: dict[str, str] = {}
-        """Diagnostic status name -> the kind of its last message ("" when OK)."""
+        self._status_logged: dict[str, tuple[str, float]] = {}
+        """Diagnostic status name -> (kind of its last logged line, "" once OK; its time)."""
         self.warnings: deque[str] = deque(maxlen=200)
         """Recent warning lines, newest last (also logged, throttled per reason)."""
 
@@ -285,17 +286,27 @@ class VehicleStateEstimatorNode(Node):
 
         The kind is the message without its numbers ("stale: last message # s ago"), so
         a node started before its inputs says "no message yet" once per input, not
-        once a second; the diagnostics topic carries every period's figures.
+        once a second; the diagnostics topic carries every period's figures. Two lines
+        of one status are at least a second apart, so a status that flaps between OK
+        and a problem is logged at most once a second, as before.
         """
-        kind = _DIGITS.sub("#", message) if level != OK else ""
-        changed = self._status_kinds.get(name, "") != kind
-        self._status_kinds[name] = kind
-        if level != OK and (changed or self._status_reminder.allow(name)):
-            if changed:
-                self._status_reminder.allow(name)  # the reminder period starts now
-            line = f"{name}: {message}"
-            self.warnings.append(line)
-            self.get_logger().warning(line)
+        now = time.monotonic()
+        kind = "" if level == OK else _DIGITS.sub("#", message)
+        last = self._status_logged.get(name)
+        if last is not None:
+            last_kind, last_time = last
+            if level == OK:
+                self._status_logged[name] = ("", last_time)
+                return
+            wait = STATUS_REMINDER_PERIOD if kind == last_kind else STATUS_MIN_PERIOD
+            if now - last_time < wait:
+                return
+        elif level == OK:
+            return
+        self._status_logged[name] = (kind, now)
+        line = f"{name}: {message}"
+        self.warnings.append(line)
+        self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ reset service
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
