@@ -152,3 +152,41 @@ def test_the_setting_is_range_checked() -> None:
     for bad in (-1.0, 4000.0, math.nan):
         with pytest.raises(ValueError, match="yaw_rate_bias_standstill_time"):
             build_configuration({"yaw_rate_bias_standstill_time": bad})
+
+
+def test_the_diagnostics_show_the_bias_being_learnt_while_the_car_stands(shipped) -> None:
+    """Through the node's pipeline: 4 s of standstill with the gyro ``BIAS`` off. The held
+    steps publish nothing, but the filter status's bias in use (``last_yaw_rate_bias``,
+    the diagnostics' ``yaw_rate_bias_deg_s``) follows what the standstill teaches; it
+    read NaN until the car drove off."""
+    from msg_factory import JOINTS, imu, joint_state, twist, wrench
+
+    from vehicle_state_estimator.pipeline import EstimationPipeline
+    from vehicle_state_estimator.step_assembler import IMU, STEERING, TWIST, WHEEL_INPUTS
+
+    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
+    pipeline = EstimationPipeline(config)
+    rng = np.random.default_rng(11)
+    t0 = 1_700_000_000.0
+    seen = []
+    for k in range(4000):
+        t = t0 + k * 1e-3
+        items = [
+            (IMU, imu(t, BIAS + float(rng.normal(0.0, 0.03)), float(rng.normal(0.0, 0.05)))),
+            (TWIST, twist(t, 0.0)),
+            (STEERING, joint_state(t, [0.0] * 4, JOINTS)),
+        ]
+        items += [
+            (name, wrench(t, float(rng.normal(0.0, 30.0)), float(rng.normal(0.0, 30.0)), 3800.0))
+            for name in WHEEL_INPUTS
+        ]
+        pipeline.ingest_many(items)
+        if k % 500 == 499:
+            seen.append(pipeline.statistics.last_yaw_rate_bias)
+    stats = pipeline.statistics
+    assert stats.steps > 3900 and stats.valid_steps == 0  # every step held: nothing published
+    assert all(math.isfinite(b) for b in seen)
+    assert seen[0] == 0.0  # the first second: the dwell, nothing learnt yet
+    # the mean of ~3 s of a 0.03 rad/s noise: sd ~0.0005 rad/s (0.03 deg/s)
+    assert abs(seen[-1] - BIAS) < 0.002, seen
+    assert seen[-1] == pipeline.estimator.zero_errors_in_use()[1]

@@ -61,7 +61,13 @@ from vehicle_state_estimator.signals import (
     VehicleSignals,
 )
 from vehicle_state_estimator.signals import record_from_fields as _record
-from vehicle_state_estimator.ukf.adaptation import learn_standstill_bias, restart_learnt
+from vehicle_state_estimator.ukf.adaptation import (
+    A_STEER_OFFSET,
+    A_STILL_BIAS,
+    A_YAW_BIAS,
+    learn_standstill_bias,
+    restart_learnt,
+)
 from vehicle_state_estimator.ukf.backends import make_reinitialise, make_step
 from vehicle_state_estimator.ukf.health import FAILED, REPAIRED
 from vehicle_state_estimator.ukf.kernel import StepBuffers
@@ -200,6 +206,24 @@ class Estimator:
         self._standstill_time = float(buffers.consts[H_STANDSTILL_BIAS_TIME])
         zero4 = np.zeros(4)
         learn_standstill_bias(self._aux, 0.0, 0.0, zero4, zero4, 1e-3, 0.0)  # compile now
+
+    def zero_errors_in_use(self) -> tuple[float, float]:
+        """(steering offset, rad; yaw-rate bias, rad/s) that the next filter step takes off.
+
+        The configured ``steering_offset`` / ``yaw_rate_bias`` plus what was learnt
+        (``ukf.adaptation``: the offset and the bias while driving where their learning
+        time is > 0, the bias at standstill), as ``ukf.step`` adds them. A held step
+        reports neither in its health; this is what the diagnostics show then (a car
+        standing still learns its gyro's bias).
+        """
+        settings, aux = self._settings, self._aux
+        offset = settings.steering_offset
+        if settings.steering_offset_learning_time > 0.0:
+            offset += float(aux[A_STEER_OFFSET])
+        bias = settings.yaw_rate_bias + float(aux[A_STILL_BIAS])
+        if settings.yaw_rate_bias_learning_time > 0.0:
+            bias += float(aux[A_YAW_BIAS])
+        return offset, bias
 
     def reset(self) -> None:
         """Back to the initial state/covariance; the next step re-initialises from measurements."""

@@ -268,6 +268,7 @@ class EstimationPipeline:
         record_time = stats.step_time_s.append
         append = estimates.append
         count_health = stats.count_health
+        zero_errors = self._estimator.zero_errors_in_use
         validity = self._validity
         weight = self._robust.vehicle_weight
         for step in steps:
@@ -295,6 +296,8 @@ class EstimationPipeline:
             stats.last_stamp = estimate.stamp
             health = estimate.health
             count_health(health)
+            if health.held:  # the zero errors in use, which a standstill goes on learning
+                stats.last_steering_offset, stats.last_yaw_rate_bias = zero_errors()
             if health.reset:
                 self._notice("error", "diverged", "filter diverged (numerical): re-initialised")
             if (

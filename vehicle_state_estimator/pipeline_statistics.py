@@ -102,10 +102,10 @@ class PipelineStatistics:
         last_excitation: the latest step's stiffness excitation level in [0, 1]
             (``FilterHealth.excitation``; NaN before the first step or when not computed).
         excitation_sum, excitation_steps: sum and count of the finite excitation levels.
-        last_steering_offset: the front steering offset of the latest step that ran
-            the filter, rad (``FilterHealth.steering_offset``; NaN before one).
-        last_yaw_rate_bias: the yaw-rate bias of that step, rad/s
-            (``FilterHealth.yaw_rate_bias``; NaN before one).
+        last_steering_offset: the front steering offset in use at the latest step, rad
+            (``FilterHealth.steering_offset`` of a step that ran the filter, the
+            estimator's ``zero_errors_in_use`` at a held one; NaN before a step).
+        last_yaw_rate_bias: the yaw-rate bias in use at that step, rad/s (the same way).
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
