@@ -19,22 +19,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from standstill_support import (
+    BIAS,
+    ROOT,
+    STANDSTILL_STEPS,
+    lane_change,
+    shipped_configuration,
+    with_standstill,
+)
 
 from vehicle_state_estimator.estimator import Estimator
-from vehicle_state_estimator.parameters import build_configuration, defaults, load_yaml
-from vehicle_state_estimator.replay.arrays import StepArrays, _stack, decode_bag
+from vehicle_state_estimator.replay.arrays import StepArrays
 from vehicle_state_estimator.settings import FilterSettings
-from vehicle_state_estimator.signals import Estimate, VehicleSignals
+from vehicle_state_estimator.signals import Estimate
 
-ROOT = Path(__file__).resolve().parents[1]
-BIAS = 0.005
-"""Published yaw-rate bias, rad/s."""
-STANDSTILL_STEPS = 5000
-"""Steps (1 ms) of standstill before the lane change."""
 AT_STANDSTILL = 3000
 """A step at standstill, after the bias has started to be learnt (dwell 1 s)."""
 DRIVING = STANDSTILL_STEPS + 1500
@@ -48,8 +49,7 @@ def _private_cache(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def shipped() -> FilterSettings:
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
-    settings = config.filter
+    settings = shipped_configuration().filter
     assert settings.yaw_rate_bias_standstill_time > 0.0  # both learners on as shipped
     assert settings.steering_offset_learning_time > 0.0
     return settings
@@ -58,29 +58,7 @@ def shipped() -> FilterSettings:
 @pytest.fixture(scope="module")
 def run() -> StepArrays:
     """The lane change after a standstill, the yaw rate ``BIAS`` off throughout."""
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
-    arrays = decode_bag(ROOT / "bags/dlc_80kmh.mcap", config)
-    rng = np.random.default_rng(7)
-    first = arrays.signals(0)
-    start = int(first.stamp_ns) - STANDSTILL_STEPS * 1_000_000
-    signals = [
-        VehicleSignals(
-            stamp=(start + k * 1_000_000) * 1e-9,
-            dt=1e-3,
-            speed=0.0,
-            yaw_rate=BIAS + float(rng.normal(0.0, 0.03)),
-            steer=np.zeros(4),
-            fx=np.zeros(4),
-            fy=rng.normal(0.0, 30.0, 4),
-            fz=np.asarray(first.fz, dtype=float),
-            stamp_ns=start + k * 1_000_000,
-        )  # fmt: skip
-        for k in range(STANDSTILL_STEPS)
-    ]
-    for k in range(len(arrays)):
-        s = arrays.signals(k)
-        signals.append(replace(s, yaw_rate=s.yaw_rate + BIAS))
-    return _stack(signals, [False] * len(signals))
+    return with_standstill(lane_change())[0]
 
 
 def _steps(
@@ -152,7 +130,7 @@ def test_the_pipeline_reconfigured_to_an_equal_configuration_publishes_the_same(
     from vehicle_state_estimator.pipeline import EstimationPipeline
     from vehicle_state_estimator.replay.run import replay_bag
 
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
+    config = shipped_configuration()
 
     class Reconfigured(EstimationPipeline):
         def ingest_many(self, items: list, now_ns: int = 0) -> list:

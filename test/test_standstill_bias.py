@@ -17,22 +17,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+import standstill_support
+from standstill_support import BIAS, shipped_configuration, with_standstill
 
-from vehicle_state_estimator.parameters import build_configuration, defaults, load_yaml
-from vehicle_state_estimator.replay.arrays import StepArrays, _stack, decode_bag
+from vehicle_state_estimator.parameters import build_configuration
+from vehicle_state_estimator.replay.arrays import StepArrays
 from vehicle_state_estimator.replay.batch import run_compiled, run_reference
 from vehicle_state_estimator.settings import FilterSettings
-from vehicle_state_estimator.signals import VehicleSignals
-
-ROOT = Path(__file__).resolve().parents[1]
-BIAS = 0.005
-"""Published yaw-rate bias, rad/s."""
-STANDSTILL_STEPS = 5000
-"""Steps (1 ms) of standstill before the lane change."""
 
 
 @pytest.fixture(autouse=True)
@@ -42,52 +36,14 @@ def _private_cache(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def shipped() -> FilterSettings:
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
+    config = shipped_configuration()
     assert config.filter.yaw_rate_bias_standstill_time > 0.0  # on as shipped
     return config.filter
 
 
 @pytest.fixture(scope="module")
 def lane_change() -> StepArrays:
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
-    return decode_bag(ROOT / "bags/dlc_80kmh.mcap", config)
-
-
-def _with_standstill(
-    arrays: StepArrays, speed: float = 0.0, lateral: float = 0.0, turning: float = 0.0
-) -> tuple[StepArrays, int]:
-    """``arrays`` after a standstill, the yaw rate ``BIAS`` off; the index of the first drive.
-
-    ``lateral``: each axle's sum Fy at "standstill" as a fraction of its load;
-    ``turning``: the true yaw rate there, rad/s.
-    """
-    rng = np.random.default_rng(5)
-    first = arrays.signals(0)
-    loads = np.asarray(first.fz, dtype=float)
-    front, rear = loads[0] + loads[1], loads[2] + loads[3]
-    fy = 0.5 * lateral * np.array([front, front, rear, rear])  # each wheel half its axle's
-    start = int(first.stamp_ns) - STANDSTILL_STEPS * 1_000_000
-    signals = [
-        VehicleSignals(
-            stamp=(start + k * 1_000_000) * 1e-9,
-            dt=1e-3,
-            speed=speed,
-            yaw_rate=turning + BIAS + float(rng.normal(0.0, math.sqrt(1e-3))),
-            steer=np.zeros(4),
-            fx=np.zeros(4),
-            fy=fy + rng.normal(0.0, 30.0, 4),
-            fz=loads,
-            stamp_ns=start + k * 1_000_000,
-        )  # fmt: skip
-        for k in range(STANDSTILL_STEPS)
-    ]
-    for k in range(len(arrays)):
-        s = arrays.signals(k)
-        signals.append(replace(s, yaw_rate=s.yaw_rate + BIAS))
-    reset_before = [False] * len(signals)
-    out = _stack(signals, reset_before)
-    out.max_speed, out.max_sideslip = arrays.max_speed, arrays.max_sideslip
-    return out, STANDSTILL_STEPS
+    return standstill_support.lane_change()
 
 
 def _driving(estimates: dict, arrays: StepArrays, first_drive: int) -> np.ndarray:
@@ -98,7 +54,7 @@ def test_a_standstill_teaches_the_bias_and_the_drive_after_it_is_as_clean(
     shipped, lane_change
 ) -> None:
     clean = run_compiled(lane_change, shipped).estimates
-    arrays, first_drive = _with_standstill(lane_change)
+    arrays, first_drive = with_standstill(lane_change)
     learnt = run_compiled(arrays, shipped).estimates
     unlearnt = run_compiled(arrays, replace(shipped, yaw_rate_bias_standstill_time=0.0)).estimates
     drive = _driving(learnt, arrays, first_drive)
@@ -121,7 +77,7 @@ def test_a_standstill_teaches_the_bias_and_the_drive_after_it_is_as_clean(
 def test_the_batch_loop_equals_the_estimator_and_a_reset_keeps_the_bias(
     shipped, lane_change
 ) -> None:
-    arrays, first_drive = _with_standstill(lane_change)
+    arrays, first_drive = with_standstill(lane_change)
     arrays.reset_before[first_drive + 100] = True
     batch = run_compiled(arrays, shipped).estimates
     reference = run_reference(arrays, shipped).estimates
@@ -143,7 +99,7 @@ def test_the_batch_loop_equals_the_estimator_and_a_reset_keeps_the_bias(
 def test_no_bias_is_learnt_from_a_car_that_moves(
     shipped, lane_change, speed, lateral, turning
 ) -> None:
-    arrays, first_drive = _with_standstill(lane_change, speed, lateral, turning)
+    arrays, first_drive = with_standstill(lane_change, speed, lateral, turning)
     estimates = run_compiled(arrays, shipped).estimates
     assert np.all(estimates["yaw_rate_bias"][_driving(estimates, arrays, first_drive)] == 0.0)
 
@@ -164,8 +120,7 @@ def test_the_diagnostics_show_the_bias_being_learnt_while_the_car_stands(shipped
     from vehicle_state_estimator.pipeline import EstimationPipeline
     from vehicle_state_estimator.step_assembler import IMU, STEERING, TWIST, WHEEL_INPUTS
 
-    config = build_configuration({**defaults(), **load_yaml(ROOT / "config/bmw_320i.yaml")})
-    pipeline = EstimationPipeline(config)
+    pipeline = EstimationPipeline(shipped_configuration())
     rng = np.random.default_rng(11)
     t0 = 1_700_000_000.0
     seen = []
