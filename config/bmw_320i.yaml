@@ -400,6 +400,20 @@
     # be changed live.
     frozen_input_time: 0.1
 
+    # Largest left/right gain of an axle's normalised lateral forces Fy/Fz (the ratio of
+    # their variations over the last second, judged while the axle is excited well above
+    # the force noise) before its wheel forces are taken for a wrong calibration: the
+    # filter restarts and that axle's Fy rows are dropped (degraded) until the two wheels
+    # agree again; a negative left/right correlation (a mirrored Fy channel) does the same.
+    # 0 = off, else > 1. Range: [0.0, 10.0]. Default: 0.0. Can be changed live.
+    max_wheel_force_gain: 1.8
+
+    # Publish nothing (invalid) while one of steering, yaw rate and the sum of the lateral
+    # tyre forces varies against the other two over the last 2 s of cornering above 5 m/s
+    # (a sign convention wrong: positive right instead of left, an IMU upside down); the
+    # reason names the input. Default: false. Can be changed live.
+    mirrored_input_check: true
+
     # Longest use of the last steering / speed value while that input is stale; after it no
     # estimate is published until the input returns. Units: s. Range: [0.0, 5.0]. Default:
     # 0.2. Can be changed live.

@@ -86,6 +86,26 @@ GENERIC: dict[str, object] = {
     # 0.02-0.05 s scored the same within 0.03 deg; 0.1 s leaves room for loggers that
     # repeat a slower signal (docs/faults.md)
     "frozen_input_time": 0.1,
+    # A wheel's wrong Fy calibration (a mirrored, mis-scaled or dead channel): an axle
+    # whose left and right Fy/Fz vary with a gain outside [1/1.8, 1.8] or a negative
+    # correlation has its Fy rows dropped and the filter restarted (wheel_force_check). On
+    # the Ford's runs of the plan (tuning seed; 1 kHz and 100 Hz, bearing forces at the
+    # sensor noise and at 10x it with a 300 N bias, derived forces) healthy axles reached
+    # a gain of 1.59 at most (the load-degressive plant under 10x noise) and never a
+    # suspicion; 1.8 finds a doubled channel. On the sample lane change a mirrored / doubled
+    # / dead front-left Fy took the sideslip up to 2.3 / 15.4 / 1.0 deg (four-wheel) and
+    # 8.5 / 0.6 / 8.0 deg (bicycle) off, every step valid; found after 0.6-1.0 s, 0.5 /
+    # 0.2 / 0.7 and 1.1 / 0.2 / 0.9 deg at most (docs/faults.md).
+    "max_wheel_force_gain": 1.8,
+    # A mirrored input (steering positive right, an IMU upside down, forces in a mirrored
+    # frame): the one of steering, yaw rate and the lateral forces' sum that varies against
+    # the other two over 2 s of cornering stops the estimates (invalid, named). On the
+    # sample lane change a mirrored steering took the sideslip 1.3 / 4.6 deg off
+    # (four-wheel / bicycle), every step valid. On the Ford's 70 runs of the plan (tuning
+    # seed; 1 kHz and 100 Hz, both noise presets and derived forces) nothing was named,
+    # and each of the three mirrored was named, and only it, once 2 s were seen
+    # (docs/faults.md).
+    "mirrored_input_check": True,
     # yaw_rate_bias_learning_time stays 0 (off): learning the gyro's bias while driving
     # straight (the yaw rate less ay / Vx where both axles have rolled free for 0.3 s)
     # scored best on the Ford (32 runs, clean 3.831 -> 3.527 deg, with a 0.29 deg/s bias

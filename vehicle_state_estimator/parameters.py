@@ -781,6 +781,28 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=10.0,
     ),
     ParameterSpec(
+        "max_wheel_force_gain",
+        "double",
+        0.0,
+        "Largest left/right gain of an axle's normalised lateral forces Fy/Fz (the ratio "
+        "of their variations over the last second, judged while the axle is excited well "
+        "above the force noise) before its wheel forces are taken for a wrong calibration: "
+        "the filter restarts and that axle's Fy rows are dropped (degraded) until the two "
+        "wheels agree again; a negative left/right correlation (a mirrored Fy channel) does "
+        "the same. 0 = off, else > 1.",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "mirrored_input_check",
+        "bool",
+        False,
+        "Publish nothing (invalid) while one of steering, yaw rate and the sum of the "
+        "lateral tyre forces varies against the other two over the last 2 s of cornering "
+        "above 5 m/s (a sign convention wrong: positive right instead of left, an IMU "
+        "upside down); the reason names the input.",
+    ),
+    ParameterSpec(
         "input_hold_time",
         "double",
         0.2,

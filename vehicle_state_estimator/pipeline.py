@@ -13,7 +13,11 @@ value up to ``max_step_dt`` and restarts when it returns after longer), the spee
 every wheel missing beyond ``input_hold_time``, or an absurd estimate (``robustness.implausible``,
 after which the filter is reset) -- returns nothing, so that a frozen or garbage
 estimate is never published as if it were one. Degraded: some input stale or held
-(its rows dropped, its last value standing in), or the covariance was repaired.
+(its rows dropped, its last value standing in), an axle's lateral forces disagreeing
+left/right (``wheel_force_check``: a wheel's wrong Fy calibration; that axle's Fy rows
+dropped, the filter restarted when it is found), or the covariance was repaired. An
+input whose sign disagrees with the others (``sign_check``: a mirrored steering, gyro
+or set of force sensors) makes every step invalid until it agrees again.
 """
 
 from __future__ import annotations
@@ -45,10 +49,12 @@ from vehicle_state_estimator.robustness import (
     robustness_settings,
     speed_is_input,
 )
+from vehicle_state_estimator.sign_check import InputSignCheck
 from vehicle_state_estimator.signals import Estimate, VehicleSignals
 from vehicle_state_estimator.step_assembler import AssembledStep, StepAssembler
 from vehicle_state_estimator.step_timing import ALL_INPUTS, StampRejected
 from vehicle_state_estimator.validity import StepValidity
+from vehicle_state_estimator.wheel_force_check import AxleVerdict, WheelForceCheck
 
 __all__ = [  # the statistics live in pipeline_statistics; importable from here too
     "DEGRADED",
@@ -110,8 +116,12 @@ class EstimationPipeline:
             config.timing, expected_inputs(config), self._robust.streams
         )
         self._config = config
+        self._force_check = WheelForceCheck(self._robust.max_force_gain)
+        self._sign_check = InputSignCheck(self._robust.sign_check, self._robust.vehicle_weight)
         self._derive(config)
         self._reset_requested = False
+        self._disagreeing: frozenset[str] = frozenset()
+        """Axles whose forces disagreed at the last step (``wheel_force_check``)."""
 
     def _derive(self, config: Configuration) -> None:
         """What the per-message and per-step paths read of the configuration."""
@@ -159,6 +169,11 @@ class EstimationPipeline:
         self._estimator.retune(config.filter)
         self._robust = robustness_settings(config)
         self._assembler.set_timing(config.timing, self._robust.streams)
+        if self._robust.max_force_gain != self._force_check.max_gain:
+            self._force_check = WheelForceCheck(self._robust.max_force_gain)
+        robust = self._robust
+        if (robust.sign_check, robust.vehicle_weight) != self._sign_check.settings:
+            self._sign_check = InputSignCheck(robust.sign_check, robust.vehicle_weight)
         self._config = config
         self._derive(config)
 
@@ -166,6 +181,9 @@ class EstimationPipeline:
         """Re-initialise the filter and forget buffered samples (counted once)."""
         self._estimator.reset()
         self._assembler.reset()
+        self._force_check.reset()
+        self._sign_check.reset()
+        self._disagreeing = frozenset()
         self.statistics.resets += 1
         self._reset_requested = True  # the restart of the next step is this reset
 
@@ -271,18 +289,46 @@ class EstimationPipeline:
         zero_errors = self._estimator.zero_errors_in_use
         validity = self._validity
         weight = self._robust.vehicle_weight
+        force_check = self._force_check
+        sign_check = self._sign_check
         for step in steps:
-            if step.restarted and stats.steps > 0 and not self._reset_requested:
+            if step.restarted:
+                force_check.restart()
+                sign_check.restart()
+                if stats.steps > 0 and not self._reset_requested:
+                    self._estimator.reset()
+                    stats.resets += 1
+                    self._notice(
+                        "warn",
+                        "restart",
+                        "timing restarted (stamp gap or jump): filter re-initialised",
+                    )
+            self._reset_requested = False
+            signals = step.signals
+            input_notes: tuple[str, ...] = ()
+            invalid_notes: tuple[str, ...] = ()
+            was_mirrored = sign_check.mirrored
+            if sign_check.update(
+                signals.steer, signals.yaw_rate, signals.fy, signals.speed, signals.dt
+            ):
+                invalid_notes = (sign_check.reason(),)
+            elif was_mirrored:  # what the filter learnt from the mirrored input is wrong
                 self._estimator.reset()
                 stats.resets += 1
                 self._notice(
-                    "warn", "restart", "timing restarted (stamp gap or jump): filter re-initialised"
+                    "warn", "sign_agreement", f"{was_mirrored} agrees again: filter re-initialised"
                 )
-            self._reset_requested = False
-            signals = step.signals
+            disagreeing = force_check.update(signals.fy, signals.fz, signals.dt)
+            if disagreeing:  # their Fy rows dropped
+                signals = replace(signals, fy=force_check.without(signals.fy, disagreeing))
+                input_notes = tuple(verdict.reason() for verdict in disagreeing)
+                if any(verdict.axle not in self._disagreeing for verdict in disagreeing):
+                    self._restart_on_disagreement(disagreeing)
+            self._disagreeing = frozenset(verdict.axle for verdict in disagreeing)
             loads_note = implausible_loads(signals.fz, weight)
             if loads_note:  # the models use the static loads
                 signals = replace(signals, fz=np.full(4, math.nan))
+                input_notes += (loads_note,)
             if validity.outage:
                 self._end_outage(step)
             if signals.dt > self._gap_dt and not step.restarted:
@@ -306,14 +352,29 @@ class EstimationPipeline:
                 or health.reset
                 or health.covariance_repaired
                 or health.gated_rows
-                or loads_note
+                or input_notes
+                or invalid_notes
             ):
-                level = validity.judge(step, estimate, loads_note)
+                level = validity.judge(step, estimate, input_notes, invalid_notes)
             else:
                 level = validity.plain(estimate)
             if level is not INVALID:
                 append(estimate)
         return estimates
+
+    def _restart_on_disagreement(self, disagreeing: tuple[AxleVerdict, ...]) -> None:
+        """An axle's forces newly disagree: what the filter learnt from them is suspect.
+
+        The check needs up to a second and a half of excitation to judge, and in that
+        time the wrong forces drive the stiffnesses and the friction toward their
+        clamps, so the filter restarts: on the sample lane change with a mirrored
+        front-left Fy, the bicycle filter's largest sideslip error from 0.5 s after the
+        finding on was 1.6 deg going on and 0.3 deg restarted.
+        """
+        self._estimator.reset()
+        self.statistics.resets += 1
+        reasons = "; ".join(verdict.reason() for verdict in disagreeing)
+        self._notice("warn", "force_disagreement", f"{reasons}: filter re-initialised")
 
     def _end_outage(self, step: AssembledStep) -> None:
         """An input that was missing beyond max_step_dt is back: the state is stale, restart."""

@@ -18,7 +18,8 @@ ROS-free and filter-free: it reads a validated ``Configuration`` and an ``Estima
   - measurement noise       (1e-6 s_i)^2 <= R_ii <= s_i^2 (no sensor resolves a
     millionth of its range, none is noisier than its range);
   - sigma-point spread      n + kappa > 0 (the sigma points are x +- alpha
-    sqrt(n + kappa) sqrt(P) columns).
+    sqrt(n + kappa) sqrt(P) columns);
+  - max_wheel_force_gain    0 (off) or > 1 (a band [1 / g, g] around equal forces).
 * ``implausible``: why an estimate must not be published (non-finite, |Vx| beyond
   limits.max_speed, |beta| beyond max_sideslip, a negative variance), or "".
 * ``implausible_loads``: why a step's measured wheel loads cannot be the car's (their
@@ -65,6 +66,8 @@ _DEFAULTS: dict[str, Any] = {
     "max_steer_rate": 2.0,
     "steer_step_tolerance": 0.02,
     "frozen_input_time": 0.0,
+    "max_wheel_force_gain": 0.0,
+    "mirrored_input_check": False,
     "input_hold_time": 0.2,
     "rate_tolerance": 0.1,
     "rate_window": 5,
@@ -129,6 +132,10 @@ class RobustnessSettings:
         input_hold_time: longest use of a stale steering / speed value, s.
         hardware_id: hardware_id of the diagnostics ("" = the node's name).
         vehicle_weight: m g of the vehicle block, N (``implausible_loads``).
+        max_force_gain: largest left/right gain of an axle's normalised lateral forces
+            before its Fy rows are dropped (``wheel_force_check``; 0 = off).
+        sign_check: publish nothing while steering, yaw rate or the lateral forces
+            disagree in sign with the other two (``sign_check``).
     """
 
     streams: StreamSettings
@@ -140,6 +147,8 @@ class RobustnessSettings:
     input_hold_time: float
     hardware_id: str
     vehicle_weight: float = math.inf
+    max_force_gain: float = 0.0
+    sign_check: bool = False
 
 
 def _value(values: Mapping[str, Any], name: str) -> Any:
@@ -171,6 +180,8 @@ def robustness_settings(config: Configuration) -> RobustnessSettings:
         input_hold_time=hold,
         hardware_id=str(_value(values, "hardware_id")),
         vehicle_weight=float(config.filter.vehicle.mass) * GRAVITY,
+        max_force_gain=float(_value(values, "max_wheel_force_gain")),
+        sign_check=bool(_value(values, "mirrored_input_check")),
     )
 
 
@@ -232,6 +243,12 @@ def check_configuration(config: Configuration) -> None:
                 f"{parameter} of {name} = {r[i]:g} is outside [{low:g}, {high:g}] (a "
                 "sensor resolving a millionth of its range .. one as noisy as its range)"
             )
+    max_gain = float(config.values.get("max_wheel_force_gain", 0.0))
+    if 0.0 < max_gain <= 1.0:
+        raise ValueError(
+            f"max_wheel_force_gain = {max_gain:g}: 0 turns the check off, else it must be "
+            "> 1 (a band [1 / gain, gain] around equal left and right forces)"
+        )
     n = len(states)
     if not n + settings.ukf.kappa > 0.0:
         raise ValueError(

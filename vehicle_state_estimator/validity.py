@@ -1,12 +1,14 @@
 """Validity of a filter step: VALID, DEGRADED or INVALID, with its reasons.
 
-* INVALID (not published): the estimator held (speed below the minimum, an input of
+* INVALID (not published): an input mirrored (``sign_check``); the estimator held
+  (speed below the minimum, an input of
   the model missing); the speed missing beyond ``input_hold_time`` (a model that
   measures it), a held steering (or bicycle speed) value older than
   ``input_hold_time``, every wheel missing beyond ``input_hold_time``; a numerical
   reset; an absurd estimate (``robustness.implausible``: the filter is reset, ERROR).
 * DEGRADED (published, flagged): an input stale or held (its rows dropped, its last
-  value standing in), the wheel loads implausible (static loads used), the covariance
+  value standing in), the wheel loads implausible (static loads used), an axle's
+  lateral forces disagreeing left/right (its Fy rows dropped), the covariance
   repaired, a row refused by the innovation gate.
 * VALID otherwise.
 
@@ -78,15 +80,25 @@ class StepValidity:
             self._stats.status = VALID_STATUS
         return VALID
 
-    def judge(self, step: AssembledStep, estimate: Estimate, loads_note: str = "") -> str:
+    def judge(
+        self,
+        step: AssembledStep,
+        estimate: Estimate,
+        input_notes: tuple[str, ...] = (),
+        invalid_notes: tuple[str, ...] = (),
+    ) -> str:
         """Level of a step that is not plainly valid; updates the status and counters.
 
-        ``loads_note``: the step's wheel loads were implausible and replaced by the
-        static ones (``robustness.implausible_loads``): degraded, with this reason.
+        ``input_notes``: what the pipeline's checks of the step's values changed, each a
+        degraded reason: the wheel loads implausible and replaced by the static ones
+        (``robustness.implausible_loads``), an axle's lateral forces disagreeing left/right
+        and dropped (``wheel_force_check``). ``invalid_notes``: what they found that
+        makes the estimate wrong, each an invalid reason: an input mirrored
+        (``sign_check``).
         """
         stats = self._stats
         health = estimate.health
-        invalid: list[str] = []
+        invalid: list[str] = list(invalid_notes)
         degraded: list[str] = []
         stamp = step.signals.stamp_ns
         hold_ns = self._hold_ns
@@ -128,8 +140,7 @@ class StepValidity:
                 degraded.append(f"{name} missing ({age:.3f} s)")
         if missing_wheels == len(WHEEL_INPUTS):
             invalid.append("every wheel missing for longer than input_hold_time")
-        if loads_note:
-            degraded.append(loads_note)
+        degraded.extend(input_notes)
         if health.covariance_repaired:
             degraded.append("covariance repaired")
         if health.gated_rows:

@@ -11,8 +11,10 @@ because the estimator sees the same numbers in the same order.
 
 The pipeline's decisions that depend only on the messages are recorded: its
 resets for timing and inputs (restarts, outages), which steps its message checks
-let it publish (``publishable``), which steps it judges for stale inputs or
-implausible loads (``judged``), and its prediction-only sub-steps through gaps (never published).
+let it publish (``publishable``), which steps it judges for stale inputs, implausible
+loads or disagreeing wheel forces (``judged``), the wheel forces it dropped (the
+recorded signals are those the estimator got), and its prediction-only sub-steps
+through gaps (never published).
 Those it takes on the estimates -- a held or failed filter step, an absurd
 estimate and the reset after it -- are taken again by the compiled loop of each
 run (``batch_kernel``), so a tuning trial with other noise settings gets its own.
@@ -277,13 +279,19 @@ class RecordingPipeline(EstimationPipeline):
         finally:
             self.recorder.sub_step = False
 
-    def _judge(self, step: Any, estimate: Estimate, loads_note: str = "") -> str:
+    def _judge(
+        self,
+        step: Any,
+        estimate: Estimate,
+        input_notes: tuple[str, ...] = (),
+        invalid_notes: tuple[str, ...] = (),
+    ) -> str:
         """``StepValidity.judge``, noting whether the messages alone made it invalid."""
         invalid = self.statistics.invalid
         before = Counter(invalid)
-        level = self._validity_judge(step, estimate, loads_note)
+        level = self._validity_judge(step, estimate, input_notes, invalid_notes)
         recorder = self.recorder
-        recorder.judged[-1] = bool(step.stale_inputs) or bool(loads_note)
+        recorder.judged[-1] = bool(step.stale_inputs) or bool(input_notes or invalid_notes)
         added = invalid - before
         if any(key not in FILTER_INVALID_REASONS for key in added):
             recorder.publishable[-1] = False
