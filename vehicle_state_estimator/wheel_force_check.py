@@ -100,8 +100,10 @@ class AxleVerdict:
 
     Attributes:
         axle: "front" or "rear".
-        gain: g = sqrt(var_L / var_R) of the last judgement (left over right).
-        correlation: rho of the last judgement.
+        gain: g of the last judgement, left over right (module docstring: the larger
+            side's signal over the other side's raw variance, square-rooted).
+        correlation: rho of the last judgement (NaN when the smaller side was too noisy
+            for it to be judged).
     """
 
     axle: str
@@ -123,14 +125,13 @@ class _AxleState:
     __slots__ = (
         "fy_left", "fy_right", "fz_left", "fz_right", "last", "noise", "noise_weight",
         "step_noise", "settle", "sums", "judged_time",
-        "suspect", "gain", "correlation", "judgements",
+        "suspect", "gain", "correlation",
     )  # fmt: skip
 
     def __init__(self) -> None:
         self.suspect = False
         self.gain = 1.0
         self.correlation = 1.0
-        self.judgements = 0
         self.judged_time = 0.0
         self.restart()
 
@@ -330,7 +331,6 @@ class WheelForceCheck:
             big, noise_big, small, noise_small = signal_right, noise_right, var_left, noise_left
         if big < MIN_SIGNAL_TO_NOISE * noise_big:
             return
-        state.judgements += 1
         state.judged_time += period
         ratio = big / small if small > 0.0 else math.inf
         gain = math.sqrt(ratio)
