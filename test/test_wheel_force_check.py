@@ -105,6 +105,15 @@ def test_a_noisy_dead_channel_is_found_too():
     assert found is not None and found <= 3.5
 
 
+def test_the_reason_names_the_axle_and_says_what_was_judged():
+    from vehicle_state_estimator.wheel_force_check import AxleVerdict
+
+    text = AxleVerdict("rear", 2.34, math.nan).reason()
+    assert text.startswith("rear wheel forces disagree left/right (Fy/Fz gain 2.34, ")
+    assert "correlation not judged" in text and "nan" not in text
+    assert "correlation -0.91" in AxleVerdict("front", 1.0, -0.912).reason()
+
+
 def test_a_gain_error_inside_the_band_is_left_alone():
     history = verdicts(WheelForceCheck(GAIN), *forces(1000.0, left_scale=1.3))
     assert all(not axles for _, axles in history)

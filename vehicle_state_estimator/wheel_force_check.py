@@ -112,10 +112,12 @@ class AxleVerdict:
 
     def reason(self) -> str:
         """The degraded reason the pipeline reports while the axle is suspect."""
+        correlation = self.correlation
+        judged = f"{correlation:.2f}" if correlation == correlation else "not judged"
         return (
             f"{self.axle} wheel forces disagree left/right (Fy/Fz gain {self.gain:.2f}, "
-            f"correlation {self.correlation:.2f}): a wheel's Fy calibration or sign is "
-            f"wrong, {self.axle} Fy rows dropped"
+            f"correlation {judged}): a wheel's Fy calibration or sign is wrong, "
+            f"{self.axle} Fy rows dropped"
         )
 
 
