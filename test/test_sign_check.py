@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fault_cases import IMU, STEERING, _seconds, bag_items, stamp_ns
+from fault_cases import IMU, STEERING, _seconds, bag_items, diagnostic_ticks, stamp_ns
 from fault_cases import run as run_pipeline
 from msg_factory import imu, joint_state, wrench
 
@@ -184,3 +184,24 @@ def test_a_healthy_car_names_no_input(car, scenario, rate, noise):
     history = verdicts(check, t, data.steer, data.angular_velocity[:, 2], data.fy, data.odometer_vx)
     assert all(not mirrored for _, mirrored in history)
     assert check.judged_time > 3.0
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_the_diagnostics_show_the_sign_correlations(model):
+    """The filter status carries the three correlations: all well above the 0.5 of
+    agreement on the clean lane change (0.84-0.99 when written: the steering leads the
+    yaw rate and the forces), the steering's two negative while it is mirrored."""
+    config = build_configuration(load_yaml(ROOT / "config" / CONFIGS[model]))
+    items = bag_items(config)
+
+    def last_values(items):
+        statuses = diagnostic_ticks(model, items, config=config)[-1]
+        return next(v for _, n, _, _, v in statuses if n.endswith(": filter"))
+
+    clean = last_values(items)
+    pairs = ("steering_yaw_rate", "steering_forces", "yaw_rate_forces")
+    assert all(float(clean[f"sign_correlation_{p}"]) > 0.7 for p in pairs)
+    mirrored = last_values(_mirrored(STEERING_SIGN)(items))
+    assert float(mirrored["sign_correlation_steering_yaw_rate"]) < -0.5
+    assert float(mirrored["sign_correlation_steering_forces"]) < -0.5
+    assert float(mirrored["sign_correlation_yaw_rate_forces"]) > 0.5

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bag_edits import rewrite
-from fault_cases import FL, Fault, _in, bag_items, compare, rebuilt, stamp_ns
+from fault_cases import FL, Fault, _in, bag_items, compare, diagnostic_ticks, rebuilt, stamp_ns
 from fault_cases import run as run_pipeline
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
@@ -301,3 +301,25 @@ def test_a_healthy_car_raises_no_suspicion(car, scenario, rate, noise):
     check = WheelForceCheck(GAIN)
     history = verdicts(check, np.arange(data.fy.shape[0]) / rate, data.fy, data.fz)
     assert all(not axles for _, axles in history)
+
+
+def _filter_status_values(model: str, items) -> list[dict[str, str]]:
+    return [
+        next(v for _, n, _, _, v in statuses if n.endswith(": filter"))
+        for statuses in diagnostic_ticks(model, items, config=_configuration(model, GAIN))
+    ]
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_the_diagnostics_show_how_near_the_axles_run_to_the_limit(model):
+    """The filter status carries each axle's last judged gain: near 1 on the clean lane
+    change (a team sees its car's margin to max_wheel_force_gain), beyond 1.8 for the
+    front while its left Fy is doubled."""
+    items = bag_items(_configuration(model, GAIN), BAG)
+    ticks = _filter_status_values(model, items)
+    assert math.isnan(float(ticks[0]["wheel_force_gain_front"]))  # not judged in 1 s
+    front, rear = (float(ticks[-1][f"wheel_force_gain_{axle}"]) for axle in ("front", "rear"))
+    assert 1 / 1.3 < front < 1.3 and 1 / 1.3 < rear < 1.3
+    t0 = stamp_ns(items[0][1])
+    doubled = _filter_status_values(model, _scaled_front_left(2.0)(items, t0, 1.0, 8.0))
+    assert float(doubled[-1]["wheel_force_gain_front"]) > GAIN

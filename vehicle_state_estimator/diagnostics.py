@@ -113,6 +113,10 @@ def nis_judgement(
     return (low <= mean <= upper and fraction <= NIS_HIGH_FRACTION), mean, fraction
 
 
+SIGN_PAIRS = ("steering_yaw_rate", "steering_forces", "yaw_rate_forces")
+"""Key suffixes of the sign check's correlations in the filter status."""
+
+
 @dataclass
 class DiagnosticsWindow:
     """The last ``size`` diagnostics ticks; builds the statuses judged over them."""
@@ -308,5 +312,12 @@ class DiagnosticsWindow:
             ),
             "steering_offset_deg": f"{math.degrees(statistics.last_steering_offset):.3f}",
             "yaw_rate_bias_deg_s": f"{math.degrees(statistics.last_yaw_rate_bias):.3f}",
+            # how near a healthy car runs to max_wheel_force_gain and to the sign check
+            "wheel_force_gain_front": f"{statistics.wheel_force_gains[0]:.3f}",
+            "wheel_force_gain_rear": f"{statistics.wheel_force_gains[1]:.3f}",
+            **{
+                f"sign_correlation_{pair}": f"{value:.3f}"
+                for pair, value in zip(SIGN_PAIRS, statistics.sign_correlations, strict=True)
+            },
         }
         return level, message, values

@@ -118,6 +118,7 @@ class EstimationPipeline:
         self._config = config
         self._force_check = WheelForceCheck(self._robust.max_force_gain)
         self._sign_check = InputSignCheck(self._robust.sign_check, self._robust.vehicle_weight)
+        self._show_checks()
         self._derive(config)
         self._reset_requested = False
         self._disagreeing: frozenset[str] = frozenset()
@@ -174,6 +175,7 @@ class EstimationPipeline:
         robust = self._robust
         if (robust.sign_check, robust.vehicle_weight) != self._sign_check.settings:
             self._sign_check = InputSignCheck(robust.sign_check, robust.vehicle_weight)
+        self._show_checks()
         self._config = config
         self._derive(config)
 
@@ -361,6 +363,11 @@ class EstimationPipeline:
             if level is not INVALID:
                 append(estimate)
         return estimates
+
+    def _show_checks(self) -> None:
+        """The statistics (the diagnostics) show the value checks' last judgements."""
+        self.statistics.wheel_force_gains = self._force_check.gains
+        self.statistics.sign_correlations = self._sign_check.correlations
 
     def _restart_on_disagreement(self, disagreeing: tuple[AxleVerdict, ...]) -> None:
         """An axle's forces newly disagree: what the filter learnt from them is suspect.

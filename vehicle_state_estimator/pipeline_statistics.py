@@ -106,6 +106,11 @@ class PipelineStatistics:
             (``FilterHealth.steering_offset`` of a step that ran the filter, the
             estimator's ``zero_errors_in_use`` at a held one; NaN before a step).
         last_yaw_rate_bias: the yaw-rate bias in use at that step, rad/s (the same way).
+        wheel_force_gains: the front and rear axle's left/right Fy/Fz gain of the wheel
+            force check's last judgement (NaN: not judged yet or the check off; the
+            check's own list).
+        sign_correlations: the sign check's last correlations steering / yaw rate,
+            steering / lateral forces, yaw rate / lateral forces (the check's own list).
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
@@ -134,6 +139,8 @@ class PipelineStatistics:
     excitation_steps: int = 0
     last_steering_offset: float = math.nan
     last_yaw_rate_bias: float = math.nan
+    wheel_force_gains: list[float] = field(default_factory=lambda: [math.nan, math.nan])
+    sign_correlations: list[float] = field(default_factory=lambda: [math.nan] * 3)
     last_stamp: float = math.nan
     valid_steps: int = 0
     degraded_steps: int = 0

@@ -68,14 +68,16 @@ class InputSignCheck:
         self.settings = (enabled, weight)
         """What it was built with (the pipeline rebuilds it when they change)."""
         self._force_scale = 1.0 / weight if weight > 0.0 and math.isfinite(weight) else 0.0
+        self.correlations = [math.nan, math.nan, math.nan]
+        """(delta, r), (delta, F), (r, F) of the last judgement, updated in place (the
+        pipeline's statistics hold this list)."""
         self.reset()
 
     def reset(self) -> None:
         """Forget everything, the verdict too."""
         self.mirrored = ""
         """The input judged mirrored ("" = none)."""
-        self.correlations = (math.nan, math.nan, math.nan)
-        """(delta, r), (delta, F), (r, F) of the last judgement."""
+        self.correlations[:] = (math.nan, math.nan, math.nan)
         self.judged_time = 0.0
         """How long the three were judged, s."""
         self.restart()
@@ -139,7 +141,7 @@ class InputSignCheck:
         c_dr = (sums[7] / weight - md * mr) / math.sqrt(vd * vr)
         c_df = (sums[8] / weight - md * mf) / math.sqrt(vd * vf)
         c_rf = (sums[9] / weight - mr * mf) / math.sqrt(vr * vf)
-        self.correlations = (c_dr, c_df, c_rf)
+        self.correlations[:] = (c_dr, c_df, c_rf)
         agree, disagree = MIN_CORRELATION, -MIN_CORRELATION
         if c_dr < disagree and c_df < disagree and c_rf > agree:
             self.mirrored = STEERING_SIGN

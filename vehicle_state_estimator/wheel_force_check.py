@@ -169,6 +169,9 @@ class WheelForceCheck:
         """A suspect axle is cleared at this variance ratio or below (gain sqrt(max_gain))."""
         self._axles = (_AxleState(), _AxleState())
         self._since = 0.0
+        self.gains = [math.nan, math.nan]
+        """Front and rear gain of the last judgement (left over right; NaN: not yet),
+        updated in place (the pipeline's statistics hold this list)."""
 
     @property
     def judged_time(self) -> tuple[float, float]:
@@ -179,6 +182,7 @@ class WheelForceCheck:
         """Forget everything, the verdicts too (the pipeline was reset)."""
         self._axles = (_AxleState(), _AxleState())
         self._since = 0.0
+        self.gains[:] = (math.nan, math.nan)
 
     def restart(self) -> None:
         """Forget the filters and moments, keep the verdicts (timing restarted).
@@ -226,8 +230,8 @@ class WheelForceCheck:
                 dt,
                 filter_gain,
                 judge,
-            ):
-                self._judge(state, period, filter_gain)
+            ) and self._judge(state, period, filter_gain):
+                self.gains[index] = state.gain
             if state.suspect:
                 suspect.append(AxleVerdict(AXLES[index], state.gain, state.correlation))
         return tuple(suspect)
@@ -270,8 +274,8 @@ class WheelForceCheck:
         state.settle += dt
         return judge
 
-    def _judge(self, state: _AxleState, period: float, filter_gain: float) -> None:
-        """Window update over ``period`` (s) and the verdict (module docstring)."""
+    def _judge(self, state: _AxleState, period: float, filter_gain: float) -> bool:
+        """Window update over ``period`` (s) and the verdict; True when it judged."""
         window_gain = min(1.0, period / WINDOW_TIME)
         keep = 1.0 - window_gain
         noise = state.noise
@@ -281,9 +285,9 @@ class WheelForceCheck:
         load_left, load_right = state.fz_left, state.fz_right
         least = MIN_LOAD_SHARE * 0.5 * (load_left + load_right)
         if not (state.settle >= 3.0 * FILTER_TIME and least > 0.0):
-            return
+            return False
         if load_left < least or load_right < least:  # a wheel lifting: not judged
-            return
+            return False
         mu_left = state.fy_left / load_left
         mu_right = state.fy_right / load_right
         # white noise of variance s^2 leaves s^2 a / (2 - a) after the low-pass (gain a);
@@ -314,7 +318,7 @@ class WheelForceCheck:
         sums[7] = keep * sums[7] + window_gain * noise_right
         weight = sums[0]
         if weight < MIN_WINDOW_WEIGHT or state.noise_weight < MIN_WINDOW_WEIGHT:
-            return
+            return False
         mean_left, mean_right = sums[1] / weight, sums[2] / weight
         var_left = max(sums[3] / weight - mean_left * mean_left, 0.0)
         var_right = max(sums[4] / weight - mean_right * mean_right, 0.0)
@@ -323,7 +327,7 @@ class WheelForceCheck:
         signal_left = max(var_left - noise_left, 0.0)
         signal_right = max(var_right - noise_right, 0.0)
         if signal_left + signal_right < 2.0 * MIN_EXCITATION * MIN_EXCITATION:
-            return
+            return False
         # noise only ever inflates a variance: the larger signal (noise taken off, which
         # needs it well above its noise) over the other side's raw variance can be too
         # large only by a fault, never by noise
@@ -332,7 +336,7 @@ class WheelForceCheck:
         else:
             big, noise_big, small, noise_small = signal_right, noise_right, var_left, noise_left
         if big < MIN_SIGNAL_TO_NOISE * noise_big:
-            return
+            return False
         state.judged_time += period
         ratio = big / small if small > 0.0 else math.inf
         gain = math.sqrt(ratio)
@@ -344,3 +348,4 @@ class WheelForceCheck:
             state.suspect = True
         elif correlation >= CLEAR_CORRELATION and ratio <= self._clear_ratio:
             state.suspect = False
+        return True
