@@ -5,6 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
 mkdir -p out
+echo "Replaying bags/dlc_80kmh.mcap through both filters (the first run on a machine compiles"
+echo "the filter kernels and decodes the bag first: up to two minutes; later runs take seconds)."
 for model in four_wheel bicycle; do
   params=config/bmw_320i.yaml
   [ "$model" = bicycle ] && params=config/bmw_320i_bicycle.yaml

@@ -11,7 +11,7 @@ from bag_edits import rewrite
 from mcap.reader import make_reader
 
 from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
-from vehicle_state_estimator.replay.cli import main, results_table
+from vehicle_state_estimator.replay.cli import main, results_table, setup_note
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -264,6 +264,28 @@ def test_a_figure_that_cannot_be_computed_reads_a_dash() -> None:
     table = results_table([report])
     assert "nan" not in table.lower()
     assert _row(table, "straight.mcap")[2:] == ["0.010", "0.020", "0.000", "-", "front: -", "-"]
+
+
+def test_the_first_run_of_an_install_is_not_read_as_a_slow_filter() -> None:
+    """A replay that spent 62 s of its 62.7 s compiling: the table shows the 7 s bag's
+    processing speed (7 / 0.7 = 10x), not 0.1x, and a note says where the minute went."""
+    first = {
+        "bag": "dlc_80kmh.mcap",
+        "model": "four_wheel_friction",
+        "backend": "numba",
+        "sideslip_rms_deg": 0.088,
+        "duration_s": 7.0,
+        "wall_s": 62.7,
+        "setup_s": 62.0,
+        "realtime_factor": 7.0 / 62.7,
+        "processing_realtime_factor": 7.0 / 0.7,
+    }
+    assert _row(results_table([first]), "dlc_80kmh.mcap")[-1] == "10.0"
+    note = setup_note(first)
+    assert note.startswith("dlc_80kmh.mcap: 62 s of this run built the numba UKF kernels")
+    assert "realtime_factor counts it" in note
+    later = {**first, "wall_s": 0.75, "setup_s": 0.05, "realtime_factor": 7.0 / 0.75}
+    assert setup_note(later) == ""
 
 
 def test_a_directory_without_metadata_names_the_missing_file(

@@ -103,7 +103,7 @@ class EstimationPipeline:
                 "info",
                 "building",
                 "building the numba UKF kernels (compiled on the first start of an install, "
-                "20-40 s; loaded from the cache afterwards)",
+                "up to about a minute; loaded from the cache afterwards)",
             )
         started = time.perf_counter()
         self._estimator = Estimator(config.filter)

@@ -290,6 +290,28 @@ def zero_error_note(report: dict[str, Any], name: str, configured: float) -> str
     )
 
 
+SLOW_SETUP_S = 5.0
+"""A replay whose setup (building the estimator) took longer than this, s, gets a note."""
+
+
+def setup_note(report: dict[str, Any]) -> str:
+    """Why a replay's setup took long, so that its speed is not misread ("" if it did not).
+
+    The setup (REPORT.json ``setup_s``) is building the estimator: on the first run of an
+    install it compiles the numba kernels (up to about a minute on a 2-core machine),
+    afterwards it loads them from the cache (well under a second).
+    """
+    setup = report.get("setup_s", 0.0)
+    if not setup > SLOW_SETUP_S:
+        return ""
+    return (
+        f"{report['bag']}: {setup:.0f} s of this run built the {report.get('backend', '')} "
+        "UKF kernels (the first run of an install compiles them; later runs load them from "
+        "the cache); the table's realtime factor leaves that out, REPORT.json "
+        "realtime_factor counts it"
+    )
+
+
 NO_VALUE = "-"
 """A table cell without a figure (no truth, or nothing to compute it from)."""
 NO_TRUTH = "no truth"
@@ -310,7 +332,10 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
 
     A bag without ground truth (its report has no ``sideslip_rms_deg``) reads
     ``no truth`` in the first error column and ``-`` in the other truth columns; any
-    other figure that could not be computed (NaN) reads ``-``.
+    other figure that could not be computed (NaN) reads ``-``. ``realtime x`` is the
+    bag's duration over the replay's wall time less its one-off setup
+    (``processing_realtime_factor``: the first run of an install spends up to a
+    minute compiling the kernels, ``setup_note``).
     """
     lines = [
         "| bag | model | sideslip RMS [deg] | max [deg] | truth RMS [deg] | RMS/truth | "
@@ -327,7 +352,7 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
             f"{_fmt(r.get('sideslip_max_abs_deg'))} | "
             f"{_fmt(r.get('sideslip_truth_rms_deg'))} | "
             f"{_fmt(r.get('sideslip_rms_ratio'), 2)} | {tyres or NO_VALUE} | "
-            f"{_fmt(r['realtime_factor'], 1)} |"
+            f"{_fmt(r.get('processing_realtime_factor', r['realtime_factor']), 1)} |"
         )
     return "\n".join(lines)
 
@@ -423,6 +448,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     for entry in reports:
         notes = (
+            setup_note(entry),
             force_delay_note(entry) or force_lag_note(entry),
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),

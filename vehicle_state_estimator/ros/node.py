@@ -382,7 +382,7 @@ def main(args: Sequence[str] | None = None) -> int:
 class _StopWhileStarting:
     """SIGINT handler of the console script: while the node starts, end the process at once.
 
-    The first start of an install compiles the kernels for 20-40 s, and a
+    The first start of an install compiles the kernels for up to a minute, and a
     KeyboardInterrupt raised there can land in a finaliser of the compiler, which
     Python only reports ("Exception ignored in ... __del__"): the Ctrl-C was lost
     and the node went on compiling. Installed before ``rclpy.init``, whose handler
@@ -430,7 +430,7 @@ def _run(argv: list[str], stop_at_once_while_starting: bool = False) -> int:
         return 1
     except (KeyboardInterrupt, ExternalShutdownException, RuntimeError) as error:
         # SIGINT while the node was being built (the first start compiles the kernels
-        # for 20-40 s): Python raised KeyboardInterrupt, or rclpy's handler shut the
+        # for up to a minute): Python raised KeyboardInterrupt, or rclpy's handler shut the
         # context down so that the next rcl call of the constructor failed. A stop.
         if not isinstance(error, KeyboardInterrupt) and rclpy.ok():
             raise
