@@ -102,7 +102,7 @@ def test_ctrl_c_while_the_first_start_compiles_stops_at_once(tmp_path: Path) -> 
     """SIGINT during the first start's kernel compile (an empty numba cache) ends the
     process within seconds, with one line and no traceback (a KeyboardInterrupt that
     landed in a compiler finaliser was reported and ignored, and the compile went on
-    for 20-40 s)."""
+    for up to a minute)."""
     import os
     import signal
     import time
@@ -129,4 +129,4 @@ def test_ctrl_c_while_the_first_start_compiles_stops_at_once(tmp_path: Path) -> 
     assert "interrupted while starting" in output
     assert "Traceback" not in output and "Exception ignored" not in output, output
     assert "numba UKF ready" not in output  # it did not compile to the end first
-    assert waited < 10.0, waited  # the compile takes 20-40 s
+    assert waited < 10.0, waited  # the compile takes up to a minute
