@@ -185,6 +185,18 @@
     # [0.0, 3600.0]. Default: 0.0. Can be changed live.
     yaw_rate_bias_standstill_time: 30.0
 
+    # Take the vehicle mass of the process model's lateral and longitudinal balances from
+    # the measured wheel loads, sum Fz / g, averaged over this time (a running mean at
+    # first), instead of vehicle.mass: a car 3 % heavier than vehicle.mass (a passenger,
+    # fuel) otherwise shifts a steady-state sideslip by about 1.2 deg. Steps without four
+    # loads, or whose sum is outside 0.5-2 times vehicle.mass g, keep the average; kept
+    # through filter resets. 0 = off (vehicle.mass). Leave it 0 for a car with aerodynamic
+    # downforce or lift above ~1 % of its weight, and where the loads are not measured
+    # (derived from accelerations with vehicle.mass, they only give it back). The mass in
+    # use is in the diagnostics (mass_kg). Units: s. Range: [0.0, 3600.0]. Default: 0.0.
+    # Can be changed live.
+    mass_from_loads_time: 10.0
+
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.

@@ -79,6 +79,16 @@ GENERIC: dict[str, object] = {
     # logger's start and stops give (docs/accuracy.md, Sensor zero errors). No run of
     # the accuracy suites stands still, so it moves none of their figures.
     "yaw_rate_bias_standstill_time": 30.0,
+    # The mass of the process model's balances from the measured wheel loads (sum Fz / g
+    # averaged over 10 s) instead of vehicle.mass: on the sample 90 km/h circle a
+    # vehicle.mass 3 / 5 % high took the sideslip RMS from 0.214 / 0.159 deg (four-wheel /
+    # bicycle) to 1.40 / 1.43 and 2.44 / 2.58 deg, every step valid; with the loads'
+    # mass 0.212 / 0.157 whatever vehicle.mass says. With the right vehicle.mass the
+    # loads' mean is within 0.01 % of it on the simulated runs; 10 s averages a real
+    # road's heave and wheel hop (1-15 Hz) to well under 1 %, a value chosen by that
+    # reasoning, not by a score (docs/accuracy.md, The vehicle mass). Not for a car with
+    # aerodynamic downforce or lift (set 0 and vehicle.mass).
+    "mass_from_loads_time": 10.0,
     # a stuck IMU or wheel-force sensor (every field repeated for 0.1 s) is refused: on
     # the sample lane change a front-left wheel frozen for 2 s took the four-wheel /
     # bicycle sideslip 2.2 / 4.6 deg off, every step valid (bicycle still 3.6 deg off

@@ -312,6 +312,7 @@ class DiagnosticsWindow:
             ),
             "steering_offset_deg": f"{math.degrees(statistics.last_steering_offset):.3f}",
             "yaw_rate_bias_deg_s": f"{math.degrees(statistics.last_yaw_rate_bias):.3f}",
+            "mass_kg": f"{statistics.last_mass:.1f}",
             # how near a healthy car runs to max_wheel_force_gain and to the sign check
             "wheel_force_gain_front": f"{statistics.wheel_force_gains[0]:.3f}",
             "wheel_force_gain_rear": f"{statistics.wheel_force_gains[1]:.3f}",

@@ -77,6 +77,7 @@ from vehicle_state_estimator.ukf.layout import (
     O_EXCITATION,
     O_GATED,
     O_LOG_DET,
+    O_MASS,
     O_NIS,
     O_SIDESLIP,
     O_SIDESLIP_VARIANCE,
@@ -321,6 +322,7 @@ class Estimator:
                 "excitation": head[O_EXCITATION],
                 "steering_offset": head[O_STEER_OFFSET],
                 "yaw_rate_bias": head[O_YAW_RATE_BIAS],
+                "mass": head[O_MASS],
             },
         )
         stiffness, stiffness_variance = self._stiffness_dicts(head)

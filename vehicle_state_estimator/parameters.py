@@ -411,6 +411,23 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=3600.0,
     ),
+    ParameterSpec(
+        "mass_from_loads_time",
+        "double",
+        _FILTER["mass_from_loads_time"],
+        "Take the vehicle mass of the process model's lateral and longitudinal balances "
+        "from the measured wheel loads, sum Fz / g, averaged over this time (a running "
+        "mean at first), instead of vehicle.mass: a car 3 % heavier than vehicle.mass "
+        "(a passenger, fuel) otherwise shifts a steady-state sideslip by about 1.2 deg. "
+        "Steps without four loads, or whose sum is outside 0.5-2 times vehicle.mass g, "
+        "keep the average; kept through filter resets. 0 = off (vehicle.mass). Leave it 0 "
+        "for a car with aerodynamic downforce or lift above ~1 % of its weight, and "
+        "where the loads are not measured (derived from accelerations with vehicle.mass, "
+        "they only give it back). The mass in use is in the diagnostics (mass_kg).",
+        "s",
+        minimum=0.0,
+        maximum=3600.0,
+    ),
     # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
     # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).
     ParameterSpec(

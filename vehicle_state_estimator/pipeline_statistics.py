@@ -106,6 +106,8 @@ class PipelineStatistics:
             (``FilterHealth.steering_offset`` of a step that ran the filter, the
             estimator's ``zero_errors_in_use`` at a held one; NaN before a step).
         last_yaw_rate_bias: the yaw-rate bias in use at that step, rad/s (the same way).
+        last_mass: the vehicle mass of the latest step's process model, kg (NaN
+            before the first step that ran the filter).
         wheel_force_gains: the front and rear axle's left/right Fy/Fz gain of the wheel
             force check's last judgement (NaN: not judged yet or the check off; the
             check's own list).
@@ -139,6 +141,7 @@ class PipelineStatistics:
     excitation_steps: int = 0
     last_steering_offset: float = math.nan
     last_yaw_rate_bias: float = math.nan
+    last_mass: float = math.nan
     wheel_force_gains: list[float] = field(default_factory=lambda: [math.nan, math.nan])
     sign_correlations: list[float] = field(default_factory=lambda: [math.nan] * 3)
     last_stamp: float = math.nan
@@ -196,6 +199,9 @@ class PipelineStatistics:
         bias = health.yaw_rate_bias
         if bias == bias:
             self.last_yaw_rate_bias = bias
+        mass = health.mass
+        if mass == mass:
+            self.last_mass = mass
 
     def total_rejected(self) -> int:
         """All refused messages of all inputs."""

@@ -193,6 +193,9 @@ class FilterSettings:
             car stands still (held steps: measured |Vx| <= 0.05 m/s for 1 s;
             ``ukf.adaptation.learn_standstill_bias``), s; 0 = off. Kept through
             filter resets (a property of the gyro, not of the filter's state).
+        mass_from_loads_time: T > 0 takes the mass of the process model's balances
+            from the measured wheel loads, sum Fz / g averaged over T seconds
+            (``ukf.adaptation.vehicle_mass``), s; 0 = ``vehicle.mass``.
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -243,6 +246,7 @@ class FilterSettings:
     steering_offset_learning_time: float = 0.0
     yaw_rate_bias_learning_time: float = 0.0
     yaw_rate_bias_standstill_time: float = 0.0
+    mass_from_loads_time: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -339,6 +343,7 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         "steering_offset_learning_time",
         "yaw_rate_bias_learning_time",
         "yaw_rate_bias_standstill_time",
+        "mass_from_loads_time",
     ):
         learn = getattr(s, name)
         if not (np.isfinite(learn) and 0.0 <= learn <= 3600.0):

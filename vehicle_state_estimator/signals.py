@@ -87,6 +87,9 @@ class FilterHealth:
         yaw_rate_bias: yaw-rate bias taken off the measured yaw rate at this step,
             rad/s (``yaw_rate_bias`` plus what the filter learnt; NaN on steps that
             did not run the filter).
+        mass: the vehicle mass of this step's process model, kg (``vehicle.mass``, or
+            the measured loads' with ``mass_from_loads_time``; NaN on steps that did
+            not run the filter).
     """
 
     held: bool = False
@@ -102,6 +105,7 @@ class FilterHealth:
     excitation: float = float("nan")
     steering_offset: float = float("nan")
     yaw_rate_bias: float = float("nan")
+    mass: float = float("nan")
 
 
 @dataclass(frozen=True)

@@ -226,6 +226,7 @@ class CompiledRunner:
             "excitation": np.where(held | failed, math.nan, est[:, bk.O_EXCITATION]),
             "steering_offset": np.where(held | failed, math.nan, est[:, bk.O_STEER_OFFSET]),
             "yaw_rate_bias": np.where(held | failed, math.nan, est[:, bk.O_YAW_RATE_BIAS]),
+            "mass": np.where(held | failed, math.nan, est[:, bk.O_MASS]),
         }
         for j, key in enumerate(self._keys):
             estimates[f"stiffness/{key}"] = est[:, o_stiff + j].copy()

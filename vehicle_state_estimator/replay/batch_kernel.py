@@ -61,6 +61,7 @@ O_LOG_DET = lay.O_LOG_DET
 O_EXCITATION = lay.O_EXCITATION
 O_STEER_OFFSET = lay.O_STEER_OFFSET
 O_YAW_RATE_BIAS = lay.O_YAW_RATE_BIAS
+O_MASS = lay.O_MASS
 O_STIFF = lay.OUT_HEAD
 
 # --- bound per model by ``runner``

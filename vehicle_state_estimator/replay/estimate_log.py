@@ -42,6 +42,7 @@ class EstimateLog:
                 getattr(health, "excitation", float("nan")),
                 getattr(health, "steering_offset", float("nan")),
                 getattr(health, "yaw_rate_bias", float("nan")),
+                getattr(health, "mass", float("nan")),
             )
         )
         velocity = estimate.velocity
@@ -78,10 +79,9 @@ class EstimateLog:
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
-        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 10
-        stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset, bias = (
-            columns
-        )
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 11
+        (stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset, bias,
+         mass) = columns  # fmt: skip
         out: dict[str, FloatArray] = {
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
@@ -97,6 +97,7 @@ class EstimateLog:
             "excitation": np.asarray(excitation, dtype=float),
             "steering_offset": np.asarray(offset, dtype=float),
             "yaw_rate_bias": np.asarray(bias, dtype=float),
+            "mass": np.asarray(mass, dtype=float),
         }
         if self._other_stiffness is not None:
             for tyre, values in self._other_stiffness.items():

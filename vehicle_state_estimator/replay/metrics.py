@@ -89,7 +89,8 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     ``steering_offset_deg``: the front steering offset taken off at the last step that
     ran the filter, deg (the configured one plus what was learnt);
     ``yaw_rate_bias_deg_s``: the yaw-rate bias taken off at that step, deg/s (the
-    same).
+    same); ``mass_kg``: the vehicle mass the process model used at that step, kg
+    (``vehicle.mass``, or the measured loads' with ``mass_from_loads_time``).
     """
     exc = estimates.get("excitation", np.zeros(0))
     finite = exc[np.isfinite(exc)] if exc.size else exc
@@ -101,10 +102,16 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
         ),
         "steering_offset_deg": _last_finite_deg(estimates.get("steering_offset", np.zeros(0))),
         "yaw_rate_bias_deg_s": _last_finite_deg(estimates.get("yaw_rate_bias", np.zeros(0))),
+        "mass_kg": _last_finite(estimates.get("mass", np.zeros(0))),
     }
+
+
+def _last_finite(values: FloatArray) -> float:
+    """The last finite entry of ``values``, NaN if none."""
+    finite = values[np.isfinite(values)]
+    return float(finite[-1]) if finite.size else math.nan
 
 
 def _last_finite_deg(values: FloatArray) -> float:
     """The last finite entry of ``values`` (rad) in deg, NaN if none."""
-    finite = values[np.isfinite(values)]
-    return float(np.degrees(finite[-1])) if finite.size else math.nan
+    return math.degrees(_last_finite(values))

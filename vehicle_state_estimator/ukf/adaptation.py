@@ -188,7 +188,11 @@ A_STILL_HAVE_PREV = 48  # 1 once this standstill has had a finite yaw rate
 A_STILL_NOISE = 49  # the gyro's white-noise density at standstill, (rad/s)^2 s
 A_STILL_NOISE_TIME = 50  # the time it has been estimated over, s
 A_STILL_END = 51  # one past the standstill memory
-A_RING = 51  # 2 * RING entries
+A_MASS = 51  # the mass the wheels carry, sum Fz / g averaged, kg (0: no sample yet);
+A_MASS_SINCE = 52  # time since the last finite load sum, s
+A_MASS_COUNT = 53  # the samples averaged (aux_reset keeps A_STILL ... A_MASS_END)
+A_MASS_END = 54
+A_RING = 54  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -271,11 +275,12 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
     """Back to the start: no excitation seen, no load filtered, every R scale 1.
 
     The standstill memory (``A_STILL`` ... ``A_STILL_END``) is kept: a gyro's bias
-    learnt while the car stood still holds for the filter that starts afterwards.
+    learnt while the car stood still holds for the filter that starts afterwards; so
+    is the mass the wheels carry (``A_MASS`` ... ``A_MASS_END``, ``vehicle_mass``).
     """
     for i in range(A_STILL):
         aux[i] = 0.0
-    for i in range(A_STILL_END, A_RSCALE):
+    for i in range(A_MASS_END, A_RSCALE):
         aux[i] = 0.0
     for r in range(mfull):
         aux[A_RSCALE + r] = 1.0
@@ -315,6 +320,44 @@ def restart_learnt(
         if forget:
             for i in entries:
                 aux[i] = 0.0
+
+
+MASS_LOAD_RANGE = (0.5, 2.0)
+"""Load sums (as a multiple of the configured weight) the mass is learnt from; others
+(a unit error, a wheel reading 0) leave it as it was."""
+
+
+@numba.njit(cache=True)
+def vehicle_mass(
+    aux: FloatArray, fz: FloatArray, configured: float, dt: float, time_constant: float
+) -> float:
+    """The mass of the balances m (dVy/dt + Vx r) = sum Fy and m dVx/dt = ..., kg.
+
+    ``time_constant`` T > 0 (s, ``FilterSettings.mass_from_loads_time``): the mass
+    the four measured loads carry, m = sum Fz / g, averaged (the running mean of the
+    first T seconds of samples, then an exponential one of time constant T, each
+    sample weighted by the time since the previous one), so that a car heavier or
+    lighter than ``vehicle.mass`` (passengers, fuel, luggage) keeps its lateral balance:
+    a 3 % error in m shifts a steady-state sideslip by about 1.2 deg, since the filter
+    must then reconcile m Vx r with a sum of forces 3 % off. Vertical accelerations
+    (bumps, heave, pitch) average out over T; aerodynamic downforce or lift does not
+    (a car with more than ~1 % of its weight in aerodynamic load at speed: use 0).
+    A step without four finite loads, or whose sum is outside ``MASS_LOAD_RANGE`` of
+    the configured weight, leaves the average as it was; before the first sample, and
+    with T = 0, the configured mass. Kept through filter resets (``aux_reset``).
+    """
+    if time_constant <= 0.0:
+        return configured
+    aux[A_MASS_SINCE] += dt
+    total = fz[0] + fz[1] + fz[2] + fz[3]
+    weight = configured * GRAVITY
+    if math.isfinite(total) and MASS_LOAD_RANGE[0] * weight <= total <= MASS_LOAD_RANGE[1] * weight:
+        count = aux[A_MASS_COUNT] + 1.0
+        aux[A_MASS_COUNT] = count
+        g = min(max(aux[A_MASS_SINCE] / time_constant, 1.0 / count), 1.0)
+        aux[A_MASS_SINCE] = 0.0
+        aux[A_MASS] += g * (total / GRAVITY - aux[A_MASS])
+    return aux[A_MASS] if aux[A_MASS] > 0.0 else configured
 
 
 @numba.njit(cache=True)

@@ -113,7 +113,8 @@ H_YAW_RATE_BIAS = 18
 H_STEER_OFFSET_TIME = 19
 H_YAW_RATE_BIAS_TIME = 20
 H_STANDSTILL_BIAS_TIME = 21
-HEADER = 22
+H_MASS_TIME = 22
+HEADER = 23
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
@@ -124,7 +125,8 @@ O_EXCITATION = 4
 O_GATED = 5  # bits of the rows refused by the innovation gate (bit r = row r), as float
 O_STEER_OFFSET = 6  # the steering offset taken off the front road-wheel angles, rad
 O_YAW_RATE_BIAS = 7  # the yaw-rate bias taken off the measured yaw rate, rad/s
-OUT_HEAD = 8
+O_MASS = 8  # the vehicle mass the step's balances used, kg (ukf.adaptation.vehicle_mass)
+OUT_HEAD = 9
 
 
 @numba.njit(cache=True, inline="always")

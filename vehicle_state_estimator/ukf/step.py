@@ -271,6 +271,7 @@ def step_on_views(
         init_point(x, sig, mv)
     for j in range(NPAR):
         p[j] = params[j]
+    p[pv.MASS] = ad.vehicle_mass(aux, fz, params[pv.MASS], dt, consts[lay.H_MASS_TIME])
     if math.isfinite(speed) or SPEED_STATE < 0:
         p[pv.SPEED] = speed
     else:
@@ -352,6 +353,7 @@ def step_on_views(
     out[lay.O_GATED] = float(gated)
     out[lay.O_STEER_OFFSET] = steer_offset
     out[lay.O_YAW_RATE_BIAS] = yaw_bias
+    out[lay.O_MASS] = p[pv.MASS]
     stiffness_point(x, u, p, stiff_out, stiff_scale)
     for k in range(N_STIFF):
         i = STIFF[k]
