@@ -13,6 +13,8 @@ plant's mass, ``simulation.vehicles.estimator_parameters``, not the configured o
 - the mass in use (REPORT.json ``mass_kg``, the diagnostics' ``mass_kg``) is the
   plant's within 0.2 %, whatever ``vehicle.mass`` says; with the option off it is
   ``vehicle.mass``;
+- ``vse-replay`` notes a ``vehicle.mass`` more than 2 % off the loads' with the value
+  to set, and says nothing with the right one or with the option off;
 - ``ukf.adaptation.vehicle_mass`` averages sum Fz / g (a running mean, then an
   exponential one of its time constant), skips steps without four loads or with a sum
   outside 0.5-2 times the configured weight, and returns the configured mass before
@@ -30,6 +32,7 @@ from fault_cases import bag_items, diagnostic_ticks
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.batch import replay_bag_batch
+from vehicle_state_estimator.replay.cli import main
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 from vehicle_state_estimator.ukf import adaptation as ad
@@ -88,6 +91,26 @@ def test_the_diagnostics_show_the_mass_in_use() -> None:
     )
     assert float(last["mass_kg"]) == pytest.approx(TRUE_MASS, rel=0.002)
     assert float(first["mass_kg"]) == pytest.approx(TRUE_MASS, rel=0.01)  # after 1 s
+
+
+def _notes(capsys: pytest.CaptureFixture[str], *settings: str) -> list[str]:
+    args = [str(CIRCLE), "--params", str(CONFIGS["four_wheel"]), "--quiet"]
+    for setting in settings:
+        args += ["--set", setting]
+    assert main(args) == 0
+    return [line for line in capsys.readouterr().err.splitlines() if "wheels carry" in line]
+
+
+def test_replay_notes_a_vehicle_mass_the_loads_disagree_with(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    configured = float(load_yaml(CONFIGS["four_wheel"])["vehicle.mass"])
+    heavy = f"vehicle.mass={0.95 * configured}"
+    (note,) = _notes(capsys, heavy)
+    assert f"the wheels carry {TRUE_MASS:.0f} kg, +5.3 % off vehicle.mass" in note
+    assert f"set vehicle.mass: {TRUE_MASS:.0f}" in note
+    assert _notes(capsys) == []
+    assert _notes(capsys, heavy, "mass_from_loads_time=0") == []
 
 
 def _loads(total: float) -> np.ndarray:

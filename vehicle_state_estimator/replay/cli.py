@@ -312,6 +312,29 @@ def setup_note(report: dict[str, Any]) -> str:
     )
 
 
+MASS_NOTE_ABOVE = 0.02
+"""The loads' mass this far (relative) from ``vehicle.mass`` is worth a note."""
+
+
+def mass_note(report: dict[str, Any], configured: float, time_constant: float) -> str:
+    """A hint when the wheels carry another mass than ``vehicle.mass`` ("" if not).
+
+    ``configured``: ``vehicle.mass``, kg; ``time_constant``: ``mass_from_loads_time``,
+    s (0: the filter used ``vehicle.mass`` and knows no other). The filter already used
+    the loads' mass; ``vehicle.mass`` is still what the static loads (a wheel without
+    Fz) and a filter with the option off use.
+    """
+    mass = report.get("mass_kg", math.nan)
+    if time_constant <= 0.0 or not abs(mass / configured - 1.0) > MASS_NOTE_ABOVE:
+        return ""
+    return (
+        f"{report['bag']}: the wheels carry {mass:.0f} kg, {100 * (mass / configured - 1):+.1f} "
+        f"% off vehicle.mass {configured:.0f} (the filter used the loads' mass, "
+        f"mass_from_loads_time); set vehicle.mass: {mass:.0f} for wheels without a load "
+        "and for filters without the option"
+    )
+
+
 NO_VALUE = "-"
 """A table cell without a figure (no truth, or nothing to compute it from)."""
 NO_TRUTH = "no truth"
@@ -452,6 +475,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             force_delay_note(entry) or force_lag_note(entry),
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
+            mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
         )
         for note in notes:
             if note:

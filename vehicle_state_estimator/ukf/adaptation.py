@@ -34,6 +34,10 @@ Load filter (``load_filter_time`` > 0, s): the measured Fz that the load-aware
 models read is low-passed, Fz_f += min(t/tau, 1) (Fz - Fz_f) per wheel, t the time
 since the wheel's previous load (a missing wheel keeps its last value).
 
+Vehicle mass (``mass_from_loads_time`` T > 0, s): the mass of the process model's
+balances is the measured loads', m += g (sum Fz / 9.81 - m), g = max(t/T, 1/k), k
+the samples so far and t the time since the previous one (``vehicle_mass``).
+
 Adaptive measurement noise (``adaptive_noise_time_constant`` T > 0, s): per
 measurement row r a scale s_r >= 1 of R_rr follows the innovation variance
 (variance matching),
@@ -188,10 +192,10 @@ A_STILL_HAVE_PREV = 48  # 1 once this standstill has had a finite yaw rate
 A_STILL_NOISE = 49  # the gyro's white-noise density at standstill, (rad/s)^2 s
 A_STILL_NOISE_TIME = 50  # the time it has been estimated over, s
 A_STILL_END = 51  # one past the standstill memory
-A_MASS = 51  # the mass the wheels carry, sum Fz / g averaged, kg (0: no sample yet);
+A_MASS = 51  # the mass the wheels carry, sum Fz / g averaged, kg (0: no sample yet)
 A_MASS_SINCE = 52  # time since the last finite load sum, s
-A_MASS_COUNT = 53  # the samples averaged (aux_reset keeps A_STILL ... A_MASS_END)
-A_MASS_END = 54
+A_MASS_COUNT = 53  # the samples averaged
+A_MASS_END = 54  # one past the mass memory (aux_reset keeps A_STILL ... A_MASS_END)
 A_RING = 54  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
