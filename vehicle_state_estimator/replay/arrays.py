@@ -43,6 +43,10 @@ from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.force_lag import ForceLag, measure_force_lag
+from vehicle_state_estimator.replay.lateral_balance import (
+    LateralBalance,
+    measure_lateral_balance,
+)
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
 from vehicle_state_estimator.replay.truth import TruthCollector, TruthSeries
 from vehicle_state_estimator.signals import Estimate, FloatArray, VehicleSignals
@@ -374,4 +378,17 @@ def force_lag_of(arrays: StepArrays, config: Configuration) -> ForceLag:
         float(values["vehicle.cog_to_front_axle"]),
         float(values["vehicle.cog_to_rear_axle"]),
         float(values["wheel_force_delay"]),
+    )
+
+
+def lateral_balance_of(arrays: StepArrays) -> LateralBalance:
+    """``lateral_balance.measure_lateral_balance`` of decoded steps."""
+    return measure_lateral_balance(
+        arrays.stamp_ns * 1e-9,
+        arrays.speed,
+        arrays.yaw_rate,
+        arrays.steer,
+        arrays.fx,
+        arrays.fy,
+        arrays.fz,
     )

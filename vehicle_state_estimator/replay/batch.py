@@ -34,7 +34,12 @@ from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.models import get_model
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay import batch_kernel as bk
-from vehicle_state_estimator.replay.arrays import StepArrays, decode_replay, force_lag_of
+from vehicle_state_estimator.replay.arrays import (
+    StepArrays,
+    decode_replay,
+    force_lag_of,
+    lateral_balance_of,
+)
 from vehicle_state_estimator.replay.arrays_cache import (
     cached_arrays,
     config_hash,
@@ -334,6 +339,7 @@ def replay_bag_batch(
         lateral_acceleration=ay,
         path="batch (cached arrays)",
         force_lag=force_lag_of(arrays, config),
+        lateral_balance=lateral_balance_of(arrays),
     )
 
 
@@ -354,4 +360,5 @@ def _per_message(
         progress(len(arrays))
     fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(ReplayResult)}
     fields["force_lag"] = force_lag_of(arrays, config)
+    fields["lateral_balance"] = lateral_balance_of(arrays)
     return BatchReplayResult(**fields, path=f"per-message ({why})")

@@ -42,6 +42,7 @@ from vehicle_state_estimator.parameters import (
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
 from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S
+from vehicle_state_estimator.replay.lateral_balance import balance_note
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
@@ -476,6 +477,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
             mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
+            balance_note(entry),
         )
         for note in notes:
             if note:

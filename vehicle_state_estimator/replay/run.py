@@ -22,6 +22,7 @@ from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatist
 from vehicle_state_estimator.replay.bag_source import message_count, read_contents
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.force_lag import ForceLag
+from vehicle_state_estimator.replay.lateral_balance import LateralBalance
 from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
 from vehicle_state_estimator.signals import FloatArray
@@ -63,6 +64,8 @@ class ReplayResult:
     """linear_acceleration.y of every IMU message (any bag), m/s^2, at its log time, s."""
     force_lag: ForceLag | None = None
     """The wheel forces' lag behind the yaw rate (the batch path measures it), or None."""
+    lateral_balance: LateralBalance | None = None
+    """Whether speed, yaw rate and forces close the lateral balance (the batch path), or None."""
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry of this bag (``diverged``: see ``divergence``)."""
@@ -101,6 +104,11 @@ class ReplayResult:
             **adaptation_summary(self.estimates),
             **accuracy(self.estimates, self.truth),
             **({} if self.force_lag is None else {"wheel_force_lag": self.force_lag.report()}),
+            **(
+                {}
+                if self.lateral_balance is None
+                else {"lateral_balance": self.lateral_balance.report()}
+            ),
         }
 
 
