@@ -282,6 +282,9 @@ def test_bicycle_publishes_axle_stiffness(make_harness) -> None:
 
 def test_diagnostics_report_inputs_and_filter(harness: Harness) -> None:
     harness.send(200)
+    # the first /diagnostics after the send can have been published before the node
+    # took its last messages (in flight meanwhile: 199 received); the next one cannot
+    harness.diagnostics()
     diag = harness.diagnostics()
     assert set(diag) >= {"filter", "outputs", "input imu", "input wheel_rear_right"}
     imu = diag["input imu"]["values"]
