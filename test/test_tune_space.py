@@ -112,3 +112,24 @@ def test_storage_passwords_are_masked_in_messages_and_reports():
     )
     assert masked("sqlite:///study.db") == "sqlite:///study.db"
     assert masked("journal:out/TUNED.optuna.log") == "journal:out/TUNED.optuna.log"
+
+
+@pytest.mark.parametrize("path", ["config/four_wheel.yaml", "config/bicycle.yaml"])
+def test_low_passed_forces_search_only_r_with_the_force_r_from_its_base_up(path):
+    config = _config(path)
+    space = sp.build_space(config)
+    narrowed, changed = sp.for_low_passed_forces(space, set())
+    assert {d.name for d in narrowed.dimensions} == {
+        d.name for d in space.dimensions if d.name.startswith("r.")
+    }
+    force = next(d for d in narrowed.dimensions if d.name == "r.force")
+    assert (force.low, force.high) == (1.0, sp.FAMILY_BOUNDS[1])
+    assert set(changed) == {d.name for d in space.dimensions if d.name.startswith("q.")} | {
+        "r.force"
+    }
+    # a family the user bounds (--space) is searched as bounded
+    named = sp.build_space(config, ["q.stiffness=0.1:10", "r.force=0.01:100"])
+    kept, changed = sp.for_low_passed_forces(named, {"q.stiffness", "r.force"})
+    bounds = {d.name: (d.low, d.high) for d in kept.dimensions}
+    assert bounds["q.stiffness"] == (0.1, 10.0) and bounds["r.force"] == (0.01, 100.0)
+    assert "q.stiffness" not in changed and "r.force" not in changed

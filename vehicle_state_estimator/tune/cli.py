@@ -5,17 +5,18 @@
         [--test BAG... | --split FRACTION] [--space NAME=LOW:HIGH ...] [--sampler tpe|cmaes]
         [--force-delay measure|keep] --output TUNED.yaml --report TUNE.json [--plot TUNE.png]
 
-Each bag is decoded once (cached on disk by content); every trial runs the
-compiled estimator over the decoded steps. Before the search, ``wheel_force_delay``
-is measured on the training bags and kept when it lowers the objective
-(``tune.force_delay``). Trial 0 of a new study is the base configuration with
-that delay (``tune.study.enqueue_base``); it counts towards ``--trials``. The study
-lives in ``--storage`` (default: a journal file beside ``--output``); rerunning the
-same command resumes it, Ctrl-C keeps the finished trials and still writes the
-outputs. The progress bar is on stderr, the closing summary (best against base,
-files written) on stdout, warnings on stderr. Exit status 0
-on success, 2 on a usage, parameter, search-space or bag error (a message naming
-it), 130 when interrupted.
+Each bag is decoded once (cached on disk by content); every trial runs the compiled
+estimator over the decoded steps. Before the search, ``wheel_force_delay`` is measured
+on the training bags and kept when it lowers the objective (``tune.force_delay``);
+with a delay of 10 ms or more (derived forces) the innovation objective searches R
+only (``tune.space.for_low_passed_forces``). Trial 0 of a new study is the base
+configuration with that delay (``tune.study.enqueue_base``); it counts towards
+``--trials``. The study lives in ``--storage`` (default: a journal file beside
+``--output``); rerunning the same command resumes it, Ctrl-C keeps the finished trials
+and still writes the outputs. The progress bar is on stderr, the closing summary (best
+against base, files written) on stdout, warnings on stderr. Exit status 0 on success,
+2 on a usage, parameter, search-space or bag error (a message naming it), 130 when
+interrupted.
 """
 
 from __future__ import annotations
@@ -46,7 +47,14 @@ from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
 from vehicle_state_estimator.tune.force_delay import choose_force_delay
 from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, make_part
 from vehicle_state_estimator.tune.report import summary, write_outputs
-from vehicle_state_estimator.tune.space import SpaceError, build_space
+from vehicle_state_estimator.tune.space import (
+    LOW_PASSED_FORCE_DELAY_S,
+    SearchSpace,
+    SpaceError,
+    build_space,
+    for_low_passed_forces,
+    parse_bounds,
+)
 from vehicle_state_estimator.tune.trial import Setup
 
 _STIFFNESS_WEIGHT = 0.1
@@ -155,6 +163,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
                 train, test, _ = _parts(args, config)
         except BagError as error:
             raise UsageError(str(error)) from error
+    space, space_note = _innovation_space(args, config, space)
     storage = args.storage or st.default_storage(args.output)
     key = {
         "objective": args.objective,
@@ -170,7 +179,39 @@ def build_setup(args: argparse.Namespace) -> Setup:
     worker = st.WorkerSettings(
         storage, name, args.sampler, args.seed, args.trials, args.storage is not None, base
     )
-    return Setup(args, config, space, train, test, worker, delay_choice, base_train, base_test)
+    return Setup(
+        args, config, space, train, test, worker, delay_choice, base_train, base_test, space_note
+    )
+
+
+def _innovation_space(
+    args: argparse.Namespace, config: Configuration, space: SearchSpace
+) -> tuple[SearchSpace, str | None]:
+    """The space of the study and why it was narrowed (``space.for_low_passed_forces``).
+
+    Narrowed for ``--objective innovation`` when the trials run with a
+    ``wheel_force_delay`` of 10 ms or more (measured from the bags or given): forces
+    derived from low-passed accelerations.
+    """
+    delay = float(config.values.get(FORCE_DELAY, 0.0))
+    if args.objective != "innovation" or delay < LOW_PASSED_FORCE_DELAY_S:
+        return space, None
+    named = {parse_bounds(text)[0] for text in args.space}
+    narrowed, changed = for_low_passed_forces(space, named)
+    if not changed:
+        return narrowed, None
+    kept_q = [n for n in changed if n.startswith("q.")]
+    note = (
+        f"the forces are low-passed (wheel_force_delay {delay * 1e3:.1f} ms): their one-step "
+        "innovations are smaller than their error, and the innovation likelihood rewards a "
+        "filter that follows them"
+    )
+    if kept_q:
+        note += f"; not searched: {', '.join(kept_q)} (the base's Q kept)"
+    if "r.force" in changed:
+        note += "; r.force searched from 1 up"
+    note += " (docs/tuning.md; name a family with --space to search it anyway)"
+    return narrowed, note
 
 
 def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part], list[Part], list]:

@@ -135,7 +135,8 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
     The returned dict is the report as written, before non-finite numbers become null.
     """
     args = setup.args
-    warnings: list[str] = _outside_space(setup)
+    warnings: list[str] = [setup.space_note] if setup.space_note else []
+    warnings.extend(_outside_space(setup))
     best = st.best_trial(study)
     base = st.base_trial(study)
     base_number = None if base is None else base.number

@@ -28,8 +28,8 @@ gate) can: each trial takes those decisions in its own compiled run.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -251,6 +251,43 @@ def build_space(
             continue
         chosen[name] = _parameter_dimension(name, low, high, config, decoding)
     return SearchSpace(tuple(chosen.values()), states, rows, base_rows)
+
+
+LOW_PASSED_FORCE_DELAY_S = 0.010
+"""A ``wheel_force_delay`` from which the forces count as low-passed (derived), s."""
+
+
+def for_low_passed_forces(
+    space: SearchSpace, named: Collection[str]
+) -> tuple[SearchSpace, tuple[str, ...]]:
+    """The space ``--objective innovation`` searches when the forces are low-passed.
+
+    Forces derived from low-passed accelerations change little from one step to the
+    next, so their one-step innovations are much smaller than their error. The
+    innovation likelihood then prefers a force R far below the forces' real noise, and
+    process noise that lets the states follow the forces, whatever that does to the
+    sideslip. On the tuning car's derived-force bags (docs/tuning.md) such optima took
+    a training bag from 0.10 to 3.5 deg. So here the process-noise families are not
+    searched (the base's Q is kept) and ``r.force`` only from its base value up
+    (factor 1 .. its high bound). A family in ``named`` (the ``--space`` names) is left
+    as the user bounded it.
+
+    Returns:
+        (the space, the names of the families removed or re-bounded).
+    """
+    kept: list[Dimension] = []
+    changed: list[str] = []
+    for d in space.dimensions:
+        if d.family is None or d.name in named:
+            kept.append(d)
+        elif d.family.matrix == "process":
+            changed.append(d.name)
+        elif d.name == "r.force" and d.low < 1.0:
+            kept.append(replace(d, low=1.0))
+            changed.append(d.name)
+        else:
+            kept.append(d)
+    return replace(space, dimensions=tuple(kept)), tuple(changed)
 
 
 def _parameter_dimension(

@@ -29,6 +29,8 @@ class Setup:
     """The training parts decoded with the base configuration's own delay (None: ``train``)."""
     base_test: list[Part] | None = None
     """The same of the test parts (None: ``test``)."""
+    space_note: str | None = None
+    """Why the default search space was narrowed (``space.for_low_passed_forces``), or None."""
 
     @property
     def delay_changed(self) -> bool:
