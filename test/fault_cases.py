@@ -58,7 +58,7 @@ def diagnostic_ticks(
     from vehicle_state_estimator.diagnostics import DiagnosticsWindow
 
     config = configuration(model) if config is None else config
-    pipeline = EstimationPipeline(config)
+    pipeline = EstimationPipeline(config, recent_log_checks=True)  # as the node builds it
     window = DiagnosticsWindow(pipeline.robustness.rate_window)
     ticks: list[list[tuple]] = []
     next_tick = None

@@ -273,8 +273,11 @@ class DiagnosticsWindow:
                     f"updates above their 99 % quantile (OK <= {100 * NIS_HIGH_FRACTION:g} %)"
                 ),
             )
+        elif statistics.log_hints:
+            level, message = WARN, "; ".join(text for _, text in statistics.log_hints)
         else:
             level, message = OK, "ok"
+        lag, balance = statistics.force_lag, statistics.lateral_balance
         step_times = (
             np.array(statistics.step_time_s) if statistics.step_time_s else np.array([np.nan])
         )
@@ -320,5 +323,10 @@ class DiagnosticsWindow:
                 f"sign_correlation_{pair}": f"{value:.3f}"
                 for pair, value in zip(SIGN_PAIRS, statistics.sign_correlations, strict=True)
             },
+            # the recent log checks (vse-replay's, over the last minute): nan until determined
+            "wheel_force_lag_ms": f"{1e3 * lag.lag_s:.1f}" if lag else "nan",
+            "wheel_force_lag_correlation": f"{lag.correlation:.4f}" if lag else "nan",
+            "lateral_balance": f"{balance.ratio:.4f}" if balance else "nan",
+            "lateral_balance_steady_s": f"{balance.steady_s:.1f}" if balance else "nan",
         }
         return level, message, values

@@ -42,6 +42,7 @@ from vehicle_state_estimator.pipeline_statistics import (
     PipelineStatistics,
     StepStatus,
 )
+from vehicle_state_estimator.recent_log_checks import RecentLogChecks
 from vehicle_state_estimator.robustness import (
     RobustnessSettings,
     check_configuration,
@@ -79,6 +80,16 @@ GAP_FACTOR = 1.5
 """A step whose dt exceeds this many nominal sample times is a gap: predicted through."""
 
 
+def _log_check_settings(config: Configuration) -> tuple[float, float, float]:
+    """(lf, lr, wheel_force_delay) of ``config``: what ``RecentLogChecks`` measures with."""
+    values = config.values
+    return (
+        float(values["vehicle.cog_to_front_axle"]),
+        float(values["vehicle.cog_to_rear_axle"]),
+        float(values["wheel_force_delay"]),
+    )
+
+
 class EstimationPipeline:
     """Adapters, step assembler and estimator of one vehicle, fed message by message."""
 
@@ -87,8 +98,12 @@ class EstimationPipeline:
         config: Configuration,
         on_reject: RejectCallback | None = None,
         on_notice: NoticeCallback | None = None,
+        recent_log_checks: bool = False,
     ) -> None:
         """Build the estimator (compiling its kernels) and the assembler for ``config``.
+
+        ``recent_log_checks``: measure the forces' lag and the lateral balance of the
+        recent steps (``recent_log_checks``; the node, which has no whole bag to measure).
 
         Raises:
             ValueError: ``config`` fails ``robustness.check_configuration``.
@@ -118,6 +133,9 @@ class EstimationPipeline:
         self._config = config
         self._force_check = WheelForceCheck(self._robust.max_force_gain)
         self._sign_check = InputSignCheck(self._robust.sign_check, self._robust.vehicle_weight)
+        self._log_checks = (
+            RecentLogChecks(*_log_check_settings(config)) if recent_log_checks else None
+        )
         self._show_checks()
         self._derive(config)
         self._reset_requested = False
@@ -175,6 +193,10 @@ class EstimationPipeline:
         robust = self._robust
         if (robust.sign_check, robust.vehicle_weight) != self._sign_check.settings:
             self._sign_check = InputSignCheck(robust.sign_check, robust.vehicle_weight)
+        if self._log_checks is not None and _log_check_settings(config) != _log_check_settings(
+            self._config
+        ):
+            self._log_checks.configure(*_log_check_settings(config))
         self._show_checks()
         self._config = config
         self._derive(config)
@@ -185,6 +207,8 @@ class EstimationPipeline:
         self._assembler.reset()
         self._force_check.reset()
         self._sign_check.reset()
+        if self._log_checks is not None:
+            self._log_checks.reset()
         self._disagreeing = frozenset()
         self.statistics.resets += 1
         self._reset_requested = True  # the restart of the next step is this reset
@@ -274,7 +298,10 @@ class EstimationPipeline:
 
     def flush(self) -> list[Estimate]:
         """Run every step still waiting for inputs (end of a bag)."""
-        return self._run(self._assembler.flush())
+        estimates = self._run(self._assembler.flush())
+        if self._log_checks is not None and self._log_checks.finish():
+            self._show_log_checks(self._log_checks)
+        return estimates
 
     def _run(
         self, steps: list[AssembledStep], estimates: list[Estimate] | None = None
@@ -293,10 +320,13 @@ class EstimationPipeline:
         weight = self._robust.vehicle_weight
         force_check = self._force_check
         sign_check = self._sign_check
+        log_checks = self._log_checks
         for step in steps:
             if step.restarted:
                 force_check.restart()
                 sign_check.restart()
+                if log_checks is not None:
+                    log_checks.reset()
                 if stats.steps > 0 and not self._reset_requested:
                     self._estimator.reset()
                     stats.resets += 1
@@ -307,6 +337,8 @@ class EstimationPipeline:
                     )
             self._reset_requested = False
             signals = step.signals
+            if log_checks is not None and log_checks.add(signals):
+                self._show_log_checks(log_checks)
             input_notes: tuple[str, ...] = ()
             invalid_notes: tuple[str, ...] = ()
             was_mirrored = sign_check.mirrored
@@ -363,6 +395,18 @@ class EstimationPipeline:
             if level is not INVALID:
                 append(estimate)
         return estimates
+
+    def _show_log_checks(self, checks: RecentLogChecks) -> None:
+        """The statistics show the recent log checks' results; a new hint is logged."""
+        stats = self.statistics
+        stats.force_lag = checks.force_lag
+        stats.lateral_balance = checks.lateral_balance
+        hints = checks.hints()
+        shown = {key for key, _ in stats.log_hints}
+        for key, text in hints:
+            if key not in shown:
+                self._notice("warn", key, text)
+        stats.log_hints = hints
 
     def _show_checks(self) -> None:
         """The statistics (the diagnostics) show the value checks' last judgements."""

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 from scipy.stats import chi2
 
+from vehicle_state_estimator.replay.force_lag import ForceLag
+from vehicle_state_estimator.replay.lateral_balance import LateralBalance
 from vehicle_state_estimator.signals import FilterHealth
 from vehicle_state_estimator.step_timing import ALL_INPUTS
 
@@ -113,6 +115,9 @@ class PipelineStatistics:
             check's own list).
         sign_correlations: the sign check's last correlations steering / yaw rate,
             steering / lateral forces, yaw rate / lateral forces (the check's own list).
+        force_lag, lateral_balance: the recent log checks' last determined results
+            (``recent_log_checks``; None: none yet, or the checks off).
+        log_hints: their (key, advice) worth acting on, as of their last run.
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
         degraded: degraded steps by reason.
@@ -144,6 +149,9 @@ class PipelineStatistics:
     last_mass: float = math.nan
     wheel_force_gains: list[float] = field(default_factory=lambda: [math.nan, math.nan])
     sign_correlations: list[float] = field(default_factory=lambda: [math.nan] * 3)
+    force_lag: ForceLag | None = None
+    lateral_balance: LateralBalance | None = None
+    log_hints: list[tuple[str, str]] = field(default_factory=list)
     last_stamp: float = math.nan
     valid_steps: int = 0
     degraded_steps: int = 0

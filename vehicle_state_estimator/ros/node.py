@@ -96,7 +96,7 @@ class VehicleStateEstimatorNode(Node):
         config = self._config
         self._status_changed = False
         self._pipeline = EstimationPipeline(
-            config, on_reject=self._on_reject, on_notice=self._on_notice
+            config, on_reject=self._on_reject, on_notice=self._on_notice, recent_log_checks=True
         )
         robust = self._pipeline.robustness
         self._window = DiagnosticsWindow(robust.rate_window)
