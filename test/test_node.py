@@ -296,6 +296,10 @@ def test_diagnostics_report_inputs_and_filter(harness: Harness) -> None:
         assert math.isfinite(float(filt[key])), key
     assert filt["stiffness_observable"] in ("true", "false")
     assert int(diag["outputs"]["values"]["published"]) >= 199
+    # the recent log checks run in the node (test_recent_log_checks.py): 0.2 s is too
+    # little to tell anything yet
+    assert harness.node._pipeline.runs_recent_log_checks
+    assert filt["wheel_force_lag_ms"] == "nan" and filt["lateral_balance"] == "nan"
 
 
 def test_diagnostics_follow_sim_time(make_harness) -> None:

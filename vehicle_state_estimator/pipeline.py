@@ -165,6 +165,11 @@ class EstimationPipeline:
         return self._config
 
     @property
+    def runs_recent_log_checks(self) -> bool:
+        """The forces' lag and the lateral balance are measured live (``recent_log_checks``)."""
+        return self._log_checks is not None
+
+    @property
     def robustness(self) -> RobustnessSettings:
         """The fault policy in force (for the diagnostics)."""
         return self._robust
