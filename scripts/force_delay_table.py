@@ -3,7 +3,7 @@
 For each car, sensor rate and manoeuvre (lane change, sine, step steer, circle of the
 test plan, ``simulation.accuracy_suite``) a bag with forces derived from the low-passed
 IMU (``vse-simulate --noise derived``) is simulated into ``--work``, the forces' lag is
-measured from it (``replay.force_lag``, no truth) and both generic configurations
+measured from it (``log_checks.force_lag``, no truth) and both generic configurations
 (plus the car's vehicle block) are replayed with ``wheel_force_delay`` 0 and with
 ``--delay`` (default: the derivation filter's documented group delay, 22.5 ms).
 Prints one markdown row per run: sideslip RMS deg (ratio to the truth's RMS),

@@ -1,4 +1,4 @@
-"""``replay.force_lag``: the lag of the wheel forces behind the yaw rate, from the log alone.
+"""``log_checks.force_lag``: the lag of the wheel forces behind the yaw rate, from the log alone.
 
 Synthetic logs with a known lag (forces built to satisfy the yaw balance Iz dr/dt = M
 and shifted by it), and a simulated log whose forces are derived from the low-passed
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.signal import butter, sosfiltfilt
 
-from vehicle_state_estimator.replay.force_lag import measure_force_lag
+from vehicle_state_estimator.log_checks.force_lag import measure_force_lag
 
 RATE = 1000.0
 LF, LR, IZ, MASS = 1.2, 1.5, 2500.0, 1500.0

@@ -1,4 +1,4 @@
-"""The lateral balance of a log (``replay.lateral_balance``): Vx r against the forces.
+"""The lateral balance of a log (``log_checks.lateral_balance``): Vx r against the forces.
 
 A speed that reads 3 % high moved the sample 90 km/h circle's sideslip by 1.4 deg with
 every step valid; the filter cannot tell, but the log shows it: in steady cornering
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 from bag_edits import rewrite
 
+from vehicle_state_estimator.log_checks.lateral_balance import GRAVITY, measure_lateral_balance
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.batch import replay_bag_batch
 from vehicle_state_estimator.replay.cli import main
-from vehicle_state_estimator.replay.lateral_balance import GRAVITY, measure_lateral_balance
 
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "bags" / "circle_r100_90kmh.mcap"

@@ -1,7 +1,7 @@
 """The node's recent log checks: the forces' lag and the lateral balance, measured live.
 
-The same measurements as ``vse-replay`` (``replay.force_lag``, ``replay.lateral_balance``),
-run by the pipeline every few seconds over its recent steps (``recent_log_checks``) and
+The same measurements as ``vse-replay`` (``log_checks.force_lag``, ``log_checks.lateral_balance``),
+run by the pipeline every few seconds over its recent steps (``log_checks.recent``) and
 shown in ``/diagnostics``. Checked against what is known of the logs independently of
 the filter: the derived forces' documented filter delay (a 10 Hz 2nd-order Butterworth,
 22.5 ms, plus half a sample of the yaw acceleration's backward difference), and a speed
@@ -19,10 +19,10 @@ from pathlib import Path
 import pytest
 
 from vehicle_state_estimator.diagnostics import DiagnosticsWindow
+from vehicle_state_estimator.log_checks.lateral_balance import NOTE_ABOVE
+from vehicle_state_estimator.log_checks.recent import PERIOD_S, RecentLogChecks
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.pipeline import EstimationPipeline
-from vehicle_state_estimator.recent_log_checks import PERIOD_S, RecentLogChecks
-from vehicle_state_estimator.replay.lateral_balance import NOTE_ABOVE
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.robustness import robustness_settings
 from vehicle_state_estimator.simulation.accuracy_suite import scenario_config

@@ -3,7 +3,7 @@ without load-sensing bearings publishes them (``simulation.sensors``, ``derived`
 
 One lane change of a test car (BMW 320i) at 100 Hz, the rate of the real log of the
 accuracy issue, with derived and with bearing forces of the same run. Nothing was
-chosen on this run: the delay is measured from the log (``replay.force_lag``) and
+chosen on this run: the delay is measured from the log (``log_checks.force_lag``) and
 checked against the derivation's documented filter (a 10 Hz 2nd-order Butterworth,
 group delay sqrt(2) / (2 pi 10 Hz) = 22.5 ms, and the yaw acceleration's backward
 difference, half a sample more); the accuracy is against the plant's truth.

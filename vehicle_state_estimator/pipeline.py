@@ -33,6 +33,7 @@ import numpy as np
 from msg_adapters.inputs import RejectedMessage
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.input_readers import expected_inputs, sample_readers
+from vehicle_state_estimator.log_checks.recent import RecentLogChecks
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline_statistics import (
     DEGRADED,
@@ -42,7 +43,6 @@ from vehicle_state_estimator.pipeline_statistics import (
     PipelineStatistics,
     StepStatus,
 )
-from vehicle_state_estimator.recent_log_checks import RecentLogChecks
 from vehicle_state_estimator.robustness import (
     RobustnessSettings,
     check_configuration,
@@ -103,7 +103,7 @@ class EstimationPipeline:
         """Build the estimator (compiling its kernels) and the assembler for ``config``.
 
         ``recent_log_checks``: measure the forces' lag and the lateral balance of the
-        recent steps (``recent_log_checks``; the node, which has no whole bag to measure).
+        recent steps (``log_checks.recent``; the node, which has no whole bag to measure).
 
         Raises:
             ValueError: ``config`` fails ``robustness.check_configuration``.
@@ -166,7 +166,7 @@ class EstimationPipeline:
 
     @property
     def runs_recent_log_checks(self) -> bool:
-        """The forces' lag and the lateral balance are measured live (``recent_log_checks``)."""
+        """The forces' lag and the lateral balance are measured live (``log_checks.recent``)."""
         return self._log_checks is not None
 
     @property

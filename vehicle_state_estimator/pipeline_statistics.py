@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 from scipy.stats import chi2
 
-from vehicle_state_estimator.replay.force_lag import ForceLag
-from vehicle_state_estimator.replay.lateral_balance import LateralBalance
+from vehicle_state_estimator.log_checks.force_lag import ForceLag
+from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
 from vehicle_state_estimator.signals import FilterHealth
 from vehicle_state_estimator.step_timing import ALL_INPUTS
 
@@ -116,7 +116,7 @@ class PipelineStatistics:
         sign_correlations: the sign check's last correlations steering / yaw rate,
             steering / lateral forces, yaw rate / lateral forces (the check's own list).
         force_lag, lateral_balance: the recent log checks' last determined results
-            (``recent_log_checks``; None: none yet, or the checks off).
+            (``log_checks.recent``; None: none yet, or the checks off).
         log_hints: their (key, advice) worth acting on, as of their last run.
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.

@@ -40,13 +40,13 @@ from typing import Any
 import numpy as np
 
 from vehicle_state_estimator.estimator import Estimator
-from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
-from vehicle_state_estimator.replay.force_lag import ForceLag, measure_force_lag
-from vehicle_state_estimator.replay.lateral_balance import (
+from vehicle_state_estimator.log_checks.force_lag import ForceLag, measure_force_lag
+from vehicle_state_estimator.log_checks.lateral_balance import (
     LateralBalance,
     measure_lateral_balance,
 )
+from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
 from vehicle_state_estimator.replay.truth import TruthCollector, TruthSeries
 from vehicle_state_estimator.signals import Estimate, FloatArray, VehicleSignals

@@ -32,6 +32,8 @@ from typing import Any
 import yaml
 
 from vehicle_state_estimator import cli_help
+from vehicle_state_estimator.log_checks.force_lag import NOTE_ABOVE_S
+from vehicle_state_estimator.log_checks.lateral_balance import NOTE_ABOVE as BALANCE_NOTE_ABOVE
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -41,8 +43,6 @@ from vehicle_state_estimator.parameters import (
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
-from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S
-from vehicle_state_estimator.replay.lateral_balance import balance_note
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
@@ -254,6 +254,28 @@ def force_lag_note(report: dict[str, Any]) -> str:
         f"wheel_force_delay {lag['configured_s']:g} s; if they are derived from filtered "
         f"accelerations, set wheel_force_delay: {lag['suggested_s']:g} (vse-tune measures "
         "it and keeps it only where it scores better)"
+    )
+
+
+def balance_note(report: dict[str, Any]) -> str:
+    """A hint when a bag's lateral balance is open by more than 2 % ("" if not).
+
+    The threshold is ``log_checks.lateral_balance.NOTE_ABOVE``, as the node's advice.
+    """
+    balance = report.get("lateral_balance")
+    if not balance or not balance["determined"]:
+        return ""
+    ratio = balance["ratio"]
+    if not abs(ratio - 1.0) > BALANCE_NOTE_ABOVE:
+        return ""
+    high, low = ("high", "low") if ratio > 1.0 else ("low", "high")
+    return (
+        f"{report['bag']}: in {balance['steady_s']:.0f} s of steady cornering Vx r is "
+        f"{100 * (ratio - 1.0):+.1f} % off the lateral acceleration the tyre forces make "
+        f"(g sum Fy / sum Fz): the speed or the yaw rate reads {high}, or the forces "
+        f"{low}; a balance open by 3 % moves a steady sideslip by about 1 deg. Check the "
+        "speed's wheel radius, the gyro's scale and the force calibration (REPORT.json "
+        "lateral_balance)"
     )
 
 

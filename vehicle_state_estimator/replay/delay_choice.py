@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.log_checks.force_lag import NOTE_ABOVE_S, ForceLag
 from vehicle_state_estimator.parameters import Configuration, build_configuration
-from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S, ForceLag
 
 PARAMETER = "wheel_force_delay"
 TRUST_ABOVE_S = NOTE_ABOVE_S

@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 
 from vehicle_state_estimator.diagnostics import nis_judgement
+from vehicle_state_estimator.log_checks.force_lag import ForceLag
+from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import message_count, read_contents
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
-from vehicle_state_estimator.replay.force_lag import ForceLag
-from vehicle_state_estimator.replay.lateral_balance import LateralBalance
 from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
 from vehicle_state_estimator.signals import FloatArray

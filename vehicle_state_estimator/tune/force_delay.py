@@ -21,12 +21,12 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from vehicle_state_estimator.log_checks.force_lag import SUGGEST_ABOVE_S, ForceLag
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.arrays import StepArrays, force_lag_of
 from vehicle_state_estimator.replay.arrays_cache import load_arrays, warm_cache
 from vehicle_state_estimator.replay.delay_choice import PARAMETER, DelayChoice
 from vehicle_state_estimator.replay.delay_choice import choose_force_delay as choose
-from vehicle_state_estimator.replay.force_lag import SUGGEST_ABOVE_S, ForceLag
 from vehicle_state_estimator.tune.objective import evaluate, make_part
 
 __all__ = ["PARAMETER", "DelayChoice", "choose_force_delay"]

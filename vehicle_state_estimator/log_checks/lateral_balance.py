@@ -129,22 +129,3 @@ def measure_lateral_balance(
     a = forces[steady]
     ratio = float(np.dot(kinematic[steady], a) / np.dot(a, a))
     return LateralBalance(ratio, steady_s, True, "")
-
-
-def balance_note(report: dict[str, Any]) -> str:
-    """A hint when a bag's lateral balance is open by more than ``NOTE_ABOVE`` ("" if not)."""
-    balance = report.get("lateral_balance")
-    if not balance or not balance["determined"]:
-        return ""
-    ratio = balance["ratio"]
-    if not abs(ratio - 1.0) > NOTE_ABOVE:
-        return ""
-    high, low = ("high", "low") if ratio > 1.0 else ("low", "high")
-    return (
-        f"{report['bag']}: in {balance['steady_s']:.0f} s of steady cornering Vx r is "
-        f"{100 * (ratio - 1.0):+.1f} % off the lateral acceleration the tyre forces make "
-        f"(g sum Fy / sum Fz): the speed or the yaw rate reads {high}, or the forces "
-        f"{low}; a balance open by 3 % moves a steady sideslip by about 1 deg. Check the "
-        "speed's wheel radius, the gyro's scale and the force calibration (REPORT.json "
-        "lateral_balance)"
-    )

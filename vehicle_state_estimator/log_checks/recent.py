@@ -1,9 +1,9 @@
 """vse-replay's two log checks, live: the forces' lag and the lateral balance, recent steps.
 
 Over a whole bag ``vse-replay`` measures how far the wheel forces lag the yaw rate
-(``replay.force_lag``: forces derived from low-passed accelerations need
+(``log_checks.force_lag``: forces derived from low-passed accelerations need
 ``wheel_force_delay``) and whether the speed, the yaw rate and the forces close the
-lateral balance (``replay.lateral_balance``: a wheel radius, a gyro scale or a force
+lateral balance (``log_checks.lateral_balance``: a wheel radius, a gyro scale or a force
 calibration off moves a steady sideslip by about 1 deg per 3 %, with every step
 valid). The node has no whole bag. ``RecentLogChecks`` keeps the last ``WINDOW_S`` of
 the steps it is given, at most ``SAMPLE_RATE_HZ`` of them per second (a 1 kHz log
@@ -27,8 +27,8 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
-from vehicle_state_estimator.replay.force_lag import NOTE_ABOVE_S, ForceLag, measure_force_lag
-from vehicle_state_estimator.replay.lateral_balance import (
+from vehicle_state_estimator.log_checks.force_lag import NOTE_ABOVE_S, ForceLag, measure_force_lag
+from vehicle_state_estimator.log_checks.lateral_balance import (
     NOTE_ABOVE,
     LateralBalance,
     measure_lateral_balance,
