@@ -119,7 +119,10 @@ class RecentLogChecks:
     def _take(self) -> bool:
         pending, self._pending = self._pending, None
         assert pending is not None
-        lag, balance = pending.result()
+        try:
+            lag, balance = pending.result()
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            return False  # data the measurements cannot take (none known): as undetermined
         if lag.determined:
             self.force_lag = lag
         if balance.determined:
