@@ -171,3 +171,17 @@ def measure_force_lag(
         reason = f"correlation {peak:.2f} < {MIN_CORRELATION} (forces not from the yaw balance)"
         return ForceLag(lag_s, peak, False, reason, configured_s)
     return ForceLag(lag_s, peak, True, "", configured_s)
+
+
+def lag_advice(lag_s: float, correlation: float, configured_s: float, suggested_s: float) -> str:
+    """The advice on a determined lag of ``NOTE_ABOVE_S`` or more ("" below it).
+
+    The text ``vse-replay``'s note and the node's diagnostics share (times in s).
+    """
+    if not abs(lag_s) >= NOTE_ABOVE_S:
+        return ""
+    return (
+        f"the wheel forces lag the yaw-moment balance by {1e3 * lag_s:.1f} ms (correlation "
+        f"{correlation:.3f}) beyond wheel_force_delay {configured_s:g} s; if they are "
+        f"derived from filtered accelerations, set wheel_force_delay: {suggested_s:g}"
+    )

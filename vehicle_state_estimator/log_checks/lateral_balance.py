@@ -129,3 +129,20 @@ def measure_lateral_balance(
     a = forces[steady]
     ratio = float(np.dot(kinematic[steady], a) / np.dot(a, a))
     return LateralBalance(ratio, steady_s, True, "")
+
+
+def balance_advice(ratio: float, steady_s: float) -> str:
+    """The advice on a determined balance open by more than ``NOTE_ABOVE`` ("" if not).
+
+    The text ``vse-replay``'s note and the node's diagnostics share.
+    """
+    if not abs(ratio - 1.0) > NOTE_ABOVE:
+        return ""
+    high, low = ("high", "low") if ratio > 1.0 else ("low", "high")
+    return (
+        f"in {steady_s:.0f} s of steady cornering Vx r is {100 * (ratio - 1.0):+.1f} % off "
+        "the lateral acceleration the tyre forces make (g sum Fy / sum Fz): the speed or the "
+        f"yaw rate reads {high}, or the forces {low}; a balance open by 3 % moves a steady "
+        "sideslip by about 1 deg. Check the speed's wheel radius, the gyro's scale and the "
+        "force calibration"
+    )

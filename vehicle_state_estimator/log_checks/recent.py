@@ -27,10 +27,10 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
-from vehicle_state_estimator.log_checks.force_lag import NOTE_ABOVE_S, ForceLag, measure_force_lag
+from vehicle_state_estimator.log_checks.force_lag import ForceLag, lag_advice, measure_force_lag
 from vehicle_state_estimator.log_checks.lateral_balance import (
-    NOTE_ABOVE,
     LateralBalance,
+    balance_advice,
     measure_lateral_balance,
 )
 from vehicle_state_estimator.signals import VehicleSignals
@@ -130,32 +130,18 @@ class RecentLogChecks:
         return True
 
     def hints(self) -> list[tuple[str, str]]:
-        """(key, advice) for each result worth acting on (the thresholds of ``vse-replay``)."""
+        """(key, advice) for each result worth acting on (the advice of ``vse-replay``)."""
         out = []
         lag = self.force_lag
-        if lag is not None and abs(lag.lag_s) >= NOTE_ABOVE_S:
-            out.append(
-                (
-                    "wheel_force_lag",
-                    f"the wheel forces lag the yaw rate by {1e3 * lag.lag_s:.1f} ms beyond "
-                    f"wheel_force_delay {lag.configured_s:g} s (correlation "
-                    f"{lag.correlation:.3f}); if they are derived from filtered accelerations, "
-                    f"set wheel_force_delay: {lag.suggested_s:g}",
-                )
-            )
+        if lag is not None and lag.suggested_s is not None:
+            advice = lag_advice(lag.lag_s, lag.correlation, lag.configured_s, lag.suggested_s)
+            if advice:
+                out.append(("wheel_force_lag", advice))
         balance = self.lateral_balance
-        if balance is not None and abs(balance.ratio - 1.0) > NOTE_ABOVE:
-            high, low = ("high", "low") if balance.ratio > 1.0 else ("low", "high")
-            out.append(
-                (
-                    "lateral_balance",
-                    f"Vx r is {100 * (balance.ratio - 1.0):+.1f} % off the lateral acceleration "
-                    f"of the tyre forces over {balance.steady_s:.0f} s of steady cornering: the "
-                    f"speed or the yaw rate reads {high}, or the forces {low} (about 1 deg of "
-                    "steady sideslip per 3 %); check the wheel radius, the gyro scale and the "
-                    "force calibration",
-                )
-            )
+        if balance is not None:
+            advice = balance_advice(balance.ratio, balance.steady_s)
+            if advice:
+                out.append(("lateral_balance", advice))
         return out
 
 

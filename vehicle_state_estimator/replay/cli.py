@@ -32,8 +32,8 @@ from typing import Any
 import yaml
 
 from vehicle_state_estimator import cli_help
-from vehicle_state_estimator.log_checks.force_lag import NOTE_ABOVE_S
-from vehicle_state_estimator.log_checks.lateral_balance import NOTE_ABOVE as BALANCE_NOTE_ABOVE
+from vehicle_state_estimator.log_checks.force_lag import lag_advice
+from vehicle_state_estimator.log_checks.lateral_balance import balance_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -244,39 +244,23 @@ def force_delay_note(report: dict[str, Any]) -> str:
 def force_lag_note(report: dict[str, Any]) -> str:
     """A hint when a bag's wheel forces lag its yaw rate like filtered ones ("" if not)."""
     lag = report.get("wheel_force_lag")
-    if not lag or not lag["determined"] or abs(lag["lag_s"]) < NOTE_ABOVE_S:
+    if not lag or not lag["determined"] or "wheel_force_delay" in report:
+        return ""  # with wheel_force_delay --force-delay measure decided (force_delay_note)
+    advice = lag_advice(lag["lag_s"], lag["correlation"], lag["configured_s"], lag["suggested_s"])
+    if not advice:
         return ""
-    if "wheel_force_delay" in report:
-        return ""  # --force-delay measure decided (force_delay_note)
     return (
-        f"{report['bag']}: its wheel forces lag the yaw-moment balance by "
-        f"{1e3 * lag['lag_s']:.1f} ms (correlation {lag['correlation']:.3f}) beyond "
-        f"wheel_force_delay {lag['configured_s']:g} s; if they are derived from filtered "
-        f"accelerations, set wheel_force_delay: {lag['suggested_s']:g} (vse-tune measures "
-        "it and keeps it only where it scores better)"
+        f"{report['bag']}: {advice} (vse-tune measures it and keeps it only where it scores better)"
     )
 
 
 def balance_note(report: dict[str, Any]) -> str:
-    """A hint when a bag's lateral balance is open by more than 2 % ("" if not).
-
-    The threshold is ``log_checks.lateral_balance.NOTE_ABOVE``, as the node's advice.
-    """
+    """A hint when a bag's lateral balance is open (``lateral_balance.balance_advice``)."""
     balance = report.get("lateral_balance")
     if not balance or not balance["determined"]:
         return ""
-    ratio = balance["ratio"]
-    if not abs(ratio - 1.0) > BALANCE_NOTE_ABOVE:
-        return ""
-    high, low = ("high", "low") if ratio > 1.0 else ("low", "high")
-    return (
-        f"{report['bag']}: in {balance['steady_s']:.0f} s of steady cornering Vx r is "
-        f"{100 * (ratio - 1.0):+.1f} % off the lateral acceleration the tyre forces make "
-        f"(g sum Fy / sum Fz): the speed or the yaw rate reads {high}, or the forces "
-        f"{low}; a balance open by 3 % moves a steady sideslip by about 1 deg. Check the "
-        "speed's wheel radius, the gyro's scale and the force calibration (REPORT.json "
-        "lateral_balance)"
-    )
+    advice = balance_advice(balance["ratio"], balance["steady_s"])
+    return f"{report['bag']}: {advice} (REPORT.json lateral_balance)" if advice else ""
 
 
 ZERO_ERROR_NOTE_ABOVE = 0.1
