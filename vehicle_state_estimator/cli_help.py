@@ -26,8 +26,9 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
     def _get_help_string(self, action: argparse.Action) -> str:
         help_text = action.help or ""
         default = action.default
-        # flags, repeatable options and options without a default say nothing more.
-        silent = default is None or default is False or default is argparse.SUPPRESS
+        # flags (no argument: a store_false's default True reads as "on by default"),
+        # repeatable options and options without a default say nothing more.
+        silent = action.nargs == 0 or default is None or default is argparse.SUPPRESS
         if silent or default == [] or "%(default)" in help_text or "(default" in help_text:
             return help_text
         return f"{help_text} (default: %(default)s)"
