@@ -15,8 +15,17 @@ Change = Callable[[str, float, Any], "tuple[int, Any] | None"]
 (dropped); the message may be changed in place."""
 
 
-def rewrite(source: Path, target: Path, seconds: float, change: Change) -> None:
-    """The first ``seconds`` of ``source`` through ``change``, written in log-time order."""
+def rewrite(
+    source: Path,
+    target: Path,
+    seconds: float,
+    change: Change,
+    rename: Callable[[str], str] = str,
+) -> None:
+    """The first ``seconds`` of ``source`` through ``change``, written in log-time order.
+
+    ``rename``: the topic each message is written to, from the topic it was read from.
+    """
     records = []
     with Reader(source) as reader:
         start = None
@@ -28,7 +37,8 @@ def rewrite(source: Path, target: Path, seconds: float, change: Change) -> None:
             message = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
             changed = change(connection.topic, t, message)
             if changed is not None:
-                records.append((log_time + changed[0], len(records), connection.topic, changed[1]))
+                topic = rename(connection.topic)
+                records.append((log_time + changed[0], len(records), topic, changed[1]))
     with BagWriter(target) as writer:
         for log_time, _, topic, message in sorted(records):
             writer.write(topic, log_time, message)

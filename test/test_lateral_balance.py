@@ -20,7 +20,11 @@ import numpy as np
 import pytest
 from bag_edits import rewrite
 
-from vehicle_state_estimator.log_checks.lateral_balance import GRAVITY, measure_lateral_balance
+from vehicle_state_estimator.log_checks.lateral_balance import (
+    GRAVITY,
+    measure_lateral_balance,
+    unit_advice,
+)
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.batch import replay_bag_batch
 from vehicle_state_estimator.replay.cli import main
@@ -100,3 +104,39 @@ def test_the_ratio_built_in_is_measured() -> None:
     yaw_rate[:] = np.nan
     missing = measure_lateral_balance(t, speed, yaw_rate, steer, fx, fy, fz)
     assert missing.reason == "no steps with speed, yaw rate and forces"
+
+
+def test_a_speed_in_km_h_is_said_on_a_lane_change(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """No steady cornering, but every cornering sample says the speed is 3.6x off."""
+    kmh = tmp_path / "dlc_speed_in_km_h.mcap"
+
+    def change(topic: str, t: float, message: object) -> tuple[int, object]:
+        if topic.endswith("vehicle/twist"):
+            message.twist.linear.x *= 3.6  # type: ignore[attr-defined]
+        return 0, message
+
+    rewrite(LANE_CHANGE, kmh, 1e9, change)
+    clean, wrong = _balance(LANE_CHANGE), _balance(kmh)
+    assert not wrong["determined"] and wrong["cornering_s"] >= 1.0
+    # a lane change's transients move the cornering ratio off 1, a unit by its factor
+    assert clean["cornering_ratio"] == pytest.approx(1.0, abs=0.15)
+    assert wrong["cornering_ratio"] == pytest.approx(3.6 * clean["cornering_ratio"], rel=0.02)
+    assert main([str(kmh), "--params", str(PARAMS), "--quiet"]) == 0
+    (note,) = [line for line in capsys.readouterr().err.splitlines() if "unit or sign" in line]
+    assert f"Vx r is {wrong['cornering_ratio']:.3g} times the lateral acceleration" in note
+    assert "the speed in km/h reads 3.6x" in note
+    assert _notes(LANE_CHANGE, capsys) == []
+
+
+def test_the_cornering_ratio_flags_units_not_biases() -> None:
+    for ratio, flagged in ((1.0, False), (1.3, False), (0.7, False), (3.6, True), (-1.0, True)):
+        balance = measure_lateral_balance(*_steps(2.0, ratio))
+        assert balance.cornering_ratio == pytest.approx(ratio, rel=1e-9)
+        assert balance.cornering_s == pytest.approx(2.0, abs=0.01)
+        advice = unit_advice(balance.cornering_ratio, balance.cornering_s)
+        assert bool(advice) is flagged
+    assert unit_advice(float("nan"), 0.0) == ""
+    short = measure_lateral_balance(*_steps(0.4, 3.6))
+    assert np.isnan(short.cornering_ratio) and short.cornering_s == pytest.approx(0.4, abs=0.01)

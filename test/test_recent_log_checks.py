@@ -121,6 +121,15 @@ def test_a_speed_read_5_percent_high_opens_the_lateral_balance(directory):
     assert float(values["lateral_balance"]) == pytest.approx(high.lateral_balance.ratio, abs=1e-4)
 
 
+def test_a_speed_in_km_h_is_said_live_on_a_lane_change(directory):
+    """No steady cornering to measure the balance on, but the unit error shows anyway."""
+    kmh = _live(_bag("dlc", "spec", directory, speed_scale=3.6))
+    assert kmh.lateral_balance is None  # a lane change: never determined
+    ((key, text),) = kmh.log_hints
+    assert key == "lateral_balance" and "the speed in km/h reads 3.6x" in text
+    assert _live(_bag("dlc", "spec", directory)).log_hints == []
+
+
 def test_the_checks_run_every_period_on_the_recent_steps_only():
     checks = RecentLogChecks(1.2, 1.5, 0.0)
     ran = []

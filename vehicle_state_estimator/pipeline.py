@@ -225,7 +225,10 @@ class EstimationPipeline:
             self._notice("warn", f"lost.{name}", f"{name}: {count} message(s) lost in transport")
 
     def _reject(self, name: str, reason: str, detail: str) -> None:
-        self.statistics.inputs[name].rejected[reason] += 1
+        stats = self.statistics.inputs[name]
+        stats.rejected[reason] += 1
+        if reason not in stats.first_rejection:
+            stats.first_rejection[reason] = detail
         if self._on_reject is not None:
             self._on_reject(name, reason, detail)
 

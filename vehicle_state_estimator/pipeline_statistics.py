@@ -64,6 +64,10 @@ class InputStatistics:
     """Messages that became samples (passed the adapter and the stream checks)."""
     rejected: Counter[str] = field(default_factory=Counter)
     """Refused messages by reason code."""
+    first_rejection: dict[str, str] = field(default_factory=dict)
+    """Reason code -> the detail of its first refused message (what a summary quotes)."""
+    stamp_minus_log_time_s: float = math.nan
+    """A replay's median of header stamp minus the bag's log time, s (NaN live)."""
     stale_steps: int = 0
     """Steps at which the input had no fresh sample."""
     substituted_steps: int = 0

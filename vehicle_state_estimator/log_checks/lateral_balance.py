@@ -19,7 +19,13 @@ the car corners steadily (|a| above ``MIN_ACCELERATION`` and |da/dt| of a
 ``RATE_FILTER_TIME`` low-pass of a, itself low-passed, below
 ``MAX_ACCELERATION_RATE``: in transients dVy/dt is 5-10 % of Vx r), k the
 least-squares slope of Vx r on the force side through 0. Determined with at least
-``MIN_STEADY_S`` of such samples. On the Ford's simulated runs with a steady phase
+``MIN_STEADY_S`` of such samples.
+
+The same slope over every cornering sample, steady or not (``cornering_ratio``), is
+off by the transients' dVy/dt (0.92-1.14 on every simulated run, lane changes to laps) but
+measurable on any log that corners; a unit error moves it by a factor (the speed in
+km/h 3.6, the yaw rate in deg/s 57, the forces in kN 1/1000), which
+``unit_advice`` says. On the Ford's simulated runs with a steady phase
 (steps, brake in a turn, circles, the limit, a road lap, 1.2 g runs; 1 kHz and 100 Hz)
 k is 0.994-1.013 with bearing forces, 0.970-0.997 with forces derived from
 accelerations (their accelerometer's +0.1 m/s^2 offset) and 0.93-0.95 with a wheel's
@@ -51,6 +57,10 @@ MIN_STEADY_S = 1.0
 """Least time of steady samples for a determined ratio, s."""
 NOTE_ABOVE = 0.02
 """A determined |k - 1| above this is worth a note from ``vse-replay``."""
+MIN_CORNERING_S = 0.5
+"""Least time of cornering samples for the cornering ratio, s."""
+UNIT_FACTOR = 1.5
+"""A cornering ratio beyond this factor from 1 (either way) is a unit error, not a bias."""
 
 
 @dataclass(frozen=True)
@@ -62,18 +72,24 @@ class LateralBalance:
         steady_s: time of steady cornering it was measured over, s.
         determined: enough steady cornering (``MIN_STEADY_S``).
         reason: why not, when not determined ("" when determined).
+        cornering_ratio: k over every cornering sample, steady or not (NaN: less than
+            ``MIN_CORNERING_S`` of them).
+        cornering_s: time of those samples, s.
     """
 
     ratio: float
     steady_s: float
     determined: bool
     reason: str
+    cornering_ratio: float = math.nan
+    cornering_s: float = 0.0
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry (``lateral_balance``)."""
         out = asdict(self)
-        if not math.isfinite(out["ratio"]):
-            out["ratio"] = None
+        for key in ("ratio", "cornering_ratio"):
+            if not math.isfinite(out[key]):
+                out[key] = None
         return out
 
 
@@ -119,16 +135,30 @@ def measure_lateral_balance(
     kinematic = _low_pass(np.asarray(speed)[ok] * np.asarray(yaw_rate)[ok], dt, FILTER_TIME)
     smooth = _low_pass(forces, dt, RATE_FILTER_TIME)
     rate = _low_pass(np.abs(np.gradient(smooth, t)), dt, RATE_FILTER_TIME)
-    steady = (np.abs(forces) > MIN_ACCELERATION) & (rate < MAX_ACCELERATION_RATE)
-    steady &= np.asarray(speed)[ok] > MIN_SPEED
+    cornering = (np.abs(forces) > MIN_ACCELERATION) & (np.asarray(speed)[ok] > MIN_SPEED)
+    steady = cornering & (rate < MAX_ACCELERATION_RATE)
+    cornering_s = float(np.count_nonzero(cornering)) * dt
+    cornering_ratio = _slope(kinematic[cornering], forces[cornering])
+    if cornering_s < MIN_CORNERING_S:
+        cornering_ratio = math.nan
     steady_s = float(np.count_nonzero(steady)) * dt
     if steady_s < MIN_STEADY_S:
         return LateralBalance(
-            math.nan, steady_s, False, f"{steady_s:.1f} s of steady cornering (needs 1 s)"
+            math.nan,
+            steady_s,
+            False,
+            f"{steady_s:.1f} s of steady cornering (needs 1 s)",
+            cornering_ratio,
+            cornering_s,
         )
-    a = forces[steady]
-    ratio = float(np.dot(kinematic[steady], a) / np.dot(a, a))
-    return LateralBalance(ratio, steady_s, True, "")
+    ratio = _slope(kinematic[steady], forces[steady])
+    return LateralBalance(ratio, steady_s, True, "", cornering_ratio, cornering_s)
+
+
+def _slope(y: np.ndarray, x: np.ndarray) -> float:
+    """Least-squares slope of y on x through 0 (NaN without samples)."""
+    scale = float(np.dot(x, x))
+    return float(np.dot(y, x) / scale) if scale > 0.0 else math.nan
 
 
 def balance_advice(ratio: float, steady_s: float) -> str:
@@ -145,4 +175,20 @@ def balance_advice(ratio: float, steady_s: float) -> str:
         f"yaw rate reads {high}, or the forces {low}; a balance open by 3 % moves a steady "
         "sideslip by about 1 deg. Check the speed's wheel radius, the gyro's scale and the "
         "force calibration"
+    )
+
+
+def unit_advice(cornering_ratio: float, cornering_s: float) -> str:
+    """The advice when the cornering ratio says a unit is wrong ("" if not, or NaN).
+
+    The text ``vse-replay``'s note and the node's diagnostics share.
+    """
+    if math.isnan(cornering_ratio) or 1.0 / UNIT_FACTOR <= cornering_ratio <= UNIT_FACTOR:
+        return ""
+    return (
+        f"in {cornering_s:.1f} s of cornering Vx r is {cornering_ratio:.3g} times the lateral "
+        "acceleration the tyre forces make (g sum Fy / sum Fz; 0.9-1.15 on a consistent "
+        "log): a unit or sign is wrong (the speed in km/h reads 3.6x, the yaw rate in deg/s "
+        "57x, the forces in kN 1/1000x; below 0 the yaw rate or the forces have the other "
+        "sign); the sideslip estimate cannot be trusted"
     )

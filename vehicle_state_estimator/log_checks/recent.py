@@ -32,6 +32,7 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     LateralBalance,
     balance_advice,
     measure_lateral_balance,
+    unit_advice,
 )
 from vehicle_state_estimator.signals import VehicleSignals
 
@@ -64,6 +65,8 @@ class RecentLogChecks:
         """The last determined force lag (None: none yet)."""
         self.lateral_balance: LateralBalance | None = None
         """The last determined lateral balance (None: none yet)."""
+        self.cornering_balance: LateralBalance | None = None
+        """The last lateral balance with a cornering ratio (None: none yet)."""
 
     def configure(self, lf: float, lr: float, wheel_force_delay: float) -> None:
         """New vehicle geometry or delay: what was kept is measured afresh from now on."""
@@ -127,6 +130,8 @@ class RecentLogChecks:
             self.force_lag = lag
         if balance.determined:
             self.lateral_balance = balance
+        if not math.isnan(balance.cornering_ratio):
+            self.cornering_balance = balance
         return True
 
     def hints(self) -> list[tuple[str, str]]:
@@ -137,11 +142,17 @@ class RecentLogChecks:
             advice = lag_advice(lag.lag_s, lag.correlation, lag.configured_s, lag.suggested_s)
             if advice:
                 out.append(("wheel_force_lag", advice))
+        cornering = self.cornering_balance
+        advice = (
+            ""
+            if cornering is None
+            else unit_advice(cornering.cornering_ratio, cornering.cornering_s)
+        )
         balance = self.lateral_balance
-        if balance is not None:
+        if not advice and balance is not None:
             advice = balance_advice(balance.ratio, balance.steady_s)
-            if advice:
-                out.append(("lateral_balance", advice))
+        if advice:
+            out.append(("lateral_balance", advice))
         return out
 
 

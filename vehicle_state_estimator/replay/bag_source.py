@@ -27,6 +27,18 @@ class BagError(RuntimeError):
     """A bag cannot be replayed (missing, empty, corrupt, or without a needed topic)."""
 
 
+class TopicError(BagError):
+    """Needed topics are not in the bag, or have another type.
+
+    Attributes:
+        missing: (topic looked for, the bag's other topics of its type, sorted) of each.
+    """
+
+    def __init__(self, text: str, missing: list[tuple[str, list[str]]]) -> None:
+        super().__init__(text)
+        self.missing = missing
+
+
 def not_a_bag_directory(path: Path) -> str:
     """Why the directory ``path`` is not a rosbag2 bag ("" when it has its metadata.yaml).
 
@@ -150,11 +162,24 @@ def wanted_topics(
 ) -> dict[str, str]:
     """Topic -> type to read: all ``required`` (checked) and the ``optional`` present."""
     available = {c.topic: c.msgtype for c in reader.connections}
+    taken = {*required, *(optional or {})}  # the other inputs' and the truth's topics
+    problems, missing, offered = [], [], {}
     for topic, msgtype in required.items():
+        if available.get(topic) == msgtype:
+            continue
+        same_type = sorted(t for t, kind in available.items() if kind == msgtype and t not in taken)
         if topic not in available:
-            raise BagError(f"{path}: topic {topic} ({msgtype}) is not in the bag")
-        if available[topic] != msgtype:
-            raise BagError(f"{path}: topic {topic} has type {available[topic]}, expected {msgtype}")
+            problems.append(f"topic {topic} ({msgtype}) is not in the bag")
+        else:
+            problems.append(f"topic {topic} has type {available[topic]}, expected {msgtype}")
+        missing.append((topic, same_type))
+        offered[msgtype] = same_type
+    if problems:
+        has = "; ".join(
+            f"{kind} on {', '.join(topics)}" if topics else f"no other {kind} topic"
+            for kind, topics in offered.items()
+        )
+        raise TopicError(f"{path}: {'; '.join(problems)} (the bag has {has})", missing)
     wanted = dict(required)
     for topic, msgtype in (optional or {}).items():
         if available.get(topic) == msgtype:

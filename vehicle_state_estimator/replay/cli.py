@@ -14,7 +14,10 @@ truth reads ``no truth`` and ``-`` in the truth columns.
 Exit status: 0 on success; 1 when a run diverged (the filter re-initialised itself
 after a numerical failure or an absurd estimate, or its NIS was inconsistent over
 the whole bag; the bag is named); 2 on a usage, parameter or bag error (the message
-names the file and the topic; the other bags are still replayed and reported).
+names the file and the topic; the other bags are still replayed and reported) or
+when a bag gave no estimate at all (every message refused or every step invalid:
+the counts, the first refusal and what to check are said). Refused messages and
+unpublished steps above 1 % of a bag's are said on stderr as a note.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import yaml
 
 from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.log_checks.force_lag import lag_advice
-from vehicle_state_estimator.log_checks.lateral_balance import balance_advice
+from vehicle_state_estimator.log_checks.lateral_balance import balance_advice, unit_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -43,6 +46,7 @@ from vehicle_state_estimator.parameters import (
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
+from vehicle_state_estimator.replay.health_notes import health_note, no_estimate_error, truth_note
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
@@ -257,9 +261,12 @@ def force_lag_note(report: dict[str, Any]) -> str:
 def balance_note(report: dict[str, Any]) -> str:
     """A hint when a bag's lateral balance is open (``lateral_balance.balance_advice``)."""
     balance = report.get("lateral_balance")
-    if not balance or not balance["determined"]:
+    if not balance:
         return ""
-    advice = balance_advice(balance["ratio"], balance["steady_s"])
+    cornering = balance.get("cornering_ratio")
+    advice = unit_advice(math.nan if cornering is None else cornering, balance["cornering_s"])
+    if not advice and balance["determined"]:
+        advice = balance_advice(balance["ratio"], balance["steady_s"])
     return f"{report['bag']}: {advice} (REPORT.json lateral_balance)" if advice else ""
 
 
@@ -470,6 +477,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     failed = [o for o in outcomes if "error" in o]
     for entry in failed:
         _error(entry["error"])
+    empty = [text for text in map(no_estimate_error, reports) if text]
+    for text in empty:
+        _error(text)
     for entry in reports:
         if entry.get("diverged"):
             print(
@@ -484,6 +494,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
             mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
+            "" if no_estimate_error(entry) else health_note(entry),
+            truth_note(entry),
         )
         for note in notes:
             if note:
@@ -498,7 +510,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_ERROR
     if not args.quiet and reports:
         print(results_table(reports))
-    if failed:
+    if failed or empty:
         return EXIT_ERROR
     return EXIT_DIVERGED if any(entry.get("diverged") for entry in reports) else 0
 

@@ -8,6 +8,7 @@ ground truth, when present, is collected alongside for the report.
 from __future__ import annotations
 
 import gc
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,9 +20,14 @@ import numpy as np
 from vehicle_state_estimator.diagnostics import nis_judgement
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
-from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.parameters import TOPIC_PARAMETERS, Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
-from vehicle_state_estimator.replay.bag_source import message_count, read_contents
+from vehicle_state_estimator.replay.bag_source import (
+    BagError,
+    TopicError,
+    message_count,
+    read_contents,
+)
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
 from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
@@ -92,6 +98,17 @@ class ReplayResult:
             "nis_high_fraction": nis_high,
             "rejected_messages": stats.total_rejected(),
             "rejected": {name: dict(s.rejected) for name, s in stats.inputs.items() if s.rejected},
+            "first_rejection": {
+                name: dict(s.first_rejection) for name, s in stats.inputs.items() if s.rejected
+            },
+            "received": {
+                name: s.received for name, s in stats.inputs.items() if s.received or s.stale_steps
+            },
+            "stamp_minus_log_time_s": {
+                name: s.stamp_minus_log_time_s
+                for name, s in stats.inputs.items()
+                if not math.isnan(s.stamp_minus_log_time_s)
+            },
             "duration_s": self.duration_s,
             "wall_s": self.wall_s,
             "setup_s": self.setup_s,
@@ -173,7 +190,17 @@ def _replay(
     setup = time.perf_counter() - started
     topic_to_input = {config.topics[name]: name for name in pipeline.inputs()}
     required = {topic: INPUT_TYPES[name] for topic, name in topic_to_input.items()}
-    contents = read_contents(bag, required, TRUTH_TOPICS)
+    try:
+        contents = read_contents(bag, required, TRUTH_TOPICS)
+    except TopicError as error:
+        absent = {topic for topic, _ in error.missing}
+        wheels = {topic for topic, name in topic_to_input.items() if name.startswith("wheel_")}
+        if not absent <= wheels or absent == wheels:
+            raise BagError(topic_hint(error, topic_to_input)) from None
+        # a wheel whose bearing was not recorded: replayed without it, as the node runs
+        # on the wheels that publish (every step degraded, said by the report's notes)
+        required = {topic: kind for topic, kind in required.items() if topic not in absent}
+        contents = read_contents(bag, required, TRUTH_TOPICS)
     truth = TruthCollector()
     for topic, log_times in contents.log_times.items():  # order of first message, as add()
         if topic in contents.values:
@@ -183,6 +210,8 @@ def _replay(
     log = EstimateLog()
     append = log.append
     inputs = [(topic_to_input[topic], message) for topic, message in contents.messages]
+    for name, offset in stamp_offsets(inputs, contents.log_times, topic_to_input).items():
+        pipeline.statistics.inputs[name].stamp_minus_log_time_s = offset
     ingest_many = pipeline.ingest_many
     # Batches bound the estimates held at once; the progress is reported per batch.
     for start in range(0, len(inputs), _BATCH):
@@ -223,6 +252,71 @@ def _replay(
         imu_time=imu_ns * 1e-9 if len(imu_ns) == len(imu_ay) else np.zeros(0),
         imu_lateral_acceleration=np.asarray(imu_ay) if len(imu_ns) == len(imu_ay) else np.zeros(0),
     )
+
+
+def topic_hint(error: TopicError, topic_to_input: dict[str, str]) -> str:
+    """``error``'s text with the ``--set`` of each topic parameter that would find its topic.
+
+    A candidate is the bag's only topic of the type, or the one whose name ends with
+    the configured name (the same topics under a namespace: /car1/imu/data for
+    imu/data); without one the parameter is named.
+    """
+    fixes, unknown = [], []
+    for topic, same_type in error.missing:
+        parameter = TOPIC_PARAMETERS[topic_to_input[topic]]
+        suffix = "/" + topic.strip("/")
+        ending = [t for t in same_type if t.endswith(suffix)]
+        found = ending if len(ending) == 1 else same_type if len(same_type) == 1 else []
+        if found:
+            fixes.append(f"--set {parameter}={found[0]}")
+        else:
+            unknown.append(parameter)
+    hints = []
+    if fixes:
+        hints.append(f"{' '.join(fixes)} would read {'them' if len(fixes) > 1 else 'it'}")
+    if unknown:
+        hints.append(
+            f"{', '.join(unknown)} name{'s the topic' if len(unknown) == 1 else ' the topics'}"
+        )
+    return f"{error}; {'; '.join(hints)}"
+
+
+OFFSET_SAMPLES = 256
+"""Messages per input whose stamps ``stamp_offsets`` compares with their log times."""
+
+
+def stamp_offsets(
+    inputs: list[tuple[str, Any]],
+    log_times: dict[str, np.ndarray],
+    topic_to_input: dict[str, str],
+) -> dict[str, float]:
+    """Per input, the median of header stamp minus log time, s, over evenly spaced messages.
+
+    One clock stamps every input when these agree (the recorder's latency apart);
+    an input off by seconds is on another clock (``health_notes.clock_note``).
+    Messages without a readable positive stamp are left out.
+    """
+    by_name: dict[str, list[Any]] = {}
+    for name, message in inputs:
+        by_name.setdefault(name, []).append(message)
+    offsets = {}
+    for topic, name in topic_to_input.items():
+        messages = by_name.get(name, [])
+        times = log_times.get(topic)
+        if not messages or times is None or len(times) != len(messages):
+            continue
+        differences = []
+        for k in np.unique(np.linspace(0, len(messages) - 1, OFFSET_SAMPLES).astype(int)):
+            try:
+                stamp = messages[k].header.stamp
+                ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+            except (AttributeError, TypeError, ValueError):
+                continue
+            if ns > 0:
+                differences.append(ns - int(times[k]))
+        if differences:
+            offsets[name] = float(np.median(differences)) * 1e-9
+    return offsets
 
 
 def count_messages(bag: Path, config: Configuration) -> int:
