@@ -187,3 +187,35 @@ def test_notes_group_inputs_refused_alike_and_keep_below_one_percent_quiet():
     assert no_estimate_error({**report, "valid_steps": 0, "degraded_steps": 0}).startswith(
         "b.mcap: no estimate: 1000 filter steps, none published (wheel_front_left"
     )
+
+
+def test_a_recording_cut_off_names_what_recovers_it(tmp_path, capsys):
+    cut = tmp_path / "cut_off.mcap"
+    data = BAG.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    assert main([str(cut), "--params", str(PARAMS), "--quiet"]) == EXIT_ERROR
+    err = capsys.readouterr().err
+    assert "cannot be read as a rosbag2 bag" in err
+    assert "the file ends early or is damaged" in err and "mcap recover" in err
+
+
+def test_truth_on_another_clock_is_said_and_the_report_is_strict_json(tmp_path, capsys):
+    """Inputs stamped 30 s later than their truth: nothing scores; unknown is null, not NaN.
+
+    NaN is not JSON (JavaScript's JSON.parse and most parsers refuse it).
+    """
+
+    def later(topic: str, t: float, message: Any) -> tuple[int, Any]:
+        if topic in INPUTS:
+            shift_stamp(message, 30_000_000_000)
+        return 0, message
+
+    bag = tmp_path / "inputs_later.mcap"
+    rewrite(BAG, bag, SECONDS, later)
+    code, err, _ = _replay(bag, tmp_path, capsys)
+    assert code == 0
+    assert "its ground truth and the estimates do not overlap in time" in err
+    text = (tmp_path / "report.json").read_text()
+    json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in REPORT.json"))
+    entry = json.loads(text)["bags"][0]
+    assert entry["sideslip_samples"] == 0 and entry["sideslip_rms_deg"] is None

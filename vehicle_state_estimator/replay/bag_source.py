@@ -60,6 +60,30 @@ def not_a_bag_directory(path: Path) -> str:
     return text
 
 
+def damage_hint(path: Path, error: Exception) -> str:
+    """What recovers a damaged storage file that rosbags refused ("" if not recognised).
+
+    An MCAP cut off while recording has no summary and end magic; an SQLite file cut
+    off or damaged is "malformed".
+    """
+    text = str(error).lower()
+    kind = path.suffix if path.is_file() else ""
+    if not kind:  # a bag directory: the storage its files have
+        kind = next((f.suffix for f in sorted(path.glob("*")) if f.suffix in (".mcap", ".db3")), "")
+    if kind == ".mcap" and ("magic" in text or "unpack" in text or "end of file" in text):
+        return (
+            "; the file ends early or is damaged (a recording cut off?): the mcap CLI's "
+            "`mcap recover IN.mcap -o OUT.mcap` rebuilds its complete chunks"
+        )
+    if kind == ".db3" and ("malformed" in text or "not a database" in text):
+        return (
+            "; the SQLite file is damaged (a recording cut off?): `sqlite3 IN.db3 .recover "
+            "| sqlite3 OUT.db3` keeps what is readable (then `ros2 bag reindex` writes its "
+            "metadata.yaml)"
+        )
+    return ""
+
+
 def open_reader(path: Path) -> Reader:
     """Open ``path`` with rosbags, turning every failure into a BagError naming the file."""
     if not path.exists():
@@ -71,7 +95,9 @@ def open_reader(path: Path) -> Reader:
         reader = Reader(path)
         reader.open()
     except Exception as error:  # rosbags raises several types for corrupt files
-        raise BagError(f"{path}: cannot be read as a rosbag2 bag ({error})") from error
+        raise BagError(
+            f"{path}: cannot be read as a rosbag2 bag ({error}){damage_hint(path, error)}"
+        ) from error
     if reader.message_count == 0:
         reader.close()
         raise BagError(f"{path}: the bag holds no messages")

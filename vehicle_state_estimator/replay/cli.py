@@ -23,7 +23,6 @@ unpublished steps above 1 % of a bag's are said on stderr as a note.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -34,7 +33,7 @@ from typing import Any
 
 import yaml
 
-from vehicle_state_estimator import cli_help
+from vehicle_state_estimator import cli_help, report_json
 from vehicle_state_estimator.log_checks.force_lag import lag_advice
 from vehicle_state_estimator.log_checks.lateral_balance import balance_advice, unit_advice
 from vehicle_state_estimator.models import model_names
@@ -504,7 +503,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         document = {"run": run_description(args, config), "bags": reports, "failed": failed}
         try:
             args.report.parent.mkdir(parents=True, exist_ok=True)
-            args.report.write_text(json.dumps(document, indent=2, allow_nan=True) + "\n")
+            args.report.write_text(report_json.dumps(document))
         except OSError as error:
             _error(f"--report {args.report}: {error.strerror or error}")
             return EXIT_ERROR

@@ -24,11 +24,11 @@ numbers are written as null.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from vehicle_state_estimator import report_json
 from vehicle_state_estimator.config_file import render
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.objective import Part, evaluate, score
@@ -39,16 +39,6 @@ if TYPE_CHECKING:
     import optuna
 
     from vehicle_state_estimator.tune.trial import Setup
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
 
 
 def _scores(setup: Setup, point: dict[str, float], parts: list[Part]) -> dict[str, Any]:
@@ -201,7 +191,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
     report["trials"] = st.trial_records(study)
     report["warnings"] = warnings
     args.report.parent.mkdir(parents=True, exist_ok=True)
-    args.report.write_text(json.dumps(_clean(report), indent=2) + "\n")
+    args.report.write_text(report_json.dumps(report))
     if args.plot is not None:
         _plot(study, args.plot, args.objective)
     return report
