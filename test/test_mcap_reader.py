@@ -148,6 +148,8 @@ def test_read_contents_fast_path_equals_the_generic_path(tmp_path):
     fast = bag_source.read_contents(source, required, TRUTH_TOPICS)
     slow = bag_source.read_contents(copy, required, TRUTH_TOPICS)
     assert (fast.first_log_ns, fast.last_log_ns) == (slow.first_log_ns, slow.last_log_ns)
+    assert fast.first_frame_ids == slow.first_frame_ids  # raw CDR / full deserialisation
+    assert fast.first_frame_ids["/imu/data"] == "base_link" and len(fast.first_frame_ids) == 7
     assert list(fast.log_times) == list(slow.log_times)
     for topic, times in slow.log_times.items():
         assert np.array_equal(fast.log_times[topic], times), topic

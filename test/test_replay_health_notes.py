@@ -219,3 +219,24 @@ def test_truth_on_another_clock_is_said_and_the_report_is_strict_json(tmp_path, 
     json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in REPORT.json"))
     entry = json.loads(text)["bags"][0]
     assert entry["sideslip_samples"] == 0 and entry["sideslip_rms_deg"] is None
+
+
+def test_inputs_in_another_frame_are_said(tmp_path, capsys):
+    def frames(topic: str, t: float, message: Any) -> tuple[int, Any]:
+        if topic == "/imu/data":
+            message.header.frame_id = "imu_link"
+        elif topic.startswith("/wheel_forces/"):
+            message.header.frame_id = "chassis"
+        return 0, message
+
+    bag = tmp_path / "frames.mcap"
+    rewrite(BAG, bag, SECONDS, frames)
+    code, err, document = _replay(bag, tmp_path, capsys)
+    assert code == 0
+    assert document["bags"][0]["first_frame_id"]["imu"] == "imu_link"
+    (note,) = [line for line in err.splitlines() if "header.frame_id" in line]
+    assert "imu 'imu_link' (expected 'base_link', frames.imu)" in note
+    assert "wheel_rear_right 'chassis' (expected 'rear_right_wheel'" in note
+    assert "twist" not in note
+    code, err, _ = _replay(bag, tmp_path, capsys, "--set", "frames.imu=imu_link")
+    assert "frames.imu" not in err

@@ -939,6 +939,16 @@ FRAME_PARAMETERS: dict[str, str] = {
 }
 """Pipeline input name -> the parameter with its expected header.frame_id (steering: none)."""
 
+
+def expected_frames(config: Configuration) -> dict[str, str]:
+    """Input name -> the header.frame_id its messages should carry (unchecked ones left out)."""
+    return {
+        name: config.values[parameter]
+        for name, parameter in FRAME_PARAMETERS.items()
+        if config.values[parameter]
+    }
+
+
 _TOPIC_NAME = re.compile(r"^(~/|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 
 

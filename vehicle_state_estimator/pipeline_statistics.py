@@ -68,6 +68,8 @@ class InputStatistics:
     """Reason code -> the detail of its first refused message (what a summary quotes)."""
     stamp_minus_log_time_s: float = math.nan
     """A replay's median of header stamp minus the bag's log time, s (NaN live)."""
+    first_frame_id: str | None = None
+    """A replay's header.frame_id of the input's first message (None live, or no header)."""
     stale_steps: int = 0
     """Steps at which the input had no fresh sample."""
     substituted_steps: int = 0

@@ -17,10 +17,13 @@ from typing import Any
 
 import numpy as np
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 
 from vehicle_state_estimator.replay.cdr_bulk import message_values
 from vehicle_state_estimator.replay.cdr_fields import decode
 from vehicle_state_estimator.replay.mcap_reader import read_mcap, read_mcap_split
+
+_TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 class BagError(RuntimeError):
@@ -116,6 +119,7 @@ class BagContents:
             ``cdr_bulk.VALUE_FIELDS``, row k logged at ``log_times[topic][k]``.
         first_log_ns: log time of the first message read, ns (None: nothing read).
         last_log_ns: log time of the last message read, ns (None: nothing read).
+        first_frame_ids: each message topic -> header.frame_id of its first message.
     """
 
     messages: list[tuple[str, Any]] = field(default_factory=list)
@@ -123,6 +127,7 @@ class BagContents:
     values: dict[str, np.ndarray] = field(default_factory=dict)
     first_log_ns: int | None = None
     last_log_ns: int | None = None
+    first_frame_ids: dict[str, str] = field(default_factory=dict)
 
 
 def read_contents(
@@ -142,9 +147,10 @@ def read_contents(
     as_values = {topic for topic in (optional or {}) if topic not in required}
     fast = _checked_read(path, required, optional, as_values)
     if fast is not None:
-        messages, log_times, values, first, last = fast
-        return BagContents(messages, log_times, values, first, last)
-    contents = BagContents()
+        messages, log_times, values, first, last, frames = fast
+        frames = {topic: frame for topic, frame in frames.items() if topic in required}
+        return BagContents(messages, log_times, values, first, last, frames)
+    contents = BagContents(first_frame_ids=first_frame_ids(path, required))
     times: dict[str, list[int]] = {}
     rows: dict[str, list[tuple[float, ...]]] = {}
     types = {**(optional or {}), **required}
@@ -252,6 +258,34 @@ def iter_messages(
             raise BagError(f"{path}: corrupt data while reading ({error})") from error
     finally:
         reader.close()
+
+
+def first_frame_ids(path: Path, topics: Collection[str]) -> dict[str, str]:
+    """Topic -> the header.frame_id of its first message, for the ``topics`` in the bag.
+
+    Reads from the start until every topic has shown one message (fully deserialised),
+    so a bag costs its first chunk or so. A message without a header is left out.
+    """
+    found: dict[str, str] = {}
+    seen: set[str] = set()
+    reader = open_reader(path)
+    try:
+        connections = [c for c in reader.connections if c.topic in topics]
+        wanted = {c.topic for c in connections}
+        for connection, _, raw in reader.messages(connections=connections):
+            if connection.topic in seen:
+                continue
+            seen.add(connection.topic)
+            try:
+                message = _TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+                found[connection.topic] = str(message.header.frame_id)
+            except Exception:  # noqa: BLE001, S112 - a message it cannot read says no frame
+                pass
+            if seen == wanted:
+                break
+    finally:
+        reader.close()
+    return found
 
 
 def message_count(path: Path, topics: Mapping[str, str]) -> int:

@@ -131,6 +131,16 @@ class FlatJointState(FlatHeader):
         self.position = position
 
 
+def frame_id(raw: bytes) -> str | None:
+    """header.frame_id of a little-endian CDR message with a Header first (None: not one)."""
+    if raw[:2] not in LITTLE_ENDIAN_CDR or len(raw) < 16:
+        return None
+    (length,) = _U32.unpack_from(raw, 12)
+    if length < 1 or 16 + length > len(raw):
+        return None
+    return raw[16 : 16 + length - 1].decode("utf-8", "replace")  # length counts the NUL
+
+
 def body_offset(raw: bytes) -> int:
     """Raw offset of the 8-aligned body after the Header."""
     (length,) = _U32.unpack_from(raw, 12)

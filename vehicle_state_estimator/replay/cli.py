@@ -40,12 +40,18 @@ from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
     build_configuration,
+    expected_frames,
     load_yaml,
     parse_override,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
-from vehicle_state_estimator.replay.health_notes import health_note, no_estimate_error, truth_note
+from vehicle_state_estimator.replay.health_notes import (
+    frame_note,
+    health_note,
+    no_estimate_error,
+    truth_note,
+)
 from vehicle_state_estimator.robustness import check_configuration
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
@@ -485,6 +491,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"vse-replay: {entry['bag']}: diverged: {'; '.join(entry['divergence'])}",
                 file=sys.stderr,
             )
+    frames = expected_frames(config)
     for entry in reports:
         notes = (
             setup_note(entry),
@@ -495,6 +502,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             balance_note(entry),
             "" if no_estimate_error(entry) else health_note(entry),
             truth_note(entry),
+            frame_note(entry, frames),
         )
         for note in notes:
             if note:

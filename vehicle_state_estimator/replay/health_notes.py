@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from vehicle_state_estimator.parameters import FRAME_PARAMETERS
+
 NOTE_ABOVE = 0.01
 """An input's refused share, or the steps' invalid or degraded share, above this is said."""
 
@@ -148,4 +150,27 @@ def truth_note(report: Mapping[str, Any]) -> str:
         f"{report['bag']}: its ground truth and the estimates do not overlap in time, so "
         "nothing is scored: the inputs' header stamps and the truth's are on different "
         "clocks"
+    )
+
+
+def frame_note(report: Mapping[str, Any], expected: Mapping[str, str]) -> str:
+    """The inputs whose first message is in another frame than ``expected`` ("" if none).
+
+    ``expected``: input name -> the header.frame_id of its frames.* parameter (the
+    checked ones). As in the node, such messages are used as if they were in the
+    expected frame (nothing is transformed); the node counts every one, the replay
+    reads each input's first (REPORT.json ``first_frame_id``).
+    """
+    frames: Mapping[str, str] = report.get("first_frame_id", {})
+    off = [
+        f"{name} {frame!r} (expected {expected[name]!r}, {FRAME_PARAMETERS[name]})"
+        for name, frame in frames.items()
+        if name in expected and frame != expected[name]
+    ]
+    if not off:
+        return ""
+    return (
+        f"{report['bag']}: header.frame_id of the first message: {', '.join(off)}; used as "
+        "if in the expected frame (not transformed): set the frames.* parameter to the "
+        "log's frame once it is the one meant ('' checks nothing)"
     )

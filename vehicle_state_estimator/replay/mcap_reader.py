@@ -37,6 +37,7 @@ import zstandard
 from mcap.reader import make_reader
 
 from vehicle_state_estimator.replay.cdr_bulk import decode_many, decode_values
+from vehicle_state_estimator.replay.cdr_fields import frame_id
 
 _OP_MESSAGE = 0x05
 _MESSAGE_HEADER = 22  # channel_id u16, sequence u32, log_time u64, publish_time u64
@@ -253,7 +254,12 @@ def read_mcap_split(
     reader: Any, path: Path, wanted: Mapping[str, str], as_values: Collection[str]
 ) -> (
     tuple[
-        list[tuple[str, Any]], dict[str, np.ndarray], dict[str, np.ndarray], int | None, int | None
+        list[tuple[str, Any]],
+        dict[str, np.ndarray],
+        dict[str, np.ndarray],
+        int | None,
+        int | None,
+        dict[str, str],
     ]
     | None
 ):
@@ -266,11 +272,13 @@ def read_mcap_split(
         as_values: topics (of a ``cdr_bulk.VALUE_FIELDS`` type) returned as values.
 
     Returns:
-        (messages, log_times, values, first log time ns, last log time ns), or None as
-        for ``read_mcap``: ``messages`` are (topic, decoded message) of the other topics
-        in rosbags' order; ``log_times`` maps every topic read, in order of its first
-        message, to its log times (int64 ns, in order); ``values`` maps each
-        ``as_values`` topic to its (n, fields) float64 ``decode_values`` array.
+        (messages, log_times, values, first log time ns, last log time ns, frames), or
+        None as for ``read_mcap``: ``messages`` are (topic, decoded message) of the other
+        topics in rosbags' order; ``log_times`` maps every topic read, in order of its
+        first message, to its log times (int64 ns, in order); ``values`` maps each
+        ``as_values`` topic to its (n, fields) float64 ``decode_values`` array;
+        ``frames`` each topic to the header.frame_id of its first message (topics of a
+        type without a Header left out).
     """
     split = scan_split(reader, path, wanted, as_values)
     if split is None:
@@ -294,7 +302,15 @@ def read_mcap_split(
         messages[where] = decode_many(buf, start[where], length[where], connection.msgtype)
         topics[where] = connection.topic
     ordered = list(zip(topics[keep].tolist(), messages[keep].tolist(), strict=True))
-    return ordered, split.log_times, split.values, split.first_log_ns, split.last_log_ns
+    frames = {}
+    for connection in connections:
+        first = np.flatnonzero(channel == connection.id)[:1]
+        if first.size and connection.topic not in frames:
+            at, size = int(start[first[0]]), int(length[first[0]])
+            frame = frame_id(bytes(buf[at : at + size]))
+            if frame is not None:
+                frames[connection.topic] = frame
+    return ordered, split.log_times, split.values, split.first_log_ns, split.last_log_ns, frames
 
 
 @dataclass

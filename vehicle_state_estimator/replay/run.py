@@ -104,6 +104,11 @@ class ReplayResult:
             "received": {
                 name: s.received for name, s in stats.inputs.items() if s.received or s.stale_steps
             },
+            "first_frame_id": {
+                name: s.first_frame_id
+                for name, s in stats.inputs.items()
+                if s.first_frame_id is not None
+            },
             "stamp_minus_log_time_s": {
                 name: s.stamp_minus_log_time_s
                 for name, s in stats.inputs.items()
@@ -212,6 +217,8 @@ def _replay(
     inputs = [(topic_to_input[topic], message) for topic, message in contents.messages]
     for name, offset in stamp_offsets(inputs, contents.log_times, topic_to_input).items():
         pipeline.statistics.inputs[name].stamp_minus_log_time_s = offset
+    for topic, frame_id in contents.first_frame_ids.items():
+        pipeline.statistics.inputs[topic_to_input[topic]].first_frame_id = frame_id
     ingest_many = pipeline.ingest_many
     # Batches bound the estimates held at once; the progress is reported per batch.
     for start in range(0, len(inputs), _BATCH):

@@ -12,16 +12,7 @@ from collections import deque
 from collections.abc import Callable
 
 from vehicle_state_estimator.diagnostics import OK, WARN
-from vehicle_state_estimator.parameters import FRAME_PARAMETERS, Configuration
-
-
-def expected_frames(config: Configuration) -> dict[str, str]:
-    """Input name -> the header.frame_id its messages should carry (unchecked ones left out)."""
-    return {
-        name: config.values[parameter]
-        for name, parameter in FRAME_PARAMETERS.items()
-        if config.values[parameter]
-    }
+from vehicle_state_estimator.parameters import FRAME_PARAMETERS, Configuration, expected_frames
 
 
 class FrameChecks:
