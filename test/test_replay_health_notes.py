@@ -154,6 +154,27 @@ def test_every_wheel_missing_stays_an_error_naming_the_parameters(tmp_path, caps
     assert "topics.wheel_forces.front_left, topics.wheel_forces.front_right" in err
 
 
+def test_inputs_in_bursts_get_the_timing_parameters(tmp_path, capsys):
+    """The speed and steering of a CAN gateway that sends every 20 ms in one burst."""
+
+    def bursts(topic: str, t: float, message: Any) -> tuple[int, Any]:
+        if topic in ("/vehicle/twist", "/steering/joint_states"):
+            late = 0.02 - (t % 0.02)  # logged (and so read) at the end of its 20 ms
+            return round(late * 1e9), message
+        return 0, message
+
+    bag = tmp_path / "bursts.mcap"
+    rewrite(BAG, bag, SECONDS, bursts)
+    code, err, document = _replay(bag, tmp_path, capsys)
+    assert code == 0 and document["bags"][0]["degraded_steps"] > 0.2 * document["bags"][0]["steps"]
+    (note,) = [line for line in err.splitlines() if "steps degraded" in line]
+    assert "twist, steering: messages arrive, but not by the steps' stamps" in note
+    assert "sync_window waits longer" in note
+    code, err, document = _replay(bag, tmp_path, capsys, "--set", "sync_window=0.05")
+    assert code == 0 and "steps degraded" not in err
+    assert document["bags"][0]["degraded_steps"] == 0
+
+
 def test_notes_group_inputs_refused_alike_and_keep_below_one_percent_quiet():
     report: dict[str, Any] = {
         "bag": "b.mcap",
@@ -178,9 +199,9 @@ def test_notes_group_inputs_refused_alike_and_keep_below_one_percent_quiet():
         "(first: imu stamp 0.1 ms after the previous)"
     )
     assert "steering" not in refused[1]  # 0.5 % refused: not said
-    assert step_notes(report) == [
-        "95/1000 (10 %) steps invalid (not published): steering missing (95)"
-    ]
+    (steps,) = step_notes(report)
+    assert steps.startswith("95/1000 (10 %) steps invalid (not published): steering missing (95)")
+    assert "(steering: messages arrive, but not by the steps' stamps" in steps
     assert health_note(report).startswith("b.mcap: wheel_front_left: no message at all; ")
     assert no_estimate_error(report) == ""
     assert clock_notes({"stamp_minus_log_time_s": {"imu": 0.001, "twist": 0.3}}) == []
@@ -219,6 +240,8 @@ def test_truth_on_another_clock_is_said_and_the_report_is_strict_json(tmp_path, 
     json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in REPORT.json"))
     entry = json.loads(text)["bags"][0]
     assert entry["sideslip_samples"] == 0 and entry["sideslip_rms_deg"] is None
+    # what the filter said is reported all the same
+    assert entry["sideslip_estimate_max_abs_deg"] >= entry["sideslip_estimate_rms_deg"] > 0.0
 
 
 def test_inputs_in_another_frame_are_said(tmp_path, capsys):

@@ -94,8 +94,26 @@ def step_notes(report: Mapping[str, Any]) -> list[str]:
             continue
         reasons = sorted(report.get(kind, {}).items(), key=lambda item: -item[1])[:3]
         said = "; ".join(f"{reason} ({n})" for reason, n in reasons)
-        notes.append(f"{_share(count, steps)} steps {kind} ({published}): {said}")
+        late = [r.removesuffix(" missing") for r, _ in reasons if _arrives_late(r, report)]
+        hint = (
+            f" ({', '.join(late)}: messages arrive, but not by the steps' stamps: late or "
+            "in bursts? sync_window waits longer for them, input_hold_time holds the last "
+            "value longer)"
+            if late
+            else ""
+        )
+        notes.append(f"{_share(count, steps)} steps {kind} ({published}): {said}{hint}")
     return notes
+
+
+def _arrives_late(reason: str, report: Mapping[str, Any]) -> bool:
+    """``reason`` is "<input> missing" of an input that sent messages, mostly accepted."""
+    name = reason.removesuffix(" missing")
+    if name == reason:
+        return False
+    received = report.get("received", {}).get(name, 0)
+    refused = sum(report.get("rejected", {}).get(name, {}).values())
+    return received > 0 and refused <= NOTE_ABOVE * received
 
 
 CLOCK_SPREAD_S = 0.5

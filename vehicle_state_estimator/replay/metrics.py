@@ -79,6 +79,21 @@ def accuracy(estimates: dict[str, FloatArray], truth: TruthCollector) -> dict[st
     return report
 
 
+def estimate_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
+    """The published sideslip itself, with or without truth (REPORT.json fields).
+
+    ``sideslip_estimate_rms_deg`` and ``sideslip_estimate_max_abs_deg``: RMS and largest
+    |beta| of the estimates, deg (NaN without one): on a log without truth, what the
+    filter said, to hold against what the car did.
+    """
+    beta = np.degrees(np.asarray(estimates.get("sideslip", np.zeros(0)), dtype=float))
+    beta = beta[np.isfinite(beta)]
+    return {
+        "sideslip_estimate_rms_deg": _rms(beta),
+        "sideslip_estimate_max_abs_deg": float(np.max(np.abs(beta))) if beta.size else math.nan,
+    }
+
+
 def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     """Excitation and observability over a replay (REPORT.json fields).
 

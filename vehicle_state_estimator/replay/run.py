@@ -29,7 +29,7 @@ from vehicle_state_estimator.replay.bag_source import (
     read_contents,
 )
 from vehicle_state_estimator.replay.estimate_log import EstimateLog
-from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
+from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary, estimate_summary
 from vehicle_state_estimator.replay.truth import TRUTH_TOPICS, TruthCollector
 from vehicle_state_estimator.signals import FloatArray
 from vehicle_state_estimator.step_assembler import STEERING, VELOCITY_SENSOR
@@ -124,6 +124,7 @@ class ReplayResult:
                 else float("nan")
             ),
             **adaptation_summary(self.estimates),
+            **estimate_summary(self.estimates),
             **accuracy(self.estimates, self.truth),
             **({} if self.force_lag is None else {"wheel_force_lag": self.force_lag.report()}),
             **(
