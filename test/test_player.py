@@ -279,7 +279,11 @@ DLC_BAG = Path(__file__).resolve().parents[1] / "bags" / "dlc_80kmh.mcap"
 BAD_BAGS = {
     "missing": "no such bag (file or directory)",
     "random_bytes": "cannot be read as a rosbag2 bag (File magic is invalid.)",
-    "truncated": "cannot be read as a rosbag2 bag (File end magic is invalid.)",
+    "truncated": (
+        "cannot be read as a rosbag2 bag (File end magic is invalid.); the file ends early or "
+        "is damaged (a recording cut off?): the mcap CLI's `mcap recover IN.mcap -o OUT.mcap` "
+        "rebuilds its complete chunks"
+    ),
     "empty_directory": "not a rosbag2 directory (no metadata.yaml) and not an .mcap/.db3 file",
 }
 """Bad bag -> the reason ``vse-play`` gives after the bag's name."""

@@ -73,7 +73,7 @@ def damage_hint(path: Path, error: Exception) -> str:
     kind = path.suffix if path.is_file() else ""
     if not kind:  # a bag directory: the storage its files have
         kind = next((f.suffix for f in sorted(path.glob("*")) if f.suffix in (".mcap", ".db3")), "")
-    if kind == ".mcap" and ("magic" in text or "unpack" in text or "end of file" in text):
+    if kind == ".mcap" and ("end magic" in text or "unpack" in text or "end of file" in text):
         return (
             "; the file ends early or is damaged (a recording cut off?): the mcap CLI's "
             "`mcap recover IN.mcap -o OUT.mcap` rebuilds its complete chunks"
