@@ -301,7 +301,7 @@ def stamp_offsets(
     """Per input, the median of header stamp minus log time, s, over evenly spaced messages.
 
     One clock stamps every input when these agree (the recorder's latency apart);
-    an input off by seconds is on another clock (``health_notes.clock_note``).
+    an input off by seconds is on another clock (``health_notes.clock_notes``).
     Messages without a readable positive stamp are left out.
     """
     by_name: dict[str, list[Any]] = {}
