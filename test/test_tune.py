@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_edits import rewrite
 from rosbags.rosbag2 import Reader
 
 from vehicle_state_estimator.bag_writer import BagWriter
@@ -157,6 +158,22 @@ def test_bag_without_the_needed_topics_is_a_clear_error(tmp_path, cache, capsys)
     assert code == 2
     err = capsys.readouterr().err
     assert "no_wheels.mcap" in err and "/wheel_forces/" in err and "Traceback" not in err
+
+
+def test_a_log_with_a_speed_in_km_h_is_warned_about(tmp_path, cache, capsys):
+    def km_h(topic: str, t: float, message: object) -> tuple[int, object]:
+        if topic == "/vehicle/twist":
+            message.twist.linear.x *= 3.6  # type: ignore[attr-defined]
+        return 0, message
+
+    bag = tmp_path / "speed_in_km_h.mcap"
+    rewrite(TEST, bag, 1e9, km_h)
+    code, output, report = _tune(tmp_path, [bag], SHIPPED, "innovation", 2)
+    assert code == 0 and output.exists()
+    (warning,) = [w for w in json.loads(report.read_text())["warnings"] if "km/h" in w]
+    assert warning.startswith(f"{bag}: in ") and "the speed in km/h reads 3.6x" in warning
+    assert "tuning on it fits the noise to that error" in warning
+    assert f"vse-tune: warning: {warning}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

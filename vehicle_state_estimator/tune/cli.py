@@ -32,7 +32,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
 from vehicle_state_estimator.parameters import Configuration
+from vehicle_state_estimator.replay.arrays import lateral_balance_of
 from vehicle_state_estimator.replay.arrays_cache import (
     content_hash,
     decoding_values,
@@ -144,7 +146,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
         space = build_space(config, args.space, tuple(decoding_values(config)))
     except SpaceError as error:
         raise UsageError(str(error)) from error
-    train, test, hashes = _parts(args, config)
+    train, test, hashes, log_notes = _parts(args, config)
     if args.objective == "truth":
         for part in train:
             if not part.has_truth:
@@ -160,7 +162,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
             )
             if chosen is not config:  # the trials run with it; the report's base without
                 config = chosen
-                train, test, _ = _parts(args, config)
+                train, test, _, _ = _parts(args, config)
         except BagError as error:
             raise UsageError(str(error)) from error
     space, space_note = _innovation_space(args, config, space)
@@ -180,7 +182,17 @@ def build_setup(args: argparse.Namespace) -> Setup:
         storage, name, args.sampler, args.seed, args.trials, args.storage is not None, base
     )
     return Setup(
-        args, config, space, train, test, worker, delay_choice, base_train, base_test, space_note
+        args,
+        config,
+        space,
+        train,
+        test,
+        worker,
+        delay_choice,
+        base_train,
+        base_test,
+        space_note,
+        log_notes,
     )
 
 
@@ -214,10 +226,14 @@ def _innovation_space(
     return narrowed, note
 
 
-def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part], list[Part], list]:
+def _parts(
+    args: argparse.Namespace, config: Configuration
+) -> tuple[list[Part], list[Part], list, list[str]]:
+    """Training and test parts, the training bags' content hashes and the logs' unit notes."""
     train: list[Part] = []
     test: list[Part] = []
     hashes = []
+    notes = []
     try:
         warm_cache([*args.bags, *(args.test or ())], config, args.jobs)
     except BagError as error:
@@ -225,6 +241,7 @@ def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part],
     for bag in args.bags:
         arrays, digest = _decode(bag, config)
         hashes.append(digest)
+        notes.extend(_unit_note(bag, arrays))
         if args.split is not None:
             train.append(make_part(f"{bag.name}[0:{args.split:g}]", arrays.head(args.split)))
             test.append(make_part(f"{bag.name}[{args.split:g}:1]", arrays.tail(args.split)))
@@ -233,7 +250,18 @@ def _parts(args: argparse.Namespace, config: Configuration) -> tuple[list[Part],
     for bag in args.test or ():
         arrays, _ = _decode(bag, config)
         test.append(make_part(bag.name, arrays))
-    return train, test, hashes
+        notes.extend(_unit_note(bag, arrays))
+    return train, test, hashes, notes
+
+
+def _unit_note(bag: Path, arrays: Any) -> list[str]:
+    """A bag whose speed, yaw rate or forces are in a wrong unit (``unit_advice``), or none.
+
+    Tuning noise levels on such a log fits the filter to the wrong unit.
+    """
+    balance = lateral_balance_of(arrays)
+    advice = unit_advice(balance.cornering_ratio, balance.cornering_s)
+    return [f"{bag}: {advice}; tuning on it fits the noise to that error"] if advice else []
 
 
 def _decode(bag: Path, config: Configuration) -> tuple[Any, str]:

@@ -126,6 +126,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
     """
     args = setup.args
     warnings: list[str] = [setup.space_note] if setup.space_note else []
+    warnings.extend(setup.log_notes)
     warnings.extend(_outside_space(setup))
     best = st.best_trial(study)
     base = st.base_trial(study)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from vehicle_state_estimator.parameters import Configuration, build_configuration
@@ -31,6 +31,8 @@ class Setup:
     """The same of the test parts (None: ``test``)."""
     space_note: str | None = None
     """Why the default search space was narrowed (``space.for_low_passed_forces``), or None."""
+    log_notes: list[str] = field(default_factory=list)
+    """What the bags' own checks say makes them unfit to tune on (a unit error)."""
 
     @property
     def delay_changed(self) -> bool:
