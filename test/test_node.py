@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,6 +17,7 @@ import time
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,11 +41,17 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from vehicle_state_estimator.estimator import Estimator  # noqa: E402
-from vehicle_state_estimator.parameters import SPECS, build_configuration, defaults  # noqa: E402
+from vehicle_state_estimator.parameters import (  # noqa: E402
+    SPECS,
+    build_configuration,
+    defaults,
+    load_yaml,
+)
 from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode  # noqa: E402
 from vehicle_state_estimator.signals import WHEELS  # noqa: E402
 
 DOMAIN_ID = 100 + os.getpid() % 100
+ROOT = Path(__file__).resolve().parents[1]
 NS = "/vehicle_state_estimator"
 DT = 0.001
 INPUT_TOPICS = {
@@ -690,6 +698,50 @@ def test_main_runs_and_stops_on_sigint(tmp_path) -> None:
     assert "started: model four_wheel" in output
     assert "no filter step yet" in output
     assert process.returncode == 0
+
+
+def test_sigint_while_messages_flow_stops_cleanly(tmp_path) -> None:
+    """Ctrl-C on a node in the middle of a bag, then on the player: exit 0, no error line.
+
+    A KeyboardInterrupt raised in an input's callback, or a publish on the context the
+    Ctrl-C shut down, was reported as a failed callback (or a traceback and exit 1).
+    """
+    Estimator(build_configuration(load_yaml(ROOT / "config/bmw_320i.yaml")).filter)
+    node = start_module(
+        "vehicle_state_estimator.ros.node",
+        ["--ros-args", "--params-file", str(ROOT / "config/bmw_320i.yaml")],
+        DOMAIN_ID + 2,
+    )
+    player = None
+    try:
+        lines = []
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            line = node.stdout.readline()
+            lines.append(line)
+            if "started:" in line:
+                break
+        player = start_module(
+            "vehicle_state_estimator.ros.player",
+            [str(ROOT / "bags/dlc_80kmh.mcap"), "--loop"],
+            DOMAIN_ID + 2,
+        )
+        time.sleep(6.0)  # the player starts (about 2 s) and plays
+        node.send_signal(signal.SIGINT)
+        rest, _ = node.communicate(timeout=20)
+        assert player is not None
+        player.send_signal(signal.SIGINT)
+        played, _ = player.communicate(timeout=20)
+    finally:
+        for process in (node, player):
+            if process is not None and process.poll() is None:
+                process.kill()
+    output = "".join(lines) + rest
+    received = re.search(r"stopped: (\d+) message\(s\) received", output)
+    assert received is not None and int(received.group(1)) > 1000, output  # mid-stream
+    assert node.returncode == 0 and player.returncode == 0, output + played
+    for text in ("Traceback", "Exception in", "FATAL", "context is invalid"):
+        assert text not in output and text not in played
 
 
 def test_velocity_sensor_only_for_the_variant(context) -> None:

@@ -22,4 +22,9 @@ def spin(executor: Executor, context: Context | None = None) -> None:
     context = context or rclpy.get_default_context()
     never = Future()
     while context.ok():
-        executor.spin_until_future_complete(never, timeout_sec=0.5)
+        try:
+            executor.spin_until_future_complete(never, timeout_sec=0.5)
+        except RuntimeError:  # the executor's wait cut short by a shutdown (a Ctrl-C)
+            if context.ok():
+                raise
+            return

@@ -133,7 +133,7 @@ class VehicleStateEstimatorNode(Node):
         self.frame_mismatches = self._frames.mismatches
         """Input name -> messages whose header.frame_id differs from its frames.* parameter."""
         self._diagnostics_timer = self.create_timer(
-            config.diagnostics_period, self._publish_diagnostics
+            config.diagnostics_period, self._diagnostics_tick
         )
         self._reset_service = self.create_service(Trigger, "~/reset", self._on_reset)
         self.add_pre_set_parameters_callback(ros_parameters.coerce_changes)
@@ -191,17 +191,23 @@ class VehicleStateEstimatorNode(Node):
         expected = self._frames.expected.get(name)
         if expected is not None and msg.header.frame_id != expected:
             self._frames.mismatch(name, msg.header.frame_id, expected, self._topics.get(name, name))
-        with self._lock:
-            for estimate in self._pipeline.ingest(name, msg, now_ns):
-                self._report_health(estimate)
-                if not self._outputs.publish(estimate):
-                    self._warn("non_finite_output", "estimate with a NaN/Inf field not published")
-        # A validity change is shown at once; a flood of callbacks must not starve the timer.
-        now = time.monotonic()
-        if now > self._diagnostics_due or (
-            self._status_changed and now > self._diagnostics_sent + 0.05
-        ):
-            self._publish_diagnostics()
+        try:
+            with self._lock:
+                for estimate in self._pipeline.ingest(name, msg, now_ns):
+                    self._report_health(estimate)
+                    if not self._outputs.publish(estimate):
+                        self._warn(
+                            "non_finite_output", "estimate with a NaN/Inf field not published"
+                        )
+            # A validity change is shown at once; a flood of callbacks must not starve the timer.
+            now = time.monotonic()
+            if now > self._diagnostics_due or (
+                self._status_changed and now > self._diagnostics_sent + 0.05
+            ):
+                self._publish_diagnostics()
+        except RuntimeError:  # rcl's RCLError: a publish after a Ctrl-C shut the context down
+            if self.context.ok():
+                raise
 
     def _on_lost(self, name: str, info: QoSMessageLostInfo) -> None:
         with self._lock:
@@ -248,6 +254,14 @@ class VehicleStateEstimatorNode(Node):
             self.get_logger().warning(line)
 
     # ------------------------------------------------------------------ diagnostics
+    def _diagnostics_tick(self) -> None:
+        """The diagnostics timer: publish them, unless a Ctrl-C shut the context down."""
+        try:
+            self._publish_diagnostics()
+        except RuntimeError:  # rcl's RCLError of a publish on a context shut down
+            if self.context.ok():
+                raise
+
     def _publish_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
@@ -359,7 +373,7 @@ class VehicleStateEstimatorNode(Node):
             if config.diagnostics_period != self._config.diagnostics_period:
                 self.destroy_timer(self._diagnostics_timer)
                 self._diagnostics_timer = self.create_timer(
-                    config.diagnostics_period, self._publish_diagnostics
+                    config.diagnostics_period, self._diagnostics_tick
                 )
             self._config = config
             robust = self._pipeline.robustness
@@ -386,8 +400,8 @@ class _StopWhileStarting:
     KeyboardInterrupt raised there can land in a finaliser of the compiler, which
     Python only reports ("Exception ignored in ... __del__"): the Ctrl-C was lost
     and the node went on compiling. Installed before ``rclpy.init``, whose handler
-    runs first and then this one; once the node has started it raises
-    KeyboardInterrupt as Python's default handler does.
+    runs first and then this one; once the node has started, rclpy's handler alone
+    stops it (the context shut down ends the spin loop).
     """
 
     def __init__(self, logger: Any) -> None:
@@ -396,7 +410,10 @@ class _StopWhileStarting:
 
     def __call__(self, signum: int, frame: object) -> None:
         if not self.starting:
-            raise KeyboardInterrupt
+            # rclpy's own handler has shut the context down: the spin loop ends within
+            # its slice. A KeyboardInterrupt raised here would land in whatever callback
+            # runs (an input's), which the executor reports as that callback's failure.
+            return
         self.log_interrupted()
         exit_now(0)
 

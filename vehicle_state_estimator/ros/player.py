@@ -373,6 +373,9 @@ def main(args: Sequence[str] | None = None) -> int:
         return _error(str(error))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:  # rcl's RCLError: a publish after a Ctrl-C shut the context down
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
