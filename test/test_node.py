@@ -386,6 +386,27 @@ def test_invalid_change_is_refused_and_old_value_stays(
     assert harness.node.config is config
 
 
+def test_every_refusal_is_logged_with_its_reason(harness: Harness, monkeypatch) -> None:
+    """rclpy's own refusals (range, type, read-only) as well as the node's whole-set one."""
+    logged: list[str] = []
+    monkeypatch.setattr(harness.node.get_logger(), "warning", logged.append)
+    changes = [
+        [Parameter("min_speed", value=-1.0)],  # outside its descriptor's range
+        [Parameter("min_speed", value="fast")],  # a string for a double
+        [Parameter("topics.imu", value="/other")],  # read-only
+        [Parameter("stiffness_min", value=2.0e6)],  # the whole set: above stiffness_max
+    ]
+    for change in changes:
+        (result,) = harness.node.set_parameters(change)
+        assert not result.successful
+    result = harness.node.set_parameters_atomically([Parameter("min_speed", value=-1.0)])
+    assert not result.successful  # the parameter service's path
+    assert len(logged) == 5, logged
+    for line, change in zip(logged, [*changes, changes[0]], strict=True):
+        assert line.startswith(f"parameter change refused ({change[0].name}): ")
+        assert len(line) > len(f"parameter change refused ({change[0].name}): ") + 5
+
+
 def test_refused_atomic_change_as_a_whole(harness: Harness) -> None:
     # Each value alone is fine; together stiffness_min >= stiffness_max.
     result = harness.node.set_parameters_atomically(

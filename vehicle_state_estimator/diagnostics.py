@@ -148,8 +148,10 @@ class DiagnosticsWindow:
             hardware_id: hardware_id of every status.
         """
         ticks = self._ticks
-        if ticks and now < ticks[-1].now:
-            ticks.clear()  # the clock went back (sim time restarted)
+        if ticks and (now < ticks[-1].now or ticks[-1].now <= 0.0 < now):
+            # the clock went back (sim time restarted), or sim time has just begun: ticks
+            # taken at time 0, before the first /clock, would make a window of decades
+            ticks.clear()
         current = _tick(statistics, now)
         ticks.append(current)
         while len(ticks) > max(self.size, robust.rate_window) + 1:

@@ -338,20 +338,32 @@ class VehicleStateEstimatorNode(Node):
             return SetParametersResult(successful=True)
         reason = ros_parameters.change_refusal(self, self._config.values, parameters)
         if reason:
-            names = ", ".join(p.name for p in parameters)
-            self.get_logger().warning(f"parameter change refused ({names}): {reason}")
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
-        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        """rclpy's, raising ParameterNotDeclaredException with the undeclared names.
+
+        Every refusal is logged with its reason, rclpy's own (a range, a type, a
+        read-only parameter) as well as this node's (``_validate_parameters``).
+        """
         self._refuse_undeclared(parameter_list)
-        return super().set_parameters(parameter_list)
+        results = super().set_parameters(parameter_list)
+        for parameter, result in zip(parameter_list, results, strict=True):
+            self._log_refusal([parameter], result)
+        return results
 
     def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
-        """rclpy's, raising ParameterNotDeclaredException with the undeclared names."""
+        """The parameter service's path: rclpy's, its refusals logged as in ``set_parameters``."""
         self._refuse_undeclared(parameter_list)
-        return super().set_parameters_atomically(parameter_list)
+        result = super().set_parameters_atomically(parameter_list)
+        self._log_refusal(parameter_list, result)
+        return result
+
+    def _log_refusal(self, parameters: list[Parameter], result: SetParametersResult) -> None:
+        if not result.successful:
+            names = ", ".join(p.name for p in parameters)
+            self.get_logger().warning(f"parameter change refused ({names}): {result.reason}")
 
     def _refuse_undeclared(self, parameters: list[Parameter]) -> None:
         names = ros_parameters.undeclared_names(self, parameters)
