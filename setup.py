@@ -68,13 +68,13 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            f"vehicle_state_estimator = {package_name}.ros.node:main",
-            f"vse-simulate = {package_name}.sim_entry:simulate",
-            f"vse-make-sample-bags = {package_name}.sim_entry:make_sample_bags",
-            f"vse-replay = {package_name}.replay.cli:main",
-            f"vse-play = {package_name}.ros.player:main",
-            f"vse-benchmark = {package_name}.benchmark:main",
-            f"vse-tune = {package_name}.tune.cli:main",
+            f"vehicle_state_estimator = {package_name}.console:node",
+            f"vse-simulate = {package_name}.console:simulate",
+            f"vse-make-sample-bags = {package_name}.console:make_sample_bags",
+            f"vse-replay = {package_name}.console:replay",
+            f"vse-play = {package_name}.console:play",
+            f"vse-benchmark = {package_name}.console:benchmark",
+            f"vse-tune = {package_name}.console:tune",
         ],
     },
 )

@@ -71,6 +71,28 @@ def test_malformed_arguments_are_named(arguments: list[str], said: str) -> None:
     assert len(problems) == 1 and said in problems[0], problems
 
 
+@pytest.mark.parametrize(
+    ("assignment", "said"),
+    [
+        ("vehicle.mass:=abc", "vehicle.mass must be a number, got 'abc'"),
+        ("model:=four_wheels", "model must be one of"),
+        ("measure_velocity:=maybe", "measure_velocity must be true or false"),
+        ("vehicle.mass:=[1500", "-p vehicle.mass:=[1500: not a YAML value"),
+    ],
+)
+def test_a_p_value_of_the_wrong_kind_is_refused_even_beside_a_file(
+    assignment: str, said: str
+) -> None:
+    """rcl keeps such a value beside the file's and the node is given the file's (the
+    mass stayed 1530 kg without a word); without the file rclpy refuses it."""
+    for files in ([], ["--params-file", str(ROOT / "config/four_wheel.yaml")]):
+        problems = ros_argument_problems(["x", "--ros-args", *files, "-p", assignment])
+        assert len(problems) == 1 and said in problems[0], problems
+    good = ["vehicle.mass:=1500", "vehicle.mass:=1.5e3", "measure_velocity:=true"]
+    for assignment in good:
+        assert ros_argument_problems(["x", "--ros-args", "-p", assignment]) == []
+
+
 def test_a_yaml_syntax_error_names_the_file(tmp_path: Path) -> None:
     path = tmp_path / "broken.yaml"
     path.write_text("/**:\n  ros__parameters:\n    model: [four\n")
@@ -84,6 +106,7 @@ def test_a_yaml_syntax_error_names_the_file(tmp_path: Path) -> None:
         ["--params-file", "/nonexistent/params.yaml"],
         ["-p", "vehicle.mas:=1500.0"],
         ["-r", "__ns:=car1"],
+        ["--params-file", str(ROOT / "config/four_wheel.yaml"), "-p", "vehicle.mass:=abc"],
     ],
 )
 def test_the_console_entry_refuses_with_one_line_and_status_1(arguments: list[str]) -> None:

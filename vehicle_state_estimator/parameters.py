@@ -1298,7 +1298,16 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ValueError(f"--set expects name=value, got {text!r}")
     if name not in SPECS:
         raise ValueError(f"--set: {unknown_name_message(name)}")
-    return name, yaml.load(raw, Loader=_Yaml12FloatLoader)
+    return name, yaml_value(raw)
+
+
+def yaml_value(text: str) -> Any:
+    """One parameter value in YAML syntax, read as rcl reads it (``1e-3`` a float).
+
+    Raises:
+        yaml.YAMLError: ``text`` is not YAML.
+    """
+    return yaml.load(text, Loader=_Yaml12FloatLoader)
 
 
 def markdown_table() -> str:

@@ -23,7 +23,13 @@ import rclpy
 import yaml
 
 from vehicle_state_estimator import cli_help
-from vehicle_state_estimator.parameters import SPECS, load_yaml, unknown_name_message
+from vehicle_state_estimator.parameters import (
+    SPECS,
+    check_value,
+    load_yaml,
+    unknown_name_message,
+    yaml_value,
+)
 from vehicle_state_estimator.ros.executors import EXECUTORS
 
 NODE_NAME = "vehicle_state_estimator"
@@ -163,10 +169,11 @@ def ros_argument_problems(argv: Sequence[str]) -> list[str]:
             problems.append(f"parameter file {path}: not valid YAML ({error})".replace("\n", " "))
         except (OSError, ValueError):
             continue  # unreadable is caught by rcl; no section for this node: warned later
-    for name, _ in args.assignments:
+    for name, text in args.assignments:
         applies, parameter = _node_targets(name, node_name)
         if applies:
             given.append(parameter)
+            problems += _assignment_problems(parameter, text)
     unknown = sorted(
         {
             n
@@ -176,6 +183,25 @@ def ros_argument_problems(argv: Sequence[str]) -> list[str]:
     )
     problems += [unknown_name_message(name) for name in unknown]
     return problems
+
+
+def _assignment_problems(name: str, text: str) -> list[str]:
+    """Why ``-p name:=text`` is not a value of the node's parameter ``name`` ([] if it is).
+
+    Checked here because rcl keeps a ``-p`` value of another type than a parameter
+    file's value for the same name beside it and the node is then given the file's:
+    ``-p vehicle.mass:=abc`` with a file that sets the mass was dropped without a word.
+    """
+    spec = SPECS.get(name)
+    if spec is None:
+        return []  # an unknown name is said once, with the names close to it
+    try:
+        check_value(spec, yaml_value(text))
+    except yaml.YAMLError:
+        return [f"-p {name}:={text}: not a YAML value"]
+    except ValueError as error:
+        return [str(error)]
+    return []
 
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:

@@ -1,0 +1,62 @@
+"""The console scripts: a Ctrl-C while one imports or runs is one line, no traceback.
+
+Each script is started as pip writes it (``from vehicle_state_estimator.console
+import X; X()``) and given SIGINT 0.5 s in, while Python still imports rclpy, numpy
+and the filters (1-3 s), and ``vse-replay`` also 2.5 s in, while it replays.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from vehicle_state_estimator import console
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_console_script_of_setup_py_is_a_console_function() -> None:
+    entries = re.findall(
+        r'"([\w-]+) = \{package_name\}\.([\w.]+):(\w+)"', (ROOT / "setup.py").read_text()
+    )
+    assert len(entries) == 7
+    for _, module, function in entries:
+        assert module == "console" and callable(getattr(console, function))
+
+
+def _interrupted(function: str, arguments: list[str], after: float) -> tuple[int, str]:
+    process = subprocess.Popen(
+        [sys.executable, "-c", f"from vehicle_state_estimator.console import {function}; "
+         f"{function}()", *arguments],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+    )  # fmt: skip
+    time.sleep(after)
+    process.send_signal(signal.SIGINT)
+    output, _ = process.communicate(timeout=60)
+    return process.returncode, output
+
+
+@pytest.mark.parametrize(
+    ("function", "arguments", "after", "status", "said"),
+    [
+        ("node", ["--ros-args", "--params-file", "config/four_wheel.yaml"], 0.5, 0,
+         "vehicle_state_estimator: interrupted while starting"),
+        ("replay", ["bags/dlc_80kmh.mcap", "--params", "config/four_wheel.yaml"], 0.5, 130,
+         "vse-replay: interrupted"),
+        ("replay", ["bags/dlc_80kmh.mcap", "--params", "config/four_wheel.yaml"], 2.5, 130,
+         "vse-replay: interrupted"),
+    ],
+)  # fmt: skip
+def test_ctrl_c_is_one_line_and_a_status(
+    function: str, arguments: list[str], after: float, status: int, said: str
+) -> None:
+    returncode, output = _interrupted(function, arguments, after)
+    assert returncode == status, output
+    assert said in output, output
+    assert "Traceback" not in output and "KeyboardInterrupt" not in output, output

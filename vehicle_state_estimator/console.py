@@ -1,0 +1,68 @@
+"""The console scripts: each imports its command and runs it; a Ctrl-C is a stop.
+
+Importing a command (numpy, scipy, numba, rclpy, the filters) takes 1-3 s, and a
+Ctrl-C there, or in a command that has no handling of its own (``vse-replay`` over a
+long bag), printed a KeyboardInterrupt traceback. Here it is one line on stderr and
+status 130 (the node: "interrupted while starting" and status 0, as when it is
+stopped while its kernels compile). The commands keep their own handling: ``vse-tune``
+finishes its trial and writes what is done, ``vse-play`` and the node stop cleanly.
+This module imports nothing heavy, so that it runs from the first moment.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from typing import NoReturn
+
+
+def _run(command: str, module: str, function: str = "main") -> NoReturn:
+    """Import ``module``, call its ``function()`` and exit with its status."""
+    try:
+        status = getattr(importlib.import_module(module), function)()
+    except KeyboardInterrupt:
+        starting = command == "vehicle_state_estimator"
+        said = "interrupted while starting" if starting else "interrupted"
+        sys.stderr.write(f"{command}: {said}\n")
+        status = 0 if starting else 130
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if status is None or isinstance(status, int):
+        sys.exit(status)
+    os._exit(1)  # pragma: no cover - a command returns an int
+
+
+def node() -> NoReturn:
+    """``vehicle_state_estimator``: the rclpy node (``ros.node.main``)."""
+    _run("vehicle_state_estimator", "vehicle_state_estimator.ros.node")
+
+
+def replay() -> NoReturn:
+    """``vse-replay``: bags through the estimator offline (``replay.cli.main``)."""
+    _run("vse-replay", "vehicle_state_estimator.replay.cli")
+
+
+def play() -> NoReturn:
+    """``vse-play``: a bag played to ROS topics (``ros.player.main``)."""
+    _run("vse-play", "vehicle_state_estimator.ros.player")
+
+
+def tune() -> NoReturn:
+    """``vse-tune``: Q and R from logs (``tune.cli.main``)."""
+    _run("vse-tune", "vehicle_state_estimator.tune.cli")
+
+
+def benchmark() -> NoReturn:
+    """``vse-benchmark``: speed ratios (``benchmark.main``)."""
+    _run("vse-benchmark", "vehicle_state_estimator.benchmark")
+
+
+def simulate() -> NoReturn:
+    """``vse-simulate``: truth bags from the multibody car (``sim_entry.simulate``)."""
+    _run("vse-simulate", "vehicle_state_estimator.sim_entry", "simulate")
+
+
+def make_sample_bags() -> NoReturn:
+    """``vse-make-sample-bags``: the bundled bags (``sim_entry.make_sample_bags``)."""
+    _run("vse-make-sample-bags", "vehicle_state_estimator.sim_entry", "make_sample_bags")
