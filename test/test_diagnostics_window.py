@@ -27,3 +27,43 @@ def test_a_tick_at_time_zero_does_not_open_a_window_of_decades() -> None:
     assert first and max(first) == 0.0  # was 1.7e9 s ("... in 1700000001.8 s")
     later = _spans(window.statuses(pipeline.statistics, epoch + 1.0, *args, "vse", "vse"))
     assert later == pytest.approx([1.0] * len(later))
+
+
+def test_a_player_restart_gives_one_clock_warning_then_the_true_rates() -> None:
+    """The sample lane change fed twice (vse-play run again: the clock and the stamps go
+    back 7 s), ticks every second of message time and at the first message after the
+    restart. That tick says the clock went back; later ones are OK at 1 kHz / 100 Hz, or
+    name the messages refused while the jump waited for its confirmation (before: "rate
+    7999.0 Hz outside [900.0, 1100.0] Hz" for 5 s, the count since the first run's first
+    stamp over the stamps since the restart)."""
+    from fault_cases import bag_items, configuration, stamp_ns
+
+    config = configuration("four_wheel")
+    items = bag_items(config)
+    pipeline = EstimationPipeline(config, recent_log_checks=True)
+    window = DiagnosticsWindow(pipeline.robustness.rate_window)
+    robust = pipeline.robustness
+    ticks: list[tuple[int, list]] = []
+    last = None
+    for run in (0, 1):
+        for name, message in items:
+            pipeline.ingest(name, message)
+            now = stamp_ns(message) * 1e-9
+            last = now if last is None else last
+            if now >= last + 1.0 or now < last - 0.5:
+                last = now
+                statuses = window.statuses(
+                    pipeline.statistics, now, pipeline.inputs(), config.topics,
+                    config.timing.sensor_timeout, robust, "vse", "hw",
+                )  # fmt: skip
+                ticks.append((run, [s for s in statuses if ": input " in s[1]]))
+    after = [inputs for run, inputs in ticks if run == 1]
+    assert len(after) == 7 and pipeline.statistics.time_jumps == 1
+    assert all("clock went back: last message stamped" in s[2] for s in after[0]), after[0]
+    for inputs in after[1:]:
+        for s in inputs:
+            assert s[2] == "ok" or s[2].endswith(" s (time_jump_pending)"), s
+        for s in inputs:
+            name = s[1].split("input ")[1]
+            expected = robust.expected_rates[name]
+            assert abs(float(s[4]["rate_hz"]) - expected) <= 0.02 * expected, s

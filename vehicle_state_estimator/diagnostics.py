@@ -204,6 +204,10 @@ class DiagnosticsWindow:
         missing = (new.missed - old.missed) + (new.lost - old.lost)
         if s.received == 0:
             level, message = STALE, "no message yet"
+        elif age < -sensor_timeout:
+            # accepted stamps are never that far ahead of the clock: the clock went back
+            # (a player restarted) and this input's samples since are not yet accepted
+            level, message = WARN, f"clock went back: last message stamped {-age:.3f} s ahead"
         elif age > sensor_timeout or (span > 0 and received == 0):
             level, message = WARN, f"stale: last message {age:.3f} s ago"
         elif refused:

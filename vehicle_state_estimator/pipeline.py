@@ -285,8 +285,9 @@ class EstimationPipeline:
             stats.accepted += 1
             previous = stats.last_stamp_ns
             stats.last_stamp_ns = stamp = sample.stamp_ns
-            if previous is None:
+            if previous is None or stamp < previous:  # the first, or after a jump back
                 stats.first_stamp_ns = stamp
+                stats.accepted_at_first_stamp = stats.accepted
             elif stamp - previous > gaps[name]:
                 period = periods[name]
                 stats.missed += (stamp - previous + (period >> 1)) // period - 1

@@ -81,15 +81,24 @@ class InputStatistics:
     last_stamp_ns: int | None = None
     """Stamp of the newest accepted sample, integer ns (None before the first)."""
     first_stamp_ns: int | None = None
-    """Stamp of the first accepted sample, integer ns (None before the first)."""
+    """Stamp of the first accepted sample since the stamps last went back (a confirmed time
+    jump: a player restarted), integer ns (None before the first)."""
+    accepted_at_first_stamp: int = 1
+    """``accepted`` when the sample of ``first_stamp_ns`` was accepted."""
 
     last_stamp = SecondsOfNs("last_stamp_ns", "Stamp of the newest accepted sample, s.")
     first_stamp = SecondsOfNs("first_stamp_ns", "Stamp of the first accepted sample, s.")
 
     def rate_hz(self) -> float:
-        """Mean rate of accepted samples over their stamps, Hz (NaN before two samples)."""
+        """Mean rate of accepted samples over their stamps since ``first_stamp``, Hz.
+
+        NaN before two samples. After a time jump back the count starts again: the
+        samples before it are not of the stamps since (a rate of 8000 Hz on a 1 kHz
+        input for seconds after a player restarted).
+        """
+        samples = self.accepted - self.accepted_at_first_stamp
         span = self.last_stamp - self.first_stamp
-        return (self.accepted - 1) / span if self.accepted > 1 and span > 0 else math.nan
+        return samples / span if samples > 0 and span > 0 else math.nan
 
 
 @dataclass
