@@ -326,3 +326,150 @@ def test_innovation_optimum_worse_on_a_test_bag_with_truth_is_warned():
     (warning,) = _worse_sideslip(base, tuned)
     assert "b 0.100 -> 0.300 deg" in warning and "a " not in warning
     assert _worse_sideslip(base, base) == []
+
+
+# ---- found by a newcomer audit of vse-tune (the cases a team without truth meets)
+
+
+def test_truth_objective_with_a_test_bag_without_truth_writes_its_outputs(
+    tmp_path, cache, stripped, capsys
+):
+    """The held-out log has no truth: its innovation figures are reported, the test
+    score is over the parts that have truth (before: a KeyError once every trial had
+    run, and nothing written)."""
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "truth", 2, "--force-delay", "keep",
+        "--test", str(stripped[0]), str(TRAIN[1]),
+    )  # fmt: skip
+    assert code == 0 and output.exists(), capsys.readouterr().err
+    result = json.loads(report.read_text())
+    test_parts = result["tuned"]["test"]["parts"]
+    assert "sideslip_rms_deg" not in test_parts["dlc_75kmh.mcap"]
+    assert test_parts["dlc_75kmh.mcap"]["innovation_nll_per_update"] > 0
+    assert result["tuned"]["test"]["score"] == pytest.approx(
+        test_parts["sine_80kmh.mcap"]["sideslip_rms_deg"]
+        + 0.1 * test_parts["sine_80kmh.mcap"]["stiffness_relative_rms_mean"]
+    )
+    (warning,) = [w for w in result["warnings"] if "without ground truth" in w]
+    assert "dlc_75kmh.mcap" in warning and "mean over the other test parts" in warning
+    # only test parts without truth: no test score, still the outputs
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "truth", 2, "--force-delay", "keep",
+        "--test", str(stripped[0]), name="only",
+    )  # fmt: skip
+    assert code == 0 and output.exists()
+    assert json.loads(report.read_text())["tuned"]["test"]["score"] is None
+
+
+def _study_of(storage: str) -> object:
+    import optuna
+
+    (summary,) = optuna.get_all_study_summaries(st.make_storage(storage))
+    return st.open_study(storage, summary.study_name)
+
+
+def test_a_trial_left_running_by_a_killed_run_does_not_stall_the_rerun(tmp_path, cache):
+    """A kill -9 leaves its trial RUNNING in the command's own journal: the rerun records
+    it failed and goes on (before: it waited, silently, up to an hour for it)."""
+    command = _command(tmp_path, "k", 2)
+    assert subprocess.run(command, timeout=600).returncode == 0
+    storage = st.default_storage(tmp_path / "k.yaml")
+    left = _study_of(storage).ask()  # what the killed process leaves
+    done = subprocess.run(
+        _command(tmp_path, "k", 4), timeout=300, capture_output=True, text=True
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert f"trial(s) {left.number} left running by a run that was killed" in done.stderr
+    states = {
+        t["number"]: t["state"] for t in json.loads((tmp_path / "k.json").read_text())["trials"]
+    }
+    assert states[left.number] == "FAIL"
+    assert list(states.values()).count("COMPLETE") == 4
+
+
+def _stopped(tmp_path, name: str, signals: list[int], gap_s: float) -> tuple[int, str]:
+    storage = f"journal:{tmp_path / f'{name}.log'}"
+    command = _command(tmp_path, name, 100_000, "--storage", storage, "--study", name)
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        if (tmp_path / f"{name}.log").exists() and len(_completed(storage, name)) >= 2:
+            break
+        time.sleep(0.2)
+    report = tmp_path / f"{name}.json"
+    for signum in signals:
+        if report.exists() or process.poll() is not None:
+            break  # written: the presses after the outputs end the process (a Ctrl-C's job)
+        process.send_signal(signum)
+        time.sleep(gap_s)
+    err = process.communicate(timeout=120)[1]
+    return process.returncode, err
+
+
+def test_sigterm_stops_like_ctrl_c(tmp_path, cache):
+    """A CI cancel or ``timeout`` (SIGTERM): the outputs written, status 143 (before: killed
+    at once, no report, its trial left running)."""
+    code, err = _stopped(tmp_path, "term", [signal.SIGTERM], 0.0)
+    assert code == 143, err
+    assert "SIGTERM: stopping after the running trial" in err and "Traceback" not in err
+    assert (tmp_path / "term.yaml").exists() and (tmp_path / "term.json").exists()
+
+
+def test_ctrl_c_pressed_again_and_again_still_writes_the_outputs(tmp_path, cache):
+    """Ctrl-C every 0.2 s until the report is there: the running trial is aborted and the
+    outputs are written (before: a press while they were written, 2-4 s of re-scoring,
+    lost them: "interrupted while writing the outputs", nothing written)."""
+    code, err = _stopped(tmp_path, "again", [signal.SIGINT] * 30, 0.2)
+    assert code == 130, err
+    assert "Traceback" not in err and "writing the outputs" in err
+    report = json.loads((tmp_path / "again.json").read_text())
+    assert report["trials_completed"] >= 2 and (tmp_path / "again.yaml").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--report", "{out}"], "--report {out}: the same file as --output"),
+        (["--output", str(SHIPPED)], "the same file as --params"),
+        (["--plot", "{tmp}/score.xyz"], "not a format matplotlib writes"),
+        (["--storage", "foo://bar"], "--storage foo://bar: cannot be opened"),
+        (["--storage", "postgresql://u:pw@127.0.0.1:1/db"], "psycopg2-binary"),
+        (["--stiffness-weight", "-5"], "--stiffness-weight -5.0: must be a number >= 0"),
+        (["--stiffness-weight", "nan"], "must be a number >= 0"),
+        (["--space", "q.force=1:10", "--space", "q.force=2:20"], "q.force: given twice"),
+    ],
+)
+def test_bad_outputs_and_options_stop_before_decoding(
+    tmp_path, monkeypatch, capsys, extra, message
+):
+    """Exit 2 with the reason before any bag is decoded (the decode cache stays empty;
+    before: after the decoding, minutes on a fleet's logs, or after every trial for the
+    plot), nothing is written over."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("VSE_CACHE_DIR", str(cache))
+    out = tmp_path / "tuned.yaml"
+    extra = [e.format(out=out, tmp=tmp_path) for e in extra]
+    if "--output" not in extra:
+        extra = ["--output", str(out), *extra]
+    if "--report" not in extra:
+        extra += ["--report", str(tmp_path / "tuned.json")]
+    before = SHIPPED.read_bytes()
+    code = main([str(TEST), "--params", str(SHIPPED), "--objective", "truth", "--trials", "2",
+                 "--quiet", *extra])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message.format(out=out) in err and "Traceback" not in err, err
+    assert SHIPPED.read_bytes() == before and not out.exists()
+    assert not cache.exists() or not any(cache.iterdir())
+
+
+def test_a_test_bag_that_is_a_training_bag_and_a_tiny_split_are_warned(tmp_path, cache):
+    code, _, report = _tune(tmp_path, [TEST], SHIPPED, "innovation", 2, "--test", str(TEST))
+    assert code == 0
+    (same,) = [w for w in json.loads(report.read_text())["warnings"] if "--test" in w]
+    assert "the same log as the training bag" in same
+    code, _, report = _tune(tmp_path, [TEST], SHIPPED, "innovation", 2, "--split", "0.9999",
+                            name="tiny")  # fmt: skip
+    assert code == 0
+    (short,) = [w for w in json.loads(report.read_text())["warnings"] if "short" in w]
+    assert short.startswith("dlc_80kmh.mcap[0.9999:1]: 0.00 s of steps")

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
+from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.arrays import lateral_balance_of
 from vehicle_state_estimator.replay.arrays_cache import (
@@ -71,7 +72,11 @@ def _parser() -> argparse.ArgumentParser:
         "bags", nargs="+", type=Path, help="training bags (rosbag2 dir, .mcap, .db3)"
     )
     parser.add_argument("--params", type=Path, required=True, help="base parameter YAML")
-    parser.add_argument("--model", choices=("bicycle", "four_wheel"), help="override model")
+    parser.add_argument(
+        "--model",
+        choices=model_names(),
+        help="model instead of the YAML's (its Q, R, x0, P0 then take the model's defaults)",
+    )
     parser.add_argument(
         "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
     )
@@ -96,7 +101,7 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         metavar="NAME=LOW:HIGH",
         help="search a parameter, or re-bound a family (q.lateral, q.yaw_rate, q.force, "
-        "q.stiffness, q.speed, r.speed, r.yaw_rate, r.force, r.velocity)",
+        "q.stiffness, q.friction, q.speed, r.speed, r.yaw_rate, r.force, r.velocity)",
     )
     parser.add_argument(
         "--force-delay",
@@ -137,6 +142,14 @@ def build_setup(args: argparse.Namespace) -> Setup:
         raise UsageError("--jobs must be at least 1")
     if args.split is not None and not 0.0 < args.split < 1.0:
         raise UsageError(f"--split {args.split}: must be a fraction in (0, 1)")
+    if not (math.isfinite(args.stiffness_weight) and args.stiffness_weight >= 0.0):
+        raise UsageError(f"--stiffness-weight {args.stiffness_weight}: must be a number >= 0")
+    _check_paths(args)
+    storage = args.storage or st.default_storage(args.output)
+    try:
+        st.make_storage(storage)  # a bad URL is said before the bags are decoded
+    except ValueError as error:
+        raise UsageError(str(error)) from error
     args.backend = None
     try:
         config = configuration_from_args(args)
@@ -166,7 +179,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
         except BagError as error:
             raise UsageError(str(error)) from error
     space, space_note = _innovation_space(args, config, space)
-    storage = args.storage or st.default_storage(args.output)
+    log_notes += _part_notes(args, train, test, hashes)
     key = {
         "objective": args.objective,
         "bags": hashes,
@@ -194,6 +207,59 @@ def build_setup(args: argparse.Namespace) -> Setup:
         space_note,
         log_notes,
     )
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    """Refuse outputs that overwrite each other or the base, and a plot format not written.
+
+    Said before the bags are decoded, not after the trials (matplotlib's formats).
+    """
+    named = {"--params": args.params, "--output": args.output, "--report": args.report}
+    if args.plot is not None:
+        named["--plot"] = args.plot
+    seen: dict[Path, str] = {}
+    for option, path in named.items():
+        resolved = Path(path).resolve()
+        if resolved in seen:
+            raise UsageError(f"{option} {path}: the same file as {seen[resolved]}")
+        seen[resolved] = option
+    if args.plot is not None:
+        from matplotlib.figure import Figure
+
+        formats = Figure().canvas.get_supported_filetypes()
+        suffix = args.plot.suffix.lstrip(".").lower()
+        if suffix not in formats:
+            raise UsageError(
+                f"--plot {args.plot}: not a format matplotlib writes (one of "
+                f"{', '.join('.' + f for f in sorted(formats))})"
+            )
+
+
+SHORT_PART_S = 1.0
+"""A scored part shorter than this (s) is warned about: too little to judge a setting."""
+
+
+def _part_notes(
+    args: argparse.Namespace, train: list[Part], test: list[Part], hashes: list
+) -> list[str]:
+    """Warnings on the split: a test bag that is a training bag, a part too short."""
+    notes = []
+    train_hashes = dict(zip(hashes, args.bags, strict=True))
+    for bag in args.test or ():
+        twin = train_hashes.get(content_hash(bag))
+        if twin is not None:
+            notes.append(
+                f"--test {bag}: the same log as the training bag {twin}; its test score "
+                "says nothing about other logs"
+            )
+    for part in [*train, *test]:
+        duration = part.arrays.duration_s if len(part.arrays) else 0.0
+        if duration < SHORT_PART_S:
+            notes.append(
+                f"{part.name}: {duration:.2f} s of steps ({len(part.arrays)}); a part this "
+                "short cannot tell noise settings apart (a --split nearer 0.5?)"
+            )
+    return notes
 
 
 def _innovation_space(
@@ -275,25 +341,42 @@ def _decode(bag: Path, config: Configuration) -> tuple[Any, str]:
     return arrays, digest
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""Ctrl-C, a kill / CI cancel / ``timeout``, a closed terminal: each stops the study
+after the running trial, the outputs written (a trial left running by a process that
+died is counted as running for an hour on a journal: ``study.STALE_S``)."""
+
+
+def _abort(signum: int, frame: Any) -> None:
+    """A second stop signal: the running trial is aborted (recorded as failed)."""
+    del signum, frame
+    raise KeyboardInterrupt
+
+
 class _Interrupt:
-    """Ctrl-C handling: the first stops after the running trial, the second aborts it."""
+    """Stop handling: the first signal stops after the running trial, a second aborts it."""
 
     def __init__(self, announce: bool) -> None:
         self.requested = False
+        self.signum = 0
         self._announce = announce
 
     def install(self) -> None:
-        """Handle SIGINT in this process (main thread only)."""
-        signal.signal(signal.SIGINT, self._handle)
+        """Handle the ``STOP_SIGNALS`` in this process (main thread only)."""
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, self._handle)
 
     def _handle(self, signum: int, frame: Any) -> None:
-        del signum, frame
+        del frame
         self.requested = True
+        self.signum = signum
         st.request_stop()
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for other in STOP_SIGNALS:
+            signal.signal(other, _abort)
         if self._announce:
+            name = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
             print(
-                "\nvse-tune: stopping after the running trial (Ctrl-C again to abort it)",
+                f"\nvse-tune: {name}: stopping after the running trial (Ctrl-C again to abort it)",
                 file=sys.stderr,
             )
 
@@ -364,8 +447,12 @@ def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
             for process in processes:
                 process.start()
             _watch(processes, interrupt, show)
+        told = False
         while not interrupt.requested and st.others_running(study, args.trials):
             show()  # a shared study: wait for the last trials of the other workers
+            if not told:
+                told = True
+                print(f"\nvse-tune: {_waiting(st.running_elsewhere(study))}", file=sys.stderr)
             time.sleep(0.5)
         show()
     except KeyboardInterrupt:  # second Ctrl-C: the running trial was recorded as failed
@@ -378,6 +465,19 @@ def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
     finally:
         if bar is not None:
             bar.close()
+
+
+def _waiting(running: list[Any]) -> str:
+    """What a worker waits for at the end of a shared study (the trials of others)."""
+    since = [
+        f"{t.number} (since {t.datetime_start:%H:%M:%S})" if t.datetime_start else str(t.number)
+        for t in running
+    ]
+    return (
+        f"waiting for trial(s) {', '.join(since)} of other workers of the study; a trial "
+        f"of a worker that died counts as running for {st.STALE_S / 60:.0f} min on a journal, "
+        f"{st.GRACE_S:g} s on a database (Ctrl-C stops waiting; the outputs are written)"
+    )
 
 
 def _watch(processes: list[Any], interrupt: _Interrupt, show: Any) -> None:
@@ -414,19 +514,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vse-tune: interrupted before the first trial", file=sys.stderr)
         return 130
-    interrupt = _Interrupt(announce=not args.quiet)
-    previous = signal.getsignal(signal.SIGINT)
+    if not setup.worker.shared:
+        # this command's own journal: a trial still running was left by a run that was
+        # killed (no other command runs this study), not by a live worker
+        left = st.fail_running(study)
+        if left:
+            print(
+                f"vse-tune: trial(s) {', '.join(map(str, left))} left running by a run that "
+                "was killed: recorded as failed, run again",
+                file=sys.stderr,
+            )
+    interrupt = _Interrupt(announce=True)
+    previous = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
     st.request_stop(False)
     interrupt.install()
     try:
         _run_workers(setup, argv, interrupt)
+    except KeyboardInterrupt:  # a second signal between trials
+        interrupt.requested = True
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)  # the outputs are written whatever comes
+    try:
+        return _finish(setup, study, interrupt, completed_before)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _finish(setup: Setup, study: Any, interrupt: _Interrupt, completed_before: int) -> int:
+    """Write the outputs and say what was done (the stop signals ignored meanwhile)."""
+    args = setup.args
+    if interrupt.requested:
+        print("vse-tune: writing the outputs of the completed trials", file=sys.stderr)
     try:
         report = write_outputs(setup, study)
-    except KeyboardInterrupt:
-        print("vse-tune: interrupted while writing the outputs", file=sys.stderr)
-        return 130
     except ValueError as error:
         print(f"vse-tune: error: {error}", file=sys.stderr)
         return 2
@@ -443,7 +565,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{st.masked(setup.worker.storage)}); rerun the same command to continue",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (interrupt.signum or signal.SIGINT)
     return 0
 
 

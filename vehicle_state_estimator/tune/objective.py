@@ -81,7 +81,10 @@ def part_metrics(part: Part, run: BatchRun) -> dict[str, Any]:
 
 
 def score(objective: str, metrics: list[dict[str, Any]], stiffness_weight: float) -> float:
-    """The objective value of the per-part metrics (lower is better; inf if undefined)."""
+    """The objective value of the per-part metrics (lower is better; inf if undefined).
+
+    ``truth``: the mean over the parts that have a ground truth.
+    """
     if objective == "innovation":
         updates = sum(m["updates"] for m in metrics)
         total = sum(m["innovation_nll"] for m in metrics)
@@ -89,6 +92,8 @@ def score(objective: str, metrics: list[dict[str, Any]], stiffness_weight: float
     else:
         terms = []
         for m in metrics:
+            if "sideslip_rms_deg" not in m:
+                continue  # a test part without truth (training parts must have it)
             term = m["sideslip_rms_deg"]
             stiffness = m.get("stiffness_relative_rms_mean", math.nan)
             if stiffness_weight > 0.0 and math.isfinite(stiffness):

@@ -48,7 +48,7 @@ def _scores(setup: Setup, point: dict[str, float], parts: list[Part]) -> dict[st
         parts, setup.settings_of(point), setup.args.objective, setup.args.stiffness_weight
     )
     values = list(metrics.values())
-    usable = setup.args.objective == "innovation" or all(p.has_truth for p in parts)
+    usable = setup.args.objective == "innovation" or any(p.has_truth for p in parts)
     value = score(setup.args.objective, values, setup.args.stiffness_weight) if usable else None
     return {"score": value, "parts": metrics}
 
@@ -82,6 +82,21 @@ def _outside_space(setup: Setup) -> list[str]:
         f"the base configuration is outside the search space ({dims}): it is not a trial "
         "of the study, and the tuned parameters can score worse than it"
     ]
+
+
+def _test_without_truth(setup: Setup) -> list[str]:
+    """A warning when ``--objective truth`` meets test parts without a ground truth."""
+    if setup.args.objective != "truth":
+        return []
+    without = [p.name for p in setup.test if not p.has_truth]
+    if not without:
+        return []
+    scored = (
+        "the test score is the mean over the other test parts"
+        if len(without) < len(setup.test)
+        else "there is no test score (their innovation figures are in the report)"
+    )
+    return [f"test part(s) without ground truth: {', '.join(without)}; {scored}"]
 
 
 def _train_not_better(
@@ -128,6 +143,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
     warnings: list[str] = [setup.space_note] if setup.space_note else []
     warnings.extend(setup.log_notes)
     warnings.extend(_outside_space(setup))
+    warnings.extend(_test_without_truth(setup))
     best = st.best_trial(study)
     base = st.base_trial(study)
     base_number = None if base is None else base.number
@@ -183,11 +199,20 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
             warnings.extend(_worse_sideslip(base_parts, tuned["test"]["parts"]))
         base_test, tuned_test = report["base"]["test"]["score"], tuned["test"]["score"]
         if base_test is not None and tuned_test is not None and tuned_test > base_test:
-            warnings.append(
+            warning = (
                 f"the tuned parameters score worse than the base on the test part "
                 f"({tuned_test:.6g} > {base_test:.6g}, {args.objective}); "
                 f"{args.output} is written anyway"
             )
+            delayed = searched["test"]["score"] if searched is not report["base"] else None
+            if delayed is not None and delayed > base_test:
+                warning += (
+                    f"; the base with the measured wheel_force_delay "
+                    f"{setup.force_delay.chosen_s:g} s already scores {delayed:.6g} there: "
+                    "the delay of the training bags does not hold on the test part "
+                    "(--force-delay keep leaves it out)"
+                )
+            warnings.append(warning)
         _write_yaml(setup, point, best.number, tuned, report, args.output)
     report["trials"] = st.trial_records(study)
     report["warnings"] = warnings

@@ -238,8 +238,12 @@ def build_space(
         for f in FAMILIES
         if f.default and present(f)
     }
+    named: set[str] = set()
     for text in extra:
         name, low, high = parse_bounds(text)
+        if name in named:
+            raise SpaceError(f"--space {name}: given twice (one bound per name)")
+        named.add(name)
         if name in FAMILY_BY_NAME:
             family = FAMILY_BY_NAME[name]
             if not present(family):

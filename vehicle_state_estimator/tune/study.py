@@ -96,7 +96,13 @@ def make_storage(url: str) -> optuna.storages.BaseStorage:
             return optuna.storages.JournalStorage(JournalFileBackend(path))
         return _rdb_storage(url)
     except Exception as error:  # optuna / sqlalchemy raise many types for a bad URL
-        raise ValueError(f"--storage {masked(url)}: cannot be opened ({error})") from error
+        hint = ""
+        if "DB access module" in str(error) or isinstance(error, ImportError):
+            hint = (
+                "; install the database's driver into the environment, e.g. "
+                "psycopg2-binary for postgresql://, pymysql for mysql+pymysql://"
+            )
+        raise ValueError(f"--storage {masked(url)}: cannot be opened ({error}){hint}") from error
 
 
 def _rdb_storage(url: str, attempts: int = 5) -> optuna.storages.RDBStorage:
@@ -111,11 +117,19 @@ def _rdb_storage(url: str, attempts: int = 5) -> optuna.storages.RDBStorage:
                 return optuna.storages.RDBStorage(
                     url, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S
                 )
-        except Exception:
-            if attempt == attempts - 1:
+        except Exception as error:
+            # a URL that names no database or driver is not going to open on a retry
+            if attempt == attempts - 1 or isinstance(error, ImportError) or _is_bad_url(error):
                 raise
             time.sleep(0.5 * (attempt + 1))
     raise AssertionError("unreachable")
+
+
+def _is_bad_url(error: Exception) -> bool:
+    """SQLAlchemy's refusal of the URL itself (an unknown dialect, a malformed URL)."""
+    from sqlalchemy.exc import ArgumentError
+
+    return isinstance(error, ArgumentError)
 
 
 def default_study_name(key: dict[str, Any]) -> str:
@@ -308,6 +322,31 @@ def _ahead(study: optuna.Study, number: int) -> int:
                 continue
         count += 1
     return count
+
+
+def fail_running(study: optuna.Study) -> list[int]:
+    """Record the study's running trials as failed; their numbers.
+
+    For a command's own storage (the default journal), before its workers start: a
+    trial running then was left by a process that was killed, and would otherwise
+    hold its slot of the budget for ``STALE_S``.
+    """
+    running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    storage = study._storage  # Optuna has no public call to fail a trial of another process
+    for trial in running:
+        storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
+    return sorted(t.number for t in running)
+
+
+def running_elsewhere(study: optuna.Study) -> list[FrozenTrial]:
+    """Running trials that still count (not stale), by number: other workers' trials."""
+    now = datetime.datetime.now()
+    running = [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        if t.datetime_start is None or (now - t.datetime_start).total_seconds() <= STALE_S
+    ]
+    return sorted(running, key=lambda t: t.number)
 
 
 def others_running(study: optuna.Study, trials: int) -> bool:
