@@ -473,3 +473,16 @@ def test_a_test_bag_that_is_a_training_bag_and_a_tiny_split_are_warned(tmp_path,
     assert code == 0
     (short,) = [w for w in json.loads(report.read_text())["warnings"] if "short" in w]
     assert short.startswith("dlc_80kmh.mcap[0.9999:1]: 0.00 s of steps")
+
+
+def test_the_mass_the_wheels_carry_is_said_as_vse_replay_says_it(tmp_path, cache):
+    """config/four_wheel.yaml's 1530 kg on the sample bags, whose wheels carry the BMW's
+    1093 kg: TUNED.yaml keeps vehicle.mass, so the user is told (vse-replay's note)."""
+    code, _, report = _tune(
+        tmp_path, [TEST], ROOT / "config/four_wheel.yaml", "innovation", 2, "--split", "0.5",
+        "--force-delay", "keep",
+    )  # fmt: skip
+    assert code == 0
+    notes = [w for w in json.loads(report.read_text())["warnings"] if "wheels carry" in w]
+    assert [n.split(":")[0] for n in notes] == ["dlc_80kmh.mcap[0", "dlc_80kmh.mcap[0.5"]
+    assert all("-28." in n and "off vehicle.mass 1530" in n for n in notes), notes

@@ -22,7 +22,7 @@ import numpy as np
 
 from vehicle_state_estimator.replay.arrays import StepArrays
 from vehicle_state_estimator.replay.batch import BatchRun, CompiledRunner, run_reference
-from vehicle_state_estimator.replay.metrics import accuracy
+from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC, TruthCollector
 from vehicle_state_estimator.settings import FilterSettings
 
@@ -68,6 +68,7 @@ def part_metrics(part: Part, run: BatchRun) -> dict[str, Any]:
         "updates": run.updates(),
         "innovation_nll": run.innovation_nll(),
         "innovation_nll_per_update": run.innovation_nll_per_update(),
+        "mass_kg": adaptation_summary(run.estimates)["mass_kg"],
     }
     if part.has_truth:
         report = accuracy(run.estimates, part.truth)

@@ -84,6 +84,22 @@ def _outside_space(setup: Setup) -> list[str]:
     ]
 
 
+def _mass_notes(setup: Setup, base: dict[str, Any]) -> list[str]:
+    """vse-replay's note per part whose wheels carry another mass than ``vehicle.mass``."""
+    from vehicle_state_estimator.replay.cli import mass_note
+
+    settings = setup.config.filter
+    notes = []
+    for kind in ("train", "test"):
+        for name, figures in base[kind]["parts"].items():
+            note = mass_note(
+                {"bag": name, **figures}, settings.vehicle.mass, settings.mass_from_loads_time
+            )
+            if note:
+                notes.append(note)
+    return notes
+
+
 def _test_without_truth(setup: Setup) -> list[str]:
     """A warning when ``--objective truth`` meets test parts without a ground truth."""
     if setup.args.objective != "truth":
@@ -167,6 +183,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
             "trial": base_number,
         },
     }
+    warnings.extend(_mass_notes(setup, report["base"]))
     searched = report["base"]
     if setup.delay_changed and setup.force_delay is not None:
         searched = report["base_with_force_delay"] = {
