@@ -392,43 +392,58 @@ def _worker_process(argv: list[str], index: int) -> int:
 
 
 class _Progress:
-    """The progress bar on stderr (tqdm): completed trials and the best so far.
+    """The progress on stderr: completed trials and the best so far.
 
-    tqdm draws a line when it is created and one when it is closed. In between a
-    line is drawn only when the count or the best trial changed (on a terminal,
-    where a line overwrites the last, also to tick the elapsed time), and the full
-    count is left to ``close``: a log file gets the 0 % and the 100 % line once each.
+    On a terminal a tqdm bar (one line, redrawn). Into a file or a pipe (a CI log), a
+    plain line per change of the count or the best trial, and the last one at
+    ``close``: tqdm's redraws there are carriage returns, which a log viewer shows
+    as one line. The trials a resumed study had already completed count from the
+    start, not in the rate.
     """
 
-    def __init__(self, total: int) -> None:
-        from tqdm import tqdm
-
-        self._bar = tqdm(total=total, unit="trial", desc="vse-tune", file=sys.stderr)
+    def __init__(self, total: int, initial: int = 0) -> None:
         self._total = total
-        self._drawn: tuple[int, int | None] = (0, None)
         self._tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
+        self._drawn: tuple[int, int | None] = (-1, None)
+        self._line = ""
+        self._bar = None
+        if self._tty:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=total, initial=min(initial, total), unit="trial", desc="vse-tune",
+                file=sys.stderr,
+            )  # fmt: skip
 
     def show(self, completed: int, best: Any) -> None:
         """Show ``completed`` trials and the best one (a FrozenTrial, or None)."""
         n = min(completed, self._total)
-        self._bar.n = n
-        state = (n, None if best is None else best.number)
-        if best is not None:
-            self._bar.set_postfix_str(f"best {best.value:.5g} (#{best.number})", refresh=False)
-        if n < self._total and (state != self._drawn or self._tty):
+        best_text = "" if best is None else f", best {best.value:.5g} (#{best.number})"
+        if self._bar is not None:
+            self._bar.n = n
+            if best is not None:
+                self._bar.set_postfix_str(best_text[2:], refresh=False)
             self._bar.refresh()
+            return
+        state = (n, None if best is None else best.number)
+        self._line = f"vse-tune: {n}/{self._total} trials{best_text}"
+        if state != self._drawn and n < self._total:
+            print(self._line, file=sys.stderr, flush=True)
             self._drawn = state
 
     def close(self) -> None:
         """Draw the last line and end it."""
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
+        elif self._line:
+            print(self._line, file=sys.stderr, flush=True)
 
 
 def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
     """Run the study to its budget, or until Ctrl-C (``interrupt.requested``)."""
     args = setup.args
-    bar = None if args.quiet else _Progress(args.trials)
     study = st.open_study(setup.worker.storage, setup.worker.study_name)
+    bar = None if args.quiet else _Progress(args.trials, len(st.scored_trials(study)))
 
     def show() -> None:
         if bar is not None:
