@@ -486,3 +486,13 @@ def test_the_mass_the_wheels_carry_is_said_as_vse_replay_says_it(tmp_path, cache
     notes = [w for w in json.loads(report.read_text())["warnings"] if "wheels carry" in w]
     assert [n.split(":")[0] for n in notes] == ["dlc_80kmh.mcap[0", "dlc_80kmh.mcap[0.5"]
     assert all("-28." in n and "off vehicle.mass 1530" in n for n in notes), notes
+
+
+def test_progress_into_a_log_file_is_a_line_per_trial(tmp_path, cache):
+    """A CI log (stderr a pipe): plain lines, no carriage-return redraws of a bar."""
+    command = [c for c in _command(tmp_path, "log", 3) if c != "--quiet"]
+    done = subprocess.run(command, timeout=600, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "\r" not in done.stderr
+    lines = [line for line in done.stderr.splitlines() if "/3 trials" in line]
+    assert lines[0] == "vse-tune: 0/3 trials" and lines[-1].startswith("vse-tune: 3/3 trials, best")
