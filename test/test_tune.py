@@ -496,3 +496,16 @@ def test_progress_into_a_log_file_is_a_line_per_trial(tmp_path, cache):
     assert "\r" not in done.stderr
     lines = [line for line in done.stderr.splitlines() if "/3 trials" in line]
     assert lines[0] == "vse-tune: 0/3 trials" and lines[-1].startswith("vse-tune: 3/3 trials, best")
+
+
+def test_more_jobs_than_cores_is_warned(tmp_path, cache, monkeypatch):
+    from vehicle_state_estimator.tune.cli import _parser, build_setup
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    argv = [str(TEST), "--params", str(SHIPPED), "--objective", "innovation", "--trials", "2",
+            "--jobs", "3", "--output", str(tmp_path / "j.yaml"), "--report",
+            str(tmp_path / "j.json"), "--force-delay", "keep"]  # fmt: skip
+    notes = build_setup(_parser().parse_args(argv)).log_notes
+    assert any(n.startswith("--jobs 3 on 2 cores: the workers share them") for n in notes)
+    argv[argv.index("--jobs") + 1] = "2"
+    assert not any("cores" in n for n in build_setup(_parser().parse_args(argv)).log_notes)

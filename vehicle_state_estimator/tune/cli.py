@@ -180,6 +180,12 @@ def build_setup(args: argparse.Namespace) -> Setup:
             raise UsageError(str(error)) from error
     space, space_note = _innovation_space(args, config, space)
     log_notes += _part_notes(args, train, test, hashes)
+    cores = os.cpu_count() or 1
+    if args.jobs > cores:
+        log_notes.append(
+            f"--jobs {args.jobs} on {cores} cores: the workers share them (each also sets "
+            f"up the filter and reads the bags), so more than {cores} is slower, not faster"
+        )
     key = {
         "objective": args.objective,
         "bags": hashes,
