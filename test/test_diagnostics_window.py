@@ -67,3 +67,21 @@ def test_a_player_restart_gives_one_clock_warning_then_the_true_rates() -> None:
             name = s[1].split("input ")[1]
             expected = robust.expected_rates[name]
             assert abs(float(s[4]["rate_hz"]) - expected) <= 0.02 * expected, s
+
+
+def test_messages_before_the_first_clock_say_so() -> None:
+    """use_sim_time: messages arrive before /clock, whose time then reads 0 (not "clock
+    went back: last message stamped 1700000000.185 s ahead")."""
+    from fault_cases import bag_items, configuration
+
+    config = configuration("four_wheel")
+    pipeline = EstimationPipeline(config)
+    for name, message in bag_items(config)[:200]:
+        pipeline.ingest(name, message)
+    statuses = DiagnosticsWindow().statuses(
+        pipeline.statistics, 0.0, pipeline.inputs(), config.topics,
+        config.timing.sensor_timeout, pipeline.robustness, "vse", "hw",
+    )  # fmt: skip
+    received = [s for s in statuses if ": input " in s[1] and s[4]["received"] != "0"]
+    assert received and all(s[2] == "no clock yet (use_sim_time: waiting for /clock)"
+                            for s in received)  # fmt: skip

@@ -204,6 +204,9 @@ class DiagnosticsWindow:
         missing = (new.missed - old.missed) + (new.lost - old.lost)
         if s.received == 0:
             level, message = STALE, "no message yet"
+        elif now <= 0.0:
+            # sim time before the first /clock: the node's clock reads 0
+            level, message = WARN, "no clock yet (use_sim_time: waiting for /clock)"
         elif age < -sensor_timeout:
             # accepted stamps are never that far ahead of the clock: the clock went back
             # (a player restarted) and this input's samples since are not yet accepted
