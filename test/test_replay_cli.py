@@ -320,3 +320,32 @@ def test_without_params_a_note_names_the_shipped_files(
     assert "--params config/bmw_320i.yaml" in notes[0]
     assert main([bag, "--params", str(PARAMS), "--quiet"]) == 0
     assert "built-in defaults" not in capsys.readouterr().err
+
+
+def test_output_names_of_several_bags_never_collide() -> None:
+    """Before: ``name.split('.')[0]``, so drive.2024.05.01 and drive.2024.05.02 both
+    wrote drive.mcap, and sim/sine2 and sim2/sine2 one sine2.mcap (the second bag's)."""
+    from vehicle_state_estimator.replay.cli import output_names
+
+    bags = [Path("logs/drive.2024.05.01.mcap"), Path("logs/drive.2024.05.02.mcap"),
+            Path("sim/sine2.mcap"), Path("sim2/sine2.mcap"), Path("sim/sine2.mcap"),
+            Path("rosbag2_2024_05_01"), Path("old/run.db3")]  # fmt: skip
+    assert output_names(bags) == [
+        "drive.2024.05.01", "drive.2024.05.02", "sim_sine2", "sim2_sine2", "sim_sine2_2",
+        "rosbag2_2024_05_01", "run",
+    ]  # fmt: skip
+
+
+def test_bags_of_one_name_from_two_directories_each_get_their_outputs(tmp_path, capsys):
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        shutil.copy(ROOT / "bags/sine_80kmh.mcap", tmp_path / folder / "run.1.mcap")
+    out = tmp_path / "out"
+    code = main([str(tmp_path / "a/run.1.mcap"), str(tmp_path / "b/run.1.mcap"), "--params",
+                 str(PARAMS), "--output", str(out), "--jobs", "1"])  # fmt: skip
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["a_run.1.mcap", "b_run.1.mcap"]
+    table = capsys.readouterr().out
+    assert (
+        f"| {tmp_path / 'a/run.1.mcap'} |" in table and f"| {tmp_path / 'b/run.1.mcap'} |" in table
+    )

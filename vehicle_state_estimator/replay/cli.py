@@ -148,10 +148,35 @@ def configuration_from_args(args: argparse.Namespace) -> Configuration:
     return config
 
 
-def _target(base: Path | None, bag: Path, several: bool, suffix: str) -> Path | None:
+BAG_SUFFIXES = (".mcap", ".db3")
+"""File suffixes of a bag that its outputs' names leave out."""
+
+
+def output_names(bags: Sequence[Path]) -> list[str]:
+    """One distinct file stem per bag, for the outputs of several bags in one directory.
+
+    The bag's name without its .mcap / .db3 suffix (``drive.2024.05.01.mcap`` ->
+    ``drive.2024.05.01``; a rosbag2 directory keeps its name); bags of the same name
+    in different directories are told apart by their directory (``sim2_sine2``), and
+    the same bag given twice by a number (``sine2_2``).
+    """
+    stems = [b.name[: -len(b.suffix)] if b.suffix in BAG_SUFFIXES else b.name for b in bags]
+    names = [
+        f"{b.resolve().parent.name}_{stem}" if stems.count(stem) > 1 else stem
+        for b, stem in zip(bags, stems, strict=True)
+    ]
+    seen: dict[str, int] = {}
+    unique = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        unique.append(name if seen[name] == 1 else f"{name}_{seen[name]}")
+    return unique
+
+
+def _target(base: Path | None, name: str, several: bool, suffix: str) -> Path | None:
     if base is None:
         return None
-    return base / f"{bag.name.split('.')[0]}{suffix}" if several else base
+    return base / f"{name}{suffix}" if several else base
 
 
 def _run_one(
@@ -384,13 +409,16 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
         "stiffness rel. RMS | realtime x |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in reports:
+    names = [Path(r["bag"]).name for r in reports]
+    for r, name in zip(reports, names, strict=True):
+        if names.count(name) > 1:
+            name = r["bag"]  # bags of one name from several directories: the path given
         stiffness = r.get("cornering_stiffness", {})
         tyres = ", ".join(f"{t}: {_fmt(v['relative_rms'], 2)}" for t, v in stiffness.items())
         model = r["model"] + (" +velocity" if r.get("measure_velocity") else "")
         rms = NO_TRUTH if "sideslip_rms_deg" not in r else _fmt(r["sideslip_rms_deg"])
         lines.append(
-            f"| {Path(r['bag']).name} | {model} | {rms} | "
+            f"| {name} | {model} | {rms} | "
             f"{_fmt(r.get('sideslip_max_abs_deg'))} | "
             f"{_fmt(r.get('sideslip_truth_rms_deg'))} | "
             f"{_fmt(r.get('sideslip_rms_ratio'), 2)} | {tyres or NO_VALUE} | "
@@ -465,12 +493,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         (
             bag,
             config,
-            _target(args.output, bag, several, ".mcap"),
-            _target(args.plot, bag, several, ".png"),
+            _target(args.output, name, several, ".mcap"),
+            _target(args.plot, name, several, ".png"),
             not args.quiet and not several and sys.stderr.isatty(),
             args.force_delay == "measure" and not is_set(args.set, FORCE_DELAY),
         )
-        for bag in args.bags
+        for bag, name in zip(args.bags, output_names(args.bags), strict=True)
     ]
     if jobs > 1 and several:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
