@@ -43,6 +43,10 @@ def float64_message(types: OutputTypes, value: float) -> Any:
     return types.Float64(data=float(value))
 
 
+UNESTIMATED_VARIANCE = 1e6
+"""Variance of a twist axis this source does not estimate, (m/s)^2 or (rad/s)^2."""
+
+
 def twist_with_covariance_message(
     types: OutputTypes,
     stamp: float | int,
@@ -53,16 +57,21 @@ def twist_with_covariance_message(
     """(Vx, Vy, r) with their 3x3 covariance -> TwistWithCovarianceStamped.
 
     The 6x6 row-major covariance is over (x, y, z, roll, pitch, yaw); the
-    unestimated axes (z, roll, pitch) get a large variance (1e6) so that a
-    consumer such as robot_localization ignores them, as REP-105 users expect.
+    unestimated axes (z, roll, pitch) get a large variance (``UNESTIMATED_VARIANCE``)
+    so that a consumer such as robot_localization ignores them, as REP-105 users
+    expect. So does an axis whose given variance is 0: one the filter takes from a
+    measurement rather than estimating it (the bicycle's Vx, the measured speed), which
+    a variance of 0 would claim to be exact.
     """
     vx, vy, r = (float(v) for v in velocity)
     full = np.zeros((6, 6))
-    full[2, 2] = full[3, 3] = full[4, 4] = 1e6
+    full[2, 2] = full[3, 3] = full[4, 4] = UNESTIMATED_VARIANCE
     index = (0, 1, 5)
     for i, a in enumerate(index):
         for j, b in enumerate(index):
             full[a, b] = covariance[i, j]
+        if covariance[i, i] == 0.0:
+            full[a, a] = UNESTIMATED_VARIANCE
     twist = types.Twist(
         linear=types.Vector3(x=vx, y=vy, z=0.0),
         angular=types.Vector3(x=0.0, y=0.0, z=r),

@@ -112,3 +112,25 @@ def test_ackermann_inner_wheel_beyond_the_limit_is_refused():
     message = joint_state(10.0, [0.75], ["front_steer"])
     with pytest.raises(RejectedMessage, match="inner road-wheel angle"):
         steering.steering_from_ackermann_joint(message, "front_steer", 2.7, 1.5, LIMITS)
+
+
+def test_a_twist_axis_the_filter_does_not_estimate_gets_the_large_variance() -> None:
+    """The bicycle's Vx is the measured speed, its variance in the Estimate 0: the twist
+    says 1e6 there (before: 0, a Vx claimed exact, which robot_localization cannot take),
+    and keeps the estimated axes' variances and covariances as they are."""
+    import numpy as np
+
+    from msg_adapters.outputs import UNESTIMATED_VARIANCE, twist_with_covariance_message
+    from vehicle_state_estimator.replay.output_bag import ROSBAGS_TYPES
+
+    bicycle = np.array([[0.0, 0.0, 0.0], [0.0, 1.6e-4, 2e-6], [0.0, 2e-6, 1e-4]])
+    message = twist_with_covariance_message(ROSBAGS_TYPES, 1.5, "base_link", (20, 0.1, 0.2),
+                                            bicycle)  # fmt: skip
+    full = np.asarray(message.twist.covariance).reshape(6, 6)
+    assert list(np.diag(full)) == [UNESTIMATED_VARIANCE, 1.6e-4, *[UNESTIMATED_VARIANCE] * 3,
+                                   1e-4]  # fmt: skip
+    assert full[1, 5] == full[5, 1] == 2e-6 and full[0, 1] == 0.0
+    four_wheel = np.diag([1e-3, 1.6e-4, 1e-4])
+    message = twist_with_covariance_message(ROSBAGS_TYPES, 1.5, "base_link", (20, 0.1, 0.2),
+                                            four_wheel)  # fmt: skip
+    assert np.asarray(message.twist.covariance).reshape(6, 6)[0, 0] == 1e-3
