@@ -77,8 +77,18 @@ def test_a_row_refused_longer_than_max_time_is_taken_again() -> None:
 
 
 def test_gate_needs_the_numba_backend() -> None:
-    with pytest.raises(ValueError, match="innovation_gate > 0 needs"):
+    """One message names every numba-only setting in use and how to run without them
+    (before: one at a time, so the shipped configurations took two tries)."""
+    with pytest.raises(ValueError, match="innovation_gate = 5 turn on") as error:
         dataclasses.replace(default_settings("four_wheel"), innovation_gate=5.0, backend="numpy")
+    assert "with innovation_gate = 0 the 'numpy' backend runs" in str(error.value)
+    both = dataclasses.replace(
+        default_settings("four_wheel"), innovation_gate=5.0, adaptive_noise_time_constant=1.0
+    )
+    with pytest.raises(ValueError) as error:
+        dataclasses.replace(both, backend="filterpy")
+    assert "adaptive_noise_time_constant = 1, innovation_gate = 5 turn on" in str(error.value)
+    assert "adaptive_noise_time_constant = 0 and innovation_gate = 0" in str(error.value)
 
 
 def _steering(assembler: StepAssembler, k: int, angle: float) -> None:

@@ -367,8 +367,6 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     t = s.adaptive_noise_time_constant
     if not (np.isfinite(t) and t >= 0.0):
         raise ValueError(f"adaptive_noise_time_constant must be finite and >= 0, got {t!r}")
-    if t > 0.0 and s.backend != "numba":
-        raise ValueError("adaptive_noise_time_constant > 0 needs ukf_backend 'numba'")
     if not (np.isfinite(s.adaptive_noise_max_scale) and s.adaptive_noise_max_scale >= 1.0):
         raise ValueError("adaptive_noise_max_scale must be finite and >= 1")
     tc = s.adaptive_noise_colour_time
@@ -377,8 +375,21 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     g = s.innovation_gate
     if not (np.isfinite(g) and g >= 0.0):
         raise ValueError(f"innovation_gate must be finite and >= 0, got {g!r}")
-    if g > 0.0 and s.backend != "numba":
-        raise ValueError("innovation_gate > 0 needs ukf_backend 'numba'")
+    numba_only = [
+        f"{name} = {value:g}"
+        for name, value in (
+            ("adaptive_noise_time_constant", s.adaptive_noise_time_constant),
+            ("innovation_gate", g),
+        )
+        if value > 0.0
+    ]
+    if numba_only and s.backend != "numba":
+        zeros = " and ".join(f"{text.split(' =')[0]} = 0" for text in numba_only)
+        raise ValueError(
+            f"ukf_backend '{s.backend}' has no adaptive R nor innovation gate, which "
+            f"{', '.join(numba_only)} turn on (numba only); with {zeros} the "
+            f"'{s.backend}' backend runs the same filter without them"
+        )
     t = s.innovation_gate_max_time
     if not (np.isfinite(t) and t >= 0.0):
         raise ValueError(f"innovation_gate_max_time must be finite and >= 0, got {t!r}")
