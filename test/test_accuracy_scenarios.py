@@ -141,3 +141,27 @@ def test_camber_free_plant_has_no_camber_force_and_says_so(tmp_path):
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}["vse_simulation"]
     assert meta["camber_thrust"] == "False"
     assert SimulationConfig().camber_thrust is True
+
+
+@pytest.mark.parametrize(
+    ("options", "said"),
+    [
+        (["--mu", "0"], "mu must be in [0.05, 3]"),
+        (["--mu", "-1"], "mu must be in [0.05, 3]"),
+        (["--maneuver", "circle", "--radius", "0"], "radius must be > 0"),
+        (["--truth-rate-hz", "0"], "truth_rate_hz must be > 0"),
+        (["--seed", "-1"], "seed must be >= 0"),
+        (["--cycles", "-1"], "cycles must be > 0"),
+        (["--steer-rate-max", "0"], "steer_rate_max must be > 0"),
+        (["--maneuver", "brake_turn"], "e.g. --ramp-rate -3 --ramp-final-kmh 40"),
+        (["--maneuver", "brake_turn", "--ramp-rate", "-3", "--ramp-final-kmh", "40",
+          "--duration", "3"], "the speed ramp starts at ramp_start 6 s, after the 3 s recorded"),
+    ],
+)  # fmt: skip
+def test_bad_simulator_options_are_one_line_before_simulating(tmp_path, capsys, options, said):
+    """Before: a ValueError / ZeroDivisionError traceback (the seed's after the whole run),
+    or a brake_turn whose braking was never recorded, written without a word."""
+    out = tmp_path / "b.mcap"
+    assert simulate_main([*options, "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert said in err and "Traceback" not in err and not out.exists(), err

@@ -49,7 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
         choices=MANEUVERS,
         default=d.maneuver,
         help="sine: sine steer; dlc: ISO 3888-1 double lane change (path-following driver); "
-        "circle: steady circle of --radius; step: steer step",
+        "circle: steady circle of --radius; step: steer step; brake_turn: the circle, then "
+        "from --ramp-start the steer held and --ramp-rate (< 0) braking to --ramp-final-kmh; "
+        "lap: a closed track at --lap-grip of mu g",
     )
     ap.add_argument("--speed-kmh", type=float, default=d.speed_kmh, help="target speed, km/h")
     ap.add_argument("--mu", type=float, default=d.mu, help="tyre friction scale (1 = dry)")

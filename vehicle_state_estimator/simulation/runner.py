@@ -117,13 +117,31 @@ class SimulationConfig:
             raise ValueError("speed must be at least 10 km/h")
         if self.duration <= 0.0 or self.rate_hz <= 0.0 or self.settle_time < 0.0:
             raise ValueError("duration and rate must be positive, settle_time >= 0")
+        if not (math.isfinite(self.truth_rate_hz) and self.truth_rate_hz > 0.0):
+            raise ValueError(f"truth_rate_hz must be > 0, got {self.truth_rate_hz!r}")
         ratio = self.rate_hz / self.truth_rate_hz
-        if self.truth_rate_hz <= 0.0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError("truth_rate_hz must divide rate_hz")
+        if not (math.isfinite(self.mu) and 0.05 <= self.mu <= 3.0):
+            raise ValueError(f"mu must be in [0.05, 3] (1 = dry), got {self.mu!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        for name in ("radius", "frequency_hz", "cycles", "steer_rate_max"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
         if self.maneuver == "brake_turn" and not self.ramp_rate < 0.0:
-            raise ValueError("brake_turn needs a negative ramp_rate (deceleration), m/s^2")
+            raise ValueError(
+                "brake_turn needs a negative ramp_rate, the deceleration in m/s^2, and "
+                "ramp_final_kmh >= 10 (e.g. --ramp-rate -3 --ramp-final-kmh 40)"
+            )
         if self.ramp_rate != 0.0 and not 10.0 <= self.ramp_final_kmh:
-            raise ValueError("a speed ramp needs ramp_final_kmh >= 10")
+            raise ValueError("a speed ramp needs ramp_final_kmh >= 10 (e.g. --ramp-final-kmh 40)")
+        if self.ramp_rate != 0.0 and self.ramp_start >= self.duration:
+            raise ValueError(
+                f"the speed ramp starts at ramp_start {self.ramp_start:g} s, after the "
+                f"{self.duration:g} s recorded: lengthen duration or start it earlier"
+            )
         if not 0.0 <= self.load_degression < 1.0:
             raise ValueError("load_degression must be in [0, 1)")
         if not (self.cog_height == 0.0 or 0.1 <= self.cog_height <= 2.0):
