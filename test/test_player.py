@@ -332,3 +332,36 @@ def test_vse_play_process_on_a_corrupt_bag_exits_2_without_traceback(tmp_path: P
     assert done.returncode == 2, done.stderr
     assert done.stderr.splitlines() == [f"vse-play: error: {path}: {BAD_BAGS['random_bytes']}"]
     assert "Traceback" not in done.stdout + done.stderr
+
+
+@pytest.mark.parametrize(
+    ("option", "said"),
+    [
+        (["--duration", "-1"], "--duration -1: must be > 0"),
+        (["--clock-hz", "-5"], "--clock-hz -5: must be >= 0"),
+        (["--rate", "0"], "--rate 0: must be > 0"),
+        (["--wait-subscribers", "nan"], "--wait-subscribers nan: must be >= 0"),
+    ],
+)
+def test_vse_play_bad_option_values_are_refused(
+    option: list[str], said: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Before: --duration -1 played nothing and exited 0, --clock-hz -5 quietly had no /clock."""
+    assert main(["vse-play", str(DLC_BAG), *option]) == 2
+    assert capsys.readouterr().err == f"vse-play: error: {said}\n"
+
+
+def test_vse_play_waits_for_the_sensor_topics_only(tmp_path: Path) -> None:
+    """No estimator subscribes to the simulator's /ground_truth/* topics: the wait and its
+    line are about the sensor topics (before: every run waited the whole timeout and named
+    20 topics, the truth first)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "vehicle_state_estimator.ros.player", str(DLC_BAG),
+         "--wait-subscribers", "0.5", "--duration", "0.1"],
+        env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID)), capture_output=True, text=True,
+        timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (line,) = [x for x in done.stderr.splitlines() if "no subscriber yet on" in x]
+    assert "/imu/data" in line and "/wheel_forces/front_left" in line
+    assert "/ground_truth/" not in line

@@ -22,6 +22,7 @@ naming the bag and the reason, as ``vse-replay``.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -329,6 +330,10 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     return parser.parse_args(list(argv)[1:])
 
 
+TRUTH_PREFIX = "/ground_truth/"
+"""Topics ``--wait-subscribers`` does not wait for (the simulator's truth)."""
+
+
 def _error(text: str) -> int:
     """One line ``vse-play: error: text`` on stderr; the exit status of an error."""
     print(f"vse-play: error: {text}", file=sys.stderr)
@@ -343,6 +348,16 @@ def main(args: Sequence[str] | None = None) -> int:
         bag_topics(options.bag)  # a bad bag is said before ROS starts
     except BagError as error:
         return _error(str(error))
+    for option, value, zero_allowed in (
+        ("--rate", options.rate, False),
+        ("--clock-hz", options.clock_hz, True),
+        ("--wait-subscribers", options.wait_subscribers, True),
+        ("--duration", options.duration, False),
+    ):
+        if value is not None and not (
+            math.isfinite(value) and (value >= 0.0 if zero_allowed else value > 0.0)
+        ):
+            return _error(f"{option} {value:g}: must be {'>= 0' if zero_allowed else '> 0'}")
     rclpy.init(args=argv)
     node = rclpy.create_node("vse_player")
     logger = node.get_logger()
@@ -356,8 +371,11 @@ def main(args: Sequence[str] | None = None) -> int:
             clock_hz=options.clock_hz,
             duration_s=options.duration,
         )
-        if not player.wait_for_subscribers(timeout_s=options.wait_subscribers):
-            missing = [t for t, n in player.subscriber_counts().items() if n == 0]
+        # the simulator's ground truth is for vse-replay, no estimator subscribes to it
+        awaited = [t for t in player.subscriber_counts() if not t.startswith(TRUTH_PREFIX)]
+        if not player.wait_for_subscribers(awaited, timeout_s=options.wait_subscribers):
+            counts = player.subscriber_counts()
+            missing = [t for t in awaited if counts[t] == 0]
             logger.info(f"no subscriber yet on {', '.join(missing)}; playing anyway")
         while True:
             result = player.play(ok=rclpy.ok)
