@@ -60,3 +60,14 @@ def test_ctrl_c_is_one_line_and_a_status(
     assert returncode == status, output
     assert said in output, output
     assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+
+
+def test_vse_benchmark_names_its_sections(capsys) -> None:
+    from vehicle_state_estimator.benchmark import SECTIONS, main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--sections", "nope"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown section(s): nope (the sections: " in err
+    assert all(name in err for name, _ in SECTIONS)

@@ -307,7 +307,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--sections",
         default=",".join(n for n in names if n != "soak"),
-        help="comma-separated subset of the sections (default: all but soak)",
+        help=f"comma-separated subset of the sections {', '.join(names)} (default: all but soak)",
     )
     ap.add_argument(
         "--soak-seconds",
@@ -320,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wanted = args.sections.split(",")
     unknown = sorted(set(wanted) - set(names))
     if unknown:
-        ap.error(f"unknown section(s): {', '.join(unknown)}")
+        ap.error(f"unknown section(s): {', '.join(unknown)} (the sections: {', '.join(names)})")
     results = run(max(10, args.steps), [(n, fn) for n, fn in SECTIONS if n in wanted])
     _print(results)
     if args.json:
