@@ -349,3 +349,24 @@ def test_bags_of_one_name_from_two_directories_each_get_their_outputs(tmp_path, 
     assert (
         f"| {tmp_path / 'a/run.1.mcap'} |" in table and f"| {tmp_path / 'b/run.1.mcap'} |" in table
     )
+
+
+@pytest.mark.parametrize(
+    ("several", "option", "name", "said"),
+    [
+        (False, "--output", "out.db3", "an MCAP bag is written: name it with .mcap"),
+        (False, "--output", "noext", "an MCAP bag is written: name it with .mcap"),
+        (False, "--plot", "plot.xyz", "not a format matplotlib writes"),
+        (True, "--plot", "multi.png", "with several bags it names a directory"),
+        (True, "--output", "all.mcap", "with several bags it names a directory"),
+    ],
+)
+def test_output_names_that_would_be_unreadable_are_refused(
+    tmp_path, capsys, several, option, name, said
+):
+    """Before: MCAP bytes in a .db3 (vse-play then called it a damaged SQLite file), a bag
+    without a suffix that nothing reads back, a directory named multi.png."""
+    bags = [str(BAG), str(ROOT / "bags/sine_80kmh.mcap")] if several else [str(BAG)]
+    target = tmp_path / name
+    assert main([*bags, "--params", str(PARAMS), option, str(target), "--quiet"]) == 2
+    assert said in capsys.readouterr().err and not target.exists()

@@ -440,11 +440,34 @@ def _error(text: str) -> None:
     print(f"vse-replay: error: {text}", file=sys.stderr)
 
 
+FILE_SUFFIXES = (".mcap", ".db3", ".png", ".pdf", ".svg", ".jpg")
+"""Suffixes of an output file, which with several bags would name a directory."""
+
+
+def _plot_format(path: Path) -> bool:
+    """True when matplotlib writes ``path``'s suffix (png, pdf, svg, ...)."""
+    from matplotlib.figure import Figure
+
+    return path.suffix.lstrip(".").lower() in Figure().canvas.get_supported_filetypes()
+
+
 def _prepare_outputs(args: argparse.Namespace, several: bool) -> str:
     """Create the output directories of several bags; "" or the problem."""
-    for option, directory in (("--output", args.output), ("--plot", args.plot)):
+    for option, directory, suffix in (
+        ("--output", args.output, ".mcap"),
+        ("--plot", args.plot, ".png"),
+    ):
         if directory is None:
             continue
+        if several and not directory.exists() and directory.suffix.lower() in FILE_SUFFIXES:
+            return (
+                f"{option} {directory}: with several bags it names a directory that gets one "
+                f"file per bag (<bag>{suffix}), not a {directory.suffix} file"
+            )
+        if not several and option == "--output" and directory.suffix.lower() != suffix:
+            return f"{option} {directory}: an MCAP bag is written: name it with .mcap"
+        if not several and option == "--plot" and not _plot_format(directory):
+            return f"{option} {directory}: not a format matplotlib writes (e.g. .png, .pdf, .svg)"
         try:
             if several:
                 if directory.exists() and not directory.is_dir():
