@@ -370,3 +370,21 @@ def test_output_names_that_would_be_unreadable_are_refused(
     target = tmp_path / name
     assert main([*bags, "--params", str(PARAMS), option, str(target), "--quiet"]) == 2
     assert said in capsys.readouterr().err and not target.exists()
+
+
+@pytest.mark.parametrize(
+    ("arguments", "said"),
+    [
+        (["--params", "config/nope.yaml"], "--params config/nope.yaml: no such file"),
+        (["--params", "{typo}"], "unknown parameter 'vehicle.mas'; did you mean vehicle.mass"),
+        (["--params", str(PARAMS), "--set", "model=bicycle"], "chosen with --model bicycle"),
+    ],
+)
+def test_the_message_names_the_option_and_the_way_out(tmp_path, capsys, arguments, said):
+    """Before: "[Errno 2] No such file or directory", "unknown parameter(s): vehicle.mas"
+    (no suggestion, as --set gives), "initial_state has 12 values; needs 4"."""
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("/**:\n  ros__parameters:\n    vehicle:\n      mas: 1500.0\n")
+    arguments = [a.format(typo=typo) for a in arguments]
+    assert main([str(BAG), *arguments, "--quiet"]) == 2
+    assert said in capsys.readouterr().err

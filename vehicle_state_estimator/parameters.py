@@ -1119,7 +1119,7 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
     """
     unknown = sorted(set(values) - set(SPECS))
     if unknown:
-        raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+        raise ValueError("; ".join(unknown_name_message(name) for name in unknown))
     v = defaults()
     for name, value in values.items():
         v[name] = check_value(SPECS[name], value)

@@ -108,11 +108,17 @@ def _parser() -> argparse.ArgumentParser:
 
 def _read_params(path: Path) -> dict[str, Any]:
     """``load_yaml`` with every failure (not YAML, not a parameter file) as a ValueError."""
+    if not path.is_file():
+        raise ValueError(f"--params {path}: no such file")
     try:
         return load_yaml(path)
     except (yaml.YAMLError, AttributeError, TypeError, UnicodeDecodeError) as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ValueError(f"--params {path}: not a ROS 2 parameter YAML file ({first})") from None
+
+
+MODEL_OWN = ("process_noise", "measurement_noise", "initial_state", "initial_covariance")
+"""Parameters sized by the model: a YAML's belong to its model."""
 
 
 def configuration_from_args(args: argparse.Namespace) -> Configuration:
@@ -127,12 +133,7 @@ def configuration_from_args(args: argparse.Namespace) -> Configuration:
         values["model"] = args.model
         if not args.params or _read_params(args.params).get("model") != args.model:
             # Q, R, x0, P0 of a YAML belong to its model; another model takes its defaults.
-            for name in (
-                "process_noise",
-                "measurement_noise",
-                "initial_state",
-                "initial_covariance",
-            ):
+            for name in MODEL_OWN:
                 values.pop(name, None)
     if args.backend:
         values["ukf_backend"] = args.backend
@@ -142,6 +143,11 @@ def configuration_from_args(args: argparse.Namespace) -> Configuration:
         except yaml.YAMLError as error:
             first = str(error).strip().splitlines()[0]
             raise ValueError(f"--set {text!r}: the value is not valid YAML ({first})") from None
+        if name == "model" and value != values.get("model") and set(MODEL_OWN) & set(values):
+            raise ValueError(
+                f"--set {text!r}: a model is chosen with --model {value} (its own Q, R, x0 "
+                "and P0 then replace the YAML's, which belong to the YAML's model)"
+            )
         values[name] = value
     config = build_configuration(values)
     check_configuration(config)
