@@ -89,9 +89,11 @@ def test_closing_summary_and_one_progress_line_per_state(tmp_path, capsys):
     delay = f"wheel_force_delay {result['base_with_force_delay']['wheel_force_delay']:g} s"
     assert f"{delay} {train} -> tuned {tuned['train']['score']:.6g}" in lines[1]
     assert lines[2] == f"vse-tune: wrote {output}, {tmp_path / 'tune.json'}, {plot}"
-    # The bar, not a terminal here: its first and its last line once each.
-    drawn = captured.err.replace("\r", "\n")
-    assert drawn.count("0/3 [") == 1 and drawn.count("3/3 [") == 1
+    # Not a terminal here: a plain line per state, the first and the last once each.
+    assert "\r" not in captured.err
+    drawn = captured.err.splitlines()
+    assert drawn.count("vse-tune: 0/3 trials") == 1
+    assert len([x for x in drawn if x.startswith("vse-tune: 3/3 trials, best ")]) == 1
     # Rerunning resumes: nothing to run, the base not enqueued again.
     code, _, again = _tune(tmp_path, "truth", 3)
     assert code == 0 and again["trials"] == result["trials"]

@@ -126,10 +126,11 @@ def _rdb_storage(url: str, attempts: int = 5) -> optuna.storages.RDBStorage:
 
 
 def _is_bad_url(error: Exception) -> bool:
-    """SQLAlchemy's refusal of the URL itself (an unknown dialect, a malformed URL)."""
-    from sqlalchemy.exc import ArgumentError
+    """SQLAlchemy's refusal of the URL itself (an unknown dialect, a malformed URL).
 
-    return isinstance(error, ArgumentError)
+    By class name: SQLAlchemy is Optuna's dependency, not this package's.
+    """
+    return any(cls.__name__ == "ArgumentError" for cls in type(error).__mro__)
 
 
 def default_study_name(key: dict[str, Any]) -> str:
