@@ -243,9 +243,10 @@ def test_a_bag_without_truth_reads_no_truth_not_nan(
     out = capsys.readouterr().out
     assert "nan" not in out.lower()
     cells = _row(out, "notruth.mcap")
-    assert cells[2:7] == ["no truth", "-", "-", "-", "-"]
-    assert float(cells[7]) > 0  # the realtime factor is still there
     entry = json.loads(report.read_text())["bags"][0]
+    estimate = f"{entry['sideslip_estimate_rms_deg']:.3f}"
+    assert cells[2:7] == [f"no truth (estimate RMS {estimate})", "-", "-", "-", "-"]
+    assert float(cells[7]) > 0  # the realtime factor is still there
     assert "sideslip_rms_deg" not in entry and "cornering_stiffness" not in entry
 
 

@@ -404,7 +404,8 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
     """Markdown table: one row per bag with sideslip and stiffness errors and speed.
 
     A bag without ground truth (its report has no ``sideslip_rms_deg``) reads
-    ``no truth`` in the first error column and ``-`` in the other truth columns; any
+    ``no truth`` in the first error column, with the estimate's own RMS, and ``-`` in
+    the other truth columns; any
     other figure that could not be computed (NaN) reads ``-``. ``realtime x`` is the
     bag's duration over the replay's wall time less its one-off setup
     (``processing_realtime_factor``: the first run of an install spends up to a
@@ -422,7 +423,9 @@ def results_table(reports: Sequence[dict[str, Any]]) -> str:
         stiffness = r.get("cornering_stiffness", {})
         tyres = ", ".join(f"{t}: {_fmt(v['relative_rms'], 2)}" for t, v in stiffness.items())
         model = r["model"] + (" +velocity" if r.get("measure_velocity") else "")
-        rms = NO_TRUTH if "sideslip_rms_deg" not in r else _fmt(r["sideslip_rms_deg"])
+        rms = _fmt(r["sideslip_rms_deg"]) if "sideslip_rms_deg" in r else NO_TRUTH
+        if "sideslip_rms_deg" not in r and "sideslip_estimate_rms_deg" in r:
+            rms += f" (estimate RMS {_fmt(r['sideslip_estimate_rms_deg'])})"
         lines.append(
             f"| {name} | {model} | {rms} | "
             f"{_fmt(r.get('sideslip_max_abs_deg'))} | "
