@@ -453,7 +453,7 @@ FILE_SUFFIXES = (".mcap", ".db3", ".png", ".pdf", ".svg", ".jpg")
 """Suffixes of an output file, which with several bags would name a directory."""
 
 
-def _plot_format(path: Path) -> bool:
+def plot_format(path: Path) -> bool:
     """True when matplotlib writes ``path``'s suffix (png, pdf, svg, ...)."""
     from matplotlib.figure import Figure
 
@@ -475,7 +475,7 @@ def _prepare_outputs(args: argparse.Namespace, several: bool) -> str:
             )
         if not several and option == "--output" and directory.suffix.lower() != suffix:
             return f"{option} {directory}: an MCAP bag is written: name it with .mcap"
-        if not several and option == "--plot" and not _plot_format(directory):
+        if not several and option == "--plot" and not plot_format(directory):
             return f"{option} {directory}: not a format matplotlib writes (e.g. .png, .pdf, .svg)"
         try:
             if several:

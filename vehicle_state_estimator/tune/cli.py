@@ -43,7 +43,7 @@ from vehicle_state_estimator.replay.arrays_cache import (
     warm_cache,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
-from vehicle_state_estimator.replay.cli import configuration_from_args, is_set
+from vehicle_state_estimator.replay.cli import configuration_from_args, is_set, plot_format
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
@@ -229,16 +229,10 @@ def _check_paths(args: argparse.Namespace) -> None:
         if resolved in seen:
             raise UsageError(f"{option} {path}: the same file as {seen[resolved]}")
         seen[resolved] = option
-    if args.plot is not None:
-        from matplotlib.figure import Figure
-
-        formats = Figure().canvas.get_supported_filetypes()
-        suffix = args.plot.suffix.lstrip(".").lower()
-        if suffix not in formats:
-            raise UsageError(
-                f"--plot {args.plot}: not a format matplotlib writes (one of "
-                f"{', '.join('.' + f for f in sorted(formats))})"
-            )
+    if args.plot is not None and not plot_format(args.plot):
+        raise UsageError(
+            f"--plot {args.plot}: not a format matplotlib writes (e.g. .png, .pdf, .svg)"
+        )
 
 
 SHORT_PART_S = 1.0
