@@ -348,8 +348,14 @@ died is counted as running for an hour on a journal: ``study.STALE_S``)."""
 
 
 def _abort(signum: int, frame: Any) -> None:
-    """A second stop signal: the running trial is aborted (recorded as failed)."""
+    """A second stop signal: the running trial is aborted (recorded as failed).
+
+    Once: the signals after it are ignored, so that none lands in the abort's own
+    unwinding or in the writing of the outputs.
+    """
     del signum, frame
+    for other in STOP_SIGNALS:
+        signal.signal(other, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
