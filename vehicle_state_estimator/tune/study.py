@@ -314,15 +314,20 @@ def _earlier_base(study: optuna.Study, number: int) -> bool:
 def _ahead(study: optuna.Study, number: int) -> int:
     """Trials numbered before ``number`` that are complete, or running and not stale."""
     now = datetime.datetime.now()
-    count = 0
-    for t in study.get_trials(deepcopy=False, states=_COUNTED):
-        if t.number >= number:
-            continue
-        if t.state == TrialState.RUNNING and t.datetime_start is not None:
-            if (now - t.datetime_start).total_seconds() > STALE_S:
-                continue
-        count += 1
-    return count
+    return sum(
+        1
+        for t in study.get_trials(deepcopy=False, states=_COUNTED)
+        if t.number < number and not _stale(t, now)
+    )
+
+
+def _stale(trial: FrozenTrial, now: datetime.datetime) -> bool:
+    """A trial running for longer than ``STALE_S``: its worker is taken for dead."""
+    return (
+        trial.state == TrialState.RUNNING
+        and trial.datetime_start is not None
+        and (now - trial.datetime_start).total_seconds() > STALE_S
+    )
 
 
 def fail_running(study: optuna.Study) -> list[int]:
@@ -342,12 +347,8 @@ def fail_running(study: optuna.Study) -> list[int]:
 def running_elsewhere(study: optuna.Study) -> list[FrozenTrial]:
     """Running trials that still count (not stale), by number: other workers' trials."""
     now = datetime.datetime.now()
-    running = [
-        t
-        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        if t.datetime_start is None or (now - t.datetime_start).total_seconds() <= STALE_S
-    ]
-    return sorted(running, key=lambda t: t.number)
+    running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    return sorted((t for t in running if not _stale(t, now)), key=lambda t: t.number)
 
 
 def others_running(study: optuna.Study, trials: int) -> bool:
