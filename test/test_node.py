@@ -797,7 +797,13 @@ def test_unexpected_input_frame_is_counted_and_warned_once(make_harness) -> None
     h.send(30, edit=edit)
     assert h.node.frame_mismatches == {"imu": 30}
     assert sum("frame_id 'imu_link'" in w for w in h.node.warnings) == 1, list(h.node.warnings)
+    # a diagnostics message published while the last messages were still queued can
+    # arrive first (CI: '29'): the count is read from the next ones, until all 30 are in
     frames = h.diagnostics()["frames"]
+    for _ in range(5):
+        if frames["values"]["mismatches.imu"] == "30":
+            break
+        frames = h.diagnostics()["frames"]
     assert frames["values"]["mismatches.imu"] == "30"
     assert frames["values"]["expected.imu"] == "base_link"
     assert frames["level"] == 1  # WARN
