@@ -153,3 +153,32 @@ def test_ctrl_c_while_the_first_start_compiles_stops_at_once(tmp_path: Path) -> 
     assert "Traceback" not in output and "Exception ignored" not in output, output
     assert "numba UKF ready" not in output  # it did not compile to the end first
     assert waited < 10.0, waited  # the compile takes up to a minute
+
+
+@pytest.mark.parametrize(
+    ("text", "kind"), [("hello this is not a bag\n", "text"), ("- 1\n- 2\n", "list")]
+)
+def test_a_yaml_file_that_is_not_a_parameter_file_is_refused(
+    tmp_path: Path, text: str, kind: str
+) -> None:
+    """Before: rcl took it without a word and the node ran on its defaults (beside a good
+    file: not even the 'no parameter came from a parameter file' warning)."""
+    path = tmp_path / "notes.yaml"
+    path.write_text(text)
+    good = str(ROOT / "config/four_wheel.yaml")
+    for files in (
+        ["--params-file", str(path)],
+        ["--params-file", good, "--params-file", str(path)],
+    ):
+        (problem,) = ros_argument_problems(["x", "--ros-args", *files])
+        assert problem == (
+            f"parameter file {path}: not a ROS 2 parameter file (its top level is a {kind}, "
+            "not node names with ros__parameters, e.g. '/**:')"
+        )
+
+
+def test_an_empty_p_value_is_said_as_empty() -> None:
+    """Before: 'vehicle.mass must be a number, got None' for ``-p vehicle.mass:=``."""
+    assert ros_argument_problems(["x", "--ros-args", "-p", "vehicle.mass:="]) == [
+        "vehicle.mass must be a number, got an empty value"
+    ]

@@ -365,3 +365,42 @@ def test_vse_play_waits_for_the_sensor_topics_only(tmp_path: Path) -> None:
     (line,) = [x for x in done.stderr.splitlines() if "no subscriber yet on" in x]
     assert "/imu/data" in line and "/wheel_forces/front_left" in line
     assert "/ground_truth/" not in line
+
+
+class _CountingPublisher:
+    """A publisher stand-in whose subscriber count turns 1 at ``from_s`` of a fake clock."""
+
+    def __init__(self, clock: list[float], from_s: float | None) -> None:
+        self._clock, self._from = clock, from_s
+
+    def get_subscription_count(self) -> int:
+        return int(self._from is not None and self._clock[0] >= self._from)
+
+
+def _waited(first_reader_s: dict[str, float | None], settle_s: float | None) -> tuple[bool, float]:
+    """(result, fake seconds waited) of ``wait_for_subscribers`` over fake publishers."""
+    clock = [0.0]
+    player = BagPlayer.__new__(BagPlayer)  # only the publishers are used
+    player._publishers = {t: _CountingPublisher(clock, s) for t, s in first_reader_s.items()}
+
+    def sleep(seconds: float) -> None:
+        clock[0] += seconds
+
+    done = player.wait_for_subscribers(
+        list(first_reader_s), timeout_s=2.0, sleep=sleep, settle_s=settle_s, now=lambda: clock[0]
+    )
+    return done, clock[0]
+
+
+def test_the_wait_stops_soon_after_the_last_reader_found() -> None:
+    """The shipped configs never read /vehicle/velocity_sensor: every vse-play run waited
+    the whole --wait-subscribers (2 s) for it and said no subscriber was there."""
+    readers = {"/imu/data": 0.2, "/wheel_forces/front_left": 0.35, "/vehicle/velocity_sensor": None}
+    done, waited = _waited(readers, settle_s=0.5)
+    assert not done and waited == pytest.approx(0.85, abs=0.02)  # 0.5 s after the 0.35 s match
+    assert _waited(readers, settle_s=None) == (False, pytest.approx(2.0, abs=0.02))
+    # a topic that finds its reader within the settle time is waited for
+    done, waited = _waited({"/imu/data": 0.2, "/vehicle/twist": 0.6}, settle_s=0.5)
+    assert done and waited == pytest.approx(0.6, abs=0.02)
+    # no reader at all: the whole timeout, as before
+    assert _waited({"/imu/data": None}, settle_s=0.5) == (False, pytest.approx(2.0, abs=0.02))

@@ -104,6 +104,17 @@ def test_corrupt_bag_is_a_clear_error(tmp_path, capsys):
     assert "broken.mcap" in capsys.readouterr().err
 
 
+def test_a_broken_metadata_yaml_is_one_line(tmp_path, capsys):
+    """Before: the YAML parser's five-line caret dump (exit 2 all the same)."""
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: [\n")
+    assert main([str(bag), "--params", str(PARAMS), "--quiet"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"vse-replay: error: {bag}: cannot be read as a rosbag2 bag (")
+    assert "(line 3, column 1))" in line
+
+
 def test_empty_bag_is_a_clear_error(tmp_path, capsys):
     empty = tmp_path / "empty.mcap"
     with BagWriter(empty):

@@ -1015,6 +1015,11 @@ def _copy(value: Any) -> Any:
     return list(value) if isinstance(value, list | tuple) else value
 
 
+def _shown(value: Any) -> str:
+    """A refused value as the message shows it (``-p name:=`` and ``name:`` give None)."""
+    return "an empty value" if value is None else repr(value)
+
+
 def check_value(spec: ParameterSpec, value: Any) -> Any:
     """Validate one value against its spec; return it normalised (float, list of float ...).
 
@@ -1024,34 +1029,34 @@ def check_value(spec: ParameterSpec, value: Any) -> Any:
     name = spec.name
     if spec.kind == "double":
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{name} must be a number, got {value!r}")
+            raise ValueError(f"{name} must be a number, got {_shown(value)}")
         value = float(value)
         _check_number(name, value, spec)
     elif spec.kind == "integer":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{name} must be an integer, got {value!r}")
+            raise ValueError(f"{name} must be an integer, got {_shown(value)}")
         _check_number(name, float(value), spec)
     elif spec.kind == "bool":
         if not isinstance(value, bool):
-            raise ValueError(f"{name} must be true or false, got {value!r}")
+            raise ValueError(f"{name} must be true or false, got {_shown(value)}")
     elif spec.kind == "string":
         if not isinstance(value, str):
-            raise ValueError(f"{name} must be a string, got {value!r}")
+            raise ValueError(f"{name} must be a string, got {_shown(value)}")
         allowed = spec.allowed()
         if allowed and value not in allowed:
-            raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
+            raise ValueError(f"{name} must be one of {list(allowed)}, got {_shown(value)}")
     elif spec.kind == "double_array":
         if isinstance(value, str) or not isinstance(value, Iterable):
-            raise ValueError(f"{name} must be a list of numbers, got {value!r}")
+            raise ValueError(f"{name} must be a list of numbers, got {_shown(value)}")
         items = list(value)
         for i, item in enumerate(items):
             if isinstance(item, bool) or not isinstance(item, int | float):
-                raise ValueError(f"{name}[{i}] must be a number, got {item!r}")
+                raise ValueError(f"{name}[{i}] must be a number, got {_shown(item)}")
             _check_number(f"{name}[{i}]", float(item), spec)
         value = [float(item) for item in items]
     elif spec.kind == "string_array":
         if isinstance(value, str) or not isinstance(value, Iterable):
-            raise ValueError(f"{name} must be a list of strings, got {value!r}")
+            raise ValueError(f"{name} must be a list of strings, got {_shown(value)}")
         value = [str(item) for item in value]
     return value
 

@@ -87,6 +87,21 @@ def damage_hint(path: Path, error: Exception) -> str:
     return ""
 
 
+def one_line(error: BaseException) -> str:
+    """``error``'s text on one line.
+
+    A YAML parser's caret dump of a broken metadata.yaml ("while parsing ... in
+    "<unicode string>", line 3, column 1: ... ^") keeps its first two lines and the
+    position.
+    """
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    if len(lines) <= 1:
+        return lines[0] if lines else type(error).__name__
+    where = next((line for line in lines if line.startswith("in ") and ", line " in line), "")
+    position = where[where.index(", line ") + 2 :].rstrip(":") if where else ""
+    return f"{lines[0]}: {lines[1]}" + (f" ({position})" if position else "")
+
+
 def open_reader(path: Path) -> Reader:
     """Open ``path`` with rosbags, turning every failure into a BagError naming the file."""
     if not path.exists():
@@ -99,7 +114,7 @@ def open_reader(path: Path) -> Reader:
         reader.open()
     except Exception as error:  # rosbags raises several types for corrupt files
         raise BagError(
-            f"{path}: cannot be read as a rosbag2 bag ({error}){damage_hint(path, error)}"
+            f"{path}: cannot be read as a rosbag2 bag ({one_line(error)}){damage_hint(path, error)}"
         ) from error
     if reader.message_count == 0:
         reader.close()

@@ -3,6 +3,7 @@
     vse-play bags/sine_80kmh.mcap                 # recorded timing, /clock at 100 Hz
     vse-play bags/sine_80kmh.mcap --rate 0.5 --topics /imu/data /vehicle/twist
     vse-play my_bag_directory --max-speed         # as fast as reliable readers keep up
+    vse-play bags/sine_80kmh.mcap --ros-args -r /imu/data:=/car1/imu/data   # remap, per topic
 
 A bag is a rosbag2 directory, a single ``.mcap`` or a single ``.db3`` file, read with
 ``rosbags``. The recorded CDR bytes are published as they are (rclpy publishes
@@ -206,13 +207,27 @@ class BagPlayer:
         topics: Iterable[str] | None = None,
         timeout_s: float = 5.0,
         sleep: Callable[[float], None] = time.sleep,
+        settle_s: float | None = None,
+        now: Callable[[], float] = time.monotonic,
     ) -> bool:
-        """Wait until every one of ``topics`` (default: all) has a subscriber; False on timeout."""
+        """Wait until every one of ``topics`` (default: all) has a subscriber; False if not.
+
+        Gives up at ``timeout_s`` or, with ``settle_s``, once at least one of them has a
+        subscriber and no other has found one for ``settle_s`` seconds: a node subscribes
+        to all its inputs at once, so a topic still without a reader then is one it does
+        not read (the velocity sensor's, with ``measure_velocity`` false).
+        """
         names = list(self._publishers if topics is None else topics)
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            if all(self._publishers[t].get_subscription_count() > 0 for t in names):
+        start = now()
+        matched, last_match = 0, start
+        while now() - start < timeout_s:
+            count = sum(self._publishers[t].get_subscription_count() > 0 for t in names)
+            if count == len(names):
                 return True
+            if count > matched:
+                matched, last_match = count, now()
+            if settle_s is not None and matched > 0 and now() - last_match >= settle_s:
+                return False
             sleep(0.01)
         return False
 
@@ -318,7 +333,8 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
         type=float,
         default=2.0,
         metavar="S",
-        help="wait up to S seconds for a subscriber on every topic before playing",
+        help="wait up to S seconds for a subscriber on every sensor topic before playing "
+        "(0.5 s after the last one found once some have one)",
     )
     parser.add_argument(
         "--duration",
@@ -329,6 +345,9 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--loop", action="store_true", help="play again and again")
     return parser.parse_args(list(argv)[1:])
 
+
+SETTLE_S = 0.5
+"""``--wait-subscribers`` stops waiting this long after the last topic that found a reader."""
 
 TRUTH_PREFIX = "/ground_truth/"
 """Topics ``--wait-subscribers`` does not wait for (the simulator's truth)."""
@@ -373,10 +392,18 @@ def main(args: Sequence[str] | None = None) -> int:
         )
         # the simulator's ground truth is for vse-replay, no estimator subscribes to it
         awaited = [t for t in player.subscriber_counts() if not t.startswith(TRUTH_PREFIX)]
-        if not player.wait_for_subscribers(awaited, timeout_s=options.wait_subscribers):
+        if not player.wait_for_subscribers(
+            awaited, timeout_s=options.wait_subscribers, settle_s=SETTLE_S
+        ):
             counts = player.subscriber_counts()
             missing = [t for t in awaited if counts[t] == 0]
-            logger.info(f"no subscriber yet on {', '.join(missing)}; playing anyway")
+            if len(missing) < len(awaited):
+                logger.info(
+                    f"no subscriber on {', '.join(missing)} (the others have one); "
+                    "playing it anyway"
+                )
+            else:
+                logger.info(f"no subscriber yet on {', '.join(missing)}; playing anyway")
         while True:
             result = player.play(ok=rclpy.ok)
             logger.info(
