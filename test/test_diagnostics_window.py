@@ -7,6 +7,7 @@ import pytest
 from vehicle_state_estimator.diagnostics import DiagnosticsWindow
 from vehicle_state_estimator.parameters import build_configuration, defaults
 from vehicle_state_estimator.pipeline import EstimationPipeline
+from vehicle_state_estimator.pipeline_statistics import VALID_STATUS
 from vehicle_state_estimator.robustness import robustness_settings
 
 
@@ -85,3 +86,20 @@ def test_messages_before_the_first_clock_say_so() -> None:
     received = [s for s in statuses if ": input " in s[1] and s[4]["received"] != "0"]
     assert received and all(s[2] == "no clock yet (use_sim_time: waiting for /clock)"
                             for s in received)  # fmt: skip
+
+
+def test_two_reports_at_one_clock_reading_do_not_say_in_0_s() -> None:
+    """Under sim time the player's /clock can stand still while the node works through
+    queued messages: the filter line read '265 invalid, 74 degraded step(s) in 0.0 s'."""
+    config = build_configuration(defaults())
+    pipeline = EstimationPipeline(config)
+    inputs = pipeline.inputs()
+    args = (inputs, {name: name for name in inputs}, 0.05, robustness_settings(config))
+    window = DiagnosticsWindow()
+    stats = pipeline.statistics
+    window.statuses(stats, 100.0, *args, "vse", "vse")
+    stats.steps, stats.valid_steps, stats.invalid_steps = 10, 7, 3
+    stats.status = VALID_STATUS
+    statuses = window.statuses(stats, 100.0, *args, "vse", "vse")
+    (message,) = [s[2] for s in statuses if s[1] == "vse: filter"]
+    assert message == "3 invalid, 0 degraded step(s) since the previous report"

@@ -259,7 +259,9 @@ class DiagnosticsWindow:
         degraded = current.degraded - oldest.degraded
         invalid = current.invalid - oldest.invalid
         divergences = current.divergences - oldest.divergences
-        window = f"in {span:.1f} s"
+        # under sim time two reports can share a clock reading (the player's /clock stood
+        # still while the node worked through queued messages): no "in 0.0 s"
+        window = f"in {span:.1f} s" if span >= 0.05 else "since the previous report"
         if statistics.steps == 0:
             level, message = STALE, "no filter step yet"
         elif status.level == INVALID:
