@@ -1243,6 +1243,10 @@ def fully_qualified_name(node_name: str, namespace: str = "/") -> str:
     return f"{'/' + namespace.strip('/') if namespace.strip('/') else ''}/{node_name}"
 
 
+class NotAParameterFile(ValueError):
+    """A YAML file whose top level is not a mapping (a text, a list): no node sections."""
+
+
 def load_yaml(
     path: str | Path, node_name: str = "vehicle_state_estimator", namespace: str = "/"
 ) -> dict[str, Any]:
@@ -1253,14 +1257,22 @@ def load_yaml(
     ``/car1/vehicle_state_estimator``, ``/car1/*``, ``/**/vehicle_state_estimator`` ...
 
     Raises:
+        NotAParameterFile: the file's top level is not a mapping (rcl takes such a file
+            without a word, and the node would run on its defaults).
         ValueError: no section of the file applies to the node.
     """
     with open(path, encoding="utf-8") as stream:
         document = yaml.load(stream, Loader=_Yaml12FloatLoader) or {}
+    if not isinstance(document, Mapping):
+        kind = {str: "text", list: "list"}.get(type(document), type(document).__name__)
+        raise NotAParameterFile(
+            f"{path}: not a ROS 2 parameter file (its top level is a {kind}, not node names "
+            "with ros__parameters, e.g. '/**:')"
+        )
     fqn = fully_qualified_name(node_name, namespace)
     values: dict[str, Any] = {}
     found = False
-    for key, section in document.items() if isinstance(document, Mapping) else ():
+    for key, section in document.items():
         if not isinstance(key, str) or not _node_key_pattern(key).match(fqn):
             continue
         if isinstance(section, Mapping) and isinstance(section.get("ros__parameters"), Mapping):

@@ -25,6 +25,7 @@ import yaml
 from vehicle_state_estimator import cli_help
 from vehicle_state_estimator.parameters import (
     SPECS,
+    NotAParameterFile,
     check_value,
     load_yaml,
     unknown_name_message,
@@ -167,15 +168,10 @@ def ros_argument_problems(argv: Sequence[str]) -> list[str]:
             given += list(load_yaml(path, node_name, namespace))
         except yaml.YAMLError as error:
             problems.append(f"parameter file {path}: not valid YAML ({error})".replace("\n", " "))
-        except ValueError:  # no section for this node: warned later, unless not a mapping
-            kind = _top_level_kind(path)
-            if kind is not None:
-                problems.append(
-                    f"parameter file {path}: not a ROS 2 parameter file (its top level is a "
-                    f"{kind}, not node names with ros__parameters, e.g. '/**:')"
-                )
-        except OSError:
-            continue  # unreadable is caught by rcl
+        except NotAParameterFile as error:
+            problems.append(f"parameter file {error}")
+        except (OSError, ValueError):
+            continue  # unreadable is caught by rcl; no section for this node: warned later
     for name, text in args.assignments:
         applies, parameter = _node_targets(name, node_name)
         if applies:
@@ -190,22 +186,6 @@ def ros_argument_problems(argv: Sequence[str]) -> list[str]:
     )
     problems += [unknown_name_message(name) for name in unknown]
     return problems
-
-
-def _top_level_kind(path: str) -> str | None:
-    """The YAML type of a parameter file's top level when it is not a mapping, else None.
-
-    None also for an empty or unreadable file. rcl takes a file holding only a scalar or
-    a list without a word, and the node then runs on its defaults.
-    """
-    try:
-        with open(path, encoding="utf-8") as stream:
-            document = yaml.safe_load(stream)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return None
-    if document is None or isinstance(document, dict):
-        return None
-    return {str: "text", list: "list"}.get(type(document), type(document).__name__)
 
 
 def _assignment_problems(name: str, text: str) -> list[str]:
