@@ -28,11 +28,10 @@ from accuracy_table import config_values
 from low_speed_table import scenario
 
 from vehicle_state_estimator.parameters import build_configuration
-from vehicle_state_estimator.replay.metrics import aligned
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, NoiseModel, measure
 
 CAR = "ford_escort"
@@ -61,10 +60,7 @@ def bag_of(work: Path, plant: str) -> Path:
 def sideslip_rms(bag: Path, overrides: dict[str, Any]) -> float:
     """Sideslip RMS error, deg, of the generic bicycle configuration with ``overrides``."""
     values = {**config_values("bicycle", CAR, "after"), **overrides}
-    result = replay_bag(bag, build_configuration(values))
-    t, beta = result.truth.get(SIDESLIP_TOPIC)
-    est = aligned(result.estimates["stamp"], result.estimates["sideslip"], t)
-    return float(np.sqrt(np.nanmean(np.degrees(est - beta) ** 2)))
+    return score(replay_bag(bag, build_configuration(values)), scenario(RUN, CAR)).rms_deg
 
 
 def variants(plant: str) -> dict[str, dict[str, Any]]:
