@@ -297,3 +297,25 @@ def test_the_report_says_which_path_replayed_the_bag():
     assert first.report()["replay_path"] == "per-message (first replay of this bag)"
     assert second.report()["replay_path"] == "batch (cached arrays)"
     _assert_same_estimates(first.estimates, second.estimates, 1e-9)
+
+
+def test_the_batch_setup_counts_the_loops_first_call(monkeypatch):
+    """numba compiles the loop at its first call: the setup ran it on one step, so that
+    the realtime factor leaves the build out (before: a cached-arrays replay after an
+    update counted a minute of compiling as processing, realtime x 0.1, and no note)."""
+    config = _config("four_wheel", False)
+    bag = ROOT / "bags/dlc_80kmh.mcap"
+    replay_bag_batch(bag, config)  # the arrays cached
+    calls: list[int] = []
+    run = batch.CompiledRunner.run
+
+    def counted(self, arrays):  # noqa: ANN001, ANN202
+        calls.append(len(arrays))
+        return run(self, arrays)
+
+    monkeypatch.setattr(batch.CompiledRunner, "run", counted)
+    result = replay_bag_batch(bag, config)
+    assert result.report()["replay_path"] == "batch (cached arrays)"
+    assert calls == [1, 7000]
+    assert len(decode_bag(bag, config).first(1)) == 1
+    assert len(decode_bag(bag, config).first(10**9)) == 7000

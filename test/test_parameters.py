@@ -60,6 +60,21 @@ def test_bad_values_are_refused_with_a_reason(values, fragment):
         build_configuration(values)
 
 
+def test_another_models_state_in_the_file_is_named_with_the_way_out():
+    """-p model:=bicycle on a four-wheel file said only "initial_state has 12 values;
+    needs 4" (a newcomer audit)."""
+    values = {**load_yaml(CONFIG_DIR / "bmw_320i.yaml"), "model": "bicycle"}
+    with pytest.raises(ValueError) as raised:
+        build_configuration(values)
+    said = str(raised.value)
+    assert said.startswith("initial_state has 12 values; needs 4 for model bicycle")
+    assert "12 is the state of four_wheel_friction" in said
+    assert "config/bicycle.yaml" in said
+    # a length no model has: the plain reason
+    with pytest.raises(ValueError, match=r"initial_state has 3 values; needs 11$"):
+        build_configuration({"initial_state": [0.0] * 3})
+
+
 def test_read_only_changes_are_detected():
     old = build_configuration({}).values
     assert read_only_changes(old, {**old, "model": "bicycle"}) == ["model"]

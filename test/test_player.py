@@ -362,9 +362,24 @@ def test_vse_play_waits_for_the_sensor_topics_only(tmp_path: Path) -> None:
         timeout=60,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    (line,) = [x for x in done.stderr.splitlines() if "no subscriber yet on" in x]
+    (line,) = [x for x in done.stderr.splitlines() if "no subscriber on" in x]
     assert "/imu/data" in line and "/wheel_forces/front_left" in line
     assert "/ground_truth/" not in line
+    # a warning: a node that subscribes later misses the start of the bag
+    assert line.startswith("[WARN]") and "within 0.5 s" in line and "misses the start" in line
+
+
+def test_vse_play_names_the_remapped_topics_it_waited_for() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "vehicle_state_estimator.ros.player", str(DLC_BAG),
+         "--wait-subscribers", "0.3", "--duration", "0.1",
+         "--ros-args", "-r", "/imu/data:=/car1/imu/data"],
+        env=dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID)), capture_output=True, text=True,
+        timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (line,) = [x for x in done.stderr.splitlines() if "no subscriber on" in x]
+    assert "/car1/imu/data" in line
 
 
 class _CountingPublisher:

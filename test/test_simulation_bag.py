@@ -192,3 +192,13 @@ def test_cli_blow_up_exits_nonzero_and_writes_nothing(tmp_path, capsys):
 def test_cli_rejects_bad_truth_rate(tmp_path):
     argv = ["--rate-hz", "1000", "--truth-rate-hz", "300", "--output", str(tmp_path / "x.mcap")]
     assert cli.main(argv) == 2
+
+
+def test_cli_refuses_an_mcap_output_without_its_suffix(tmp_path, capsys):
+    """vse-simulate wrote an MCAP to out.txt, which vse-replay then refused
+    ("Unrecognized storage format '.txt'"; a newcomer audit): said before simulating."""
+    argv = ["--maneuver", "dlc", "--duration", "1", "--output", str(tmp_path / "out.txt")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--output" in err and "*.mcap" in err and "--storage sqlite3" in err
+    assert list(tmp_path.iterdir()) == []

@@ -158,6 +158,8 @@ def test_bag_without_the_needed_topics_is_a_clear_error(tmp_path, cache, capsys)
     assert code == 2
     err = capsys.readouterr().err
     assert "no_wheels.mcap" in err and "/wheel_forces/" in err and "Traceback" not in err
+    # refused: nothing written (it left an empty <output>.optuna.log journal behind)
+    assert not list(tmp_path.glob("*.optuna.log"))
 
 
 def test_a_log_with_a_speed_in_km_h_is_warned_about(tmp_path, cache, capsys):
@@ -199,6 +201,7 @@ def test_bad_search_space_is_a_clear_error(tmp_path, cache, capsys, space, messa
     assert code == 2
     err = capsys.readouterr().err
     assert message in err and space.split("=")[0] in err and "Traceback" not in err
+    assert not list(tmp_path.glob("*.optuna.log"))
 
 
 def test_resume_continues_the_trial_count(tmp_path, cache):

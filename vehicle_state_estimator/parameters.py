@@ -1085,6 +1085,20 @@ def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
     )
 
 
+def _other_model_hint(model: str, size: int) -> str:
+    """What to say when the state vectors given have ``size`` entries, not ``model``'s."""
+    fits = [name for name in model_names() if len(core.state_names(name)) == size]
+    if not fits:
+        return ""
+    return (
+        f" for model {model} ({', '.join(core.state_names(model))}); {size} is the state "
+        f"of {' / '.join(fits)}: the initial_state, process_noise, initial_covariance and "
+        f"measurement_noise given belong to that model. Start from config/bicycle.yaml or "
+        f"config/four_wheel.yaml for the model you choose, or set those four to [] for "
+        f"{model}'s published defaults"
+    )
+
+
 def _measurement_noise(
     v: Mapping[str, Any], base: Any, base_names: Sequence[str], names: Sequence[str]
 ) -> np.ndarray:
@@ -1137,7 +1151,10 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
     initial_state = base.initial_state
     if v["initial_state"]:
         if len(v["initial_state"]) != n:
-            raise ValueError(f"initial_state has {len(v['initial_state'])} values; needs {n}")
+            raise ValueError(
+                f"initial_state has {len(v['initial_state'])} values; needs {n}"
+                + _other_model_hint(model, len(v["initial_state"]))
+            )
         initial_state = np.asarray(v["initial_state"], dtype=float)
     q = _matrix("process_noise", v["process_noise"], n)
     r = _measurement_noise(v, base, base_names, names)

@@ -147,6 +147,10 @@ class StepArrays:
         """The steps after ``head(fraction)`` (a batch run starts them with a fresh filter)."""
         return self._part(_split_index(len(self), fraction), len(self))
 
+    def first(self, count: int) -> StepArrays:
+        """The first ``count`` steps (at most all of them)."""
+        return self._part(0, min(max(count, 0), len(self)))
+
     def _part(self, begin: int, end: int) -> StepArrays:
         rows = slice(begin, end)
         if end > begin:

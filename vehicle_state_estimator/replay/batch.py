@@ -314,6 +314,9 @@ def replay_bag_batch(
     try:
         setup_started = time.perf_counter()
         runner = CompiledRunner(config.filter)
+        # numba compiles (or loads) the loop at its first call: one step here, so that
+        # the setup counts it and the realtime factor does not
+        runner.run(arrays.first(1))
         setup = time.perf_counter() - setup_started
         run = runner.run(arrays)
         wall = time.perf_counter() - started

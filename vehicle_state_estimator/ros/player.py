@@ -202,6 +202,10 @@ class BagPlayer:
         """Topic -> number of matched subscriptions."""
         return {t: p.get_subscription_count() for t, p in self._publishers.items()}
 
+    def published_names(self, topics: Iterable[str]) -> list[str]:
+        """The names ``topics`` (the bag's) are published on, after remapping."""
+        return [self._publishers[t].topic_name for t in topics]
+
     def wait_for_subscribers(
         self,
         topics: Iterable[str] | None = None,
@@ -331,7 +335,7 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument(
         "--wait-subscribers",
         type=float,
-        default=2.0,
+        default=10.0,
         metavar="S",
         help="wait up to S seconds for a subscriber on every sensor topic before playing "
         "(0.5 s after the last one found once some have one)",
@@ -397,13 +401,15 @@ def main(args: Sequence[str] | None = None) -> int:
         ):
             counts = player.subscriber_counts()
             missing = [t for t in awaited if counts[t] == 0]
+            names = ", ".join(player.published_names(missing))
             if len(missing) < len(awaited):
-                logger.info(
-                    f"no subscriber on {', '.join(missing)} (the others have one); "
-                    "playing it anyway"
-                )
+                logger.info(f"no subscriber on {names} (the others have one); playing it anyway")
             else:
-                logger.info(f"no subscriber yet on {', '.join(missing)}; playing anyway")
+                logger.warning(
+                    f"no subscriber on {names} within {options.wait_subscribers:g} s; playing "
+                    "anyway: a node that subscribes later misses the start of the bag (start "
+                    "it first, or give --wait-subscribers more time)"
+                )
         while True:
             result = player.play(ok=rclpy.ok)
             logger.info(

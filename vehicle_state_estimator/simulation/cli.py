@@ -18,6 +18,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -200,6 +201,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         config.validate()
     except ValueError as err:
         print(f"vse-simulate: error: {err}", file=sys.stderr)
+        return 2
+    suffix = Path(args.output).suffix.lower()
+    if args.storage == "mcap" and suffix != ".mcap":
+        # vse-replay and vse-play read an MCAP file by its suffix
+        print(
+            f"vse-simulate: error: --output {args.output}: an MCAP bag is named *.mcap "
+            "(or give --storage sqlite3 and a directory)",
+            file=sys.stderr,
+        )
         return 2
     for flag, value in (
         ("--steer-offset-deg", args.steer_offset_deg),

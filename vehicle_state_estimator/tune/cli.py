@@ -524,12 +524,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``vse-tune``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
+    storage = args.storage or st.default_storage(args.output)
+    journal = st.journal_file(storage)
+    existed = journal is not None and journal.exists()
     try:
         setup = build_setup(args)
         study = st.open_study(setup.worker.storage, setup.worker.study_name)
         st.enqueue_base(study, setup.worker.base)  # before any --jobs worker starts
         completed_before = len(st.scored_trials(study))
     except (UsageError, ValueError) as error:
+        st.drop_empty_journal(storage, existed)  # refused: leave nothing behind
         print(f"vse-tune: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

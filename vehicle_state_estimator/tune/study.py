@@ -77,6 +77,26 @@ def masked(url: str) -> str:
     return re.sub(r"(://[^:/@]+):[^@]*@", r"\1:***@", url)
 
 
+def journal_file(url: str) -> Path | None:
+    """The journal file of a journal storage ``url``, None for a database URL."""
+    if url.startswith("journal:"):
+        return Path(url[len("journal:") :])
+    if url.endswith((".log", ".journal")) and "://" not in url:
+        return Path(url)
+    return None
+
+
+def drop_empty_journal(url: str, existed: bool) -> None:
+    """Delete the journal file of ``url`` if this command created it and wrote nothing.
+
+    ``existed``: whether the file was there before the command opened the storage (a
+    study that was resumed keeps its file, empty or not).
+    """
+    path = journal_file(url)
+    if path is not None and not existed and path.is_file() and path.stat().st_size == 0:
+        path.unlink(missing_ok=True)
+
+
 def make_storage(url: str) -> optuna.storages.BaseStorage:
     """The storage of ``url`` (see the module docstring).
 
@@ -85,11 +105,8 @@ def make_storage(url: str) -> optuna.storages.BaseStorage:
     """
     from optuna.storages.journal import JournalFileBackend
 
-    path: str | None = None
-    if url.startswith("journal:"):
-        path = url[len("journal:") :]
-    elif url.endswith((".log", ".journal")) and "://" not in url:
-        path = url
+    journal = journal_file(url)
+    path = None if journal is None else str(journal)
     try:
         if path is not None:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
