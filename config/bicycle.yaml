@@ -81,7 +81,7 @@
     # row-major (n*n); scaled by dt/nominal_sample_time. [] = the study's published default
     # (docs/models.md). Units: state units^2. Range: [0.0, None]. Default: []. Can be
     # changed live.
-    process_noise: [1.0e-12, 1.53e-06, 0.02, 0.02, 1.0e-07]
+    process_noise: [1.0e-12, 4.84e-07, 0.02, 0.02, 1.0e-07]
 
     # Measurement noise R of the base measurements (bicycle [r, Fyf, Fyr]; four-wheel [Vx,
     # r, FyFL, FyFR, FyRL, FyRR]): diagonal (m) or full row-major (m*m). [] = the study's
@@ -196,6 +196,14 @@
     # use is in the diagnostics (mass_kg). Units: s. Range: [0.0, 3600.0]. Default: 0.0.
     # Can be changed live.
     mass_from_loads_time: 10.0
+
+    # k: the yaw-rate entry of process_noise holds for a gyro sampled every
+    # nominal_sample_time; for a gyro sampled every T (measured between its samples, at
+    # most 0.1 s) it is scaled by (T / nominal_sample_time)^k. Less yaw-rate random walk
+    # passes less gyro noise into the slip angles, which biases the stiffness low in steady
+    # cornering; a slower gyro needs more to follow the yaw rate. 0 = the value as
+    # configured at any gyro rate. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    yaw_rate_noise_interval_exponent: 0.5
 
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the

@@ -197,6 +197,14 @@
     # Can be changed live.
     mass_from_loads_time: 10.0
 
+    # k: the yaw-rate entry of process_noise holds for a gyro sampled every
+    # nominal_sample_time; for a gyro sampled every T (measured between its samples, at
+    # most 0.1 s) it is scaled by (T / nominal_sample_time)^k. Less yaw-rate random walk
+    # passes less gyro noise into the slip angles, which biases the stiffness low in steady
+    # cornering; a slower gyro needs more to follow the yaw rate. 0 = the value as
+    # configured at any gyro rate. Range: [0.0, 1.0]. Default: 0.0. Can be changed live.
+    yaw_rate_noise_interval_exponent: 0.0
+
     # Excitation-aware stiffness adaptation: window over which the variation of the
     # kinematic axle slips is measured; the stiffness process noise is scaled by the
     # excitation and its gain frozen below excitation_freeze_below. 0 = off. Units: s.

@@ -1,4 +1,4 @@
-r"""Why the bicycle filter loses its stiffness on a tight circle: a diagnosis, nothing chosen.
+r"""Why the bicycle filter loses its stiffness on a tight circle: a diagnosis.
 
 The tuning car (Ford Escort, tuning seed) on the 40 m circle at 40 km/h of
 ``low_speed_table.py`` (bearing forces at 1 kHz), replayed with the generic bicycle
@@ -7,11 +7,12 @@ thing and prints the sideslip RMS error, deg:
 
 - the plant: as simulated (camber thrust on), without its camber terms, and without
   camber and with noise-free sensors ("quiet": every sensor sigma ~0, same seed);
-- the filter: as shipped; with the stiffness gain open in the steady phase
-  (``excitation_freeze_below`` 0); with the stiffness coefficients started at the
-  plant's secant values and held (Q 0, P0 ~0), or started there and left to adapt;
-  with the yaw-rate random walk Q_r from 1.53e-8 to 1.53e-5 (per 1 ms step; shipped
-  1.53e-6).
+- the filter: as shipped; then, from the previous release (the published yaw-rate
+  random walk Q_r 1.53e-6 per 1 ms at any gyro rate, where the shipped bicycle scales
+  a third of it by the gyro's rate), as it was; with the stiffness gain open in the
+  steady phase (``excitation_freeze_below`` 0); with the stiffness coefficients
+  started at the plant's secant values and held (Q 0, P0 ~0), or started there and
+  left to adapt; with Q_r from 1.53e-8 to 1.53e-5.
 
     PYTHONPATH=.:scripts .venv/bin/python scripts/low_speed_drift.py   # about 3 minutes
 """
@@ -68,8 +69,11 @@ def variants(plant: str) -> dict[str, dict[str, Any]]:
     q = [1.0e-12, 1.53e-6, 0.02, 0.02, 1.0e-7]
     cf, cr = PLANT_SECANT["camber" if plant == "camber" else "no_camber"]
     p0 = [float(np.deg2rad(1.0) ** 2), 0.01, 25.0, 25.0, 0.0025]
-    out: dict[str, dict[str, Any]] = {
-        "shipped": {},
+    # the diagnosis ran on the release before the yaw-rate Q followed the gyro's rate:
+    # every row but "shipped" starts from it (published yaw-rate Q at any rate)
+    before = {"process_noise": q, "yaw_rate_noise_interval_exponent": 0.0}
+    rows: dict[str, dict[str, Any]] = {
+        "previous release (yaw-rate Q 1.53e-6)": {},
         "gain open in the steady phase": {"excitation_freeze_below": 0.0},
         "c at the plant's, held": {
             "initial_state": [0.0, 0.0, cf, cr, 1.0],
@@ -79,8 +83,8 @@ def variants(plant: str) -> dict[str, dict[str, Any]]:
         "c at the plant's, adapting": {"initial_state": [0.0, 0.0, cf, cr, 1.0]},
     }
     for q_r in (1.53e-8, 1.53e-7, 5e-7, 1.53e-5):
-        out[f"Q_r {q_r:g}"] = {"process_noise": [q[0], q_r, q[2], q[3], q[4]]}
-    return out
+        rows[f"Q_r {q_r:g}"] = {"process_noise": [q[0], q_r, q[2], q[3], q[4]]}
+    return {"shipped": {}, **{label: {**before, **v} for label, v in rows.items()}}
 
 
 def main() -> None:

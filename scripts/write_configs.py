@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from vehicle_state_estimator.config_file import model_defaults, render
+from vehicle_state_estimator.models import state_names
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
@@ -126,6 +127,25 @@ GENERIC: dict[str, object] = {
 }
 GENERIC_MODEL = {"four_wheel": "four_wheel_friction", "bicycle": "bicycle_friction"}
 
+# Per model on top of GENERIC. The bicycle's yaw-rate random walk scaled by the gyro's
+# sample interval, (T / 1 ms)^0.5, from a third of the published value at 1 ms (1.53e-6 /
+# sqrt(10) = 4.84e-7): a 100 Hz gyro gets the published 1.53e-6 as before, a 1 kHz one a
+# third of it. Gyro noise that the yaw-rate state passes into the slip angles biases the
+# stiffness low through a circle's entry (docs/accuracy.md, Tight circles at low speed);
+# at 100 Hz less random walk costs more in lag than it gains. On the Ford's 43 runs (the
+# plan at 1 kHz with the three kinds of force, three 100 Hz laps, four runs above the
+# prior friction, the three tight circles, six runs of the plan at 100 Hz) the sum went
+# 9.878 -> 8.774 deg with no run more than 0.01 deg worse (docs/accuracy.md, "The
+# bicycle's yaw-rate random walk follows the gyro's rate"). The four-wheel keeps its Q
+# as it is (exponent 0): a third of its yaw-rate Q at 1 kHz cost its limit run 0.038
+# deg and its x10-noise steps 0.018.
+GENERIC_PER_MODEL: dict[str, dict[str, object]] = {
+    "bicycle": {"yaw_rate_noise_interval_exponent": 0.5},
+    "four_wheel": {},
+}
+YAW_RATE_PROCESS_NOISE: dict[str, float] = {"bicycle": 4.84e-7}
+"""Per model: the yaw-rate entry of process_noise, where it differs from the model's."""
+
 # Tuned values per (vehicle, model) on top of the generic configuration: none (the BMW
 # configs are the generic ones plus the BMW's vehicle block).
 TUNING: dict[tuple[str, str], dict[str, object]] = {}
@@ -136,7 +156,15 @@ HELP = "Every parameter: meaning, units, range, default; see README 'Parameters'
 def generic_values(model: str) -> dict[str, object]:
     """The generic starting configuration of ``model`` ("four_wheel" or "bicycle")."""
     name = GENERIC_MODEL[model]
-    return {"model": name, "measure_velocity": False, **model_defaults(name, False), **GENERIC}
+    values: dict[str, object] = {
+        "model": name, "measure_velocity": False, **model_defaults(name, False), **GENERIC,
+    }  # fmt: skip
+    values.update(GENERIC_PER_MODEL[model])
+    if model in YAW_RATE_PROCESS_NOISE:
+        q = list(values["process_noise"])  # type: ignore[call-overload]
+        q[state_names(name).index("r")] = YAW_RATE_PROCESS_NOISE[model]
+        values["process_noise"] = q
+    return values
 
 
 def bmw_values(model: str) -> dict[str, object]:

@@ -12,9 +12,10 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+from dataclasses import replace
 from pathlib import Path
 
-from vehicle_state_estimator.simulation.accuracy_suite import TEST_SEED, scenario_config
+from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_SEED, scenario_config
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.runner import SimulationConfig, SimulationResult, simulate
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
@@ -68,3 +69,9 @@ def config_bag(config: SimulationConfig, noise: str, label: str) -> Path:
         write_bag(result, sensors, tmp)
         os.replace(tmp, path)
     return path
+
+
+def bag_100hz(scenario: str, car: str) -> Path:
+    """``scenario`` on ``car`` (test seed, published R) with every sensor at 100 Hz."""
+    config = replace(SCENARIOS[scenario].config, vehicle=car, seed=TEST_SEED, rate_hz=100.0)
+    return config_bag(config, "spec", f"{scenario}_{car}_100hz")

@@ -13,23 +13,17 @@ sideslip of a 100 Hz steady circle was 0.64 deg off (1.6 times the truth's RMS).
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from accuracy_support import CACHE, _source_hash
+from accuracy_support import bag_100hz
 
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TEST_SEED
-from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS
 from vehicle_state_estimator.simulation.scoring import score
-from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 from vehicle_state_estimator.ukf import adaptation as ad
 
@@ -135,21 +129,6 @@ def test_r_adaptation_time_constant_is_in_seconds_at_any_rate() -> None:
     assert results[1] == pytest.approx(results[0], rel=0.15)
 
 
-def _bag_100hz(scenario: str, car: str) -> Path:
-    """``scenario`` on ``car`` (test seed, published R) with every sensor at 100 Hz."""
-    config = replace(SCENARIOS[scenario].config, vehicle=car, seed=TEST_SEED, rate_hz=100.0)
-    key = f"{config!r}|{NOISE_PRESETS['spec']!r}|{_source_hash()}"
-    name = f"{scenario}_{car}_100hz_{hashlib.sha1(key.encode()).hexdigest()[:12]}.mcap"
-    path = CACHE / name
-    if not path.is_file():
-        result = simulate(config)
-        CACHE.mkdir(parents=True, exist_ok=True)
-        tmp = CACHE / f".{name}.{os.getpid()}.mcap"
-        write_bag(result, measure(result, TEST_SEED, NOISE_PRESETS["spec"]), tmp)
-        os.replace(tmp, path)
-    return path
-
-
 @pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
 @pytest.mark.parametrize("scenario", ["circle", "step"])
 def test_steady_phases_of_a_100hz_log_meet_the_steady_targets(scenario: str, model: str) -> None:
@@ -160,7 +139,7 @@ def test_steady_phases_of_a_100hz_log_meet_the_steady_targets(scenario: str, mod
         **estimator_parameters("bmw_320i").parameter_values(),
     }
     result = score(
-        replay_bag(_bag_100hz(scenario, "bmw_320i"), build_configuration(values)),
+        replay_bag(bag_100hz(scenario, "bmw_320i"), build_configuration(values)),
         SCENARIOS[scenario],
     )
     assert result.steady_rms_deg <= 0.3

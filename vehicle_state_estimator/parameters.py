@@ -428,6 +428,19 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         minimum=0.0,
         maximum=3600.0,
     ),
+    ParameterSpec(
+        "yaw_rate_noise_interval_exponent",
+        "double",
+        _FILTER["yaw_rate_noise_interval_exponent"],
+        "k: the yaw-rate entry of process_noise holds for a gyro sampled every "
+        "nominal_sample_time; for a gyro sampled every T (measured between its samples, "
+        "at most 0.1 s) it is scaled by (T / nominal_sample_time)^k. Less yaw-rate random "
+        "walk passes less gyro noise into the slip angles, which biases the stiffness low "
+        "in steady cornering; a slower gyro needs more to follow the yaw rate. 0 = the "
+        "value as configured at any gyro rate.",
+        minimum=0.0,
+        maximum=1.0,
+    ),
     # --- accuracy options (issue 9): load-aware models, excitation-aware stiffness
     # adaptation, adaptive measurement noise (ukf.adaptation, models/*_load.py).
     ParameterSpec(

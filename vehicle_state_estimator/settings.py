@@ -196,6 +196,10 @@ class FilterSettings:
         mass_from_loads_time: T > 0 takes the mass of the process model's balances
             from the measured wheel loads, sum Fz / g averaged over T seconds
             (``ukf.adaptation.vehicle_mass``), s; 0 = ``vehicle.mass``.
+        yaw_rate_noise_interval_exponent: k in [0, 1]: the yaw-rate state's process
+            noise is scaled by (T / nominal_sample_time)^k, T the gyro's measured
+            sample interval (``ukf.adaptation.scale_yaw_rate_noise``); 0 = as
+            configured at any gyro rate.
         backend: "numba" (fast kernels), "numpy" (readable reference) or
             "filterpy" (filterpy.kalman.UnscentedKalmanFilter, for comparison).
         excitation_window / excitation_reference / excitation_filter_time /
@@ -247,6 +251,7 @@ class FilterSettings:
     yaw_rate_bias_learning_time: float = 0.0
     yaw_rate_bias_standstill_time: float = 0.0
     mass_from_loads_time: float = 0.0
+    yaw_rate_noise_interval_exponent: float = 0.0
     backend: BackendName = "numba"
     excitation_window: float = 0.0
     excitation_reference: float = 0.002
@@ -332,6 +337,9 @@ def _check_accuracy_options(s: FilterSettings) -> None:
     sat = s.friction_adapt_saturation
     if not (np.isfinite(sat) and 0.0 <= sat <= 1.0):
         raise ValueError(f"friction_adapt_saturation must be in [0, 1], got {sat!r}")
+    k = s.yaw_rate_noise_interval_exponent
+    if not (np.isfinite(k) and 0.0 <= k <= 1.0):
+        raise ValueError(f"yaw_rate_noise_interval_exponent must be in [0, 1], got {k!r}")
     dwell = s.observability_dwell_time
     if not (np.isfinite(dwell) and 0.0 <= dwell <= 10.0):
         raise ValueError(f"observability_dwell_time must be in [0, 10] s, got {dwell!r}")

@@ -184,6 +184,11 @@ class ModelSpec:
         return self.state_names.index("mu") if "mu" in self.state_names else -1
 
     @property
+    def yaw_rate_state(self) -> int:
+        """Index of the yaw-rate state named "r", -1 without one."""
+        return self.state_names.index("r") if "r" in self.state_names else -1
+
+    @property
     def n_input(self) -> int:
         """Length of the input vector."""
         return len(self.input_names)

@@ -34,6 +34,15 @@ Load filter (``load_filter_time`` > 0, s): the measured Fz that the load-aware
 models read is low-passed, Fz_f += min(t/tau, 1) (Fz - Fz_f) per wheel, t the time
 since the wheel's previous load (a missing wheel keeps its last value).
 
+Yaw-rate process noise and the gyro rate (``yaw_rate_noise_interval_exponent`` k > 0):
+the yaw-rate state's process noise is scaled by (T / T0)^k, T the gyro's measured
+sample interval (``gyro_interval``) and T0 ``nominal_sample_time``, so the configured
+value holds for a gyro at the nominal rate. The yaw-rate random walk trades the
+state's lag against the gyro noise it passes into the slip angles, and that noise
+biases the stiffness low in steady cornering (errors in the regressor of Fy = C
+alpha): measured on the tuning car, 1 kHz logs do best with a third of the random
+walk that 100 Hz logs need (docs/accuracy.md); k = 0.5 gives both from one value.
+
 Vehicle mass (``mass_from_loads_time`` T > 0, s): the mass of the process model's
 balances is the measured loads', m += g (sum Fz / 9.81 - m), g = max(t/T, 1/k), k
 the samples so far and t the time since the previous one (``vehicle_mass``).
@@ -148,6 +157,8 @@ NOISE_TIME = 1.0
 """Time constant of the noise-variance estimate, s."""
 ADAPT_MAX_DT = 0.02
 """Largest dt one step contributes to the R adaptation, s."""
+GYRO_MAX_INTERVAL = 0.1
+"""Longest gyro sample interval ``gyro_interval`` takes (longer: an outage), s."""
 
 # aux memory layout (see aux_size)
 A_EXC = 0
@@ -196,7 +207,9 @@ A_MASS = 51  # the mass the wheels carry, sum Fz / g averaged, kg (0: no sample 
 A_MASS_SINCE = 52  # time since the last finite load sum, s
 A_MASS_COUNT = 53  # the samples averaged
 A_MASS_END = 54  # one past the mass memory (aux_reset keeps A_STILL ... A_MASS_END)
-A_RING = 54  # 2 * RING entries
+A_GYRO_SINCE = 54  # time since the last finite yaw rate, s (gyro_interval)
+A_GYRO_INTERVAL = 55  # the interval between the last two finite yaw rates, s (0: none yet)
+A_RING = 56  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -630,6 +643,45 @@ def learn_steering_offset(
         OFFSET_PRIOR_TIME,
     )  # fmt: skip
     return aux[A_STEER_OFFSET]
+
+
+@numba.njit(cache=True)
+def gyro_interval(aux: FloatArray, yaw_rate: float, dt: float) -> float:
+    """The gyro's sample interval: the time between its last two finite yaw rates, s.
+
+    Called every step (``dt`` s; a 100 Hz gyro run as 1 ms prediction sub-steps has
+    a finite ``yaw_rate`` on every tenth). An interval longer than ``GYRO_MAX_INTERVAL``
+    (an outage) keeps the previous one. 0 until a first interval has been seen.
+    """
+    aux[A_GYRO_SINCE] += dt
+    if math.isfinite(yaw_rate):
+        if aux[A_GYRO_SINCE] <= GYRO_MAX_INTERVAL:
+            aux[A_GYRO_INTERVAL] = aux[A_GYRO_SINCE]
+        aux[A_GYRO_SINCE] = 0.0
+    return aux[A_GYRO_INTERVAL]
+
+
+@numba.njit(cache=True)
+def scale_yaw_rate_noise(
+    Qs: FloatArray, state: int, interval: float, nominal: float, exponent: float
+) -> None:  # fmt: skip
+    """Scale the yaw-rate state's process noise by the gyro's sample interval, in place.
+
+    The variance of state ``state`` (its row and column of ``Qs``) is multiplied by
+    (T / T0)^k, T = ``interval`` clamped to [T0, ``GYRO_MAX_INTERVAL``], T0 = ``nominal``
+    (``nominal_sample_time``, s), k = ``exponent`` (``yaw_rate_noise_interval_exponent``;
+    0 or no interval yet: unchanged). Module docstring.
+    """
+    if exponent <= 0.0 or state < 0 or interval <= 0.0 or nominal <= 0.0:
+        return
+    t = min(max(interval, nominal), GYRO_MAX_INTERVAL)
+    w = math.sqrt((t / nominal) ** exponent)
+    if w == 1.0:
+        return
+    n = Qs.shape[0]
+    for b in range(n):
+        Qs[state, b] *= w
+        Qs[b, state] *= w
 
 
 @numba.njit(cache=True)

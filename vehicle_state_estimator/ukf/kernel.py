@@ -94,6 +94,7 @@ def model_constants(model: ModelSpec) -> dict[str, Any]:
         "STIFF_AXLE": tuple(int(a) for a in model.axle_of_stiffness),
         "SPEED_STATE": int(model.speed_state),
         "MU_STATE_INDEX": model.mu_state,
+        "YAW_RATE_STATE": model.yaw_rate_state,
         **{name: getattr(model, name) for name in FUNCTION_NAMES},
     }
 
@@ -109,7 +110,7 @@ def model_tag(model: ModelSpec) -> str:
     for name in ("aux_reset", "advance_clocks", "filter_loads", "update_excitation",
                  "scaled_noise", "adapt_measurement_noise", "low_slip_time",
                  "free_rolling_time", "learn_yaw_rate_bias", "learn_steering_offset",
-                 "learn_standstill_bias"):  # fmt: skip
+                 "learn_standstill_bias", "gyro_interval", "scale_yaw_rate_noise"):  # fmt: skip
         bound[f"adaptation.{name}"] = getattr(adaptation, name)
     text = "|".join(f"{k}={_fingerprint(bound[k])}" for k in sorted(bound))
     text += "|" + _SOURCE_HASH
@@ -204,6 +205,7 @@ class StepBuffers:
         header[lay.H_YAW_RATE_BIAS_TIME] = settings.yaw_rate_bias_learning_time
         header[lay.H_STANDSTILL_BIAS_TIME] = settings.yaw_rate_bias_standstill_time
         header[lay.H_MASS_TIME] = settings.mass_from_loads_time
+        header[lay.H_YAW_Q_EXPONENT] = settings.yaw_rate_noise_interval_exponent
         header[lay.H_GAMMA] = pb.weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time
         header[lay.H_LINEAR_H] = float(pb.linear_h)

@@ -114,7 +114,8 @@ H_STEER_OFFSET_TIME = 19
 H_YAW_RATE_BIAS_TIME = 20
 H_STANDSTILL_BIAS_TIME = 21
 H_MASS_TIME = 22
-HEADER = 23
+H_YAW_Q_EXPONENT = 23
+HEADER = 24
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0

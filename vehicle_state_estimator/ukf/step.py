@@ -19,9 +19,11 @@ initialise x/P in place when ``start`` is ``START_FRESH`` (x0, P0, then the mode
 speed parameter (measured speed, or the speed state when the speed is missing),
 compute the axle slip angles, observability and frozen gain rows (for a model with
 a road-friction state, ``MU_STATE_INDEX`` >= 0, also mu's saturation gate and its
-pull back to x0, ``models.friction_state``), run the UKF with
-Q * dt / nominal_sample_time and, unless it failed, write the posterior into x and P
-and the Estimate numbers into ``out`` (layout: ``ukf.layout``).
+pull back to x0, ``models.friction_state``), scale Q's stiffness entries by the
+excitation and its yaw-rate entry by the gyro's rate (``adaptation.scaled_noise``,
+``adaptation.scale_yaw_rate_noise``), run the UKF with Q * dt / nominal_sample_time
+and, unless it failed, write the posterior into x and P and the Estimate numbers into
+``out`` (layout: ``ukf.layout``).
 """
 
 from __future__ import annotations
@@ -108,6 +110,8 @@ SPEED_STATE = -1
 """State index of Vx, -1 if the model has none (a finite speed is then guaranteed)."""
 MU_STATE_INDEX = -1
 """State index of the road friction mu (``*_friction`` models), -1 if the model has none."""
+YAW_RATE_STATE = -1
+"""State index of the yaw rate r, -1 if the model has none."""
 
 
 def _slot(*args: object) -> object:
@@ -317,6 +321,10 @@ def step_on_views(
             x[mu_i] = fs.mu_next(x[mu_i], x0[mu_i], dt / p[pv.MU_REVERSION_TIME])
     adapt_time = consts[lay.H_ADAPT_R_TIME]
     ad.scaled_noise(Q, R, aux, STIFF, exc, adapt_time > 0.0, Qs, Rs)
+    ad.scale_yaw_rate_noise(
+        Qs, YAW_RATE_STATE, ad.gyro_interval(aux, yaw_rate_true, dt),
+        consts[lay.H_NOMINAL_SAMPLE_TIME], consts[lay.H_YAW_Q_EXPONENT],
+    )  # fmt: skip
     gate = consts[lay.H_GATE]
     gate_open = ad.gate_open_flags(aux, mfull, consts[lay.H_GATE_MAX_TIME])
     status, nis, used, log_det, _ = ukf_core_ws(
