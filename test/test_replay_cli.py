@@ -11,6 +11,7 @@ from bag_edits import rewrite
 from mcap.reader import make_reader
 
 from vehicle_state_estimator.bag_writer import TYPESTORE, BagWriter
+from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.cli import main, results_table, setup_note
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 
@@ -134,6 +135,9 @@ def test_bag_without_a_needed_topic_names_it(tmp_path, capsys):
     assert main([str(only_truth), "--params", str(PARAMS), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "truth_only.mcap" in err and "/imu/data" in err
+    # none of the inputs: the error says what the bag holds (before: only what it lacks)
+    assert f"its topics: {SIDESLIP_TOPIC} (std_msgs/msg/Float64)" in err
+    assert "Traceback" not in err and err.count("\n") == 1
 
 
 def test_bad_parameter_override_is_refused(capsys):
@@ -400,3 +404,28 @@ def test_the_message_names_the_option_and_the_way_out(tmp_path, capsys, argument
     arguments = [a.format(typo=typo) for a in arguments]
     assert main([str(BAG), *arguments, "--quiet"]) == 2
     assert said in capsys.readouterr().err
+
+
+def test_the_plot_of_a_bag_without_truth_says_so(tmp_path, monkeypatch):
+    """The error panel of a log without ground truth was an empty set of axes."""
+    import matplotlib.figure
+
+    from vehicle_state_estimator.replay import plot as plot_module
+    from vehicle_state_estimator.replay.run import replay_bag
+    from vehicle_state_estimator.replay.truth import TruthCollector
+
+    result = replay_bag(BAG, build_configuration(load_yaml(PARAMS)))
+    result.truth = TruthCollector()  # as a log without /ground_truth/* replays
+    titles: list[str] = []
+    texts: list[str] = []
+
+    def keep(fig: matplotlib.figure.Figure, *args: Any, **kwargs: Any) -> None:
+        for ax in fig.axes:
+            titles.append(ax.get_title())
+            texts.extend(t.get_text() for t in ax.texts)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    plot_module.plot_replay(result, tmp_path / "p.png")
+    assert "sideslip (no truth in the bag)" in titles
+    assert "sideslip error (no truth in the bag)" in titles
+    assert "no ground truth to score against" in texts

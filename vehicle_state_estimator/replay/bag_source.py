@@ -226,12 +226,27 @@ def wanted_topics(
             f"{kind} on {', '.join(topics)}" if topics else f"no other {kind} topic"
             for kind, topics in offered.items()
         )
+        if len(missing) == len(required):  # none of the inputs: say what the bag holds
+            has += "; its topics: " + _listed(available)
         raise TopicError(f"{path}: {'; '.join(problems)} (the bag has {has})", missing)
     wanted = dict(required)
     for topic, msgtype in (optional or {}).items():
         if available.get(topic) == msgtype:
             wanted[topic] = msgtype
     return wanted
+
+
+LISTED_TOPICS = 8
+"""Topics a message lists at most (``_listed``)."""
+
+
+def _listed(available: Mapping[str, str]) -> str:
+    """'topic (type), ...' of a bag's topics, at most ``LISTED_TOPICS`` of them."""
+    if not available:
+        return "none"
+    shown = [f"{topic} ({kind})" for topic, kind in sorted(available.items())]
+    rest = len(shown) - LISTED_TOPICS
+    return ", ".join(shown[:LISTED_TOPICS]) + (f" and {rest} more" if rest > 0 else "")
 
 
 def iter_messages(

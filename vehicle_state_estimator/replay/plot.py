@@ -101,6 +101,10 @@ def plot_replay(result: ReplayResult, path: Path, title: str = "") -> None:
             f"sideslip error: max |error| {_fmt(report.get('sideslip_max_abs_deg'))} deg",
             fontsize=9,
         )
+    else:
+        ax.set_title("sideslip error (no truth in the bag)", fontsize=9)
+        ax.text(0.5, 0.5, "no ground truth to score against", ha="center", va="center",
+                transform=ax.transAxes, fontsize=9)  # fmt: skip
     ax.set_ylabel("sideslip error [deg]")
 
     stiffness_report = report.get("cornering_stiffness", {})
