@@ -105,8 +105,9 @@ GENERIC: dict[str, object] = {
     # a gain of 1.59 at most (the load-degressive plant under 10x noise) and never a
     # suspicion; 1.8 finds a doubled channel. On the sample lane change a mirrored / doubled
     # / dead front-left Fy took the sideslip up to 2.3 / 15.4 / 1.0 deg (four-wheel) and
-    # 8.5 / 0.6 / 8.0 deg (bicycle) off, every step valid; found after 0.6-1.0 s, 0.5 /
-    # 0.2 / 0.7 and 1.1 / 0.2 / 0.9 deg at most (docs/faults.md).
+    # 3.0 / 0.5 / 3.4 deg (bicycle; 8.5 / 0.6 / 8.0 before its yaw-rate random walk
+    # followed the gyro's rate) off, every step valid; found after 0.6-1.0 s, 0.5 / 0.2 /
+    # 0.7 and 1.0 / 0.2 / 0.9 deg at most (docs/faults.md).
     "max_wheel_force_gain": 1.8,
     # A mirrored input (steering positive right, an IMU upside down, forces in a mirrored
     # frame): the one of steering, yaw rate and the lateral forces' sum that varies against

@@ -117,7 +117,9 @@ def test_a_long_speed_hold_resumes_from_the_measurements(model: str) -> None:
     measurements and keeps the stiffness and mu: from 0.25 s after the fault the
     sideslip is within 0.05 deg of the fault-free run. Going on from the held state
     (0 = never) refuses the measurements as outliers while mu absorbs the difference:
-    0.37-0.82 deg off over the same time (measured with this bag).
+    0.82 deg off over the same time with the four-wheel filter, 0.07 with the bicycle
+    (measured with this bag; 0.37 before the bicycle's yaw-rate random walk followed
+    the gyro's rate, a third of the published value for this 1 kHz gyro).
     """
     config, items, t0, clean = _baseline(model)
     (fault,) = [f for f in FAULTS if f.name == "speed_zero_then_reverse"]
@@ -137,4 +139,6 @@ def test_a_long_speed_hold_resumes_from_the_measurements(model: str) -> None:
         assert len(diff) > 600
         errors[label] = math.degrees(max(diff))
     assert errors["resumed"] <= 0.05, errors
-    assert errors["never"] > 0.2, errors
+    assert errors["never"] > 3.0 * errors["resumed"], errors  # measured 26x / 4.2x
+    if model == "four_wheel":
+        assert errors["never"] > 0.2, errors

@@ -210,8 +210,8 @@ def _runs(model: str, scale: float):
 def test_the_pipeline_drops_the_axle_and_keeps_the_sideslip(model, scale):
     """Sample lane change, front-left Fy wrong from 1 s to 6 s (shipped BMW configs).
 
-    When written: found 0.63-0.96 s after the start; the largest sideslip difference to
-    the fault-free run 0.16-1.12 deg (0.56-15.4 deg without the check), every step
+    Measured: found 0.63-0.96 s after the start; the largest sideslip difference to
+    the fault-free run 0.16-0.98 deg (0.47-15.4 deg without the check), every step
     after the finding degraded.
     """
     checked, unchecked, run = _runs(model, scale)
@@ -228,8 +228,9 @@ def stamp_ns_start(run) -> float:
 
 
 def test_without_the_check_the_worst_cases_are_degrees_off():
-    """What the check is for: these run away with every step valid."""
-    assert _runs("bicycle", -1.0)[1].max_error_during_deg > 5.0
+    """What the check is for: these run away with every step valid (measured 3.0 deg,
+    bicycle, mirrored; 8.5 before its yaw-rate random walk followed the gyro's rate)."""
+    assert _runs("bicycle", -1.0)[1].max_error_during_deg > 2.0
     assert _runs("four_wheel", 2.0)[1].max_error_during_deg > 5.0
 
 
@@ -262,7 +263,7 @@ def test_a_faulty_bag_replays_near_its_truth_on_both_paths(
 ):
     """Against the bag's ground truth (sideslip RMS over the bag; the clean bag 0.088 /
     0.080 deg four-wheel / bicycle): at most 0.25 deg and better than without the check
-    (when written 0.10-0.21 deg checked, 0.24-7.2 unchecked); the reason counted; the
+    (measured 0.10-0.20 deg checked, 0.20-7.2 unchecked); the reason counted; the
     batch path gives the same estimates."""
     monkeypatch.setenv("VSE_CACHE_DIR", str(tmp_path / "cache"))
     bag = faulty_bags[fault]
