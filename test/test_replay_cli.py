@@ -429,3 +429,34 @@ def test_the_plot_of_a_bag_without_truth_says_so(tmp_path, monkeypatch):
     assert "sideslip (no truth in the bag)" in titles
     assert "sideslip error (no truth in the bag)" in titles
     assert "no ground truth to score against" in texts
+
+
+def test_a_file_keyed_by_one_node_replays_as_that_node(tmp_path, capsys):
+    from vehicle_state_estimator.replay.cli import _parser, configuration_from_args
+
+    text = PARAMS.read_text(encoding="utf-8")
+    assert text.count("\n/**:") + text.startswith("/**:") == 1
+    keyed = tmp_path / "car1.yaml"
+    keyed.write_text(text.replace("/**:", "/car1/vehicle_state_estimator:"), encoding="utf-8")
+    plain = configuration_from_args(_parser().parse_args(["b.mcap", "--params", str(PARAMS)]))
+    assert capsys.readouterr().err == ""
+    read = configuration_from_args(_parser().parse_args(["b.mcap", "--params", str(keyed)]))
+    assert read.values == plain.values
+    assert "read the section of node /car1/vehicle_state_estimator" in capsys.readouterr().err
+
+
+def test_a_file_of_several_nodes_needs_node(tmp_path, capsys):
+    from vehicle_state_estimator.replay.cli import _parser, configuration_from_args
+
+    two = tmp_path / "fleet.yaml"
+    two.write_text(
+        "/car1/vehicle_state_estimator:\n  ros__parameters:\n    vehicle.mass: 1200.0\n"
+        "/car2/vehicle_state_estimator:\n  ros__parameters:\n    vehicle.mass: 1300.0\n",
+        encoding="utf-8",
+    )
+    with pytest.raises(ValueError, match=r"its sections: /car1/vehicle_state_estimator, /car2/"):
+        configuration_from_args(_parser().parse_args(["b.mcap", "--params", str(two)]))
+    args = ["b.mcap", "--params", str(two), "--node", "/car2/vehicle_state_estimator"]
+    assert configuration_from_args(_parser().parse_args(args)).values["vehicle.mass"] == 1300.0
+    assert main(["b.mcap", "--params", str(two), "--node", "/car3/vehicle_state_estimator"]) == 2
+    assert "applies to node /car3/vehicle_state_estimator" in capsys.readouterr().err

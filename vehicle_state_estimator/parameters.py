@@ -1277,6 +1277,36 @@ class NotAParameterFile(ValueError):
     """A YAML file whose top level is not a mapping (a text, a list): no node sections."""
 
 
+def split_node_name(name: str) -> tuple[str, str]:
+    """'/car1/vse' -> ('vse', '/car1'); 'vse' -> ('vse', '/') (node name, namespace).
+
+    Raises:
+        ValueError: an empty name or one ending in '/'.
+    """
+    text = name.strip()
+    if not text or text.endswith("/"):
+        raise ValueError(
+            f"node name {name!r}: give the node's name, e.g. /car1/vehicle_state_estimator"
+        )
+    namespace, _, node = ("/" + text.lstrip("/")).rpartition("/")
+    return node, namespace or "/"
+
+
+def node_section_keys(path: str | Path) -> list[str]:
+    """The keys of a ROS 2 parameter file's sections that hold ``ros__parameters``."""
+    with open(path, encoding="utf-8") as stream:
+        document = yaml.load(stream, Loader=_Yaml12FloatLoader) or {}
+    if not isinstance(document, Mapping):
+        return []
+    return [
+        key
+        for key, section in document.items()
+        if isinstance(key, str)
+        and isinstance(section, Mapping)
+        and isinstance(section.get("ros__parameters"), Mapping)
+    ]
+
+
 def load_yaml(
     path: str | Path, node_name: str = "vehicle_state_estimator", namespace: str = "/"
 ) -> dict[str, Any]:

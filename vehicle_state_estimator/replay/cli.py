@@ -39,10 +39,13 @@ from vehicle_state_estimator.log_checks.lateral_balance import balance_advice, u
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
+    NotAParameterFile,
     build_configuration,
     expected_frames,
     load_yaml,
+    node_section_keys,
     parse_override,
+    split_node_name,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
 from vehicle_state_estimator.replay.delay_choice import PARAMETER as FORCE_DELAY
@@ -70,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         help="ROS 2 parameter YAML (the section keyed /**: or vehicle_state_estimator:)",
     )
+    parser.add_argument("--node", metavar="NAME", help=NODE_HELP)
     parser.add_argument(
         "--model",
         choices=model_names(),
@@ -106,32 +110,68 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _read_params(path: Path) -> dict[str, Any]:
-    """``load_yaml`` with every failure (not YAML, not a parameter file) as a ValueError."""
+def _read_params(path: Path, node: str | None) -> tuple[dict[str, Any], str | None]:
+    """``load_yaml`` for ``--node`` (or the default node), every failure a ValueError.
+
+    Without ``--node``, a file none of whose sections applies to
+    ``/vehicle_state_estimator`` but which holds exactly one node's section without
+    wildcards (``/car1/vehicle_state_estimator:``, a team's per-car file) is read for
+    that node, as the node started there would read it.
+
+    Returns:
+        (the parameters, a note saying which section was read when it was not the default).
+    """
     if not path.is_file():
         raise ValueError(f"--params {path}: no such file")
     try:
-        return load_yaml(path)
+        if node is not None:
+            name, namespace = split_node_name(node)
+            return load_yaml(path, name, namespace), None
+        try:
+            return load_yaml(path), None
+        except NotAParameterFile:
+            raise
+        except ValueError as error:
+            keys = node_section_keys(path)
+            if len(keys) != 1 or "*" in keys[0]:
+                listed = ", ".join(keys[:8]) or "none"
+                raise ValueError(
+                    f"{error}; its sections: {listed} (--node NAME reads one of them)"
+                ) from None
+            name, namespace = split_node_name(keys[0])
+            note = f"--params {path}: read the section of node {keys[0]} (the file's only one)"
+            return load_yaml(path, name, namespace), note
     except (yaml.YAMLError, AttributeError, TypeError, UnicodeDecodeError) as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ValueError(f"--params {path}: not a ROS 2 parameter YAML file ({first})") from None
+
+
+NODE_HELP = (
+    "the node whose sections of --params apply, e.g. /car1/vehicle_state_estimator "
+    "(default: /vehicle_state_estimator, or the file's only node section)"
+)
 
 
 MODEL_OWN = ("process_noise", "measurement_noise", "initial_state", "initial_covariance")
 """Parameters sized by the model: a YAML's belong to its model."""
 
 
-def configuration_from_args(args: argparse.Namespace) -> Configuration:
+def configuration_from_args(args: argparse.Namespace, prog: str = "vse-replay") -> Configuration:
     """YAML, then --model/--backend, then --set overrides -> validated configuration.
 
     Raises:
         ValueError: a file, an override or the set as a whole is invalid (named).
         OSError: the params file cannot be read.
     """
-    values: dict[str, Any] = _read_params(args.params) if args.params else {}
+    values: dict[str, Any] = {}
+    if args.params:
+        values, note = _read_params(args.params, getattr(args, "node", None))
+        if note:
+            print(f"{prog}: note: {note}", file=sys.stderr)
+    file_model = values.get("model")
     if args.model:
         values["model"] = args.model
-        if not args.params or _read_params(args.params).get("model") != args.model:
+        if not args.params or file_model != args.model:
             # Q, R, x0, P0 of a YAML belong to its model; another model takes its defaults.
             for name in MODEL_OWN:
                 values.pop(name, None)

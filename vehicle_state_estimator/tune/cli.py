@@ -43,7 +43,12 @@ from vehicle_state_estimator.replay.arrays_cache import (
     warm_cache,
 )
 from vehicle_state_estimator.replay.bag_source import BagError
-from vehicle_state_estimator.replay.cli import configuration_from_args, is_set, plot_format
+from vehicle_state_estimator.replay.cli import (
+    NODE_HELP,
+    configuration_from_args,
+    is_set,
+    plot_format,
+)
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.force_delay import PARAMETER as FORCE_DELAY
@@ -72,6 +77,7 @@ def _parser() -> argparse.ArgumentParser:
         "bags", nargs="+", type=Path, help="training bags (rosbag2 dir, .mcap, .db3)"
     )
     parser.add_argument("--params", type=Path, required=True, help="base parameter YAML")
+    parser.add_argument("--node", metavar="NAME", help=NODE_HELP)
     parser.add_argument(
         "--model",
         choices=model_names(),
@@ -152,7 +158,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
         raise UsageError(str(error)) from error
     args.backend = None
     try:
-        config = configuration_from_args(args)
+        config = configuration_from_args(args, "vse-tune")
     except (OSError, ValueError) as error:
         raise UsageError(str(error)) from error
     try:
