@@ -279,3 +279,24 @@ def test_replay_output_bag_moves_the_twist_like_the_node(tmp_path) -> None:
         full = np.asarray(msg.twist.covariance).reshape(6, 6)
         assert full[1, 1] == pytest.approx(2e-3 + 1.5**2 * 3e-4)  # var(Vy - 1.5 r)
         assert full[1, 5] == pytest.approx(-1.5 * 3e-4)
+
+
+def test_status_names_carry_the_namespace(context) -> None:
+    """Two cars' estimators on one /diagnostics: their statuses' names differ."""
+    names: dict[str, list[str]] = {}
+    for ns in ("/car1", "/car2"):
+        node = make_node(context, "-r", f"__ns:={ns}", "--params-file", str(CONFIG))
+        sent: list = []
+        node._diagnostics.publish = sent.append  # the message, not the topic, is checked
+        try:
+            node._publish_diagnostics()
+            names[ns] = [s.name for s in sent[-1].status]
+            # the logger names the node; the line does not repeat it
+            assert node.warnings and not any("vehicle_state_estimator:" in w for w in node.warnings)
+            assert any(w.startswith("input imu: no message yet") for w in node.warnings)
+        finally:
+            node.destroy_node()
+    prefix = "car1/vehicle_state_estimator: "
+    assert f"{prefix}filter" in names["/car1"] and f"{prefix}input imu" in names["/car1"]
+    assert all(n.startswith(prefix) for n in names["/car1"])
+    assert not set(names["/car1"]) & set(names["/car2"])

@@ -101,6 +101,9 @@ class VehicleStateEstimatorNode(Node):
         robust = self._pipeline.robustness
         self._window = DiagnosticsWindow(robust.rate_window)
         self._hardware_id = robust.hardware_id or self.get_fully_qualified_name()
+        # Status names carry the namespace ("car1/vehicle_state_estimator: filter"), so
+        # the estimators of two cars on one /diagnostics stay apart.
+        self._status_prefix = self.get_fully_qualified_name().lstrip("/")
         self._diagnostics_sent = time.monotonic()
         self._diagnostics_due = self._diagnostics_sent + 1.5 * config.diagnostics_period
         self._outputs = EstimatePublishers(
@@ -276,11 +279,11 @@ class VehicleStateEstimatorNode(Node):
                 self._topics,
                 config.timing.sensor_timeout,
                 self._pipeline.robustness,
-                self.get_name(),
+                self._status_prefix,
                 self._hardware_id,
             )
             skipped = self._outputs.statistics.skipped_non_finite
-            name = self.get_name()
+            name = self._status_prefix
             statuses.append(
                 (
                     WARN if skipped else OK,
@@ -318,7 +321,8 @@ class VehicleStateEstimatorNode(Node):
         elif level == OK:
             return
         self._status_logged[name] = (kind, now)
-        line = f"{name}: {message}"
+        # The logger names the node already: "[car1.vehicle_state_estimator]: filter: ..."
+        line = f"{name.removeprefix(self._status_prefix + ': ')}: {message}"
         self.warnings.append(line)
         self.get_logger().warning(line)
 
