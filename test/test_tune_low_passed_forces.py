@@ -3,16 +3,16 @@
 Their one-step innovations are much smaller than their error, so the innovation
 likelihood prefers a force R far below their noise and process noise that lets the
 states follow them (on the tuning car's derived bags such an optimum took a training
-lane change from 0.10 to 3.5 deg: docs/tuning.md). With forces that lag 10 ms or more
-the default search is therefore R only, the force R from its base up
-(``tune.space.for_low_passed_forces``). Checked here on a test car (BMW 320i, seed 43,
-100 Hz, the kind of the real log): trained on a lane change without looking at its
-truth, the tuned file must score within the accuracy targets of the issue (0.15 deg on
-a transient, 0.3 deg in a steady phase) or within 1.5x the base, on the lane change and
-on a held-out steady circle (truth used only to score). The R-only search still costs
-the circle: 0.05 -> 0.11 deg four-wheel, 0.16 -> 0.24 bicycle (seen when this test was
-written, with the 1.5x bound first: it failed); every family searched, the tuning car's
-derived bags went up to 2.5 deg (docs/tuning.md).
+lane change from 0.10 to 3.5 deg: docs/tuning.md). With forces smooth from step to step
+(``log_checks.force_smoothness``) the default search is therefore R only, the force R
+from its base up (``tune.space.for_low_passed_forces``). Checked here on a test car (BMW
+320i, seed 43, 100 Hz, the kind of the real log): trained on a lane change without
+looking at its truth, the tuned file must score within the accuracy targets of the issue
+(0.15 deg on a transient, 0.3 deg in a steady phase) or within 1.5x the base, on the
+lane change and on a held-out steady circle (truth used only to score). The R-only
+search still costs the circle: 0.05 -> 0.11 deg four-wheel, 0.16 -> 0.24 bicycle (seen
+when this test was written, with the 1.5x bound first: it failed); every family
+searched, the tuning car's derived bags went up to 2.5 deg (docs/tuning.md).
 """
 
 from __future__ import annotations
@@ -65,8 +65,9 @@ def test_innovation_tuning_of_derived_forces_keeps_the_estimate(
     assert code == 0
     result = json.loads(report.read_text())
     assert result["wheel_force_delay"]["chosen_s"] >= 0.010  # measured: derived forces
-    assert result["warnings"][0].startswith("the forces are low-passed")
-    assert "the forces are low-passed" in capsys.readouterr().err
+    assert result["warnings"][0].startswith("the forces are smooth from step to step")
+    assert result["force_smoothness"]["smooth"] is True
+    assert "the forces are smooth from step to step" in capsys.readouterr().err
     space = {d["name"]: d for d in result["space"]}
     assert all(name.startswith("r.") for name in space) and space["r.force"]["low"] == 1.0
     for part, bag, target in (("train", bags["dlc"], 0.15), ("test", bags["circle"], 0.3)):

@@ -8,8 +8,9 @@
 Each bag is decoded once (cached on disk by content); every trial runs the compiled
 estimator over the decoded steps. Before the search, ``wheel_force_delay`` is measured
 on the training bags and kept when it lowers the objective (``tune.force_delay``);
-with a delay of 10 ms or more (derived forces) the innovation objective searches R
-only (``tune.space.for_low_passed_forces``). Trial 0 of a new study is the base
+with forces smooth from step to step (derived from low-passed accelerations,
+``log_checks.force_smoothness``) the innovation objective searches R only
+(``tune.space.for_low_passed_forces``). Trial 0 of a new study is the base
 configuration with that delay (``tune.study.enqueue_base``); it counts towards
 ``--trials``. The study lives in ``--storage`` (default: a journal file beside
 ``--output``); rerunning the same command resumes it, Ctrl-C keeps the finished trials
@@ -32,6 +33,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from vehicle_state_estimator.log_checks.force_smoothness import (
+    ForceSmoothness,
+    combined,
+    measure_force_smoothness,
+)
 from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import Configuration
@@ -56,7 +62,6 @@ from vehicle_state_estimator.tune.force_delay import choose_force_delay
 from vehicle_state_estimator.tune.objective import OBJECTIVES, Part, make_part
 from vehicle_state_estimator.tune.report import summary, write_outputs
 from vehicle_state_estimator.tune.space import (
-    LOW_PASSED_FORCE_DELAY_S,
     SearchSpace,
     SpaceError,
     build_space,
@@ -173,18 +178,25 @@ def build_setup(args: argparse.Namespace) -> Setup:
                     f"{part.name}: no ground truth ({SIDESLIP_TOPIC}); --objective truth needs "
                     "it (use --objective innovation for bags without truth)"
                 )
+    smoothness = combined([measure_force_smoothness(part.arrays.fy) for part in train])
     base_train, base_test, delay_choice = train, test, None
     if args.force_delay == "measure" and not is_set(args.set, FORCE_DELAY):
         try:
             chosen, delay_choice = choose_force_delay(
-                args.bags, config, args.split, args.jobs, args.objective, args.stiffness_weight
+                args.bags,
+                config,
+                args.split,
+                args.jobs,
+                args.objective,
+                args.stiffness_weight,
+                trusted=smoothness.smooth,
             )
             if chosen is not config:  # the trials run with it; the report's base without
                 config = chosen
                 train, test, _, _ = _parts(args, config)
         except BagError as error:
             raise UsageError(str(error)) from error
-    space, space_note = _innovation_space(args, config, space)
+    space, space_note = _innovation_space(args, smoothness, space)
     log_notes += _part_notes(args, train, test, hashes)
     cores = os.cpu_count() or 1
     if args.jobs > cores:
@@ -218,6 +230,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
         base_test,
         space_note,
         log_notes,
+        smoothness,
     )
 
 
@@ -269,16 +282,15 @@ def _part_notes(
 
 
 def _innovation_space(
-    args: argparse.Namespace, config: Configuration, space: SearchSpace
+    args: argparse.Namespace, smoothness: ForceSmoothness, space: SearchSpace
 ) -> tuple[SearchSpace, str | None]:
     """The space of the study and why it was narrowed (``space.for_low_passed_forces``).
 
-    Narrowed for ``--objective innovation`` when the trials run with a
-    ``wheel_force_delay`` of 10 ms or more (measured from the bags or given): forces
-    derived from low-passed accelerations.
+    Narrowed for ``--objective innovation`` when the training parts' forces are smooth
+    from one step to the next (``log_checks.force_smoothness``): forces derived from
+    low-passed accelerations, whose one-step innovations are smaller than their error.
     """
-    delay = float(config.values.get(FORCE_DELAY, 0.0))
-    if args.objective != "innovation" or delay < LOW_PASSED_FORCE_DELAY_S:
+    if args.objective != "innovation" or not smoothness.smooth:
         return space, None
     named = {parse_bounds(text)[0] for text in args.space}
     narrowed, changed = for_low_passed_forces(space, named)
@@ -286,9 +298,10 @@ def _innovation_space(
         return narrowed, None
     kept_q = [n for n in changed if n.startswith("q.")]
     note = (
-        f"the forces are low-passed (wheel_force_delay {delay * 1e3:.1f} ms): their one-step "
-        "innovations are smaller than their error, and the innovation likelihood rewards a "
-        "filter that follows them"
+        "the forces are smooth from step to step (correlation of their increments "
+        f"{smoothness.correlation:+.2f}; white noise gives -0.5), as forces derived from "
+        "low-passed accelerations are: their one-step innovations are smaller than their "
+        "error, and the innovation likelihood rewards a filter that follows them"
     )
     if kept_q:
         note += f"; not searched: {', '.join(kept_q)} (the base's Q kept)"

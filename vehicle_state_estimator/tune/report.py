@@ -193,6 +193,17 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
         }
     if setup.force_delay is not None:
         report["wheel_force_delay"] = setup.force_delay.report()
+    if searched is not report["base"]:
+        own, delayed = report["base"]["train"]["score"], searched["train"]["score"]
+        if own is not None and delayed is not None and delayed > own:
+            warnings.append(
+                f"the measured wheel_force_delay {setup.force_delay.chosen_s:g} s raises the "
+                f"base's training score ({own:.6g} -> {delayed:.6g}, {args.objective}); the "
+                "trials and TUNED.yaml run with it, so they are compared with the latter "
+                "(--force-delay keep leaves the delay out)"
+            )
+    if setup.force_smoothness is not None:
+        report["force_smoothness"] = setup.force_smoothness.report()
     if best is None:
         warnings.append(f"no completed trial yet: {args.output} not written")
     else:

@@ -257,24 +257,20 @@ def build_space(
     return SearchSpace(tuple(chosen.values()), states, rows, base_rows)
 
 
-LOW_PASSED_FORCE_DELAY_S = 0.010
-"""A ``wheel_force_delay`` from which the forces count as low-passed (derived), s."""
-
-
 def for_low_passed_forces(
     space: SearchSpace, named: Collection[str]
 ) -> tuple[SearchSpace, tuple[str, ...]]:
     """The space ``--objective innovation`` searches when the forces are low-passed.
 
-    Forces derived from low-passed accelerations change little from one step to the
-    next, so their one-step innovations are much smaller than their error. The
-    innovation likelihood then prefers a force R far below the forces' real noise, and
-    process noise that lets the states follow the forces, whatever that does to the
-    sideslip. On the tuning car's derived-force bags (docs/tuning.md) such optima took
-    a training bag from 0.10 to 3.5 deg. So here the process-noise families are not
-    searched (the base's Q is kept) and ``r.force`` only from its base value up
-    (factor 1 .. its high bound). A family in ``named`` (the ``--space`` names) is left
-    as the user bounded it.
+    Low-passed: smooth from step to step (``log_checks.force_smoothness``). Forces
+    derived from low-passed accelerations change little from one step to the next, so
+    their one-step innovations are much smaller than their error. The innovation
+    likelihood then prefers a force R far below the forces' real noise, and process
+    noise that lets the states follow the forces, whatever that does to the sideslip.
+    On the tuning car's derived-force bags (docs/tuning.md) such optima took a training
+    bag from 0.10 to 3.5 deg. So here the process-noise families are not searched (the
+    base's Q is kept) and ``r.force`` only from its base value up (factor 1 .. its high
+    bound). A family in ``named`` (the ``--space`` names) is left as the user bounded it.
 
     Returns:
         (the space, the names of the families removed or re-bounded).

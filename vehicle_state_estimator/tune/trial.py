@@ -6,6 +6,7 @@ import argparse
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from vehicle_state_estimator.log_checks.force_smoothness import ForceSmoothness
 from vehicle_state_estimator.parameters import Configuration, build_configuration
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.force_delay import DelayChoice
@@ -33,6 +34,8 @@ class Setup:
     """Why the default search space was narrowed (``space.for_low_passed_forces``), or None."""
     log_notes: list[str] = field(default_factory=list)
     """What the bags' own checks say makes them unfit to tune on (a unit error)."""
+    force_smoothness: ForceSmoothness | None = None
+    """Whether the training parts' forces are smooth (``log_checks.force_smoothness``)."""
 
     @property
     def delay_changed(self) -> bool:
