@@ -23,33 +23,17 @@ from accuracy_table import config_values
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.accuracy_suite import (
-    TEST_SEED,
-    TUNING_CAR,
-    TUNING_SEED,
-    Scenario,
+    LOW_SPEED_CIRCLES,
+    low_speed_circle,
 )
 from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import SimulationConfig, simulate
+from vehicle_state_estimator.simulation.runner import simulate
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 MODELS = ("four_wheel", "bicycle")
-RUNS: dict[str, tuple[float, float]] = {
-    "r15_20kmh": (15.0, 20.0),
-    "r20_30kmh": (20.0, 30.0),
-    "r40_40kmh": (40.0, 40.0),
-}
-"""Run name -> (radius m, speed km/h)."""
-
-
-def scenario(name: str, car: str) -> Scenario:
-    """The circle of run ``name`` on ``car`` (its seed), steady from 5 s."""
-    radius, speed = RUNS[name]
-    seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
-    config = SimulationConfig(
-        maneuver="circle", speed_kmh=speed, radius=radius, vehicle=car, seed=seed, duration=15.0
-    )
-    return Scenario(name, "steady", config, steady_from=5.0)
+RUNS = LOW_SPEED_CIRCLES
+scenario = low_speed_circle
 
 
 def bag_of(work: Path, name: str, car: str) -> Path:

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from accuracy_support import bag, bag_100hz, config_bag
 
+from vehicle_state_estimator.models import state_names
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.simulation.accuracy_suite import TEST_SEED, Scenario
-from vehicle_state_estimator.simulation.runner import SimulationConfig
+from vehicle_state_estimator.simulation.accuracy_suite import low_speed_circle
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.vehicles import estimator_parameters
 from vehicle_state_estimator.ukf import adaptation as ad
@@ -107,15 +107,7 @@ def test_the_exponent_is_range_checked() -> None:
             build_configuration({**values, "yaw_rate_noise_interval_exponent": bad})
 
 
-TIGHT_CIRCLE = Scenario(
-    "r40_40kmh",
-    "steady",
-    SimulationConfig(
-        maneuver="circle", speed_kmh=40.0, radius=40.0, vehicle="vw_vanagon", seed=TEST_SEED,
-        duration=15.0,
-    ),
-    steady_from=5.0,
-)  # fmt: skip
+TIGHT_CIRCLE = low_speed_circle("r40_40kmh", "vw_vanagon")
 """A 40 m circle at 40 km/h of a test car (VW Vanagon, test seed), bearings at 1 kHz."""
 
 
@@ -127,9 +119,14 @@ def _values(car: str) -> dict[str, object]:
     }
 
 
+def _yaw_q(values: dict[str, object]) -> float:
+    names = state_names(str(values["model"]))
+    return float(values["process_noise"][names.index("r")])  # type: ignore[index]
+
+
 def _with_yaw_q(values: dict[str, object], q_r: float, exponent: float) -> dict[str, object]:
     q = list(values["process_noise"])  # type: ignore[call-overload]
-    q[1] = q_r  # the bicycle's state [beta, r, c_front, c_rear, mu]
+    q[state_names(str(values["model"])).index("r")] = q_r
     return {**values, "process_noise": q, "yaw_rate_noise_interval_exponent": exponent}
 
 
@@ -140,7 +137,7 @@ def _sideslip(bag: Path, values: dict[str, object]) -> np.ndarray:
 def test_at_the_nominal_rate_the_exponent_changes_nothing() -> None:
     path = bag("circle", "bmw_320i")
     shipped = _values("bmw_320i")
-    off = _with_yaw_q(shipped, shipped["process_noise"][1], 0.0)  # type: ignore[index]
+    off = _with_yaw_q(shipped, _yaw_q(shipped), 0.0)
     assert np.array_equal(_sideslip(path, shipped), _sideslip(path, off))
 
 
@@ -148,7 +145,7 @@ def test_a_100_hz_gyro_runs_with_the_published_yaw_rate_noise() -> None:
     path = bag_100hz("circle", "bmw_320i")
     shipped = _values("bmw_320i")
     assert shipped["yaw_rate_noise_interval_exponent"] == 0.5
-    q_r = float(shipped["process_noise"][1])  # type: ignore[index]
+    q_r = _yaw_q(shipped)
     assert q_r * math.sqrt(10.0) == pytest.approx(PUBLISHED_YAW_RATE_Q, rel=1e-3)
     published = _with_yaw_q(shipped, q_r * math.sqrt(10.0), 0.0)
     unscaled = _with_yaw_q(shipped, q_r, 0.0)

@@ -148,3 +148,28 @@ LAPS: dict[str, Scenario] = {
                  lap_grip=0.75, duration=60.0, cog_height=RACE_LAP_COG_HEIGHT)),
     )
 }  # fmt: skip
+
+
+LOW_SPEED_CIRCLES: dict[str, tuple[float, float]] = {
+    "r15_20kmh": (15.0, 20.0),
+    "r20_30kmh": (20.0, 30.0),
+    "r40_40kmh": (40.0, 40.0),
+}
+"""Tight circles at low speed: run name -> (radius m, speed km/h)."""
+
+
+def low_speed_circle(name: str, car: str) -> Scenario:
+    """The tight circle ``name`` of ``LOW_SPEED_CIRCLES`` on ``car``.
+
+    15 s at 1 kHz, steady from 5 s; the tuning seed on the tuning car, the test seed on
+    the others.
+
+    Raises:
+        KeyError: unknown run.
+    """
+    radius, speed = LOW_SPEED_CIRCLES[name]
+    seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
+    config = SimulationConfig(
+        maneuver="circle", speed_kmh=speed, radius=radius, vehicle=car, seed=seed, duration=15.0
+    )
+    return Scenario(name, "steady", config, steady_from=5.0)

@@ -156,7 +156,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
     if not (math.isfinite(args.stiffness_weight) and args.stiffness_weight >= 0.0):
         raise UsageError(f"--stiffness-weight {args.stiffness_weight}: must be a number >= 0")
     _check_paths(args)
-    storage = args.storage or st.default_storage(args.output)
+    storage = st.storage_of(args.storage, args.output)
     try:
         st.make_storage(storage)  # a bad URL is said before the bags are decoded
     except ValueError as error:
@@ -543,7 +543,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``vse-tune``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
-    storage = args.storage or st.default_storage(args.output)
+    storage = st.storage_of(args.storage, args.output)
     journal = st.journal_file(storage)
     existed = journal is not None and journal.exists()
     try:

@@ -72,6 +72,11 @@ def default_storage(output: Path) -> str:
     return f"journal:{output.with_name(output.stem + '.optuna.log')}"
 
 
+def storage_of(storage: str | None, output: Path) -> str:
+    """The storage URL of ``--storage`` (``storage``), or the default beside ``output``."""
+    return storage or default_storage(output)
+
+
 def masked(url: str) -> str:
     """``url`` with a password replaced by *** (for messages and reports)."""
     return re.sub(r"(://[^:/@]+):[^@]*@", r"\1:***@", url)
