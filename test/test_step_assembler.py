@@ -325,3 +325,52 @@ def test_a_frozen_imu_or_wheel_is_refused_once_its_values_held_longer_than_froze
 def test_frozen_time_0_checks_nothing():
     steps, refused = _frozen_run(0.0)
     assert refused == [] and len(steps) == 40
+
+
+def _slow_wheels_run(silent_from: int | None = None) -> list:
+    """Every input at 100 Hz under a nominal 1 kHz, the wheels' stamps 8.7 ms after the
+    trigger's (a 100 Hz log replayed with an 18.7 ms wheel_force_delay lands there)."""
+    streams = StreamSettings(nominal_periods=tuple((name, 0.001) for name in INPUTS))
+    assembler = StepAssembler(TimingSettings(), INPUTS, streams)
+    order = []
+    for k in range(30):
+        t = T0 + 10 * MS * k
+        for name, sample in samples_at(t, k):
+            if name in WHEEL_INPUTS:
+                if silent_from is not None and name == WHEEL_INPUTS[1] and k >= silent_from:
+                    continue
+                sample = WheelForceSample(t + 1_300_000, sample.wheel, sample.fx, sample.fy, 4e3)
+            order.append((name, sample))
+    steps, refused = _feed(assembler, order)
+    steps += assembler.flush()
+    assert refused == [] and len(steps) == 30
+    return steps
+
+
+def test_an_input_slower_than_its_nominal_rate_is_fresh_between_its_samples():
+    """Stale after 2.5 of its observed periods (the shortest interval seen), not 2.5
+    nominal ones: before, every wheel was stale at every step here (8.7 ms > 5 ms)."""
+    steps = _slow_wheels_run()
+    assert WHEEL_INPUTS[0] in steps[0].stale_inputs  # no wheel sample before the first step
+    assert all(s.stale_inputs == () for s in steps[1:])  # an interval seen by step 1's release
+    for k, step in enumerate(steps[1:], start=1):  # the newest wheel sample: k - 1's
+        assert step.signals.fy[2] == pytest.approx(100.0 * (k - 1) + 2)
+    # a silent wheel still goes stale within 2.5 periods: the window is 25 ms, not more
+    steps = _slow_wheels_run(silent_from=10)
+    assert WHEEL_INPUTS[1] not in steps[11].stale_inputs  # its k = 9 sample, 18.7 ms old
+    assert WHEEL_INPUTS[1] in steps[12].stale_inputs  # 28.7 ms old
+    assert all(WHEEL_INPUTS[1] in s.stale_inputs for s in steps[12:])
+
+
+def test_at_the_nominal_rate_the_window_is_unchanged():
+    """1 kHz inputs under a nominal 1 kHz: stale 5 ms (sync_window) after the last sample."""
+    streams = StreamSettings(nominal_periods=tuple((name, 0.001) for name in INPUTS))
+    assembler = StepAssembler(TimingSettings(), INPUTS, streams)
+    order = []
+    for k in range(40):
+        order += [
+            item for item in samples_at(T0 + MS * k, k) if k < 10 or item[0] != WHEEL_INPUTS[1]
+        ]
+    steps, _ = _feed(assembler, order)
+    steps += assembler.flush()
+    assert math.isfinite(steps[14].signals.fy[1]) and math.isnan(steps[15].signals.fy[1])

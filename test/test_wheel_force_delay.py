@@ -130,3 +130,16 @@ def test_vse_replay_replays_a_derived_force_bag_with_its_measured_delay(bags, tm
     assert "wheel_force_delay" not in capsys.readouterr().err
     entry = json.loads((tmp_path / "s.json").read_text())["bags"][0]["wheel_force_delay"]
     assert entry["chosen_s"] == entry["configured_s"] == 0.0
+
+
+@pytest.mark.parametrize("model", ["four_wheel", "bicycle"])
+def test_a_delay_off_the_100_hz_grid_keeps_the_forces(bags, model):
+    """18.7 ms (a newcomer's measured delay) puts every force sample 8.7 ms before the
+    100 Hz steps, longer than the 5 ms the shipped 1 kHz expected_rate allows: every
+    wheel was stale at every step (the NIS of one update of 2 rows), 0.24 / 0.23 deg.
+    Fresh for 2.5 of the forces' observed periods, they are used (``step_assembler``)."""
+    scenario = SCENARIOS["dlc"]
+    plain = score(replay_bag(bags["derived"], _config(model)), scenario)
+    run = replay_bag(bags["derived"], _config(model, wheel_force_delay=0.0187))
+    assert run.report()["degraded_steps"] == 0
+    assert score(run, scenario).rms_deg < plain.rms_deg  # measured 0.150 / 0.157 vs 0.19 / 0.20

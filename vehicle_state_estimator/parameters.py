@@ -848,7 +848,9 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
             "double",
             1000.0,
             f"Expected message rate of the {name.replace('_', ' ')} input(s): diagnostics "
-            "frequency window, gap count and the too_close interval.",
+            "frequency window, gap count, the too_close interval, and how long a sample "
+            "stays fresh for the steps (2.5 periods, or sync_window if longer; an input seen "
+            "to run slower, 2.5 of its shortest interval).",
             "Hz",
             minimum=0.1,
             maximum=1e5,

@@ -11,10 +11,15 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   does not hold the filter up). Messages of one stamp may therefore arrive in any
   order across topics without changing the result.
 * Each input contributes its newest sample stamped at or before t. A sample older
-  than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` nominal periods of its input
-  or ``sync_window``, whichever is longer, when its period is known) is *stale*: that
+  than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` periods of its input or
+  ``sync_window``, whichever is longer, when its period is known) is *stale*: that
   input is NaN for the step (the estimator drops the measurement rows, or holds if an
-  input of the model is missing).
+  input of the model is missing). The period is the nominal one (``expected_rate``)
+  or, when longer, the shortest interval seen between the input's samples since the
+  last reset: a 100 Hz input under a 1 kHz ``expected_rate``, whose samples do not
+  fall on the trigger's stamps (a ``wheel_force_delay``, another clock), is then not
+  stale between its samples. The shortest interval, not a typical one, so a dropout
+  never widens the window.
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, the stream checks of ``stream_checks`` (stamps not increasing, too
   close, ahead of the others or the clock, steering glitches) refuse a sample with
@@ -61,6 +66,7 @@ from vehicle_state_estimator.signals import VehicleSignals, record_from_fields
 from vehicle_state_estimator.step_timing import (
     ALL_INPUTS,
     IMU,
+    STALE_PERIODS,
     STEERING,
     TRIGGER_CHOICES,
     TWIST,
@@ -113,6 +119,8 @@ class AssembledStep:
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
 """Inputs in the order a step reads them (and lists them as stale)."""
 
+_NO_INTERVAL = 1 << 62
+"""Stands in for the shortest interval of an input not yet seen twice, ns."""
 BUFFER_SAMPLES = 20_000
 """Samples kept per input while they wait for their steps: an input may run ahead of the
 trigger by this many samples (20 s at 1 kHz, e.g. a player at maximum speed with a
@@ -168,6 +176,8 @@ class StepAssembler:
         }
         self._pending: deque[int] = deque()
         self._last_stamp: dict[str, int] = {}
+        self._shortest: dict[str, int] = {}
+        """Per input, the shortest interval between its accepted samples since reset, ns."""
         self._last_step_stamp: int | None = None
         self._newest = -1
         self._ns = TimingNs(timing, self._streams)
@@ -195,10 +205,28 @@ class StepAssembler:
         self._check_frozen = self._streams.frozen_time > 0.0
         expected = self._expected_set
         # (name, buffer, expected?) in step order; the buffers are cleared, never replaced.
-        timeouts = self._ns.fresh
         self._step_inputs = tuple(
-            (name, self._buffers[name], name in expected, timeouts[name]) for name in _STEP_ORDER
+            (name, self._buffers[name], name in expected, self._fresh_ns(name))
+            for name in _STEP_ORDER
         )
+
+    def _fresh_ns(self, name: str) -> int:
+        """How old a sample of ``name`` may be at a step, ns (module docstring)."""
+        fresh = self._ns.fresh[name]
+        shortest = self._shortest.get(name)
+        if shortest is None or fresh >= self._ns.sensor_timeout:
+            return fresh
+        return min(self._ns.sensor_timeout, max(fresh, round(STALE_PERIODS * shortest)))
+
+    def _observe_interval(self, name: str, interval: int) -> None:
+        """A new shortest interval of ``name``: widen its freshness if it now exceeds it."""
+        self._shortest[name] = interval
+        fresh = self._fresh_ns(name)
+        inputs = self._step_inputs
+        if any(n == name and t != fresh for n, _, _, t in inputs):
+            self._step_inputs = tuple(
+                (n, b, e, fresh if n == name else t) for n, b, e, t in inputs
+            )
 
     @property
     def timing(self) -> TimingSettings:
@@ -241,6 +269,9 @@ class StepAssembler:
         self._restart_pending = True
         self._count_stamp = None
         self._checks.reset()
+        if self._shortest:
+            self._shortest.clear()
+            self._derive()
 
     def mark_refused(self, name: str, stamp: int) -> None:
         """A message of ``name`` stamped ``stamp`` was refused for its values.
@@ -308,6 +339,8 @@ class StepAssembler:
                 except StampRejected:
                     self.mark_refused(name, stamp)
                     raise
+        if previous is not None and 0 < stamp - previous < self._shortest.get(name, _NO_INTERVAL):
+            self._observe_interval(name, stamp - previous)
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
