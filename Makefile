@@ -18,7 +18,7 @@ lint: venv
 	.venv/bin/ruff format --check .
 
 benchmark: venv
-	.venv/bin/vse-benchmark
+	.venv/bin/vse-benchmark --json out/benchmark.json
 
 # Regenerate bags/ bit-for-bit from their seeds.
 bags: venv
