@@ -228,6 +228,21 @@ def test_a_diverged_run_exits_1_naming_the_bag(tmp_path, capsys):
     assert entry["diverged"] and entry["nis_mean_per_dof"] > 100
 
 
+def test_a_noise_larger_than_the_data_need_is_a_note_not_a_divergence(tmp_path, capsys):
+    """R x30 (what a tuning may choose): the NIS far below its band, the estimate still
+    good (0.115 deg, 0.088 with the shipped R): a note and exit 0, not 'diverged'."""
+    values = load_yaml(PARAMS)
+    r = [30.0 * x for x in values["measurement_noise"]]
+    report = tmp_path / "r.json"
+    args = [str(BAG), "--params", str(PARAMS), "--report", str(report), "--quiet"]
+    assert main([*args, "--set", f"measurement_noise={r}"]) == 0
+    err = capsys.readouterr().err
+    assert "diverged" not in err and "dlc_80kmh.mcap: NIS low: mean per dof 0.03" in err
+    entry = json.loads(report.read_text())["bags"][0]
+    assert not entry["diverged"] and entry["nis_mean_per_dof"] < 0.2
+    assert entry["sideslip_rms_deg"] < 0.15
+
+
 def _without_truth(topic: str, t: float, message: Any) -> tuple[int, Any] | None:
     """``bag_edits.Change`` that drops the /ground_truth/* topics and keeps the rest."""
     return None if topic.startswith("/ground_truth/") else (0, message)

@@ -600,6 +600,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
             mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
+            f"{entry['bag']}: {entry['nis_note']}" if entry.get("nis_note") else "",
             "" if no_estimate_error(entry) else health_note(entry),
             truth_note(entry),
             frame_note(entry, frames),

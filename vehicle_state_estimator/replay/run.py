@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from vehicle_state_estimator.diagnostics import nis_judgement
+from vehicle_state_estimator.diagnostics import NIS_HIGH_FRACTION, NIS_MEAN_BAND, nis_judgement
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
 from vehicle_state_estimator.parameters import TOPIC_PARAMETERS, Configuration
@@ -84,6 +84,7 @@ class ReplayResult:
             "bag": str(self.bag),
             "diverged": bool(divergence),
             "divergence": divergence,
+            "nis_note": nis_note(stats),
             "steps": stats.steps,
             "valid_steps": stats.valid_steps,
             "degraded_steps": stats.degraded_steps,
@@ -140,7 +141,8 @@ def divergence_reasons(stats: PipelineStatistics) -> list[str]:
 
     Diverged: the filter re-initialised itself (a numerical failure, or an absurd
     estimate withheld), or its NIS over the whole run fails the diagnostics' test
-    (``diagnostics.nis_judgement``).
+    (``diagnostics.nis_judgement``) on the high side: innovations larger than the
+    filter expects. A NIS only below the band is ``nis_note``'s, not a divergence.
     """
     reasons = []
     if stats.divergences:
@@ -148,12 +150,35 @@ def divergence_reasons(stats: PipelineStatistics) -> list[str]:
     consistent, mean, high = nis_judgement(
         stats.nis_sum, stats.nis_dof_sum, stats.nis_steps, stats.nis_high
     )
-    if not consistent:
+    if not consistent and not _nis_only_low(mean, high):
         reasons.append(
             f"NIS inconsistent: mean per dof {mean:.2f}, {100 * high:.1f} % of updates above "
             "their 99 % quantile"
         )
     return reasons
+
+
+def _nis_only_low(mean: float, high: float) -> bool:
+    return mean < NIS_MEAN_BAND[0] and high <= NIS_HIGH_FRACTION
+
+
+def nis_note(stats: PipelineStatistics) -> str:
+    """What a NIS below the diagnostics' band says ("" when it is not below it).
+
+    Innovations much smaller than the filter expects: R (or Q) larger than the data
+    need. The estimate can still be good (a tuning may choose it); its published
+    variances are then pessimistic. The node's diagnostics warn about it.
+    """
+    consistent, mean, high = nis_judgement(
+        stats.nis_sum, stats.nis_dof_sum, stats.nis_steps, stats.nis_high
+    )
+    if consistent or not _nis_only_low(mean, high):
+        return ""
+    return (
+        f"NIS low: mean per dof {mean:.2f}, below {NIS_MEAN_BAND[0]:g}: the configured noise "
+        "(R or Q) is larger than the innovations need, so the published variances are "
+        "pessimistic; the node's diagnostics warn about it (not a divergence)"
+    )
 
 
 def replay_bag(
