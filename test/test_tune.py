@@ -328,7 +328,24 @@ def test_innovation_optimum_worse_on_a_test_bag_with_truth_is_warned():
     tuned = {"a": {"sideslip_rms_deg": 0.1}, "b": {"sideslip_rms_deg": 0.3}, "c": {}}
     (warning,) = _worse_sideslip(base, tuned)
     assert "b 0.100 -> 0.300 deg" in warning and "a " not in warning
+    assert warning.startswith("on test bags") and "same kind of driving" in warning
     assert _worse_sideslip(base, base) == []
+
+
+def test_innovation_optimum_worse_on_a_training_bag_with_truth_is_warned(tmp_path, cache):
+    """The newcomer's sample bags (all with truth) tuned on the innovation: the estimate
+    got worse with no word. Forced here by a space that excludes the base."""
+    code, _, report = _tune(
+        tmp_path, [TEST], SHIPPED, "innovation", 2, "--space", "q.stiffness=300:1000"
+    )
+    assert code == 0
+    result = json.loads(report.read_text())
+    base = result["base"]["train"]["parts"][TEST.name]["sideslip_rms_deg"]
+    tuned = result["tuned"]["train"]["parts"][TEST.name]["sideslip_rms_deg"]
+    assert tuned > base
+    (warning,) = [w for w in result["warnings"] if w.startswith("on train bags")]
+    assert f"{TEST.name} {base:.3f} -> {tuned:.3f} deg" in warning
+    assert "--objective truth" in warning
 
 
 # ---- found by a newcomer audit of vse-tune (the cases a team without truth meets)

@@ -53,8 +53,8 @@ def _scores(setup: Setup, point: dict[str, float], parts: list[Part]) -> dict[st
     return {"score": value, "parts": metrics}
 
 
-def _worse_sideslip(base: dict[str, Any], tuned: dict[str, Any]) -> list[str]:
-    """A warning when the innovation optimum's sideslip is worse on a test bag with truth."""
+def _worse_sideslip(base: dict[str, Any], tuned: dict[str, Any], part: str = "test") -> list[str]:
+    """A warning when the innovation optimum's sideslip is worse on ``part`` bags with truth."""
     worse = [
         f"{name} {base[name]['sideslip_rms_deg']:.3f} -> {figures['sideslip_rms_deg']:.3f} deg"
         for name, figures in tuned.items()
@@ -64,11 +64,15 @@ def _worse_sideslip(base: dict[str, Any], tuned: dict[str, Any]) -> list[str]:
     ]
     if not worse:
         return []
+    advice = (
+        "tune on logs with the same kind of driving"
+        if part == "test"
+        else "these bags have truth: --objective truth tunes the sideslip itself"
+    )
     return [
-        "on test bags with ground truth the tuned sideslip RMS is worse than the base's ("
+        f"on {part} bags with ground truth the tuned sideslip RMS is worse than the base's ("
         + "; ".join(worse)
-        + "): the innovation likelihood improved where the estimate did not; tune on logs "
-        "with the same kind of driving"
+        + f"): the innovation likelihood does not see the sideslip's error; {advice}"
     ]
 
 
@@ -223,8 +227,9 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
                 for name, figures in tuned[part]["parts"].items()
                 if "sideslip_rms_deg" in figures
             }
-            base_parts = report["base"]["test"]["parts"]
-            warnings.extend(_worse_sideslip(base_parts, tuned["test"]["parts"]))
+            for part in ("train", "test"):
+                base_parts = report["base"][part]["parts"]
+                warnings.extend(_worse_sideslip(base_parts, tuned[part]["parts"], part))
         base_test, tuned_test = report["base"]["test"]["score"], tuned["test"]["score"]
         if base_test is not None and tuned_test is not None and tuned_test > base_test:
             warning = (
