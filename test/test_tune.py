@@ -454,6 +454,7 @@ def test_ctrl_c_pressed_again_and_again_still_writes_the_outputs(tmp_path, cache
         (["--plot", "{tmp}/score.xyz"], "not a format matplotlib writes"),
         (["--storage", "foo://bar"], "--storage foo://bar: cannot be opened"),
         (["--storage", "postgresql://u:pw@127.0.0.1:1/db"], "psycopg2-binary"),
+        (["--storage", "sqlite:///"], "an in-memory SQLite database keeps no study"),
         (["--stiffness-weight", "-5"], "--stiffness-weight -5.0: must be a number >= 0"),
         (["--stiffness-weight", "nan"], "must be a number >= 0"),
         (["--space", "q.force=1:10", "--space", "q.force=2:20"], "q.force: given twice"),

@@ -110,6 +110,12 @@ def make_storage(url: str) -> optuna.storages.BaseStorage:
     """
     from optuna.storages.journal import JournalFileBackend
 
+    if re.fullmatch(r"sqlite(\+\w+)?://(/(:memory:)?)?(\?.*)?", url.strip()):
+        # an in-memory database: each connection, worker and heartbeat sees its own
+        raise ValueError(
+            f"--storage {url}: an in-memory SQLite database keeps no study (each connection "
+            "gets its own); name a file: sqlite:///study.db"
+        )
     journal = journal_file(url)
     path = None if journal is None else str(journal)
     try:
