@@ -71,3 +71,18 @@ def test_vse_benchmark_names_its_sections(capsys) -> None:
     err = capsys.readouterr().err
     assert "unknown section(s): nope (the sections: " in err
     assert all(name in err for name, _ in SECTIONS)
+
+
+@pytest.mark.parametrize(("function", "command"), [("node", "vehicle_state_estimator"),
+                                                   ("play", "vse-play")])  # fmt: skip
+def test_without_rclpy_the_ros_commands_say_what_to_install(function: str, command: str) -> None:
+    """``pip install .`` with no ROS sourced: one line naming the fix, not a traceback."""
+    process = subprocess.run(
+        [sys.executable, "-c", "import sys; sys.modules['rclpy'] = None; "
+         f"from vehicle_state_estimator.console import {function}; {function}()", "x.mcap"],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    assert process.returncode == 2, process.stderr
+    assert "Traceback" not in process.stderr
+    (line,) = process.stderr.strip().splitlines()
+    assert line.startswith(f"{command}: needs rclpy") and "pip install '.[ros]'" in line

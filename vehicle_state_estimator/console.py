@@ -16,11 +16,25 @@ import os
 import sys
 from typing import NoReturn
 
+ROS_MISSING = (
+    "{command}: needs rclpy and the ROS 2 Jazzy messages (module {module!r} not found): "
+    "source a ROS 2 Jazzy install (source /opt/ros/jazzy/setup.bash) or install them from "
+    "PyPI with pip install '.[ros]' (vse-replay, vse-tune and vse-simulate need no ROS)\n"
+)
+"""Said instead of a traceback when the node or vse-play runs where rclpy is missing."""
+_ROS_MODULES = ("rclpy", "rosidl_runtime_py", "builtin_interfaces", "std_msgs")
+
 
 def _run(command: str, module: str, function: str = "main") -> NoReturn:
     """Import ``module``, call its ``function()`` and exit with its status."""
     try:
         status = getattr(importlib.import_module(module), function)()
+    except ModuleNotFoundError as error:
+        missing = (error.name or "").split(".")[0]
+        if not (missing in _ROS_MODULES or missing.endswith("_msgs")):
+            raise
+        sys.stderr.write(ROS_MISSING.format(command=command, module=missing))
+        status = 2
     except KeyboardInterrupt:
         starting = command == "vehicle_state_estimator"
         said = "interrupted while starting" if starting else "interrupted"
