@@ -103,3 +103,31 @@ def test_two_reports_at_one_clock_reading_do_not_say_in_0_s() -> None:
     statuses = window.statuses(stats, 100.0, *args, "vse", "vse")
     (message,) = [s[2] for s in statuses if s[1] == "vse: filter"]
     assert message == "3 invalid, 0 degraded step(s) since the previous report"
+
+
+def test_an_input_slower_than_expected_rate_is_said_as_a_rate_not_as_losses() -> None:
+    """The sample lane change thinned to 100 Hz under the shipped 1 kHz expected_rate: every
+    message arrives, so the status names the rate and its parameter (before: "891
+    message(s) missing or lost in 1.0 s", a transport problem to look for)."""
+    from fault_cases import bag_items, configuration, stamp_ns
+
+    config = configuration("four_wheel")
+    items = [(n, m) for n, m in bag_items(config) if (stamp_ns(m) // 1_000_000) % 10 == 0]
+    pipeline = EstimationPipeline(config)
+    window = DiagnosticsWindow(pipeline.robustness.rate_window)
+    last, statuses = None, []
+    for name, message in items:
+        pipeline.ingest(name, message)
+        now = stamp_ns(message) * 1e-9
+        last = now if last is None else last
+        if now >= last + 1.0:
+            last = now
+            statuses = window.statuses(
+                pipeline.statistics, now, pipeline.inputs(), config.topics,
+                config.timing.sensor_timeout, pipeline.robustness, "vse", "hw",
+            )  # fmt: skip
+    inputs = {s[1].split("input ")[1]: s[2] for s in statuses if ": input " in s[1]}
+    assert inputs["imu"].startswith("rate 100.0 Hz outside [900.0, 1100.0] Hz")
+    assert "(expected_rate.imu 1000 Hz: set it if the input runs at this rate)" in inputs["imu"]
+    assert "(expected_rate.wheels 1000 Hz" in inputs["wheel_front_left"]
+    assert not any(m.startswith(tuple("0123456789")) for m in inputs.values())

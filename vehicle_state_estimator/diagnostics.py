@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vehicle_state_estimator.pipeline import INVALID, PipelineStatistics
-from vehicle_state_estimator.robustness import RobustnessSettings
+from vehicle_state_estimator.robustness import RATE_PARAMETER, RobustnessSettings
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -216,10 +216,17 @@ class DiagnosticsWindow:
         elif refused:
             reasons = ", ".join(sorted(s.rejected))
             level, message = WARN, f"{refused} message(s) refused in {span:.1f} s ({reasons})"
+        elif math.isfinite(rate) and not low <= rate <= high:
+            # before the gap count: an input steadily slower than expected_rate has "gaps"
+            # at every sample, which are not losses
+            level, message = WARN, f"rate {rate:.1f} Hz outside [{low:.1f}, {high:.1f}] Hz"
+            parameter = RATE_PARAMETER.get(name)
+            if parameter:
+                message += f" ({parameter} {expected:g} Hz: set it if the input runs at this rate)"
+            if missing:
+                message += f"; {missing} message(s) missing or lost against it in {span:.1f} s"
         elif missing:
             level, message = WARN, f"{missing} message(s) missing or lost in {span:.1f} s"
-        elif math.isfinite(rate) and not low <= rate <= high:
-            level, message = WARN, f"rate {rate:.1f} Hz outside [{low:.1f}, {high:.1f}] Hz"
         else:
             level, message = OK, "ok"
         values = {
