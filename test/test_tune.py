@@ -191,7 +191,7 @@ def test_a_log_with_a_speed_in_km_h_is_warned_about(tmp_path, cache, capsys):
         ("sync_window=0.001:0.01", "decoded"),
         ("max_sideslip=0.1:1", "decoded"),  # the pipeline's fault policy: fixed per bag
         ("input_hold_time=0.1:1", "decoded"),
-        ("r.velocity=1:2", "has no entry of this family"),
+        ("r.velocity=1:2", "searched only with measure_velocity: true"),
         ("q.stiffness", "expected name=low:high"),
         ("q.stiffness=a:b", "bounds must be numbers"),
     ],

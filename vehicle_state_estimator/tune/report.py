@@ -252,7 +252,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text(report_json.dumps(report))
     if args.plot is not None:
-        _plot(study, args.plot, args.objective)
+        _plot(study, args.plot, args.objective, args.stiffness_weight)
     return report
 
 
@@ -340,7 +340,7 @@ def _write_yaml(
     output.write_text(render(values, title))
 
 
-def _plot(study: optuna.Study, path: Path, objective: str) -> None:
+def _plot(study: optuna.Study, path: Path, objective: str, stiffness_weight: float) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -356,7 +356,13 @@ def _plot(study: optuna.Study, path: Path, objective: str) -> None:
         if objective == "truth":
             ax.set_yscale("log")
     ax.set_xlabel("trial")
-    ax.set_ylabel("sideslip RMS [deg]" if objective == "truth" else "innovation NLL per update")
+    if objective != "truth":
+        label = "innovation NLL per update"
+    elif stiffness_weight > 0.0:
+        label = f"sideslip RMS [deg] + {stiffness_weight:g} x stiffness rel. RMS"
+    else:
+        label = "sideslip RMS [deg]"
+    ax.set_ylabel(label)
     ax.legend(loc="best")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -247,6 +247,12 @@ def build_space(
         if name in FAMILY_BY_NAME:
             family = FAMILY_BY_NAME[name]
             if not present(family):
+                if name == "r.velocity" and not mv:
+                    raise SpaceError(
+                        f"--space {name}: the velocity sensor's R is searched only with "
+                        "measure_velocity: true (--set measure_velocity=true, for logs "
+                        "with a velocity sensor)"
+                    )
                 raise SpaceError(
                     f"--space {name}: the {config.filter.model} model"
                     f"{' with measure_velocity' if mv else ''} has no entry of this family"
