@@ -2,9 +2,9 @@
 
 The lag-1 correlation of the increments of a smooth signal plus white noise tends to
 -1/2 (``log_checks.force_smoothness``); forces derived from low-passed accelerations
-give a positive one. A step steer with bearing forces (the simulator's configured
-noise) measures a 20.5 ms force lag on its first half, from the body's roll coupling,
-not a sensor delay: vse-tune must score that lag before taking it, and search Q.
+give a positive one. Only for those does the innovation search leave Q out. A step
+steer with bearing forces measures a 20.5 ms force lag on its first half (the body's
+roll coupling): Q is searched there, and the cost of the delay is said.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from scipy.signal import butter, sosfilt
 
-from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.force_smoothness import (
     combined,
     increment_correlation,
@@ -27,7 +26,6 @@ from vehicle_state_estimator.log_checks.force_smoothness import (
 )
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.arrays import decode_bag
-from vehicle_state_estimator.replay.delay_choice import choose_force_delay
 from vehicle_state_estimator.simulation.accuracy_suite import scenario_config
 from vehicle_state_estimator.simulation.bag import write_bag
 from vehicle_state_estimator.simulation.cli import main as simulate_main
@@ -93,35 +91,11 @@ def test_simulated_bearing_forces_are_not_smooth_and_derived_ones_are(
     assert measured["derived"].correlation > 0.3 and measured["derived"].smooth
 
 
-def _lag(ms: float) -> ForceLag:
-    return ForceLag(ms * 1e-3, 0.997, True, "", 0.0)
-
-
-def test_a_lag_of_forces_that_are_not_smooth_is_scored() -> None:
-    config = build_configuration(load_yaml(CONFIG))
-    bags = [Path("a.mcap")]
-    scores: list[float] = []
-
-    def score(cfg) -> float:
-        scores.append(cfg.values["wheel_force_delay"])
-        return 1.0 + cfg.values["wheel_force_delay"]  # the delay makes it worse
-
-    taken, choice = choose_force_delay(bags, config, lambda *_: _lag(20.5), score, "x", 0.005)
-    assert taken.values["wheel_force_delay"] == 0.0205 and scores == []  # trusted: not scored
-    kept, choice = choose_force_delay(
-        bags, config, lambda *_: _lag(20.5), score, "x", 0.005, trusted=False
-    )
-    assert scores == [0.0, 0.0205] and kept.values["wheel_force_delay"] == 0.0
-    assert "scored because the forces are not smooth" in choice.reason
-    unscored, choice = choose_force_delay(
-        bags, config, lambda *_: _lag(20.5), None, "none", 0.010, trusted=False
-    )
-    assert unscored is config and "not used without a score" in choice.reason
-
-
-def test_vse_tune_scores_the_lag_of_a_bearing_step_steer_and_searches_q(tmp_path) -> None:
+def test_vse_tune_on_a_bearing_step_steer_searches_q_and_says_the_delay_cost(tmp_path) -> None:
     """The newcomer's case: ``vse-simulate --maneuver step --speed-kmh 80`` (0.8 g,
-    bearing forces), tuned with ``--split 0.5``: its first half measures a 20.5 ms lag."""
+    bearing forces), tuned with ``--split 0.5``: its first half measures a 20.5 ms lag,
+    taken (10 ms or more), which raises the base's training NLL. Before: Q was not
+    searched ("the forces are low-passed") and nothing said the base got worse."""
     bag = tmp_path / "step.mcap"
     assert simulate_main(["--maneuver", "step", "--speed-kmh", "80", "--output", str(bag)]) == 0
     report = tmp_path / "TUNE.json"
@@ -130,10 +104,13 @@ def test_vse_tune_scores_the_lag_of_a_bearing_step_steer_and_searches_q(tmp_path
     assert main(argv) == 0
     result = json.loads(report.read_text())
     assert result["force_smoothness"]["smooth"] is False
-    delay = result["wheel_force_delay"]
-    assert delay["candidate_s"] >= 0.010  # a lag that used to be taken without a score
-    assert delay["score_candidate"] > delay["score_configured"]  # scored: it raises the NLL
-    assert delay["chosen_s"] == 0.0 and "base_with_force_delay" not in result
+    assert result["force_smoothness"]["increment_correlation"] < -0.3
+    assert result["wheel_force_delay"]["chosen_s"] >= 0.010
+    own = result["base"]["train"]["score"]
+    delayed = result["base_with_force_delay"]["train"]["score"]
+    assert delayed > own
+    (warning,) = [w for w in result["warnings"] if "raises the base's training score" in w]
+    assert f"({own:.6g} -> {delayed:.6g}, innovation)" in warning
     searched = {d["name"] for d in result["space"]}
     assert {"q.lateral", "q.yaw_rate", "q.stiffness"} <= searched
     assert not any("smooth from step to step" in w for w in result["warnings"])

@@ -224,9 +224,7 @@ class StepAssembler:
         fresh = self._fresh_ns(name)
         inputs = self._step_inputs
         if any(n == name and t != fresh for n, _, _, t in inputs):
-            self._step_inputs = tuple(
-                (n, b, e, fresh if n == name else t) for n, b, e, t in inputs
-            )
+            self._step_inputs = tuple((n, b, e, fresh if n == name else t) for n, b, e, t in inputs)
 
     @property
     def timing(self) -> TimingSettings:

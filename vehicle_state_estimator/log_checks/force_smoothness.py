@@ -13,9 +13,8 @@ configured noise and with ten times it; its derived forces (a 10 Hz 2nd-order
 Butterworth) give +0.44 at 100 Hz and +0.65 at 1 kHz. The median over the four
 wheels' Fy is compared with ``SMOOTH_ABOVE``, halfway between.
 
-``vse-tune`` uses it to decide how far to trust a measured force lag
-(``replay.delay_choice``) and whether the innovation likelihood may search the process
-noise (``tune.space.for_low_passed_forces``).
+``vse-tune`` uses it to decide whether the innovation likelihood may search the
+process noise (``tune.space.for_low_passed_forces``): it may not for smooth forces.
 """
 
 from __future__ import annotations

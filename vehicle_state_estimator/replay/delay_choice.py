@@ -12,11 +12,6 @@ truth) and the candidate is the median of the determined delays. Then:
 * between ``min_change_s`` and 10 ms: kept only when ``score`` (lower is better) is
   lower with it (``vse-tune``: its objective); without a score (``vse-replay``) not used;
 * closer: the configured delay fits.
-
-When the caller knows the forces are not smooth (``trusted`` False: white noise from
-one step to the next, as load-sensing bearings give, ``log_checks.force_smoothness``),
-a lag of 10 ms or more is not taken on its own either: it is scored like the band
-below (a step steer's roll coupling made a simulated bearing log measure 20.5 ms).
 """
 
 from __future__ import annotations
@@ -35,8 +30,6 @@ from vehicle_state_estimator.parameters import Configuration, build_configuratio
 PARAMETER = "wheel_force_delay"
 TRUST_ABOVE_S = NOTE_ABOVE_S
 """A measured delay this far from the configured one is taken without a score, s."""
-NOT_SMOOTH = "the forces are not smooth (white noise from step to step, as bearings give)"
-"""Why a lag of ``TRUST_ABOVE_S`` or more was not taken on its own."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +82,6 @@ def choose_force_delay(
     score: Callable[[Configuration], float] | None,
     objective: str,
     min_change_s: float,
-    trusted: bool = True,
 ) -> tuple[Configuration, DelayChoice]:
     """``config`` with its ``wheel_force_delay`` settled (module docstring).
 
@@ -100,7 +92,6 @@ def choose_force_delay(
         score: a configuration's score on the logs (lower is better), or None.
         objective: the name of ``score`` (for the report).
         min_change_s: the smallest change of the delay worth considering, s.
-        trusted: a lag of ``TRUST_ABOVE_S`` or more may be taken without a score.
     """
     configured = float(config.values[PARAMETER])
     measured = {}
@@ -130,12 +121,11 @@ def choose_force_delay(
     if change < min_change_s:
         return decided(config, candidate, f"{measured_text}: the configured delay fits")
     trust_text = f"{1e3 * TRUST_ABOVE_S:.0f} ms"
-    taken = change >= TRUST_ABOVE_S and trusted
-    if not taken and score is None:
-        why = f"under {trust_text}" if change < TRUST_ABOVE_S else NOT_SMOOTH
-        return decided(config, candidate, f"{measured_text}: {why}, not used without a score")
+    if change < TRUST_ABOVE_S and score is None:
+        reason = f"{measured_text}: under {trust_text}, not used without a score"
+        return decided(config, candidate, reason)
     trial = build_configuration({**config.values, PARAMETER: candidate})
-    if taken:
+    if change >= TRUST_ABOVE_S:
         reason = f"{measured_text}, {trust_text} or more from the configured delay"
         return decided(trial, candidate, f"{reason}: taken as the forces' delay")
     before, after = score(config), score(trial)
@@ -144,8 +134,6 @@ def choose_force_delay(
     reason = (
         f"{measured_text}, which {verdict} the {objective} objective ({before:.5g} -> {after:.5g})"
     )
-    if change >= TRUST_ABOVE_S:
-        reason += f"; scored because {NOT_SMOOTH}"
     return decided(trial if keep else config, candidate, reason, (before, after))
 
 

@@ -183,13 +183,7 @@ def build_setup(args: argparse.Namespace) -> Setup:
     if args.force_delay == "measure" and not is_set(args.set, FORCE_DELAY):
         try:
             chosen, delay_choice = choose_force_delay(
-                args.bags,
-                config,
-                args.split,
-                args.jobs,
-                args.objective,
-                args.stiffness_weight,
-                trusted=smoothness.smooth,
+                args.bags, config, args.split, args.jobs, args.objective, args.stiffness_weight
             )
             if chosen is not config:  # the trials run with it; the report's base without
                 config = chosen

@@ -3,10 +3,8 @@
 A decoding parameter cannot be searched trial by trial (the steps are assembled with
 it), so it is settled first, without ground truth (``replay.delay_choice``): the
 median lag measured on the training bags (their first ``--split`` fraction only) is
-taken when it is 10 ms or more from the configured delay and the forces are smooth
-(``log_checks.force_smoothness``: derived from low-passed accelerations); when it is
-5-10 ms away, or the forces carry white noise, it is kept only if it lowers the
-study's objective of the base configuration on the
+taken when it is 10 ms or more from the configured delay; when it is 5-10 ms away it
+is kept only if it lowers the study's objective of the base configuration on the
 training parts (``innovation``: the innovation negative log-likelihood per update;
 ``truth``: the sideslip error). The bearing forces of the sample bags, whose 4-9 ms
 lag is the body's roll coupling, do not pass with ``innovation`` (the NLL rises).
@@ -45,12 +43,8 @@ def choose_force_delay(
     jobs: int,
     objective: str = "innovation",
     stiffness_weight: float = 0.0,
-    trusted: bool = True,
 ) -> tuple[Configuration, DelayChoice]:
     """The configuration to tune from, with its ``wheel_force_delay`` settled (module docstring).
-
-    ``trusted`` False (the forces are not smooth, ``log_checks.force_smoothness``): a lag
-    of 10 ms or more is scored too, not taken on its own.
 
     Raises:
         BagError: a bag cannot be decoded (as ``load_arrays``).
@@ -64,4 +58,4 @@ def choose_force_delay(
         parts = [make_part(bag.name, _training(load_arrays(bag, cfg), split)) for bag in bags]
         return evaluate(parts, replace(cfg.filter, backend="numba"), objective, stiffness_weight)[0]
 
-    return choose(bags, config, lag_of, score, objective, SUGGEST_ABOVE_S, trusted)
+    return choose(bags, config, lag_of, score, objective, SUGGEST_ABOVE_S)
