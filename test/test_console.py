@@ -86,3 +86,15 @@ def test_without_rclpy_the_ros_commands_say_what_to_install(function: str, comma
     assert "Traceback" not in process.stderr
     (line,) = process.stderr.strip().splitlines()
     assert line.startswith(f"{command}: needs rclpy") and "pip install '.[ros]'" in line
+
+
+def test_vse_benchmark_prints_nested_figures_one_per_line(capsys) -> None:
+    from vehicle_state_estimator.benchmark import _print
+
+    _print({"batch": {"four_wheel": {"model": "four_wheel", "trial_realtime_factor": 101.23456}}})
+    out = capsys.readouterr().out.splitlines()
+    assert out == [
+        "[batch] four_wheel:",
+        "    model: four_wheel",
+        "    trial_realtime_factor: 101.2",
+    ]

@@ -294,8 +294,17 @@ def _print(results: dict[str, dict]) -> None:
                 print(
                     f"[{name}] {key}: median {val['median_us']:.1f} us, p99 {val['p99_us']:.1f} us"
                 )
+            elif isinstance(val, dict):
+                print(f"[{name}] {key}:")
+                for item, figure in val.items():
+                    print(f"    {item}: {_shown(figure)}")
             else:
-                print(f"[{name}] {key}: {val}")
+                print(f"[{name}] {key}: {_shown(val)}")
+
+
+def _shown(value: object) -> str:
+    """A figure as printed: floats to 4 significant digits, the rest as they are."""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,8 @@ Each figure is a realtime factor (bag duration / wall time) and a ratio against
 Where a trial's time goes: ``ukf_step_us_per_step`` is a compiled loop calling only
 the model's estimator step on the same rows (the UKF: ``ukf/``), and
 ``loop_us_per_step`` the rest of the trial (the batch loop's holds, resets,
-plausibility checks and output copies, and the Python set-up and result arrays).
+plausibility checks and output copies, and the Python set-up and result arrays): the
+difference of two medians timed apart, so noise can hide it (shown as 0, not below).
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ def _figures(bag: Path, config: Any, repeats: int) -> dict[str, Any]:
         "replay_cold_path": path,
         "trial_us_per_step": trial,
         "ukf_step_us_per_step": ukf,
-        "loop_us_per_step": trial - ukf,
+        # two medians timed apart: on a loaded machine their difference can cross 0
+        "loop_us_per_step": max(0.0, trial - ukf),
     }
 
 
