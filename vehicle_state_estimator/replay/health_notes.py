@@ -96,9 +96,10 @@ def step_notes(report: Mapping[str, Any]) -> list[str]:
         said = "; ".join(f"{reason} ({n})" for reason, n in reasons)
         late = [r.removesuffix(" missing") for r, _ in reasons if _arrives_late(r, report)]
         hint = (
-            f" ({', '.join(late)}: messages arrive, but not by the steps' stamps: late or "
-            "in bursts? sync_window waits longer for them, input_hold_time holds the last "
-            "value longer)"
+            f" ({', '.join(late)}: messages arrive, but not by the steps' stamps: late, in "
+            "bursts, or slower than expected_rate? sync_window waits longer for them, "
+            "input_hold_time holds the last value longer, expected_rate.* is how often they "
+            "come)"
             if late
             else ""
         )
