@@ -6,8 +6,15 @@ backend step only (``UkfBackend.step``: sigma points, f, h, update, health),
 plus the whole ``Estimator.step`` of the numba backend. Reported: microseconds
 per step (median, p99) and filterpy / numba ratio.
 
+Section ``estimator_step``: the whole ``Estimator.step`` (signals in, estimate out).
 Section ``replay``: realtime factor of ``replay_bag`` on bags/dlc_80kmh.mcap (four-wheel
 and bicycle BMW configs) with its break-down per message / step.
+Section ``node``: the live node at 1 kHz x 7 topics (EventsExecutor against the default
+executor): messages received and dropped, latency, CPU share.
+Section ``batch``: a ``vse-tune`` trial and cached / first ``vse-replay`` of the same bag
+as realtime factors and ratios against the per-message replay (``--steps`` not used).
+Section ``soak`` (not run by default): the node for ``--soak-seconds``, memory growth
+and drops.
 
 Sections: ``SECTIONS`` is a list of (name, callable(steps) -> dict); another
 section (e.g. the node) is added by appending to it.
