@@ -442,33 +442,32 @@
 
       # Expected message rate of the imu input(s): diagnostics frequency window, gap count,
       # the too_close interval, and how long a sample stays fresh for the steps (2.5 periods,
-      # or sync_window if longer; an input seen to run slower, 2.5 of its shortest interval).
-      # Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
+      # 2.5 of the trigger's shortest interval or sync_window, whichever is longest). Units:
+      # Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
       imu: 1000.0
 
       # Expected message rate of the twist input(s): diagnostics frequency window, gap count,
       # the too_close interval, and how long a sample stays fresh for the steps (2.5 periods,
-      # or sync_window if longer; an input seen to run slower, 2.5 of its shortest interval).
-      # Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
+      # 2.5 of the trigger's shortest interval or sync_window, whichever is longest). Units:
+      # Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
       twist: 1000.0
 
       # Expected message rate of the steering input(s): diagnostics frequency window, gap
       # count, the too_close interval, and how long a sample stays fresh for the steps (2.5
-      # periods, or sync_window if longer; an input seen to run slower, 2.5 of its shortest
-      # interval). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
+      # periods, 2.5 of the trigger's shortest interval or sync_window, whichever is
+      # longest). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
       steering: 1000.0
 
       # Expected message rate of the wheels input(s): diagnostics frequency window, gap
       # count, the too_close interval, and how long a sample stays fresh for the steps (2.5
-      # periods, or sync_window if longer; an input seen to run slower, 2.5 of its shortest
-      # interval). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
+      # periods, 2.5 of the trigger's shortest interval or sync_window, whichever is
+      # longest). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
       wheels: 1000.0
 
       # Expected message rate of the velocity sensor input(s): diagnostics frequency window,
       # gap count, the too_close interval, and how long a sample stays fresh for the steps
-      # (2.5 periods, or sync_window if longer; an input seen to run slower, 2.5 of its
-      # shortest interval). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be
-      # changed live.
+      # (2.5 periods, 2.5 of the trigger's shortest interval or sync_window, whichever is
+      # longest). Units: Hz. Range: [0.1, 100000.0]. Default: 1000.0. Can be changed live.
       velocity_sensor: 1000.0
 
     # Relative band around expected_rate that is OK in the diagnostics. Range: [0.0, 1.0].

@@ -348,8 +348,8 @@ def _slow_wheels_run(silent_from: int | None = None) -> list:
 
 
 def test_an_input_slower_than_its_nominal_rate_is_fresh_between_its_samples():
-    """Stale after 2.5 of its observed periods (the shortest interval seen), not 2.5
-    nominal ones: before, every wheel was stale at every step here (8.7 ms > 5 ms)."""
+    """Stale after 2.5 steps (the trigger's shortest interval), not 2.5 nominal periods:
+    before, every wheel was stale at every step here (8.7 ms > 5 ms)."""
     steps = _slow_wheels_run()
     assert WHEEL_INPUTS[0] in steps[0].stale_inputs  # no wheel sample before the first step
     assert all(s.stale_inputs == () for s in steps[1:])  # an interval seen by step 1's release
@@ -374,3 +374,26 @@ def test_at_the_nominal_rate_the_window_is_unchanged():
     steps, _ = _feed(assembler, order)
     steps += assembler.flush()
     assert math.isfinite(steps[14].signals.fy[1]) and math.isnan(steps[15].signals.fy[1])
+
+
+def test_a_slow_input_under_a_fast_trigger_keeps_the_nominal_window():
+    """1 kHz trigger, 100 Hz wheels 8.7 ms off its stamps: a wheel sample stands in for
+    the 5 ms of the nominal window, not for 2.5 of its own periods (which would count
+    one sample as up to 25 measurements)."""
+    streams = StreamSettings(nominal_periods=tuple((name, 0.001) for name in INPUTS))
+    assembler = StepAssembler(TimingSettings(), INPUTS, streams)
+    order = []
+    for k in range(100):
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name in WHEEL_INPUTS:
+                if k % 10:
+                    continue
+                sample = WheelForceSample(
+                    T0 + MS * k + 1_300_000, sample.wheel, sample.fx, sample.fy, 4e3
+                )
+            order.append((name, sample))
+    steps, _ = _feed(assembler, order)
+    steps += assembler.flush()
+    fresh = [WHEEL_INPUTS[0] not in s.stale_inputs for s in steps[20:30]]
+    # the sample stamped 21.3 ms serves the steps at 22-26 ms, stale from 27 ms
+    assert fresh == [False, False, True, True, True, True, True, False, False, False]

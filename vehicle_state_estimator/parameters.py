@@ -849,8 +849,8 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
             1000.0,
             f"Expected message rate of the {name.replace('_', ' ')} input(s): diagnostics "
             "frequency window, gap count, the too_close interval, and how long a sample "
-            "stays fresh for the steps (2.5 periods, or sync_window if longer; an input seen "
-            "to run slower, 2.5 of its shortest interval).",
+            "stays fresh for the steps (2.5 periods, 2.5 of the trigger's shortest interval "
+            "or sync_window, whichever is longest).",
             "Hz",
             minimum=0.1,
             maximum=1e5,

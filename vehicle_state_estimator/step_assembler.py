@@ -14,12 +14,15 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   than t - ``sensor_timeout`` (or than ``STALE_PERIODS`` periods of its input or
   ``sync_window``, whichever is longer, when its period is known) is *stale*: that
   input is NaN for the step (the estimator drops the measurement rows, or holds if an
-  input of the model is missing). The period is the nominal one (``expected_rate``)
-  or, when longer, the shortest interval seen between the input's samples since the
-  last reset: a 100 Hz input under a 1 kHz ``expected_rate``, whose samples do not
-  fall on the trigger's stamps (a ``wheel_force_delay``, another clock), is then not
-  stale between its samples. The shortest interval, not a typical one, so a dropout
-  never widens the window.
+  input of the model is missing). The window is at least ``STALE_PERIODS`` steps: the
+  shortest interval seen between the trigger's samples since the last reset, when
+  that is longer than the nominal periods. A 100 Hz log under a 1 kHz
+  ``expected_rate``, whose forces do not fall on the trigger's stamps (a
+  ``wheel_force_delay``, another clock), is then not stale between its samples. The
+  trigger's, not each input's own interval: a 100 Hz input under a 1 kHz trigger
+  would then stand in for ten steps instead of five, its one sample counted as ten
+  measurements (the Ford's circle with 100 Hz forces: 0.35 -> 0.40 deg). The
+  shortest interval, not a typical one, so a dropout never widens the window.
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, the stream checks of ``stream_checks`` (stamps not increasing, too
   close, ahead of the others or the clock, steering glitches) refuse a sample with
@@ -176,8 +179,8 @@ class StepAssembler:
         }
         self._pending: deque[int] = deque()
         self._last_stamp: dict[str, int] = {}
-        self._shortest: dict[str, int] = {}
-        """Per input, the shortest interval between its accepted samples since reset, ns."""
+        self._step_interval: int | None = None
+        """The shortest interval between the trigger's samples since reset, ns."""
         self._last_step_stamp: int | None = None
         self._newest = -1
         self._ns = TimingNs(timing, self._streams)
@@ -213,18 +216,20 @@ class StepAssembler:
     def _fresh_ns(self, name: str) -> int:
         """How old a sample of ``name`` may be at a step, ns (module docstring)."""
         fresh = self._ns.fresh[name]
-        shortest = self._shortest.get(name)
-        if shortest is None or fresh >= self._ns.sensor_timeout:
+        if self._step_interval is None or fresh >= self._ns.sensor_timeout:
             return fresh
-        return min(self._ns.sensor_timeout, max(fresh, round(STALE_PERIODS * shortest)))
+        widened = max(fresh, round(STALE_PERIODS * self._step_interval))
+        return min(self._ns.sensor_timeout, widened)
 
-    def _observe_interval(self, name: str, interval: int) -> None:
-        """A new shortest interval of ``name``: widen its freshness if it now exceeds it."""
-        self._shortest[name] = interval
-        fresh = self._fresh_ns(name)
+    def _observe_step_interval(self, interval: int) -> None:
+        """A new shortest interval of the trigger: widen the windows it now exceeds."""
+        self._step_interval = interval
         inputs = self._step_inputs
-        if any(n == name and t != fresh for n, _, _, t in inputs):
-            self._step_inputs = tuple((n, b, e, fresh if n == name else t) for n, b, e, t in inputs)
+        fresh = tuple(self._fresh_ns(n) for n, _, _, _ in inputs)
+        if any(t != f for (_, _, _, t), f in zip(inputs, fresh, strict=True)):
+            self._step_inputs = tuple(
+                (n, b, e, f) for (n, b, e, _), f in zip(inputs, fresh, strict=True)
+            )
 
     @property
     def timing(self) -> TimingSettings:
@@ -240,6 +245,7 @@ class StepAssembler:
         """Change the policy; takes effect at the next sample (buffers are kept)."""
         if timing.trigger != self._timing.trigger:
             self._pending.clear()
+            self._step_interval = None
         self._timing = timing
         if streams is not None:
             self._streams = streams
@@ -267,8 +273,8 @@ class StepAssembler:
         self._restart_pending = True
         self._count_stamp = None
         self._checks.reset()
-        if self._shortest:
-            self._shortest.clear()
+        if self._step_interval is not None:
+            self._step_interval = None
             self._derive()
 
     def mark_refused(self, name: str, stamp: int) -> None:
@@ -337,8 +343,10 @@ class StepAssembler:
                 except StampRejected:
                     self.mark_refused(name, stamp)
                     raise
-        if previous is not None and 0 < stamp - previous < self._shortest.get(name, _NO_INTERVAL):
-            self._observe_interval(name, stamp - previous)
+        if name == self._trigger and previous is not None:
+            interval = stamp - previous
+            if 0 < interval < (self._step_interval or _NO_INTERVAL):
+                self._observe_step_interval(interval)
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
