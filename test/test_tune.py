@@ -530,3 +530,26 @@ def test_more_jobs_than_cores_is_warned(tmp_path, cache, monkeypatch):
     assert any(n.startswith("--jobs 3 on 2 cores: the workers share them") for n in notes)
     argv[argv.index("--jobs") + 1] = "2"
     assert not any("cores" in n for n in build_setup(_parser().parse_args(argv)).log_notes)
+
+
+def test_progress_into_a_log_prints_no_line_twice(capsys):
+    """Ctrl-C after trial 59 printed '59/200 trials' twice: once drawn, once at close."""
+    from types import SimpleNamespace
+
+    from vehicle_state_estimator.tune.cli import _Progress
+
+    progress = _Progress(200)
+    best = SimpleNamespace(value=0.1, number=3)
+    for n in (0, 1, 59):
+        progress.show(n, best if n else None)
+    progress.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "vse-tune: 0/200 trials",
+        "vse-tune: 1/200 trials, best 0.1 (#3)",
+        "vse-tune: 59/200 trials, best 0.1 (#3)",
+    ]
+    progress = _Progress(2)
+    progress.show(2, best)  # the budget's last trial is drawn only at close
+    progress.close()
+    assert capsys.readouterr().err.splitlines() == ["vse-tune: 2/2 trials, best 0.1 (#3)"]

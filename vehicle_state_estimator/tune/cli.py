@@ -425,6 +425,7 @@ class _Progress:
         self._tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
         self._drawn: tuple[int, int | None] = (-1, None)
         self._line = ""
+        self._printed = ""
         self._bar = None
         if self._tty:
             from tqdm import tqdm
@@ -447,15 +448,19 @@ class _Progress:
         state = (n, None if best is None else best.number)
         self._line = f"vse-tune: {n}/{self._total} trials{best_text}"
         if state != self._drawn and n < self._total:
-            print(self._line, file=sys.stderr, flush=True)
+            self._print()
             self._drawn = state
 
+    def _print(self) -> None:
+        print(self._line, file=sys.stderr, flush=True)
+        self._printed = self._line
+
     def close(self) -> None:
-        """Draw the last line and end it."""
+        """Draw the last line (unless it is the one printed last) and end it."""
         if self._bar is not None:
             self._bar.close()
-        elif self._line:
-            print(self._line, file=sys.stderr, flush=True)
+        elif self._line and self._line != self._printed:
+            self._print()
 
 
 def _run_workers(setup: Setup, argv: list[str], interrupt: _Interrupt) -> None:
