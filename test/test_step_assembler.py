@@ -397,3 +397,40 @@ def test_a_slow_input_under_a_fast_trigger_keeps_the_nominal_window():
     fresh = [WHEEL_INPUTS[0] not in s.stale_inputs for s in steps[20:30]]
     # the sample stamped 21.3 ms serves the steps at 22-26 ms, stale from 27 ms
     assert fresh == [False, False, True, True, True, True, True, False, False, False]
+
+
+def test_a_force_sample_is_measured_once():
+    """100 Hz forces under a 1 kHz trigger: each sample's Fy/Fz at the first step that
+    picks it, its Fx held at the next ones (not its rows: one sample, one measurement)."""
+    order = []
+    for k in range(40):
+        order += [
+            item
+            for item in samples_at(T0 + MS * k, k)
+            if k % 10 == 0 or item[0] not in WHEEL_INPUTS
+        ]
+    steps = run(order, TimingSettings(sync_window=0.002))
+    measured = [k for k, s in enumerate(steps) if math.isfinite(s.signals.fy[0])]
+    # until its second sample the input's rate is unknown: the first one stands in as
+    # for forces at the trigger's rate (while fresh)
+    assert measured[0] == 0 and [k for k in measured if k >= 10] == [10, 20, 30]
+    assert all(s.stale_inputs == () for s in steps[11:20])  # held within the window
+    assert all(s.signals.fx[2] == 20.0 for s in steps[11:20])
+    assert all(math.isnan(s.signals.fz[3]) for s in steps[11:20])
+
+
+def test_forces_at_the_trigger_rate_that_jitter_around_its_stamps_are_all_used():
+    """1 kHz forces stamped alternately 64 ns before and after the trigger (a float
+    round trip of the stamps): the step before a late sample uses the previous one
+    again, as before; measuring once would lose every other sample's rows."""
+    order = []
+    for k in range(30):
+        for name, sample in samples_at(T0 + MS * k, k):
+            if name in WHEEL_INPUTS:
+                offset = 64 if k % 2 else -64
+                sample = WheelForceSample(
+                    sample.stamp_ns + offset, sample.wheel, sample.fx, sample.fy, 4e3
+                )
+            order.append((name, sample))
+    steps = run(order)
+    assert all(math.isfinite(s.signals.fy[0]) for s in steps[1:])

@@ -32,6 +32,15 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   buffers are cleared, the jump is reported in ``events`` and the next step is
   flagged ``restarted`` so the caller re-initialises the filter. A forward gap of the
   trigger larger than ``max_step_dt`` also restarts timing.
+* Forces slower than the trigger (a wheel input whose shortest interval is more than
+  ``SLOWER_THAN`` trigger intervals): each sample is measured once. The first step
+  that picks it uses its Fx, Fy, Fz; a later step that finds no newer sample keeps
+  its Fx (an input of the model) and leaves its Fy/Fz rows out, so one sample is not
+  counted as several measurements (the tuning car's 1 kHz runs with forces at 100 Hz:
+  circle 0.350 -> 0.046 deg four-wheel, 0.288 -> 0.058 bicycle, where a sample stood
+  in for five steps). Such a step is not degraded. Forces at the trigger's rate keep
+  the newest sample within the window: stamps that jitter around the trigger's (a
+  sample a few ns after its step) would otherwise lose every other measurement.
 * Degraded inputs (``degraded_inputs``): a wheel with no fresh sample keeps its last
   Fx and its Fy/Fz rows are dropped; the ``hold_inputs`` keep their last value for at
   most ``max_step_dt`` (listed in ``substituted`` while they stand in). A refused
@@ -122,6 +131,10 @@ class AssembledStep:
 _STEP_ORDER: tuple[str, ...] = (IMU, TWIST, STEERING, VELOCITY_SENSOR, *WHEEL_INPUTS)
 """Inputs in the order a step reads them (and lists them as stale)."""
 
+SLOWER_THAN = 1.5
+"""A wheel input whose shortest interval exceeds this many trigger intervals is slower
+than the steps: each of its samples is measured once (module docstring)."""
+_WHEELS = frozenset(WHEEL_INPUTS)
 _NO_INTERVAL = 1 << 62
 """Stands in for the shortest interval of an input not yet seen twice, ns."""
 BUFFER_SAMPLES = 20_000
@@ -181,6 +194,12 @@ class StepAssembler:
         self._last_stamp: dict[str, int] = {}
         self._step_interval: int | None = None
         """The shortest interval between the trigger's samples since reset, ns."""
+        self._force_used: dict[str, int] = {}
+        """Per wheel input, the stamp of the sample whose rows the last step used, ns."""
+        self._force_interval: dict[str, int] = {}
+        """Per wheel input, the shortest interval between its samples since reset, ns."""
+        self._slow_forces: frozenset[str] = frozenset()
+        """Wheel inputs slower than the trigger (``SLOWER_THAN``): their samples count once."""
         self._last_step_stamp: int | None = None
         self._newest = -1
         self._ns = TimingNs(timing, self._streams)
@@ -220,6 +239,15 @@ class StepAssembler:
             return fresh
         widened = max(fresh, round(STALE_PERIODS * self._step_interval))
         return min(self._ns.sensor_timeout, widened)
+
+    def _find_slow_forces(self) -> None:
+        """The wheel inputs whose shortest interval is ``SLOWER_THAN`` the trigger's."""
+        step = self._step_interval
+        self._slow_forces = frozenset(
+            name
+            for name, interval in self._force_interval.items()
+            if step is not None and interval > SLOWER_THAN * step
+        )
 
     def _observe_step_interval(self, interval: int) -> None:
         """A new shortest interval of the trigger: widen the windows it now exceeds."""
@@ -273,6 +301,9 @@ class StepAssembler:
         self._restart_pending = True
         self._count_stamp = None
         self._checks.reset()
+        self._force_used.clear()
+        self._force_interval.clear()
+        self._slow_forces = frozenset()
         if self._step_interval is not None:
             self._step_interval = None
             self._derive()
@@ -343,10 +374,15 @@ class StepAssembler:
                 except StampRejected:
                     self.mark_refused(name, stamp)
                     raise
-        if name == self._trigger and previous is not None:
+        if previous is not None:
             interval = stamp - previous
-            if 0 < interval < (self._step_interval or _NO_INTERVAL):
-                self._observe_step_interval(interval)
+            if name == self._trigger:
+                if 0 < interval < (self._step_interval or _NO_INTERVAL):
+                    self._observe_step_interval(interval)
+                    self._find_slow_forces()
+            elif name in _WHEELS and 0 < interval < self._force_interval.get(name, _NO_INTERVAL):
+                self._force_interval[name] = interval
+                self._find_slow_forces()
         self._last_stamp[name] = stamp
         self._buffers[name].append(sample)
         pending = self._pending
@@ -408,8 +444,9 @@ class StepAssembler:
         self._last_step_stamp = stamp
 
         stale: list[str] = []
-        picked: list[Sample | None] = []
+        picked: list[Sample | HeldForce | None] = []
         append = picked.append
+        used, slow = self._force_used, self._slow_forces
         # Per input: prune to the newest sample at or before the step; fresh if not stale.
         for name, buffer, expected, timeout in self._step_inputs:
             while len(buffer) > 1 and buffer[1].stamp_ns <= stamp:
@@ -417,6 +454,12 @@ class StepAssembler:
             if buffer:
                 sample = buffer[0]
                 if stamp - timeout <= sample.stamp_ns <= stamp and type(sample) is not Refused:
+                    if type(sample) is WheelForceSample:
+                        if used.get(name) == sample.stamp_ns and name in slow:
+                            # measured once: a later step keeps its Fx, not its Fy/Fz rows
+                            append(HeldForce(sample.fx))
+                            continue
+                        used[name] = sample.stamp_ns
                     append(sample)
                     continue
             if expected:
