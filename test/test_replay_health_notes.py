@@ -53,6 +53,7 @@ def test_a_clean_bag_gets_no_note(tmp_path, capsys):
     code, err, document = _replay(bag, tmp_path, capsys)
     assert code == 0
     assert "refused" not in err and "steps invalid" not in err and "clock" not in err
+    assert "another rate" not in err
     entry = document["bags"][0]
     assert entry["received"]["imu"] == entry["steps"] > 1500
     offsets = entry["stamp_minus_log_time_s"]
@@ -263,3 +264,22 @@ def test_inputs_in_another_frame_are_said(tmp_path, capsys):
     assert "twist" not in note
     code, err, _ = _replay(bag, tmp_path, capsys, "--set", "frames.imu=imu_link")
     assert "frames.imu" not in err
+
+
+def test_an_input_slower_than_its_expected_rate_is_said_with_its_parameter(tmp_path, capsys):
+    """Steering logged at 100 Hz under the 1 kHz default of expected_rate.steering."""
+
+    def thinned(topic: str, t: float, message: Any) -> tuple[int, Any] | None:
+        if topic == "/steering/joint_states" and round(t * 1000) % 10:
+            return None
+        return 0, message
+
+    bag = tmp_path / "slow_steering.mcap"
+    rewrite(BAG, bag, SECONDS, thinned)
+    code, err, document = _replay(bag, tmp_path, capsys)
+    assert code == 0
+    (note,) = [line for line in err.splitlines() if "another rate" in line]
+    assert "steering at 100 Hz (expected_rate.steering 1000 Hz)" in note
+    assert "imu" not in note and "wheel" not in note
+    code, err, _ = _replay(bag, tmp_path, capsys, "--set", "expected_rate.steering=100")
+    assert code == 0 and "another rate" not in err

@@ -53,9 +53,10 @@ from vehicle_state_estimator.replay.health_notes import (
     frame_note,
     health_note,
     no_estimate_error,
+    rate_note,
     truth_note,
 )
-from vehicle_state_estimator.robustness import check_configuration
+from vehicle_state_estimator.robustness import check_configuration, robustness_settings
 from vehicle_state_estimator.settings import BACKEND_NAMES
 
 EXIT_DIVERGED, EXIT_ERROR = 1, 2
@@ -592,6 +593,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
     frames = expected_frames(config)
+    robust = robustness_settings(config)
     for entry in reports:
         notes = (
             setup_note(entry),
@@ -604,6 +606,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "" if no_estimate_error(entry) else health_note(entry),
             truth_note(entry),
             frame_note(entry, frames),
+            rate_note(entry, robust.expected_rates, robust.rate_tolerance),
         )
         for note in notes:
             if note:

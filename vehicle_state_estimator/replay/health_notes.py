@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from vehicle_state_estimator.parameters import FRAME_PARAMETERS
+from vehicle_state_estimator.robustness import RATE_PARAMETER
 
 NOTE_ABOVE = 0.01
 """An input's refused share, or the steps' invalid or degraded share, above this is said."""
@@ -192,4 +193,38 @@ def frame_note(report: Mapping[str, Any], expected: Mapping[str, str]) -> str:
         f"{report['bag']}: header.frame_id of the first message: {', '.join(off)}; used as "
         "if in the expected frame (not transformed): set the frames.* parameter to the "
         "log's frame once it is the one meant ('' checks nothing)"
+    )
+
+
+def rate_note(
+    report: Mapping[str, Any], expected_rates: Mapping[str, float], tolerance: float
+) -> str:
+    """The inputs logged at a rate outside ``expected_rate * (1 +- tolerance)`` ("" if none).
+
+    An input's rate is its messages over the bag's message-time span (REPORT.json
+    ``received`` / ``duration_s``), Hz; ``expected_rates``: input -> its
+    ``expected_rate.*``, Hz (``RobustnessSettings.expected_rates``). Inputs that share a
+    parameter (the four wheels) are said once. The live node's diagnostics show such an
+    input at WARN for its rate, and an input slower than expected goes stale between
+    its samples (2.5 of its expected periods) unless the trigger is as slow.
+    """
+    duration = float(report.get("duration_s", 0.0))
+    received: Mapping[str, int] = report.get("received", {})
+    if duration <= 0.0:
+        return ""
+    off: dict[str, str] = {}
+    for name, count in received.items():
+        expected = expected_rates.get(name)
+        parameter = RATE_PARAMETER.get(name)
+        if expected is None or parameter is None or count < 2 or parameter in off:
+            continue
+        rate = count / duration
+        if not expected * (1.0 - tolerance) <= rate <= expected * (1.0 + tolerance):
+            off[parameter] = f"{name} at {rate:.0f} Hz ({parameter} {expected:g} Hz)"
+    if not off:
+        return ""
+    return (
+        f"{report['bag']}: inputs at another rate than expected: {', '.join(off.values())}; "
+        "set expected_rate.* to the logged rates (the node's diagnostics judge the rates "
+        "by them, and a slow input counts as stale between its samples)"
     )
