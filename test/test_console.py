@@ -19,6 +19,7 @@ import pytest
 from vehicle_state_estimator import console
 
 ROOT = Path(__file__).resolve().parents[1]
+BAGS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "bags").glob("*.mcap"))
 
 
 def test_every_console_script_of_setup_py_is_a_console_function() -> None:
@@ -49,7 +50,8 @@ def _interrupted(function: str, arguments: list[str], after: float) -> tuple[int
          "vehicle_state_estimator: interrupted while starting"),
         ("replay", ["bags/dlc_80kmh.mcap", "--params", "config/four_wheel.yaml"], 0.5, 130,
          "vse-replay: interrupted"),
-        ("replay", ["bags/dlc_80kmh.mcap", "--params", "config/four_wheel.yaml"], 2.5, 130,
+        # six bags one after the other (about 9 s): interrupted mid-replay, not at its end
+        ("replay", [*BAGS, "--params", "config/four_wheel.yaml", "--jobs", "1"], 2.5, 130,
          "vse-replay: interrupted"),
     ],
 )  # fmt: skip
@@ -60,6 +62,18 @@ def test_ctrl_c_is_one_line_and_a_status(
     assert returncode == status, output
     assert said in output, output
     assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+
+
+def test_a_ctrl_c_after_the_command_returned_is_ignored() -> None:
+    """Its status stands: a SIGINT while the interpreter exits killed it (status -2)."""
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(SystemExit) as done:
+            console._run("vse-x", "builtins", "int")  # int() returns 0
+        assert done.value.code == 0
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_vse_benchmark_names_its_sections(capsys) -> None:
@@ -98,3 +112,6 @@ def test_vse_benchmark_prints_nested_figures_one_per_line(capsys) -> None:
         "    model: four_wheel",
         "    trial_realtime_factor: 101.2",
     ]
+    _print({"node": {"events": {"latency_ms": {"p50": 1.74321, "p99": 21.5061}, "dropped": 0}}})
+    out = capsys.readouterr().out.splitlines()
+    assert out == ["[node] events:", "    latency_ms: p50 1.743, p99 21.51", "    dropped: 0"]

@@ -310,7 +310,12 @@ def _print(results: dict[str, dict]) -> None:
 
 
 def _shown(value: object) -> str:
-    """A figure as printed: floats to 4 significant digits, the rest as they are."""
+    """A figure as printed: floats to 4 significant digits, the rest as they are.
+
+    A dict of figures goes on one line: "p50 1.743, p99 21.51".
+    """
+    if isinstance(value, dict):
+        return ", ".join(f"{key} {_shown(figure)}" for key, figure in value.items())
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 

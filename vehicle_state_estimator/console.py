@@ -6,6 +6,8 @@ long bag), printed a KeyboardInterrupt traceback. Here it is one line on stderr 
 status 130 (the node: "interrupted while starting" and status 0, as when it is
 stopped while its kernels compile). The commands keep their own handling: ``vse-tune``
 finishes its trial and writes what is done, ``vse-play`` and the node stop cleanly.
+A Ctrl-C after the command has returned (while the interpreter exits) is ignored: the
+command's own status stands (it was killed by SIGINT, status -2, with no word).
 This module imports nothing heavy, so that it runs from the first moment.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 from typing import NoReturn
 
@@ -40,6 +43,7 @@ def _run(command: str, module: str, function: str = "main") -> NoReturn:
         said = "interrupted while starting" if starting else "interrupted"
         sys.stderr.write(f"{command}: {said}\n")
         status = 0 if starting else 130
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a late Ctrl-C changes nothing
     sys.stdout.flush()
     sys.stderr.flush()
     if status is None or isinstance(status, int):

@@ -3,8 +3,10 @@
 Three processes, so that each one's CPU use is its own:
 
 * the node (``VehicleStateEstimatorNode`` with the default four-wheel configuration
-  and the chosen executor); it measures its own CPU time (``resource.getrusage``)
-  over the measurement window and reports what the pipeline received;
+  and the chosen executor; its log at ERROR: the inputs' expected "no message yet"
+  and "stale" warnings around the run are not shown); it measures its own CPU time
+  (``resource.getrusage``) over the measurement window and reports what the pipeline
+  received;
 * a publisher sending the seven inputs (IMU, twist, steering, four wheel forces) at
   ``rate_hz``, all with the same header stamp per step, recording when each step was
   sent;
@@ -76,13 +78,18 @@ def _node_process(
     results: Any,
 ) -> None:
     """Run the node until ``stop``; report CPU share over [measure, finished], input counts."""
+    from rclpy.logging import LoggingSeverity, set_logger_level
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
+    from vehicle_state_estimator.ros.command_line import NODE_NAME
     from vehicle_state_estimator.ros.executors import EXECUTORS
     from vehicle_state_estimator.ros.node import VehicleStateEstimatorNode
 
     context = _context(domain_id)
+    # its inputs' warnings before the publisher starts and after it stops are expected
+    # here: errors only, so that the figures are not buried in them
+    set_logger_level(NODE_NAME, LoggingSeverity.ERROR)
     node = VehicleStateEstimatorNode(
         context=context,
         parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
