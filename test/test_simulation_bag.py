@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -187,6 +188,25 @@ def test_cli_blow_up_exits_nonzero_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "simulation diverged" in err and "spinning" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_forces_at_a_lower_rate_are_every_kth_sample_of_the_same_run(run, mcap_bag, tmp_path):
+    """force_rate_hz 50 at 200 Hz: each fourth wheel-force sample, the rest unchanged."""
+    result, sensors = run
+    thinned = simulate(replace(CFG, force_rate_hz=50.0))
+    path = write_bag(thinned, measure(thinned, CFG.seed), tmp_path / "forces50.mcap")
+    full, slow = _read_rosbags(mcap_bag), _read_rosbags(path)
+    for topic in topic_types():
+        if topic.startswith("/wheel_forces/"):
+            assert [t for t, _ in slow[topic]] == [t for t, _ in full[topic]][::4], topic
+            got = [m.wrench.force.y for _, m in slow[topic]]
+            assert got == [m.wrench.force.y for _, m in full[topic]][::4], topic
+        else:
+            assert len(slow[topic]) == len(full[topic]), topic
+    with pytest.raises(ValueError, match="force_rate_hz must divide rate_hz"):
+        replace(CFG, force_rate_hz=30.0).validate()
+    argv = ["--rate-hz", "1000", "--force-rate-hz", "300", "--output", str(tmp_path / "x.mcap")]
+    assert cli.main(argv) == 2
 
 
 def test_cli_rejects_bad_truth_rate(tmp_path):

@@ -36,9 +36,10 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   ``SLOWER_THAN`` trigger intervals): each sample is measured once. The first step
   that picks it uses its Fx, Fy, Fz; a later step that finds no newer sample keeps
   its Fx (an input of the model) and leaves its Fy/Fz rows out, so one sample is not
-  counted as several measurements (the tuning car's 1 kHz runs with forces at 100 Hz:
-  circle 0.350 -> 0.046 deg four-wheel, 0.288 -> 0.058 bicycle, where a sample stood
-  in for five steps). Such a step is not degraded. Forces at the trigger's rate keep
+  counted as several measurements (the tuning car's 1 kHz runs with forces at 100 Hz,
+  where a sample stood in for five steps: circle 0.280 -> 0.075 deg four-wheel, 0.184
+  -> 0.079 bicycle, brake in a turn 0.285 -> 0.064 / 0.224 -> 0.083;
+  ``scripts/slow_forces_table.py``). Such a step is not degraded. Forces at the trigger's rate keep
   the newest sample within the window: stamps that jitter around the trigger's (a
   sample a few ns after its step) would otherwise lose every other measurement.
 * Degraded inputs (``degraded_inputs``): a wheel with no fresh sample keeps its last

@@ -127,8 +127,12 @@ def _sample_messages(
     with_truth: bool,
     stiffness: np.ndarray,
     instant: np.ndarray,
+    with_forces: bool = True,
 ) -> list[tuple[str, bytes]]:
-    """Return the (topic, CDR bytes) of sample ``k`` in write order."""
+    """Return the (topic, CDR bytes) of sample ``k`` in write order.
+
+    The wheel forces only ``with_forces``, the truth only ``with_truth``.
+    """
     out: list[tuple[str, bytes]] = []
     w = sensors.angular_velocity[k]
     a = sensors.linear_acceleration[k]
@@ -148,7 +152,7 @@ def _sample_messages(
             m.serialize(m.twist(stamp_ns, sensors.odometer_vx[k], 0.0, 0.0), TWIST_STAMPED),
         )
     )
-    for i, wheel in enumerate(WHEELS):
+    for i, wheel in enumerate(WHEELS if with_forces else ()):
         wrench = m.WrenchStamped(
             m.header(stamp_ns, f"{wheel}_wheel"),
             m.Wrench(m.vec(sensors.fx[k, i], sensors.fy[k, i], sensors.fz[k, i]), m.zero3),
@@ -191,6 +195,7 @@ _LATER_FIELDS = (
     "camber_thrust",
     "cog_height",
     "lap_grip",
+    "force_rate_hz",
 )
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""
@@ -274,6 +279,7 @@ def write_bag(
     stiffness = secant_stiffness(result)
     instant = instantaneous_stiffness(result)
     ratio = round(cfg.rate_hz / cfg.truth_rate_hz)
+    force_ratio = round(cfg.rate_hz / cfg.force_rate_hz) if cfg.force_rate_hz else 1
     n = result.t.size
     types = topic_types()
     try:
@@ -289,8 +295,9 @@ def write_bag(
             for k in range(n):
                 stamp_ns = cfg.epoch_ns + round(k * 1e9 / cfg.rate_hz)
                 messages = _sample_messages(
-                    m, result, sensors, k, stamp_ns, k % ratio == 0, stiffness, instant
-                )
+                    m, result, sensors, k, stamp_ns, k % ratio == 0, stiffness, instant,
+                    k % force_ratio == 0,
+                )  # fmt: skip
                 for topic, data in messages:
                     writer.write_serialized(topic, types[topic], stamp_ns, data)
                 if progress is not None and k % 1000 == 0:

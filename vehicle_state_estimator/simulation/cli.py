@@ -67,6 +67,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--truth-rate-hz", type=float, default=d.truth_rate_hz, help="ground-truth rate, Hz"
     )
+    ap.add_argument(
+        "--force-rate-hz",
+        type=float,
+        default=d.force_rate_hz,
+        help="wheel-force topic rate, Hz (0: --rate-hz; must divide it), e.g. 100 for "
+        "bearings logged at 100 Hz beside a 1 kHz IMU",
+    )
     ap.add_argument("--seed", type=int, default=d.seed, help="noise seed")
     ap.add_argument("--output", required=True, help="FILE.mcap (mcap) or bag directory (sqlite3)")
     ap.add_argument(
@@ -179,6 +186,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         camber_thrust=args.camber_thrust,
         cog_height=args.cog_height,
         lap_grip=args.lap_grip,
+        force_rate_hz=args.force_rate_hz,
     )
 
 

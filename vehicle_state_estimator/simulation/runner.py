@@ -76,6 +76,9 @@ class SimulationConfig:
             one with ``mu`` > 1 stands in for a car on racing tyres).
         lap_grip: ``lap``: the lateral acceleration the driver plans in the corners,
             as a share of mu g (``track.LapDriver``).
+        force_rate_hz: rate of the wheel-force topics in the bag, Hz (0 = ``rate_hz``;
+            must divide it): load-sensing bearings that log at 100 Hz beside a 1 kHz
+            IMU. Only the bag is thinned; the run is the same.
 
     ``brake_turn`` = the steady-circle driver until ``ramp_start``, then the steer
     held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
@@ -109,6 +112,7 @@ class SimulationConfig:
     camber_thrust: bool = True
     cog_height: float = 0.0
     lap_grip: float = 0.5
+    force_rate_hz: float = 0.0
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -148,6 +152,13 @@ class SimulationConfig:
             raise ValueError("cog_height must be 0 (the parameter set's) or in [0.1, 2] m")
         if not 0.1 <= self.lap_grip <= 1.0:
             raise ValueError("lap_grip must be in [0.1, 1] (a share of mu g)")
+        if self.force_rate_hz != 0.0:
+            forces = self.rate_hz / self.force_rate_hz if self.force_rate_hz > 0.0 else 0.0
+            if not (math.isfinite(forces) and forces >= 1.0 and abs(forces - round(forces)) < 1e-9):
+                raise ValueError(
+                    f"force_rate_hz must divide rate_hz ({self.rate_hz:g} Hz) or be 0 (the "
+                    f"sensor rate), got {self.force_rate_hz!r}"
+                )
 
 
 @dataclass
