@@ -315,6 +315,7 @@ def test_the_first_run_of_an_install_is_not_read_as_a_slow_filter() -> None:
     note = setup_note(first)
     assert note.startswith("dlc_80kmh.mcap: 62 s of this run built the numba UKF kernels")
     assert "realtime_factor counts it" in note
+    assert "the first replay of a bag already decoded" in note  # a second replay's build
     later = {**first, "wall_s": 0.75, "setup_s": 0.05, "realtime_factor": 7.0 / 0.75}
     assert setup_note(later) == ""
 

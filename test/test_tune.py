@@ -348,6 +348,25 @@ def test_innovation_optimum_worse_on_a_training_bag_with_truth_is_warned(tmp_pat
     assert "--objective truth" in warning
 
 
+def test_a_tuning_that_chose_a_large_r_is_warned_of_its_low_nis(tmp_path, cache, capsys):
+    """A truth tuning may choose R far larger than the innovations need: the node's
+    diagnostics then warn of the NIS all the time. Forced by a space of large R."""
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "truth", 2, "--space", "r.force=300:1000"
+    )
+    assert code == 0 and output.exists()
+    result = json.loads(report.read_text())
+    base = result["base"]["train"]["parts"][TEST.name]["nis_mean_per_dof"]
+    tuned = result["tuned"]["train"]["parts"][TEST.name]["nis_mean_per_dof"]
+    # the base's figure is the per-message replay's (REPORT.json nis_mean_per_dof)
+    replayed = replay_bag(TEST, build_configuration(load_yaml(SHIPPED))).report()
+    assert base == pytest.approx(replayed["nis_mean_per_dof"], rel=1e-6)
+    assert 0.2 <= base <= 5.0 and tuned < 0.2
+    (warning,) = [w for w in result["warnings"] if "NIS is low" in w]
+    assert f"{TEST.name} {tuned:.2f}" in warning and "--space" in warning
+    assert f"warning: {warning}" in capsys.readouterr().err
+
+
 # ---- found by a newcomer audit of vse-tune (the cases a team without truth meets)
 
 

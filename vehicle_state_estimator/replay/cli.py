@@ -390,6 +390,8 @@ def setup_note(report: dict[str, Any]) -> str:
 
     The setup (REPORT.json ``setup_s``) is building the estimator: on the first run of an
     install it compiles the numba kernels (up to about a minute on a 2-core machine),
+    and on the first replay of a bag already decoded (the second replay of a bag, as
+    after ``make demo``) the compiled loop that replays decoded bags, once per model;
     afterwards it loads them from the cache (well under a second).
     """
     setup = report.get("setup_s", 0.0)
@@ -397,8 +399,9 @@ def setup_note(report: dict[str, Any]) -> str:
         return ""
     return (
         f"{report['bag']}: {setup:.0f} s of this run built the {report.get('backend', '')} "
-        "UKF kernels (the first run of an install compiles them; later runs load them from "
-        "the cache); the table's realtime factor leaves that out, REPORT.json "
+        "UKF kernels (the first run of an install compiles them, and the first replay of a "
+        "bag already decoded the loop that replays it, once per model; later runs load "
+        "them from the cache); the table's realtime factor leaves that out, REPORT.json "
         "realtime_factor counts it"
     )
 

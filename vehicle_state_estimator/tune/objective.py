@@ -61,13 +61,27 @@ def run_part(part: Part, settings: FilterSettings) -> BatchRun:
     return run_reference(part.arrays, settings)
 
 
+def nis_mean_per_dof(run: BatchRun) -> float:
+    """Sum of v' S^-1 v over the published updates / the rows they used (NaN if none).
+
+    The diagnostics' consistency figure (``diagnostics.nis_judgement``): about 1 when R
+    and Q match the innovations, below ``NIS_MEAN_BAND`` when they are larger.
+    """
+    nis = np.asarray(run.estimates.get("nis", np.zeros(0)), dtype=float)
+    dof = np.asarray(run.estimates.get("nis_dof", np.zeros(0)), dtype=float)
+    used = np.isfinite(nis) & (dof > 0)
+    rows = float(np.sum(dof[used]))
+    return float(np.sum(nis[used])) / rows if rows > 0 else math.nan
+
+
 def part_metrics(part: Part, run: BatchRun) -> dict[str, Any]:
-    """Per-part figures of the report: innovation NLL, sideslip and stiffness errors."""
+    """Per-part figures of the report: innovation NLL and NIS, sideslip and stiffness errors."""
     out: dict[str, Any] = {
         "steps": run.steps,
         "updates": run.updates(),
         "innovation_nll": run.innovation_nll(),
         "innovation_nll_per_update": run.innovation_nll_per_update(),
+        "nis_mean_per_dof": nis_mean_per_dof(run),
         "mass_kg": adaptation_summary(run.estimates)["mass_kg"],
     }
     if part.has_truth:

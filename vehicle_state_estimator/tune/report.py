@@ -16,7 +16,8 @@ TUNE.json::
 ``base_with_force_delay`` is the same with the delay the trials run with (as the
 base trial runs it), present when ``vse-tune`` changed the delay. The tuned
 train score is compared with the latter: no worse when the base is a trial.
-Per-part figures: steps, updates, innovation NLL (total and per update) and,
+Per-part figures: steps, updates, innovation NLL (total and per update), the mean
+NIS per measurement row (``nis_mean_per_dof``) and,
 with truth, sideslip RMS (deg), its truth RMS and the stiffness relative RMS per
 tyre. Scores: ``truth`` in deg, ``innovation`` in nats per update. Non-finite
 numbers are written as null.
@@ -30,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from vehicle_state_estimator import report_json
 from vehicle_state_estimator.config_file import render
+from vehicle_state_estimator.diagnostics import NIS_MEAN_BAND
 from vehicle_state_estimator.tune import study as st
 from vehicle_state_estimator.tune.objective import Part, evaluate, score
 
@@ -117,6 +119,29 @@ def _test_without_truth(setup: Setup) -> list[str]:
         else "there is no test score (their innovation figures are in the report)"
     )
     return [f"test part(s) without ground truth: {', '.join(without)}; {scored}"]
+
+
+def _low_nis(tuned: dict[str, Any]) -> list[str]:
+    """A warning when the tuned parameters' NIS is low on training parts.
+
+    Below the diagnostics' band: R or Q larger than the innovations need (a truth
+    tuning may choose that).
+    """
+    low = [
+        f"{name} {figures['nis_mean_per_dof']:.2f}"
+        for name, figures in tuned["train"]["parts"].items()
+        if figures.get("nis_mean_per_dof", math.nan) < NIS_MEAN_BAND[0]
+    ]
+    if not low:
+        return []
+    return [
+        f"the tuned parameters' NIS is low on the training part ({', '.join(low)}: mean "
+        f"per measurement row, below {NIS_MEAN_BAND[0]:g}): their noise (R or Q) is larger "
+        "than the innovations need, so the published variances are pessimistic and the "
+        "node's diagnostics will report the NIS as inconsistent (WARN); the sideslip can "
+        "still be the best found (narrow the space, e.g. --space r.force=0.1:10, for a "
+        "consistent filter)"
+    ]
 
 
 def _train_not_better(
@@ -220,6 +245,7 @@ def write_outputs(setup: Setup, study: optuna.Study) -> dict[str, Any]:
         }
         report["tuned"] = tuned
         warnings.extend(_train_not_better(setup, best, base_number, searched["train"]["score"]))
+        warnings.extend(_low_nis(tuned))
         if args.objective == "innovation":
             report["sideslip_rms_deg_at_innovation_optimum"] = {
                 name: figures["sideslip_rms_deg"]
