@@ -63,20 +63,49 @@ def config_values(model: str, car: str, which: str) -> dict[str, object]:
     return {**BEFORE[model], **vehicle_block(car)}
 
 
-def bag_for(work: Path, scenario: str, car: str, noise: str, camber_thrust: bool = True) -> Path:
+def bag_for(
+    work: Path,
+    scenario: str,
+    car: str,
+    noise: str,
+    camber_thrust: bool = True,
+    force_rate_hz: float = 0.0,
+) -> Path:
     """The bag of one run (simulated and written on first use).
 
     ``camber_thrust`` False: the diagnostic plant without camber terms
     (``SimulationConfig.camber_thrust``; its bags are named ``*_no_camber.mcap``).
+    ``force_rate_hz``: the wheel forces at this rate (``SimulationConfig.force_rate_hz``,
+    0 = the sensors'; named ``*_forces<rate>hz.mcap``).
     """
     seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
     tag = "" if camber_thrust else "_no_camber"
+    tag += f"_forces{force_rate_hz:.0f}hz" if force_rate_hz else ""
     path = work / f"{scenario}_{car}_{seed}_{noise}{tag}.mcap"
     if not path.exists():
-        config = replace(scenario_config(scenario, car, seed), camber_thrust=camber_thrust)
+        config = replace(
+            scenario_config(scenario, car, seed),
+            camber_thrust=camber_thrust,
+            force_rate_hz=force_rate_hz,
+        )
         result = simulate(config)
         write_bag(result, measure(result, seed, NOISE_PRESETS[noise]), path)
     return path
+
+
+def plan_parser(doc: str | None, work: Path) -> argparse.ArgumentParser:
+    """The options of a script over the test plan.
+
+    --work (default ``work``), --json, --cars, --noises, --scenarios.
+    """
+    ap = argparse.ArgumentParser(description=(doc or "").splitlines()[0])
+    ap.add_argument("--work", type=Path, default=work)
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--cars", nargs="*", default=list(CARS))
+    # the documented plan: the derived-force preset is scored on request (--noises derived)
+    ap.add_argument("--noises", nargs="*", default=["spec", "force10x_bias"], choices=NOISE_PRESETS)
+    ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
+    return ap
 
 
 _SCORE_FIELDS = tuple(f.name for f in fields(Score))
@@ -88,14 +117,8 @@ def _f(v: float, digits: int = 3) -> str:
 
 def main() -> None:
     """Entry point (module docstring)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--work", type=Path, default=Path("out/accuracy"))
-    ap.add_argument("--json", type=Path)
+    ap = plan_parser(__doc__, Path("out/accuracy"))
     ap.add_argument("--plot", type=Path)
-    ap.add_argument("--cars", nargs="*", default=list(CARS))
-    # the documented plan: the derived-force preset is scored on request (--noises derived)
-    ap.add_argument("--noises", nargs="*", default=["spec", "force10x_bias"], choices=NOISE_PRESETS)
-    ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
     ap.add_argument(
         "--which",
         nargs="*",

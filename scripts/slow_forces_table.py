@@ -15,42 +15,20 @@ forces slower than the IMU").
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 
-from accuracy_table import bag_for, config_values
+from accuracy_table import bag_for, config_values, plan_parser
 
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.simulation.accuracy_suite import (
-    CARS,
-    SCENARIOS,
-    TEST_SEED,
-    TUNING_CAR,
-    TUNING_SEED,
-    scenario_config,
-)
-from vehicle_state_estimator.simulation.bag import write_bag
-from vehicle_state_estimator.simulation.runner import simulate
+from vehicle_state_estimator.simulation.accuracy_suite import SCENARIOS, TUNING_CAR
 from vehicle_state_estimator.simulation.scoring import score
-from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS, measure
 
 FORCE_RATE_HZ = 100.0
 MODELS = ("four_wheel", "bicycle")
-
-
-def slow_force_bag(work: Path, scenario: str, car: str, noise: str) -> Path:
-    """The run of ``accuracy_table.bag_for`` with its wheel forces at ``FORCE_RATE_HZ``."""
-    seed = TUNING_SEED if car == TUNING_CAR else TEST_SEED
-    path = work / f"{scenario}_{car}_{seed}_{noise}_forces{FORCE_RATE_HZ:.0f}hz.mcap"
-    if not path.exists():
-        config = replace(scenario_config(scenario, car, seed), force_rate_hz=FORCE_RATE_HZ)
-        result = simulate(config)
-        write_bag(result, measure(result, seed, NOISE_PRESETS[noise]), path)
-    return path
 
 
 def _f(v: float) -> str:
@@ -59,13 +37,7 @@ def _f(v: float) -> str:
 
 def main() -> None:
     """Entry point (module docstring)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--work", type=Path, default=Path("out/slow_forces"))
-    ap.add_argument("--json", type=Path)
-    ap.add_argument("--cars", nargs="*", default=list(CARS))
-    ap.add_argument("--noises", nargs="*", default=["spec", "force10x_bias"], choices=NOISE_PRESETS)
-    ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
-    args = ap.parse_args()
+    args = plan_parser(__doc__, Path("out/slow_forces")).parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     rows = []
     for noise in args.noises:
@@ -73,7 +45,9 @@ def main() -> None:
             for name in args.scenarios:
                 bags = {
                     "forces_1khz": bag_for(args.work, name, car, noise),
-                    "forces_100hz": slow_force_bag(args.work, name, car, noise),
+                    "forces_100hz": bag_for(
+                        args.work, name, car, noise, force_rate_hz=FORCE_RATE_HZ
+                    ),
                 }
                 entry: dict = {"noise": noise, "car": car, "scenario": name}
                 for which, bag in bags.items():
