@@ -5,7 +5,9 @@ did not publish as valid by reason (REPORT.json ``rejected``, ``invalid``,
 ``degraded``). A bag whose stamps, units or topics are wrong shows there first,
 while its table row can look plausible: these notes put the counts, the first
 refusal's detail and what to check on stderr, and say when a bag gave no estimate
-at all (``vse-replay`` then fails).
+at all (``vse-replay`` then fails). Also said: truth on another clock than the inputs,
+inputs in another frame than their ``frames.*`` parameter, and inputs logged at
+another rate than their ``expected_rate.*``.
 """
 
 from __future__ import annotations
