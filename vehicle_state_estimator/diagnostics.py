@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vehicle_state_estimator.pipeline import INVALID, PipelineStatistics
-from vehicle_state_estimator.robustness import RATE_PARAMETER, RobustnessSettings
+from vehicle_state_estimator.robustness import RATE_PARAMETER, RobustnessSettings, rate_band
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -198,8 +198,7 @@ class DiagnosticsWindow:
             if stamps > 0:
                 rate = (new.accepted - old.accepted) / stamps
         expected = robust.expected_rates.get(name, math.nan)
-        tolerance = robust.rate_tolerance
-        low, high = expected * (1.0 - tolerance), expected * (1.0 + tolerance)
+        low, high = rate_band(expected, robust.rate_tolerance)
         refused = new.rejected - old.rejected
         missing = (new.missed - old.missed) + (new.lost - old.lost)
         if s.received == 0:

@@ -109,6 +109,15 @@ def implausible_loads(fz: FloatArray, weight: float) -> str:
     )
 
 
+def rate_band(expected: float, tolerance: float) -> tuple[float, float]:
+    """The rates an input may run at, ``expected * (1 -+ tolerance)``, Hz.
+
+    ``expected``: its ``expected_rate.*``, Hz; ``tolerance``: ``rate_tolerance``. The
+    node's diagnostics and ``vse-replay``'s rate note judge a rate by it.
+    """
+    return expected * (1.0 - tolerance), expected * (1.0 + tolerance)
+
+
 def speed_is_input(config: Configuration) -> bool:
     """True when the model's Vx is the step's measured speed (it has no Vx state).
 
@@ -305,5 +314,6 @@ __all__ = [
     "RobustnessSettings",
     "check_configuration",
     "implausible",
+    "rate_band",
     "robustness_settings",
 ]

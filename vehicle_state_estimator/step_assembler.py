@@ -20,9 +20,8 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   ``expected_rate``, whose forces do not fall on the trigger's stamps (a
   ``wheel_force_delay``, another clock), is then not stale between its samples. The
   trigger's, not each input's own interval: a 100 Hz input under a 1 kHz trigger
-  would then stand in for ten steps instead of five, its one sample counted as ten
-  measurements (the Ford's circle with 100 Hz forces: 0.35 -> 0.40 deg). The
-  shortest interval, not a typical one, so a dropout never widens the window.
+  would then stand in for ten steps instead of five. The shortest interval, not a
+  typical one, so a dropout never widens the window.
 * Stamps are integer nanoseconds (float seconds at 1.7e9 s resolve only ~0.2 us).
 * Per input, the stream checks of ``stream_checks`` (stamps not increasing, too
   close, ahead of the others or the clock, steering glitches) refuse a sample with
@@ -39,9 +38,10 @@ Policy (the same live and in replay, deterministic for a given set of messages):
   counted as several measurements (the tuning car's 1 kHz runs with forces at 100 Hz,
   where a sample stood in for five steps: circle 0.280 -> 0.075 deg four-wheel, 0.184
   -> 0.079 bicycle, brake in a turn 0.285 -> 0.064 / 0.224 -> 0.083;
-  ``scripts/slow_forces_table.py``). Such a step is not degraded. Forces at the trigger's rate keep
-  the newest sample within the window: stamps that jitter around the trigger's (a
-  sample a few ns after its step) would otherwise lose every other measurement.
+  ``scripts/slow_forces_table.py``). Such a step is not degraded. Forces at the
+  trigger's rate keep the newest sample within the window: stamps that jitter around
+  the trigger's (a sample a few ns after its step) would otherwise lose every other
+  measurement.
 * Degraded inputs (``degraded_inputs``): a wheel with no fresh sample keeps its last
   Fx and its Fy/Fz rows are dropped; the ``hold_inputs`` keep their last value for at
   most ``max_step_dt`` (listed in ``substituted`` while they stand in). A refused
@@ -251,8 +251,12 @@ class StepAssembler:
         )
 
     def _observe_step_interval(self, interval: int) -> None:
-        """A new shortest interval of the trigger: widen the windows it now exceeds."""
+        """A new shortest interval of the trigger.
+
+        Widens the windows it now exceeds and finds the forces slower than it.
+        """
         self._step_interval = interval
+        self._find_slow_forces()
         inputs = self._step_inputs
         fresh = tuple(self._fresh_ns(n) for n, _, _, _ in inputs)
         if any(t != f for (_, _, _, t), f in zip(inputs, fresh, strict=True)):
@@ -380,7 +384,6 @@ class StepAssembler:
             if name == self._trigger:
                 if 0 < interval < (self._step_interval or _NO_INTERVAL):
                     self._observe_step_interval(interval)
-                    self._find_slow_forces()
             elif name in _WHEELS and 0 < interval < self._force_interval.get(name, _NO_INTERVAL):
                 self._force_interval[name] = interval
                 self._find_slow_forces()
@@ -456,7 +459,7 @@ class StepAssembler:
                 sample = buffer[0]
                 if stamp - timeout <= sample.stamp_ns <= stamp and type(sample) is not Refused:
                     if type(sample) is WheelForceSample:
-                        if used.get(name) == sample.stamp_ns and name in slow:
+                        if name in slow and used.get(name) == sample.stamp_ns:
                             # measured once: a later step keeps its Fx, not its Fy/Fz rows
                             append(HeldForce(sample.fx))
                             continue

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from vehicle_state_estimator.parameters import FRAME_PARAMETERS
-from vehicle_state_estimator.robustness import RATE_PARAMETER
+from vehicle_state_estimator.robustness import RATE_PARAMETER, rate_band
 
 NOTE_ABOVE = 0.01
 """An input's refused share, or the steps' invalid or degraded share, above this is said."""
@@ -221,7 +221,8 @@ def rate_note(
         if expected is None or parameter is None or count < 2 or parameter in off:
             continue
         rate = count / duration
-        if not expected * (1.0 - tolerance) <= rate <= expected * (1.0 + tolerance):
+        low, high = rate_band(expected, tolerance)
+        if not low <= rate <= high:
             off[parameter] = f"{name} at {rate:.0f} Hz ({parameter} {expected:g} Hz)"
     if not off:
         return ""

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_state_estimator.diagnostics import nis_judgement
 from vehicle_state_estimator.replay.arrays import StepArrays
 from vehicle_state_estimator.replay.batch import BatchRun, CompiledRunner, run_reference
 from vehicle_state_estimator.replay.metrics import accuracy, adaptation_summary
@@ -70,8 +71,9 @@ def nis_mean_per_dof(run: BatchRun) -> float:
     nis = np.asarray(run.estimates.get("nis", np.zeros(0)), dtype=float)
     dof = np.asarray(run.estimates.get("nis_dof", np.zeros(0)), dtype=float)
     used = np.isfinite(nis) & (dof > 0)
-    rows = float(np.sum(dof[used]))
-    return float(np.sum(nis[used])) / rows if rows > 0 else math.nan
+    updates = int(np.count_nonzero(used))
+    _, mean, _ = nis_judgement(float(np.sum(nis[used])), int(np.sum(dof[used])), updates, 0)
+    return mean
 
 
 def part_metrics(part: Part, run: BatchRun) -> dict[str, Any]:
