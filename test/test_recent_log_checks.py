@@ -1,4 +1,4 @@
-"""The node's recent log checks: the forces' lag and the lateral balance, measured live.
+"""The node's recent log checks: the forces' lag, the lateral balance and the load split, live.
 
 The same measurements as ``vse-replay`` (``log_checks.force_lag``, ``log_checks.lateral_balance``),
 run by the pipeline every few seconds over its recent steps (``log_checks.recent``) and
@@ -139,6 +139,8 @@ def test_the_checks_run_every_period_on_the_recent_steps_only():
     ran.append(checks.finish())  # the last run may still be busy on its thread
     assert sum(ran) == 2  # started PERIOD_S and 2 PERIOD_S after the first step
     assert checks.force_lag is None and checks.lateral_balance is None  # nothing to tell
+    assert checks.load_split is not None  # at rest the loads tell the CoG: where configured
+    assert checks.load_split.front_share == pytest.approx(1.5 / 2.7, abs=1e-9)
     assert checks.hints() == []
 
 
@@ -148,7 +150,10 @@ def _still(stamp: float):
     from vehicle_state_estimator.signals import VehicleSignals
 
     zeros = np.zeros(4)
-    return VehicleSignals(stamp, 1e-3, 10.0, 0.0, zeros, zeros, zeros, np.full(4, 3000.0))
+    front, rear = 6000.0 * 1.5 / 2.7, 6000.0 * 1.2 / 2.7  # per wheel: CoG lf 1.2, lr 1.5
+    return VehicleSignals(
+        stamp, 1e-3, 10.0, 0.0, zeros, zeros, zeros, np.array([front, front, rear, rear])
+    )
 
 
 def test_the_replay_pipeline_does_not_run_them(directory):

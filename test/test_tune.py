@@ -523,8 +523,12 @@ def test_the_mass_the_wheels_carry_is_said_as_vse_replay_says_it(tmp_path, cache
         "--force-delay", "keep",
     )  # fmt: skip
     assert code == 0
-    notes = [w for w in json.loads(report.read_text())["warnings"] if "wheels carry" in w]
+    warnings = json.loads(report.read_text())["warnings"]
+    notes = [w for w in warnings if "off vehicle.mass" in w]
     assert [n.split(":")[0] for n in notes] == ["dlc_80kmh.mcap[0", "dlc_80kmh.mcap[0.5"]
+    # the generic file's CoG is not the BMW's either, and the loads say so (once per bag)
+    (cog,) = [w for w in warnings if "front wheels carry" in w]
+    assert cog.startswith(f"{TEST}: ") and "vehicle.cog_to_front_axle" in cog
     assert all("-28." in n and "off vehicle.mass 1530" in n for n in notes), notes
 
 
@@ -572,3 +576,23 @@ def test_progress_into_a_log_prints_no_line_twice(capsys):
     progress.show(2, best)  # the budget's last trial is drawn only at close
     progress.close()
     assert capsys.readouterr().err.splitlines() == ["vse-tune: 2/2 trials, best 0.1 (#3)"]
+
+
+def test_a_cog_off_the_wheel_loads_is_warned_about(tmp_path, cache, capsys):
+    values = load_yaml(SHIPPED)
+    lf, lr = float(values["vehicle.cog_to_front_axle"]), float(values["vehicle.cog_to_rear_axle"])
+    shift = 0.05 * (lf + lr)
+    code, output, report = _tune(
+        tmp_path, [TEST], SHIPPED, "innovation", 2,
+        "--set", f"vehicle.cog_to_front_axle={lf + shift}",
+        "--set", f"vehicle.cog_to_rear_axle={lr - shift}",
+    )  # fmt: skip
+    assert code == 0 and output.exists()
+    (warning,) = [w for w in json.loads(report.read_text())["warnings"] if "front wheels" in w]
+    assert "ahead of where vehicle.cog_to_front_axle says" in warning
+    assert "tuning on it fits the noise to that error" in warning
+    assert f"vse-tune: warning: {warning}" in capsys.readouterr().err
+    # the right vehicle block: no such warning
+    code, _, report = _tune(tmp_path, [TEST], SHIPPED, "innovation", 2, name="right")
+    assert code == 0
+    assert not [w for w in json.loads(report.read_text())["warnings"] if "front wheels" in w]

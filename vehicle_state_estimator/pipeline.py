@@ -410,6 +410,7 @@ class EstimationPipeline:
         stats = self.statistics
         stats.force_lag = checks.force_lag
         stats.lateral_balance = checks.lateral_balance
+        stats.load_split = checks.load_split
         hints = checks.hints()
         shown = {key for key, _ in stats.log_hints}
         for key, text in hints:

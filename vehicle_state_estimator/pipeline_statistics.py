@@ -14,6 +14,7 @@ from scipy.stats import chi2
 
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
+from vehicle_state_estimator.log_checks.load_split import LoadSplit
 from vehicle_state_estimator.signals import FilterHealth
 from vehicle_state_estimator.step_timing import ALL_INPUTS
 
@@ -130,7 +131,7 @@ class PipelineStatistics:
             check's own list).
         sign_correlations: the sign check's last correlations steering / yaw rate,
             steering / lateral forces, yaw rate / lateral forces (the check's own list).
-        force_lag, lateral_balance: the recent log checks' last determined results
+        force_lag, lateral_balance, load_split: the recent log checks' last determined results
             (``log_checks.recent``; None: none yet, or the checks off).
         log_hints: their (key, advice) worth acting on, as of their last run.
         valid_steps, degraded_steps, invalid_steps: steps by validity.
@@ -166,6 +167,7 @@ class PipelineStatistics:
     sign_correlations: list[float] = field(default_factory=lambda: [math.nan] * 3)
     force_lag: ForceLag | None = None
     lateral_balance: LateralBalance | None = None
+    load_split: LoadSplit | None = None
     log_hints: list[tuple[str, str]] = field(default_factory=list)
     last_stamp: float = math.nan
     valid_steps: int = 0

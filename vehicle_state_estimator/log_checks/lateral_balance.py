@@ -93,7 +93,7 @@ class LateralBalance:
         return out
 
 
-def _low_pass(x: np.ndarray, dt: float, tau: float) -> np.ndarray:
+def low_pass(x: np.ndarray, dt: float, tau: float) -> np.ndarray:
     """First-order low-pass at a fixed step ``dt``, started at the first sample."""
     g = min(dt / tau, 1.0)
     y, _ = lfilter([g], [1.0, g - 1.0], x, zi=[(1.0 - g) * x[0]])
@@ -131,10 +131,10 @@ def measure_lateral_balance(
     dt = float(np.median(np.diff(t)))
     if not dt > 0.0:
         return LateralBalance(math.nan, 0.0, False, "step stamps do not increase")
-    forces = _low_pass(GRAVITY * side[ok] / load[ok], dt, FILTER_TIME)
-    kinematic = _low_pass(np.asarray(speed)[ok] * np.asarray(yaw_rate)[ok], dt, FILTER_TIME)
-    smooth = _low_pass(forces, dt, RATE_FILTER_TIME)
-    rate = _low_pass(np.abs(np.gradient(smooth, t)), dt, RATE_FILTER_TIME)
+    forces = low_pass(GRAVITY * side[ok] / load[ok], dt, FILTER_TIME)
+    kinematic = low_pass(np.asarray(speed)[ok] * np.asarray(yaw_rate)[ok], dt, FILTER_TIME)
+    smooth = low_pass(forces, dt, RATE_FILTER_TIME)
+    rate = low_pass(np.abs(np.gradient(smooth, t)), dt, RATE_FILTER_TIME)
     cornering = (np.abs(forces) > MIN_ACCELERATION) & (np.asarray(speed)[ok] > MIN_SPEED)
     steady = cornering & (rate < MAX_ACCELERATION_RATE)
     cornering_s = float(np.count_nonzero(cornering)) * dt

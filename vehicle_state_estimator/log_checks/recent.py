@@ -1,19 +1,21 @@
-"""vse-replay's two log checks, live: the forces' lag and the lateral balance, recent steps.
+"""vse-replay's log checks, live: the forces' lag, the lateral balance, the load split.
 
 Over a whole bag ``vse-replay`` measures how far the wheel forces lag the yaw rate
 (``log_checks.force_lag``: forces derived from low-passed accelerations need
 ``wheel_force_delay``) and whether the speed, the yaw rate and the forces close the
 lateral balance (``log_checks.lateral_balance``: a wheel radius, a gyro scale or a force
 calibration off moves a steady sideslip by about 1 deg per 3 %, with every step
-valid). The node has no whole bag. ``RecentLogChecks`` keeps the last ``WINDOW_S`` of
-the steps it is given, at most ``SAMPLE_RATE_HZ`` of them per second (a 1 kHz log
-every fifth step: the lag moved by 0.3-0.6 ms on the sample bags against the whole
-rate), and every ``PERIOD_S`` of message time hands them to the same two measurements.
+valid) and whether the wheel loads put the CoG where the vehicle block does
+(``log_checks.load_split``). The node has no whole bag. ``RecentLogChecks`` keeps the
+last ``WINDOW_S`` of the steps it is given, at most ``SAMPLE_RATE_HZ`` of them per
+second (a 1 kHz log every fifth step: the lag moved by 0.3-0.6 ms on the sample bags
+against the whole rate), and every ``PERIOD_S`` of message time hands them to the
+same measurements.
 A determined result replaces the last one; an undetermined one (a stretch without yaw
 transients or without steady cornering) keeps it, so the diagnostics show the last
 thing the log could tell. ``hints`` are the one-line advice the node logs and shows.
 
-A run over 60 s at 200 Hz takes about 7 ms: in the node's executor that would stall
+A run over 60 s at 200 Hz takes 7-10 ms: in the node's executor that would stall
 the 1 kHz subscriptions (their queues hold 5 messages), so it runs on a worker thread
 (numpy and scipy release the GIL) on a copy of the kept steps; the result is taken up
 at the first step after it is done, or by ``finish`` (the end of a bag). A run still
@@ -33,6 +35,11 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     balance_advice,
     measure_lateral_balance,
     unit_advice,
+)
+from vehicle_state_estimator.log_checks.load_split import (
+    LoadSplit,
+    measure_load_split,
+    split_advice,
 )
 from vehicle_state_estimator.signals import VehicleSignals
 
@@ -59,7 +66,7 @@ class RecentLogChecks:
         self._last_kept = -math.inf
         self._next_run = math.nan
         self._worker: ThreadPoolExecutor | None = None
-        self._pending: Future[tuple[ForceLag, LateralBalance]] | None = None
+        self._pending: Future[tuple[ForceLag, LateralBalance, LoadSplit]] | None = None
         self.configure(lf, lr, wheel_force_delay)
         self.force_lag: ForceLag | None = None
         """The last determined force lag (None: none yet)."""
@@ -67,6 +74,8 @@ class RecentLogChecks:
         """The last determined lateral balance (None: none yet)."""
         self.cornering_balance: LateralBalance | None = None
         """The last lateral balance with a cornering ratio (None: none yet)."""
+        self.load_split: LoadSplit | None = None
+        """The last determined load split (None: none yet)."""
 
     def configure(self, lf: float, lr: float, wheel_force_delay: float) -> None:
         """New vehicle geometry or delay: what was kept is measured afresh from now on."""
@@ -123,7 +132,7 @@ class RecentLogChecks:
         pending, self._pending = self._pending, None
         assert pending is not None
         try:
-            lag, balance = pending.result()
+            lag, balance, split = pending.result()
         except (ValueError, FloatingPointError, np.linalg.LinAlgError):
             return False  # data the measurements cannot take (none known): as undetermined
         if lag.determined:
@@ -132,6 +141,8 @@ class RecentLogChecks:
             self.lateral_balance = balance
         if not math.isnan(balance.cornering_ratio):
             self.cornering_balance = balance
+        if split.determined:
+            self.load_split = split
         return True
 
     def hints(self) -> list[tuple[str, str]]:
@@ -153,13 +164,21 @@ class RecentLogChecks:
             advice = balance_advice(balance.ratio, balance.steady_s)
         if advice:
             out.append(("lateral_balance", advice))
+        split = self.load_split
+        advice = (
+            ""
+            if split is None
+            else split_advice(split.front_share, split.steady_s, self._lf, self._lr)
+        )
+        if advice:
+            out.append(("load_split", advice))
         return out
 
 
 def _measure(
     rows: np.ndarray, lf: float, lr: float, delay: float
-) -> tuple[ForceLag, LateralBalance]:
-    """Both measurements of kept steps (rows: stamp, speed, yaw rate, steer, Fx, Fy, Fz).
+) -> tuple[ForceLag, LateralBalance, LoadSplit]:
+    """The measurements of kept steps (rows: stamp, speed, yaw rate, steer, Fx, Fy, Fz).
 
     Each over the newest stretch in which every row carries what it needs (since the last
     missing value): a gap (a wheel refused for half a second) would join the signals
@@ -173,11 +192,15 @@ def _measure(
     balance = measure_lateral_balance(
         b[:, 0], b[:, 1], b[:, 2], b[:, 3:7], b[:, 7:11], b[:, 11:15], b[:, 15:19]
     )
-    return lag, balance
+    s = _since_last_gap(rows, _SPLIT_COLUMNS)
+    split = measure_load_split(s[:, 0], s[:, 1], s[:, 7:11], s[:, 15:19])
+    return lag, balance, split
 
 
 _LAG_COLUMNS = np.r_[0, 2:15]
 """The columns the force lag needs: stamp, yaw rate, steer, Fx, Fy."""
+_SPLIT_COLUMNS = np.r_[0, 1, 7:11, 15:19]
+"""The columns the load split needs: stamp, speed, Fx, Fz."""
 
 
 def _since_last_gap(rows: np.ndarray, columns: np.ndarray | slice) -> np.ndarray:

@@ -45,6 +45,7 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     LateralBalance,
     measure_lateral_balance,
 )
+from vehicle_state_estimator.log_checks.load_split import LoadSplit, measure_load_split
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
@@ -396,3 +397,20 @@ def lateral_balance_of(arrays: StepArrays) -> LateralBalance:
         arrays.fy,
         arrays.fz,
     )
+
+
+def load_split_of(arrays: StepArrays) -> LoadSplit:
+    """``load_split.measure_load_split`` of decoded steps."""
+    return measure_load_split(arrays.stamp_ns * 1e-9, arrays.speed, arrays.fx, arrays.fz)
+
+
+def log_checks_of(arrays: StepArrays, config: Configuration) -> dict[str, Any]:
+    """The whole-log checks of decoded steps as ``ReplayResult`` fields.
+
+    ``force_lag``, ``lateral_balance`` and ``load_split`` (``log_checks``).
+    """
+    return {
+        "force_lag": force_lag_of(arrays, config),
+        "lateral_balance": lateral_balance_of(arrays),
+        "load_split": load_split_of(arrays),
+    }

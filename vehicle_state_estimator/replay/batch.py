@@ -37,8 +37,7 @@ from vehicle_state_estimator.replay import batch_kernel as bk
 from vehicle_state_estimator.replay.arrays import (
     StepArrays,
     decode_replay,
-    force_lag_of,
-    lateral_balance_of,
+    log_checks_of,
 )
 from vehicle_state_estimator.replay.arrays_cache import (
     cached_arrays,
@@ -341,8 +340,7 @@ def replay_bag_batch(
         lateral_acceleration_time=t_ay,
         lateral_acceleration=ay,
         path="batch (cached arrays)",
-        force_lag=force_lag_of(arrays, config),
-        lateral_balance=lateral_balance_of(arrays),
+        **log_checks_of(arrays, config),
     )
 
 
@@ -362,6 +360,5 @@ def _per_message(
     if progress is not None:
         progress(len(arrays))
     fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(ReplayResult)}
-    fields["force_lag"] = force_lag_of(arrays, config)
-    fields["lateral_balance"] = lateral_balance_of(arrays)
+    fields.update(log_checks_of(arrays, config))
     return BatchReplayResult(**fields, path=f"per-message ({why})")

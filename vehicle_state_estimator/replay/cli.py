@@ -36,6 +36,7 @@ import yaml
 from vehicle_state_estimator import cli_help, report_json
 from vehicle_state_estimator.log_checks.force_lag import lag_advice
 from vehicle_state_estimator.log_checks.lateral_balance import balance_advice, unit_advice
+from vehicle_state_estimator.log_checks.load_split import split_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -347,6 +348,18 @@ def balance_note(report: dict[str, Any]) -> str:
     return f"{report['bag']}: {advice} (REPORT.json lateral_balance)" if advice else ""
 
 
+def load_split_note(report: dict[str, Any], lf: float, lr: float) -> str:
+    """A hint when a bag's wheel loads put the CoG elsewhere (``load_split.split_advice``).
+
+    ``lf``, ``lr``: ``vehicle.cog_to_front_axle``, ``vehicle.cog_to_rear_axle``, m.
+    """
+    split = report.get("load_split")
+    if not split or not split["determined"]:
+        return ""
+    advice = split_advice(split["front_share"], split["steady_s"], lf, lr)
+    return f"{report['bag']}: {advice} (REPORT.json load_split)" if advice else ""
+
+
 ZERO_ERROR_NOTE_ABOVE = 0.1
 """A learnt zero error this far (deg, deg/s) from the configured one is worth a note."""
 ZERO_ERROR_NOTES: dict[str, tuple[str, str]] = {
@@ -597,6 +610,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
     frames = expected_frames(config)
     robust = robustness_settings(config)
+    vehicle = config.filter.vehicle
     for entry in reports:
         notes = (
             setup_note(entry),
@@ -605,6 +619,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
             mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
+            load_split_note(entry, vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),
             f"{entry['bag']}: {entry['nis_note']}" if entry.get("nis_note") else "",
             "" if no_estimate_error(entry) else health_note(entry),
             truth_note(entry),

@@ -20,6 +20,7 @@ import numpy as np
 from vehicle_state_estimator.diagnostics import NIS_HIGH_FRACTION, NIS_MEAN_BAND, nis_judgement
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
+from vehicle_state_estimator.log_checks.load_split import LoadSplit
 from vehicle_state_estimator.parameters import TOPIC_PARAMETERS, Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import (
@@ -72,6 +73,8 @@ class ReplayResult:
     """The wheel forces' lag behind the yaw rate (the batch path measures it), or None."""
     lateral_balance: LateralBalance | None = None
     """Whether speed, yaw rate and forces close the lateral balance (the batch path), or None."""
+    load_split: LoadSplit | None = None
+    """The front axle's share of the wheel loads (the batch path), or None."""
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry of this bag (``diverged``: see ``divergence``)."""
@@ -133,6 +136,7 @@ class ReplayResult:
                 if self.lateral_balance is None
                 else {"lateral_balance": self.lateral_balance.report()}
             ),
+            **({} if self.load_split is None else {"load_split": self.load_split.report()}),
         }
 
 

@@ -39,9 +39,10 @@ from vehicle_state_estimator.log_checks.force_smoothness import (
     measure_force_smoothness,
 )
 from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
+from vehicle_state_estimator.log_checks.load_split import split_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.replay.arrays import lateral_balance_of
+from vehicle_state_estimator.replay.arrays import lateral_balance_of, load_split_of
 from vehicle_state_estimator.replay.arrays_cache import (
     content_hash,
     decoding_values,
@@ -308,7 +309,7 @@ def _innovation_space(
 def _parts(
     args: argparse.Namespace, config: Configuration
 ) -> tuple[list[Part], list[Part], list, list[str]]:
-    """Training and test parts, the training bags' content hashes and the logs' unit notes."""
+    """Training and test parts, the training bags' content hashes and the logs' notes."""
     train: list[Part] = []
     test: list[Part] = []
     hashes = []
@@ -320,7 +321,7 @@ def _parts(
     for bag in args.bags:
         arrays, digest = _decode(bag, config)
         hashes.append(digest)
-        notes.extend(_unit_note(bag, arrays))
+        notes.extend(_log_notes(bag, arrays, config))
         if args.split is not None:
             train.append(make_part(f"{bag.name}[0:{args.split:g}]", arrays.head(args.split)))
             test.append(make_part(f"{bag.name}[{args.split:g}:1]", arrays.tail(args.split)))
@@ -329,18 +330,31 @@ def _parts(
     for bag in args.test or ():
         arrays, _ = _decode(bag, config)
         test.append(make_part(bag.name, arrays))
-        notes.extend(_unit_note(bag, arrays))
+        notes.extend(_log_notes(bag, arrays, config))
     return train, test, hashes, notes
 
 
-def _unit_note(bag: Path, arrays: Any) -> list[str]:
-    """A bag whose speed, yaw rate or forces are in a wrong unit (``unit_advice``), or none.
+def _log_notes(bag: Path, arrays: Any, config: Configuration) -> list[str]:
+    """What vse-replay's log checks say is wrong before tuning on ``bag`` (or nothing).
 
-    Tuning noise levels on such a log fits the filter to the wrong unit.
+    A speed, yaw rate or forces in a wrong unit (``unit_advice``), a CoG elsewhere than
+    the vehicle block's (``split_advice``): tuning noise levels on such a log fits the
+    filter to that error.
     """
     balance = lateral_balance_of(arrays)
-    advice = unit_advice(balance.cornering_ratio, balance.cornering_s)
-    return [f"{bag}: {advice}; tuning on it fits the noise to that error"] if advice else []
+    found = [unit_advice(balance.cornering_ratio, balance.cornering_s)]
+    split = load_split_of(arrays)
+    if split.determined:
+        vehicle = config.filter.vehicle
+        found.append(
+            split_advice(
+                split.front_share,
+                split.steady_s,
+                vehicle.cog_to_front_axle,
+                vehicle.cog_to_rear_axle,
+            )
+        )
+    return [f"{bag}: {text}; tuning on it fits the noise to that error" for text in found if text]
 
 
 def _decode(bag: Path, config: Configuration) -> tuple[Any, str]:
