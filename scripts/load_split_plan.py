@@ -20,7 +20,6 @@ from pathlib import Path
 
 from accuracy_table import bag_for, config_values, plan_parser
 
-from vehicle_state_estimator.log_checks.load_split import split_advice
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.arrays import decode_bag, load_split_of
 from vehicle_state_estimator.replay.batch import replay_bag_batch
@@ -71,10 +70,7 @@ def main() -> None:
                     print(f"| {noise} | {car} | {name} | {cells[0]} | {cells[1]} |", flush=True)
                     continue
                 split = load_split_of(decode_bag(bag, build_configuration(values)))
-                noted = split.determined and bool(
-                    split_advice(split.front_share, split.steady_s, lf, lr)
-                )
-                mark = "yes" if noted else "no"
+                mark = "yes" if split.advice(lf, lr) else "no"
                 print(
                     f"| {noise} | {car} | {name} | {lr / (lf + lr):.4f} | "
                     f"{split.front_share:.4f} | {split.steady_s:.1f} | {mark} |",

@@ -69,6 +69,12 @@ class LoadSplit:
     determined: bool
     reason: str
 
+    def advice(self, lf: float, lr: float) -> str:
+        """``split_advice`` for a CoG configured at ``lf``, ``lr`` (m); "" if not determined."""
+        if not self.determined:
+            return ""
+        return split_advice(self.front_share, self.steady_s, lf, lr)
+
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry (``load_split``)."""
         out = asdict(self)

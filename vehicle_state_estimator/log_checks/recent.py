@@ -36,11 +36,7 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     measure_lateral_balance,
     unit_advice,
 )
-from vehicle_state_estimator.log_checks.load_split import (
-    LoadSplit,
-    measure_load_split,
-    split_advice,
-)
+from vehicle_state_estimator.log_checks.load_split import LoadSplit, measure_load_split
 from vehicle_state_estimator.signals import VehicleSignals
 
 WINDOW_S = 60.0
@@ -165,11 +161,7 @@ class RecentLogChecks:
         if advice:
             out.append(("lateral_balance", advice))
         split = self.load_split
-        advice = (
-            ""
-            if split is None
-            else split_advice(split.front_share, split.steady_s, self._lf, self._lr)
-        )
+        advice = "" if split is None else split.advice(self._lf, self._lr)
         if advice:
             out.append(("load_split", advice))
         return out

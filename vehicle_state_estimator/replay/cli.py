@@ -617,7 +617,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             force_delay_note(entry) or force_lag_note(entry),
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
-            mass_note(entry, config.filter.vehicle.mass, config.filter.mass_from_loads_time),
+            mass_note(entry, vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
             load_split_note(entry, vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),
             f"{entry['bag']}: {entry['nis_note']}" if entry.get("nis_note") else "",

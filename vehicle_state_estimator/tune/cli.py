@@ -39,7 +39,6 @@ from vehicle_state_estimator.log_checks.force_smoothness import (
     measure_force_smoothness,
 )
 from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
-from vehicle_state_estimator.log_checks.load_split import split_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.replay.arrays import lateral_balance_of, load_split_of
@@ -338,22 +337,15 @@ def _log_notes(bag: Path, arrays: Any, config: Configuration) -> list[str]:
     """What vse-replay's log checks say is wrong before tuning on ``bag`` (or nothing).
 
     A speed, yaw rate or forces in a wrong unit (``unit_advice``), a CoG elsewhere than
-    the vehicle block's (``split_advice``): tuning noise levels on such a log fits the
+    the vehicle block's (``LoadSplit.advice``): tuning noise levels on such a log fits the
     filter to that error.
     """
     balance = lateral_balance_of(arrays)
-    found = [unit_advice(balance.cornering_ratio, balance.cornering_s)]
-    split = load_split_of(arrays)
-    if split.determined:
-        vehicle = config.filter.vehicle
-        found.append(
-            split_advice(
-                split.front_share,
-                split.steady_s,
-                vehicle.cog_to_front_axle,
-                vehicle.cog_to_rear_axle,
-            )
-        )
+    vehicle = config.filter.vehicle
+    found = [
+        unit_advice(balance.cornering_ratio, balance.cornering_s),
+        load_split_of(arrays).advice(vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),
+    ]
     return [f"{bag}: {text}; tuning on it fits the noise to that error" for text in found if text]
 
 
