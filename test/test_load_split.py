@@ -13,7 +13,9 @@ filter does. Checked:
 - with the CoG configured 5 % of the wheelbase forward the note names the loads' CoG,
   and a replay set as advised scores within 10 % of the right vehicle block
   (0.640 deg before);
-- live: the node's recent log checks give the same hint and the diagnostics show the share.
+- live: the node's recent log checks give the same hint and the diagnostics show the
+  share; the CoG set as advised (a live parameter change reconfigures the checks)
+  clears the hint.
 """
 
 from __future__ import annotations
@@ -181,3 +183,24 @@ def test_the_node_shows_the_share_and_the_same_hint() -> None:
     _, name, message, _, shown = statuses[-1]
     assert name == "vse: filter" and hints["load_split"] in message
     assert float(dict(shown)["front_load_share"]) == pytest.approx(split.front_share, abs=1e-4)
+
+
+def test_a_cog_set_live_as_advised_clears_the_hint() -> None:
+    """The node's checks keep the share (the log's) and judge it against the CoG in use."""
+    from vehicle_state_estimator.log_checks.recent import PERIOD_S, RecentLogChecks
+    from vehicle_state_estimator.signals import VehicleSignals
+
+    checks = RecentLogChecks(1.2, 1.5, 0.0)  # lr / L = 0.556
+    zeros = np.zeros(4)
+    loads = np.array([0.3, 0.3, 0.2, 0.2]) * 1500.0 * G  # the front axle carries 0.6
+    for k in range(int(2.5 * PERIOD_S * 200)):
+        checks.add(VehicleSignals(k / 200.0, 1e-3, 10.0, 0.0, zeros, zeros, zeros, loads))
+    checks.finish()
+    hints = dict(checks.hints())
+    assert checks.load_split is not None
+    assert checks.load_split.front_share == pytest.approx(0.6, abs=1e-9)
+    match = re.search(r"front_axle: ([\d.]+), .*rear_axle: ([\d.]+)", hints["load_split"])
+    front, rear = map(float, match.groups())
+    assert (front, rear) == pytest.approx((1.08, 1.62), abs=1e-3)  # 0.4 / 0.6 of 2.7 m
+    checks.configure(front, rear, 0.0)  # what a live parameter change does
+    assert checks.hints() == []
