@@ -130,6 +130,30 @@ def test_a_racing_workers_copy_of_the_base_is_not_run_twice(tmp_path):
     assert [r["number"] for r in st.trial_records(study)] == [0, 2, 3, 4]
 
 
+def test_a_trial_another_worker_finished_first_is_left_to_it(tmp_path):
+    """SQLite can let two workers pop one enqueued trial; the second tell must not crash."""
+    space = _toy_space()
+    storage = f"sqlite:///{tmp_path / 'popped.db'}"
+    settings = st.WorkerSettings(storage, "popped", "tpe", 0, 3, base=space.base_point())
+    calls = []
+
+    def raced(point):
+        calls.append(point)
+        if len(calls) == 1:  # the other worker finishes this very trial meanwhile
+            study = st.open_study(storage, "popped")
+            (running,) = study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+            study._storage.set_trial_state_values(
+                running._trial_id, optuna.trial.TrialState.COMPLETE, [0.5]
+            )
+        return _toy_evaluate(point)
+
+    assert st.run_worker(settings, space, raced) == 2  # the first is the other's
+    study = st.open_study(storage, "popped")
+    assert len(st.scored_trials(study)) == 3
+    assert [t.values for t in study.get_trials()][0] == [0.5]  # its record stands
+    assert len(calls) == 3
+
+
 def test_a_failed_base_trial_is_enqueued_again(tmp_path):
     space = _toy_space()
     storage = f"journal:{tmp_path / 'fail.log'}"

@@ -23,7 +23,8 @@ study holds no trial, so a resume or a second worker does not add it again). It
 counts towards ``trials``, so the best trial never scores worse on the training
 parts than the base as the trials run it. Two workers that start a new study at
 the same moment may both enqueue it; the later copy is recorded as ``surplus``
-when it is popped, never scored.
+when it is popped, never scored; on SQLite both may even pop the same copy, and the
+second to finish it leaves the record to the first (``run_worker``).
 """
 
 from __future__ import annotations
@@ -322,8 +323,31 @@ def run_worker(
         if _STOP["requested"] or len(scored_trials(study_)) >= settings.trials:
             study_.stop()
 
-    study.optimize(objective, callbacks=[after], catch=(InvalidTrial,), gc_after_trial=False)
-    return done
+    while True:
+        try:
+            study.optimize(
+                objective, callbacks=[after], catch=(InvalidTrial,), gc_after_trial=False
+            )
+        except ValueError as error:
+            if not _finished_elsewhere(error):
+                raise
+            continue  # that trial's record is the other worker's; this worker asks anew
+        return done
+
+
+_FINISHED_ELSEWHERE = re.compile(r"Cannot tell a (COMPLETE|PRUNED|FAIL) trial\.")
+"""Optuna's error when a worker tells a trial that is already finished."""
+
+
+def _finished_elsewhere(error: ValueError) -> bool:
+    """True when ``error`` says the trial just run was finished by another worker.
+
+    On an SQLite storage two workers that start at the same moment can both pop the
+    one enqueued trial (the base configuration: SQLite has no row lock for Optuna's
+    read-then-set of its state); the second to finish it cannot record it. A trial
+    the RDB heartbeat failed while its worker was stalled ends the same way.
+    """
+    return _FINISHED_ELSEWHERE.fullmatch(str(error)) is not None
 
 
 def _earlier_base(study: optuna.Study, number: int) -> bool:
