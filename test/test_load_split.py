@@ -187,10 +187,10 @@ def test_the_node_shows_the_share_and_the_same_hint() -> None:
 
 def test_a_cog_set_live_as_advised_clears_the_hint() -> None:
     """The node's checks keep the share (the log's) and judge it against the CoG in use."""
-    from vehicle_state_estimator.log_checks.recent import PERIOD_S, RecentLogChecks
+    from vehicle_state_estimator.log_checks.recent import PERIOD_S, CheckedVehicle, RecentLogChecks
     from vehicle_state_estimator.signals import VehicleSignals
 
-    checks = RecentLogChecks(1.2, 1.5, 0.0)  # lr / L = 0.556
+    checks = RecentLogChecks(CheckedVehicle(1.2, 1.5, 0.0, 1.5, 1.5, 2500.0))  # lr / L = 0.556
     zeros = np.zeros(4)
     loads = np.array([0.3, 0.3, 0.2, 0.2]) * 1500.0 * G  # the front axle carries 0.6
     for k in range(int(2.5 * PERIOD_S * 200)):
@@ -202,5 +202,7 @@ def test_a_cog_set_live_as_advised_clears_the_hint() -> None:
     match = re.search(r"front_axle: ([\d.]+), .*rear_axle: ([\d.]+)", hints["load_split"])
     front, rear = map(float, match.groups())
     assert (front, rear) == pytest.approx((1.08, 1.62), abs=1e-3)  # 0.4 / 0.6 of 2.7 m
-    checks.configure(front, rear, 0.0)  # what a live parameter change does
+    checks.configure(
+        CheckedVehicle(front, rear, 0.0, 1.5, 1.5, 2500.0)
+    )  # what a live parameter change does
     assert checks.hints() == []

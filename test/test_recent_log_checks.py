@@ -20,7 +20,7 @@ import pytest
 
 from vehicle_state_estimator.diagnostics import DiagnosticsWindow
 from vehicle_state_estimator.log_checks.lateral_balance import NOTE_ABOVE
-from vehicle_state_estimator.log_checks.recent import PERIOD_S, RecentLogChecks
+from vehicle_state_estimator.log_checks.recent import PERIOD_S, CheckedVehicle, RecentLogChecks
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.pipeline import EstimationPipeline
 from vehicle_state_estimator.replay.run import replay_bag
@@ -131,7 +131,7 @@ def test_a_speed_in_km_h_is_said_live_on_a_lane_change(directory):
 
 
 def test_the_checks_run_every_period_on_the_recent_steps_only():
-    checks = RecentLogChecks(1.2, 1.5, 0.0)
+    checks = RecentLogChecks(CheckedVehicle(1.2, 1.5, 0.0, 1.5, 1.5, 2500.0))
     ran = []
     for k in range(int(3 * PERIOD_S * 1000)):  # 1 kHz steps, kept at 200 Hz
         signals = _still(k * 1e-3)

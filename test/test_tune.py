@@ -530,6 +530,8 @@ def test_the_mass_the_wheels_carry_is_said_as_vse_replay_says_it(tmp_path, cache
     (cog,) = [w for w in warnings if "front wheels carry" in w]
     assert cog.startswith(f"{TEST}: ") and "vehicle.cog_to_front_axle" in cog
     assert all("-28." in n and "off vehicle.mass 1530" in n for n in notes), notes
+    # with those moment arms the yaw balance does not close: no yaw inertia is claimed
+    assert not [w for w in warnings if "yaw inertia" in w]
 
 
 def test_progress_into_a_log_file_is_a_line_per_trial(tmp_path, cache):
@@ -595,4 +597,5 @@ def test_a_cog_off_the_wheel_loads_is_warned_about(tmp_path, cache, capsys):
     # the right vehicle block: no such warning
     code, _, report = _tune(tmp_path, [TEST], SHIPPED, "innovation", 2, name="right")
     assert code == 0
-    assert not [w for w in json.loads(report.read_text())["warnings"] if "front wheels" in w]
+    warnings = json.loads(report.read_text())["warnings"]
+    assert not [w for w in warnings if "front wheels" in w or "yaw inertia" in w]

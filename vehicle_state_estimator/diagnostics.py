@@ -295,7 +295,7 @@ class DiagnosticsWindow:
         else:
             level, message = OK, "ok"
         lag, balance = statistics.force_lag, statistics.lateral_balance
-        split = statistics.load_split
+        split, inertia = statistics.load_split, statistics.yaw_inertia
         step_times = (
             np.array(statistics.step_time_s) if statistics.step_time_s else np.array([np.nan])
         )
@@ -347,5 +347,6 @@ class DiagnosticsWindow:
             "lateral_balance": f"{balance.ratio:.4f}" if balance else "nan",
             "lateral_balance_steady_s": f"{balance.steady_s:.1f}" if balance else "nan",
             "front_load_share": f"{split.front_share:.4f}" if split else "nan",
+            "yaw_inertia_from_forces": f"{inertia.value:.0f}" if inertia else "nan",
         }
         return level, message, values

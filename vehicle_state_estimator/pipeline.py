@@ -33,7 +33,7 @@ import numpy as np
 from msg_adapters.inputs import RejectedMessage
 from vehicle_state_estimator.estimator import Estimator
 from vehicle_state_estimator.input_readers import expected_inputs, sample_readers
-from vehicle_state_estimator.log_checks.recent import RecentLogChecks
+from vehicle_state_estimator.log_checks.recent import CheckedVehicle, RecentLogChecks
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline_statistics import (
     DEGRADED,
@@ -80,13 +80,16 @@ GAP_FACTOR = 1.5
 """A step whose dt exceeds this many nominal sample times is a gap: predicted through."""
 
 
-def _log_check_settings(config: Configuration) -> tuple[float, float, float]:
-    """(lf, lr, wheel_force_delay) of ``config``: what ``RecentLogChecks`` measures with."""
-    values = config.values
-    return (
-        float(values["vehicle.cog_to_front_axle"]),
-        float(values["vehicle.cog_to_rear_axle"]),
-        float(values["wheel_force_delay"]),
+def _log_check_settings(config: Configuration) -> CheckedVehicle:
+    """What ``RecentLogChecks`` measures and judges with, from ``config``."""
+    vehicle = config.filter.vehicle
+    return CheckedVehicle(
+        vehicle.cog_to_front_axle,
+        vehicle.cog_to_rear_axle,
+        float(config.values["wheel_force_delay"]),
+        vehicle.track_front,
+        vehicle.track_rear,
+        vehicle.yaw_inertia,
     )
 
 
@@ -134,7 +137,7 @@ class EstimationPipeline:
         self._force_check = WheelForceCheck(self._robust.max_force_gain)
         self._sign_check = InputSignCheck(self._robust.sign_check, self._robust.vehicle_weight)
         self._log_checks = (
-            RecentLogChecks(*_log_check_settings(config)) if recent_log_checks else None
+            RecentLogChecks(_log_check_settings(config)) if recent_log_checks else None
         )
         self._show_checks()
         self._derive(config)
@@ -201,7 +204,7 @@ class EstimationPipeline:
         if self._log_checks is not None and _log_check_settings(config) != _log_check_settings(
             self._config
         ):
-            self._log_checks.configure(*_log_check_settings(config))
+            self._log_checks.configure(_log_check_settings(config))
         self._show_checks()
         self._config = config
         self._derive(config)
@@ -411,6 +414,7 @@ class EstimationPipeline:
         stats.force_lag = checks.force_lag
         stats.lateral_balance = checks.lateral_balance
         stats.load_split = checks.load_split
+        stats.yaw_inertia = checks.yaw_inertia
         hints = checks.hints()
         shown = {key for key, _ in stats.log_hints}
         for key, text in hints:

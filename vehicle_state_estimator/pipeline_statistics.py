@@ -15,6 +15,7 @@ from scipy.stats import chi2
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
 from vehicle_state_estimator.log_checks.load_split import LoadSplit
+from vehicle_state_estimator.log_checks.yaw_inertia import YawInertia
 from vehicle_state_estimator.signals import FilterHealth
 from vehicle_state_estimator.step_timing import ALL_INPUTS
 
@@ -131,8 +132,8 @@ class PipelineStatistics:
             check's own list).
         sign_correlations: the sign check's last correlations steering / yaw rate,
             steering / lateral forces, yaw rate / lateral forces (the check's own list).
-        force_lag, lateral_balance, load_split: the recent log checks' last determined results
-            (``log_checks.recent``; None: none yet, or the checks off).
+        force_lag, lateral_balance, load_split, yaw_inertia: the recent log checks' last
+            determined results (``log_checks.recent``; None: none yet, or the checks off).
         log_hints: their (key, advice) worth acting on, as of their last run.
         valid_steps, degraded_steps, invalid_steps: steps by validity.
         invalid: invalid steps by reason.
@@ -168,6 +169,7 @@ class PipelineStatistics:
     force_lag: ForceLag | None = None
     lateral_balance: LateralBalance | None = None
     load_split: LoadSplit | None = None
+    yaw_inertia: YawInertia | None = None
     log_hints: list[tuple[str, str]] = field(default_factory=list)
     last_stamp: float = math.nan
     valid_steps: int = 0

@@ -30,7 +30,9 @@ and the aligning torques: the simulator's bearing bags show 5-10 ms at rho >= 0.
 which is not a sensor delay (setting it helps the lane changes and hurts the circles,
 and the innovation likelihood rejects it: docs/accuracy.md). What is done with a
 measured lag (taken from 10 ms, scored between 5 and 10 ms) is ``delay_choice``'s.
-The correlation does not depend on the scale of M, so only lf and lr enter, not Iz.
+The correlation does not depend on the scale of M, so only lf and lr enter, not Iz;
+the same fit's gain (``fit_yaw_balance``) is the Iz the forces imply, which
+``log_checks.yaw_inertia`` checks against the vehicle block.
 """
 
 from __future__ import annotations
@@ -106,6 +108,84 @@ def _undetermined(reason: str, configured_s: float) -> ForceLag:
     return ForceLag(math.nan, math.nan, False, reason, configured_s)
 
 
+@dataclass(frozen=True)
+class YawBalanceFit:
+    """The integral of a yaw moment against the yaw rate, both band-passed (module docstring).
+
+    Attributes:
+        lag_s: lag of the moment behind the yaw rate at the correlation's peak, s (NaN:
+            no fit).
+        correlation: the peak normalised cross-correlation (NaN: no fit).
+        gain: least-squares gain of the band-passed integral of the moment on the
+            band-passed yaw rate at the peak's sample lag: the yaw inertia Iz the moment
+            implies, kg m^2 (NaN: no fit).
+        reason: why there is no fit, or why the peak cannot be trusted ("" when it can;
+            the lag and gain are then of a peak inside the range with ``MIN_CORRELATION``).
+    """
+
+    lag_s: float
+    correlation: float
+    gain: float
+    reason: str
+
+
+def _no_fit(reason: str) -> YawBalanceFit:
+    return YawBalanceFit(math.nan, math.nan, math.nan, reason)
+
+
+def fit_yaw_balance(stamp_s: np.ndarray, yaw_rate: np.ndarray, moment: np.ndarray) -> YawBalanceFit:
+    """Fit Iz r(t) = integral of M(t - lag) over the log (module docstring, "Method").
+
+    Args:
+        stamp_s: step stamps, s (increasing).
+        yaw_rate: gyro yaw rate at the steps, rad/s (NaN: missing).
+        moment: yaw moment of the tyre forces about the CoG at the steps, N m (NaN:
+            missing).
+    """
+    t = np.asarray(stamp_s, dtype=float)
+    moment = np.asarray(moment, dtype=float)
+    ok = np.isfinite(moment) & np.isfinite(yaw_rate) & np.isfinite(t)
+    if np.count_nonzero(ok) < 3:
+        return _no_fit("no steps with forces and yaw rate")
+    t, moment, r = t[ok], moment[ok], np.asarray(yaw_rate, dtype=float)[ok]
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0.0:
+        return _no_fit("step stamps not increasing")
+    lo_lag, hi_lag = round(LAG_RANGE_S[0] / dt), round(LAG_RANGE_S[1] / dt)
+    edge = round(EDGE_S / dt)
+    grid = np.arange(t[0], t[-1], dt)
+    n = grid.size
+    if n - 2 * edge - (hi_lag - lo_lag) < round(2.0 / dt):
+        return _no_fit("log too short (needs 2 s beyond the lag range and the edges)")
+    high = min(BAND_HZ[1], 0.4 / dt)
+    sos = butter(2, [BAND_HZ[0], high], btype="band", fs=1.0 / dt, output="sos")
+    r_band = sosfiltfilt(sos, np.interp(grid, t, r))
+    m_band = sosfiltfilt(sos, np.cumsum(np.interp(grid, t, moment)) * dt)
+    begin, end = edge - lo_lag, n - edge - hi_lag
+    ref = r_band[begin:end]
+    if float(np.std(ref)) < MIN_YAW_RATE_STD:
+        return _no_fit("not enough yaw excitation (a steady or straight log)")
+    lags = np.arange(lo_lag, hi_lag + 1)
+    ref_sq = float(ref @ ref)
+    ref_norm = math.sqrt(ref_sq)
+    corr = np.empty(lags.size)
+    for i, lag in enumerate(lags):
+        other = m_band[begin + lag : end + lag]
+        corr[i] = float(ref @ other) / (ref_norm * math.sqrt(float(other @ other)) + 1e-300)
+    k = int(np.argmax(corr))
+    peak = float(corr[k])
+    gain = float(ref @ m_band[begin + lags[k] : end + lags[k]]) / ref_sq
+    if k == 0 or k == lags.size - 1:
+        return YawBalanceFit(lags[k] * dt, peak, gain, "no peak inside the lag range")
+    curvature = corr[k - 1] - 2.0 * corr[k] + corr[k + 1]
+    offset = 0.5 * (corr[k - 1] - corr[k + 1]) / curvature if curvature < 0.0 else 0.0
+    lag_s = float((lags[k] + offset) * dt)
+    if peak < MIN_CORRELATION:
+        reason = f"correlation {peak:.2f} < {MIN_CORRELATION} (forces not from the yaw balance)"
+        return YawBalanceFit(lag_s, peak, gain, reason)
+    return YawBalanceFit(lag_s, peak, gain, "")
+
+
 def measure_force_lag(
     stamp_s: np.ndarray,
     yaw_rate: np.ndarray,
@@ -128,49 +208,13 @@ def measure_force_lag(
         lr: CoG to rear axle, m.
         configured_s: the ``wheel_force_delay`` the arrays carry, s.
     """
-    t = np.asarray(stamp_s, dtype=float)
     delta = 0.5 * (steer[:, 0] + steer[:, 1])
     moment = lf * ((fy[:, 0] + fy[:, 1]) * np.cos(delta) + (fx[:, 0] + fx[:, 1]) * np.sin(delta))
     moment = moment - lr * (fy[:, 2] + fy[:, 3])
-    ok = np.isfinite(moment) & np.isfinite(yaw_rate) & np.isfinite(t)
-    if np.count_nonzero(ok) < 3:
-        return _undetermined("no steps with forces and yaw rate", configured_s)
-    t, moment, r = t[ok], moment[ok], np.asarray(yaw_rate, dtype=float)[ok]
-    dt = float(np.median(np.diff(t)))
-    if not dt > 0.0:
-        return _undetermined("step stamps not increasing", configured_s)
-    lo_lag, hi_lag = round(LAG_RANGE_S[0] / dt), round(LAG_RANGE_S[1] / dt)
-    edge = round(EDGE_S / dt)
-    grid = np.arange(t[0], t[-1], dt)
-    n = grid.size
-    if n - 2 * edge - (hi_lag - lo_lag) < round(2.0 / dt):
-        reason = "log too short (needs 2 s beyond the lag range and the edges)"
-        return _undetermined(reason, configured_s)
-    high = min(BAND_HZ[1], 0.4 / dt)
-    sos = butter(2, [BAND_HZ[0], high], btype="band", fs=1.0 / dt, output="sos")
-    r_band = sosfiltfilt(sos, np.interp(grid, t, r))
-    m_band = sosfiltfilt(sos, np.cumsum(np.interp(grid, t, moment)) * dt)
-    begin, end = edge - lo_lag, n - edge - hi_lag
-    ref = r_band[begin:end]
-    if float(np.std(ref)) < MIN_YAW_RATE_STD:
-        return _undetermined("not enough yaw excitation (a steady or straight log)", configured_s)
-    lags = np.arange(lo_lag, hi_lag + 1)
-    ref_norm = math.sqrt(float(ref @ ref))
-    corr = np.empty(lags.size)
-    for i, lag in enumerate(lags):
-        other = m_band[begin + lag : end + lag]
-        corr[i] = float(ref @ other) / (ref_norm * math.sqrt(float(other @ other)) + 1e-300)
-    k = int(np.argmax(corr))
-    peak = float(corr[k])
-    if k == 0 or k == lags.size - 1:
-        return ForceLag(lags[k] * dt, peak, False, "no peak inside the lag range", configured_s)
-    curvature = corr[k - 1] - 2.0 * corr[k] + corr[k + 1]
-    offset = 0.5 * (corr[k - 1] - corr[k + 1]) / curvature if curvature < 0.0 else 0.0
-    lag_s = float((lags[k] + offset) * dt)
-    if peak < MIN_CORRELATION:
-        reason = f"correlation {peak:.2f} < {MIN_CORRELATION} (forces not from the yaw balance)"
-        return ForceLag(lag_s, peak, False, reason, configured_s)
-    return ForceLag(lag_s, peak, True, "", configured_s)
+    fit = fit_yaw_balance(stamp_s, yaw_rate, moment)
+    if math.isnan(fit.lag_s):
+        return _undetermined(fit.reason, configured_s)
+    return ForceLag(fit.lag_s, fit.correlation, not fit.reason, fit.reason, configured_s)
 
 
 def lag_advice(lag_s: float, correlation: float, configured_s: float, suggested_s: float) -> str:

@@ -1,4 +1,4 @@
-"""vse-replay's log checks, live: the forces' lag, the lateral balance, the load split.
+"""vse-replay's log checks, live: the forces' lag, the lateral balance, the load split, Iz.
 
 Over a whole bag ``vse-replay`` measures how far the wheel forces lag the yaw rate
 (``log_checks.force_lag``: forces derived from low-passed accelerations need
@@ -6,7 +6,8 @@ Over a whole bag ``vse-replay`` measures how far the wheel forces lag the yaw ra
 lateral balance (``log_checks.lateral_balance``: a wheel radius, a gyro scale or a force
 calibration off moves a steady sideslip by about 1 deg per 3 %, with every step
 valid) and whether the wheel loads put the CoG where the vehicle block does
-(``log_checks.load_split``). The node has no whole bag. ``RecentLogChecks`` keeps the
+(``log_checks.load_split``) and the forces imply the configured yaw inertia
+(``log_checks.yaw_inertia``). The node has no whole bag. ``RecentLogChecks`` keeps the
 last ``WINDOW_S`` of the steps it is given, at most ``SAMPLE_RATE_HZ`` of them per
 second (a 1 kHz log every fifth step: the lag moved by 0.3-0.6 ms on the sample bags
 against the whole rate), and every ``PERIOD_S`` of message time hands them to the
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +39,7 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     unit_advice,
 )
 from vehicle_state_estimator.log_checks.load_split import LoadSplit, measure_load_split
+from vehicle_state_estimator.log_checks.yaw_inertia import YawInertia, measure_yaw_inertia
 from vehicle_state_estimator.signals import VehicleSignals
 
 WINDOW_S = 60.0
@@ -49,21 +52,42 @@ _COLUMNS = 19
 """stamp, speed, yaw rate, steer x4, Fx x4, Fy x4, Fz x4."""
 
 
+_Results = tuple[ForceLag, LateralBalance, LoadSplit, YawInertia]
+
+
+@dataclass(frozen=True)
+class CheckedVehicle:
+    """What the checks measure and judge with: the vehicle block and the force delay.
+
+    Attributes:
+        lf: CoG to front axle, m.
+        lr: CoG to rear axle, m.
+        wheel_force_delay: the delay the steps' forces were assembled with, s.
+        track_front: front track width, m.
+        track_rear: rear track width, m.
+        yaw_inertia: the configured Iz, kg m^2.
+    """
+
+    lf: float
+    lr: float
+    wheel_force_delay: float
+    track_front: float
+    track_rear: float
+    yaw_inertia: float
+
+
 class RecentLogChecks:
-    """The force-lag and lateral-balance measurements over the recent steps (module docstring)."""
+    """vse-replay's log checks over the recent steps (module docstring)."""
 
-    def __init__(self, lf: float, lr: float, wheel_force_delay: float) -> None:
-        """Checks for a car with CoG to axle distances ``lf``, ``lr`` (m).
-
-        ``wheel_force_delay`` (s) is the delay the steps' forces were assembled with.
-        """
+    def __init__(self, vehicle: CheckedVehicle) -> None:
+        """Checks for ``vehicle``."""
         self._rows = np.full((int(WINDOW_S * SAMPLE_RATE_HZ) + 1, _COLUMNS), math.nan)
         self._count = 0  # rows written in all (the ring index is count % len)
         self._last_kept = -math.inf
         self._next_run = math.nan
         self._worker: ThreadPoolExecutor | None = None
-        self._pending: Future[tuple[ForceLag, LateralBalance, LoadSplit]] | None = None
-        self.configure(lf, lr, wheel_force_delay)
+        self._pending: Future[_Results] | None = None
+        self.configure(vehicle)
         self.force_lag: ForceLag | None = None
         """The last determined force lag (None: none yet)."""
         self.lateral_balance: LateralBalance | None = None
@@ -72,10 +96,12 @@ class RecentLogChecks:
         """The last lateral balance with a cornering ratio (None: none yet)."""
         self.load_split: LoadSplit | None = None
         """The last determined load split (None: none yet)."""
+        self.yaw_inertia: YawInertia | None = None
+        """The last determined yaw inertia (None: none yet)."""
 
-    def configure(self, lf: float, lr: float, wheel_force_delay: float) -> None:
+    def configure(self, vehicle: CheckedVehicle) -> None:
         """New vehicle geometry or delay: what was kept is measured afresh from now on."""
-        self._lf, self._lr, self._delay = lf, lr, wheel_force_delay
+        self._vehicle = vehicle
         self.reset()
 
     def reset(self) -> None:
@@ -117,7 +143,7 @@ class RecentLogChecks:
             rows = np.concatenate((self._rows[start:], self._rows[:start]))
         if self._worker is None:
             self._worker = ThreadPoolExecutor(1, thread_name_prefix="recent_log_checks")
-        self._pending = self._worker.submit(_measure, rows, self._lf, self._lr, self._delay)
+        self._pending = self._worker.submit(_measure, rows, self._vehicle)
         return taken
 
     def finish(self) -> bool:
@@ -128,7 +154,7 @@ class RecentLogChecks:
         pending, self._pending = self._pending, None
         assert pending is not None
         try:
-            lag, balance, split = pending.result()
+            lag, balance, split, inertia = pending.result()
         except (ValueError, FloatingPointError, np.linalg.LinAlgError):
             return False  # data the measurements cannot take (none known): as undetermined
         if lag.determined:
@@ -139,6 +165,8 @@ class RecentLogChecks:
             self.cornering_balance = balance
         if split.determined:
             self.load_split = split
+        if inertia.determined:
+            self.yaw_inertia = inertia
         return True
 
     def hints(self) -> list[tuple[str, str]]:
@@ -160,16 +188,19 @@ class RecentLogChecks:
             advice = balance_advice(balance.ratio, balance.steady_s)
         if advice:
             out.append(("lateral_balance", advice))
+        vehicle = self._vehicle
         split = self.load_split
-        advice = "" if split is None else split.advice(self._lf, self._lr)
+        advice = "" if split is None else split.advice(vehicle.lf, vehicle.lr)
         if advice:
             out.append(("load_split", advice))
+        inertia = self.yaw_inertia
+        advice = "" if inertia is None else inertia.advice(vehicle.yaw_inertia)
+        if advice:
+            out.append(("yaw_inertia", advice))
         return out
 
 
-def _measure(
-    rows: np.ndarray, lf: float, lr: float, delay: float
-) -> tuple[ForceLag, LateralBalance, LoadSplit]:
+def _measure(rows: np.ndarray, vehicle: CheckedVehicle) -> _Results:
     """The measurements of kept steps (rows: stamp, speed, yaw rate, steer, Fx, Fy, Fz).
 
     Each over the newest stretch in which every row carries what it needs (since the last
@@ -179,18 +210,22 @@ def _measure(
     lag_rows = _since_last_gap(rows, _LAG_COLUMNS)
     t, yaw_rate = lag_rows[:, 0], lag_rows[:, 2]
     steer, fx, fy = lag_rows[:, 3:7], lag_rows[:, 7:11], lag_rows[:, 11:15]
-    lag = measure_force_lag(t, yaw_rate, steer, fx, fy, lf, lr, delay)
+    v = vehicle
+    lag = measure_force_lag(t, yaw_rate, steer, fx, fy, v.lf, v.lr, v.wheel_force_delay)
+    inertia = measure_yaw_inertia(
+        t, yaw_rate, steer, fx, fy, v.lf, v.lr, v.track_front, v.track_rear
+    )
     b = _since_last_gap(rows, slice(0, _COLUMNS))
     balance = measure_lateral_balance(
         b[:, 0], b[:, 1], b[:, 2], b[:, 3:7], b[:, 7:11], b[:, 11:15], b[:, 15:19]
     )
     s = _since_last_gap(rows, _SPLIT_COLUMNS)
     split = measure_load_split(s[:, 0], s[:, 1], s[:, 7:11], s[:, 15:19])
-    return lag, balance, split
+    return lag, balance, split, inertia
 
 
 _LAG_COLUMNS = np.r_[0, 2:15]
-"""The columns the force lag needs: stamp, yaw rate, steer, Fx, Fy."""
+"""The columns the force lag and the yaw inertia need: stamp, yaw rate, steer, Fx, Fy."""
 _SPLIT_COLUMNS = np.r_[0, 1, 7:11, 15:19]
 """The columns the load split needs: stamp, speed, Fx, Fz."""
 

@@ -46,6 +46,7 @@ from vehicle_state_estimator.log_checks.lateral_balance import (
     measure_lateral_balance,
 )
 from vehicle_state_estimator.log_checks.load_split import LoadSplit, measure_load_split
+from vehicle_state_estimator.log_checks.yaw_inertia import YawInertia, measure_yaw_inertia
 from vehicle_state_estimator.parameters import Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.run import ReplayResult, replay_bag
@@ -404,13 +405,30 @@ def load_split_of(arrays: StepArrays) -> LoadSplit:
     return measure_load_split(arrays.stamp_ns * 1e-9, arrays.speed, arrays.fx, arrays.fz)
 
 
+def yaw_inertia_of(arrays: StepArrays, config: Configuration) -> YawInertia:
+    """``yaw_inertia.measure_yaw_inertia`` of decoded steps, with ``config``'s geometry."""
+    vehicle = config.filter.vehicle
+    return measure_yaw_inertia(
+        arrays.stamp_ns * 1e-9,
+        arrays.yaw_rate,
+        arrays.steer,
+        arrays.fx,
+        arrays.fy,
+        vehicle.cog_to_front_axle,
+        vehicle.cog_to_rear_axle,
+        vehicle.track_front,
+        vehicle.track_rear,
+    )
+
+
 def log_checks_of(arrays: StepArrays, config: Configuration) -> dict[str, Any]:
     """The whole-log checks of decoded steps as ``ReplayResult`` fields.
 
-    ``force_lag``, ``lateral_balance`` and ``load_split`` (``log_checks``).
+    ``force_lag``, ``lateral_balance``, ``load_split`` and ``yaw_inertia`` (``log_checks``).
     """
     return {
         "force_lag": force_lag_of(arrays, config),
         "lateral_balance": lateral_balance_of(arrays),
         "load_split": load_split_of(arrays),
+        "yaw_inertia": yaw_inertia_of(arrays, config),
     }

@@ -37,6 +37,7 @@ from vehicle_state_estimator import cli_help, report_json
 from vehicle_state_estimator.log_checks.force_lag import lag_advice
 from vehicle_state_estimator.log_checks.lateral_balance import balance_advice, unit_advice
 from vehicle_state_estimator.log_checks.load_split import split_advice
+from vehicle_state_estimator.log_checks.yaw_inertia import inertia_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import (
     Configuration,
@@ -360,6 +361,18 @@ def load_split_note(report: dict[str, Any], lf: float, lr: float) -> str:
     return f"{report['bag']}: {advice} (REPORT.json load_split)" if advice else ""
 
 
+def yaw_inertia_note(report: dict[str, Any], configured: float) -> str:
+    """A hint when a bag's forces imply another yaw inertia (``yaw_inertia.inertia_advice``).
+
+    ``configured``: ``vehicle.yaw_inertia``, kg m^2.
+    """
+    inertia = report.get("yaw_inertia")
+    if not inertia or not inertia["determined"]:
+        return ""
+    advice = inertia_advice(inertia["value"], inertia["correlation"], configured)
+    return f"{report['bag']}: {advice} (REPORT.json yaw_inertia)" if advice else ""
+
+
 ZERO_ERROR_NOTE_ABOVE = 0.1
 """A learnt zero error this far (deg, deg/s) from the configured one is worth a note."""
 ZERO_ERROR_NOTES: dict[str, tuple[str, str]] = {
@@ -620,6 +633,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             mass_note(entry, vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
             load_split_note(entry, vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),
+            yaw_inertia_note(entry, vehicle.yaw_inertia),
             f"{entry['bag']}: {entry['nis_note']}" if entry.get("nis_note") else "",
             "" if no_estimate_error(entry) else health_note(entry),
             truth_note(entry),

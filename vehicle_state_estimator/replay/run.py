@@ -21,6 +21,7 @@ from vehicle_state_estimator.diagnostics import NIS_HIGH_FRACTION, NIS_MEAN_BAND
 from vehicle_state_estimator.log_checks.force_lag import ForceLag
 from vehicle_state_estimator.log_checks.lateral_balance import LateralBalance
 from vehicle_state_estimator.log_checks.load_split import LoadSplit
+from vehicle_state_estimator.log_checks.yaw_inertia import YawInertia
 from vehicle_state_estimator.parameters import TOPIC_PARAMETERS, Configuration
 from vehicle_state_estimator.pipeline import EstimationPipeline, PipelineStatistics
 from vehicle_state_estimator.replay.bag_source import (
@@ -75,6 +76,8 @@ class ReplayResult:
     """Whether speed, yaw rate and forces close the lateral balance (the batch path), or None."""
     load_split: LoadSplit | None = None
     """The front axle's share of the wheel loads (the batch path), or None."""
+    yaw_inertia: YawInertia | None = None
+    """The yaw inertia the forces and the yaw rate imply (the batch path), or None."""
 
     def report(self) -> dict[str, Any]:
         """The REPORT.json entry of this bag (``diverged``: see ``divergence``)."""
@@ -137,6 +140,7 @@ class ReplayResult:
                 else {"lateral_balance": self.lateral_balance.report()}
             ),
             **({} if self.load_split is None else {"load_split": self.load_split.report()}),
+            **({} if self.yaw_inertia is None else {"yaw_inertia": self.yaw_inertia.report()}),
         }
 
 

@@ -41,7 +41,11 @@ from vehicle_state_estimator.log_checks.force_smoothness import (
 from vehicle_state_estimator.log_checks.lateral_balance import unit_advice
 from vehicle_state_estimator.models import model_names
 from vehicle_state_estimator.parameters import Configuration
-from vehicle_state_estimator.replay.arrays import lateral_balance_of, load_split_of
+from vehicle_state_estimator.replay.arrays import (
+    lateral_balance_of,
+    load_split_of,
+    yaw_inertia_of,
+)
 from vehicle_state_estimator.replay.arrays_cache import (
     content_hash,
     decoding_values,
@@ -337,14 +341,15 @@ def _log_notes(bag: Path, arrays: Any, config: Configuration) -> list[str]:
     """What vse-replay's log checks say is wrong before tuning on ``bag`` (or nothing).
 
     A speed, yaw rate or forces in a wrong unit (``unit_advice``), a CoG elsewhere than
-    the vehicle block's (``LoadSplit.advice``): tuning noise levels on such a log fits the
-    filter to that error.
+    the vehicle block's (``LoadSplit.advice``), another yaw inertia (``YawInertia.advice``):
+    tuning noise levels on such a log fits the filter to that error.
     """
     balance = lateral_balance_of(arrays)
     vehicle = config.filter.vehicle
     found = [
         unit_advice(balance.cornering_ratio, balance.cornering_s),
         load_split_of(arrays).advice(vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),
+        yaw_inertia_of(arrays, config).advice(vehicle.yaw_inertia),
     ]
     return [f"{bag}: {text}; tuning on it fits the noise to that error" for text in found if text]
 
