@@ -16,11 +16,12 @@ A determined result replaces the last one; an undetermined one (a stretch withou
 transients or without steady cornering) keeps it, so the diagnostics show the last
 thing the log could tell. ``hints`` are the one-line advice the node logs and shows.
 
-A run over 60 s at 200 Hz takes 7-10 ms: in the node's executor that would stall
-the 1 kHz subscriptions (their queues hold 5 messages), so it runs on a worker thread
-(numpy and scipy release the GIL) on a copy of the kept steps; the result is taken up
-at the first step after it is done, or by ``finish`` (the end of a bag). A run still
-busy when the next one is due is waited for, so every period is measured.
+A run over 60 s at 200 Hz takes about 10 ms (the four checks): in the node's executor
+that would stall the 1 kHz subscriptions (their queues hold 5 messages), so it runs on a
+worker thread (numpy and scipy release the GIL) on a copy of the kept steps; the
+result is taken up at the first step after it is done, or by ``finish`` (the end of a
+bag). A run still busy when the next one is due is waited for, so every period is
+measured.
 """
 
 from __future__ import annotations
