@@ -185,6 +185,21 @@
     # [0.0, 3600.0]. Default: 0.0. Can be changed live.
     yaw_rate_bias_standstill_time: 30.0
 
+    # Learn each wheel's lateral-force zero error (a load-sensing bearing's Fy offset)
+    # while the car drives straight, and take it off the measured Fy: the mean Fy beyond
+    # the steady balance of the yaw rate, over straight driving judged from the yaw rate
+    # and steering alone (abs(low-passed r) Vx below 0.05 g and the front wheels steady
+    # within 0.06 deg for 0.3 s, above 5 m/s); an exponential mean of this time constant
+    # once this much time has been seen. Taken off once 2 s of straight driving have been
+    # learnt from, and only above a knee of 150 N (a healthy car's straight-line forces of
+    # some tens of N stay). A front-left Fy 300 N off otherwise takes a road lap's sideslip
+    # degrees off. Forgotten at a filter reset. 0 = off. A crossfall or crosswind on a long
+    # straight counts as an offset too, for this time constant. The offsets in use are in
+    # the diagnostics (fy_offset_fl_n ... fy_offset_rr_n) and REPORT.json
+    # (lateral_force_offsets_n). Units: s. Range: [0.0, 3600.0]. Default: 0.0. Can be
+    # changed live.
+    lateral_force_offset_learning_time: 30.0
+
     # Take the vehicle mass of the process model's lateral and longitudinal balances from
     # the measured wheel loads, sum Fz / g, averaged over this time (a running mean at
     # first), instead of vehicle.mass: a car 3 % heavier than vehicle.mass (a passenger,

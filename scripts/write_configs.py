@@ -75,6 +75,14 @@ GENERIC: dict[str, object] = {
     # lap at 100 Hz / 1 kHz with bearing or derived forces by more than 0.008 (T 5 and
     # 30 s alike there; docs/accuracy.md, Sensor zero errors).
     "steering_offset_learning_time": 30.0,
+    # Each wheel's Fy zero error (a load-sensing bearing's) learnt while the car drives
+    # straight (judged from the yaw rate and the steering alone) and taken off once 2 s
+    # of straight driving have been seen, above a knee of 150 N (a healthy car's
+    # straight-line forces stay). A front-left Fy 300 N off took the Ford's 1 kHz road lap
+    # from 0.132 / 0.086 deg (four-wheel / bicycle) to 2.33 / 4.57, learnt 0.17 / 0.20;
+    # none of the plan's runs holds 2 s of straight driving, so it moves none of them
+    # (docs/accuracy.md, Wheel-force zero errors).
+    "lateral_force_offset_learning_time": 30.0,
     # The gyro's bias learnt while the car stands still (measured |Vx| <= 0.05 m/s for
     # 1 s): the true yaw rate is 0 there, so nothing else can pass for a bias; what a
     # logger's start and stops give (docs/accuracy.md, Sensor zero errors). No run of

@@ -35,6 +35,9 @@ import numpy as np
 from vehicle_state_estimator.pipeline import INVALID, PipelineStatistics
 from vehicle_state_estimator.robustness import RATE_PARAMETER, RobustnessSettings, rate_band
 
+WHEEL_TAGS: tuple[str, str, str, str] = ("fl", "fr", "rl", "rr")
+"""Short wheel names of the per-wheel diagnostics keys (``fy_offset_fl_n`` ...)."""
+
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 NIS_HIGH_FRACTION = 0.15
@@ -334,6 +337,12 @@ class DiagnosticsWindow:
             "steering_offset_deg": f"{math.degrees(statistics.last_steering_offset):.3f}",
             "yaw_rate_bias_deg_s": f"{math.degrees(statistics.last_yaw_rate_bias):.3f}",
             "mass_kg": f"{statistics.last_mass:.1f}",
+            **{
+                f"fy_offset_{wheel}_n": f"{value:.1f}"
+                for wheel, value in zip(
+                    WHEEL_TAGS, statistics.last_lateral_force_offsets, strict=True
+                )
+            },
             # how near a healthy car runs to max_wheel_force_gain and to the sign check
             "wheel_force_gain_front": f"{statistics.wheel_force_gains[0]:.3f}",
             "wheel_force_gain_rear": f"{statistics.wheel_force_gains[1]:.3f}",

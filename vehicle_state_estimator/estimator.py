@@ -75,6 +75,7 @@ from vehicle_state_estimator.ukf.layout import (
     H_STANDSTILL_BIAS_TIME,
     H_YAW_RATE_BIAS,
     O_EXCITATION,
+    O_FY_OFFSET,
     O_GATED,
     O_LOG_DET,
     O_MASS,
@@ -95,13 +96,14 @@ def _frozen(a: FloatArray) -> FloatArray:
     return out
 
 
-def _learners_to_restart(old: FilterSettings, new: FilterSettings) -> tuple[bool, bool, bool]:
-    """(steering offset, yaw-rate bias while driving, at standstill): which learnt ones restart.
+def _learners_to_restart(old: FilterSettings, new: FilterSettings) -> tuple[bool, bool, bool, bool]:
+    """(steering offset, yaw-rate bias while driving, at standstill, Fy offsets): which restart.
 
     A learnt zero error restarts when its configured value or its learning time
     changes; the steering offset also when the wheelbase does (its samples use it),
     the yaw-rate bias learnt while driving also when the standstill one restarts (it
-    learns what the standstill bias leaves).
+    learns what the standstill bias leaves), the Fy offsets also when the mass, the
+    CoG position or the configured yaw-rate bias do (their samples use them).
     """
     wheelbase = (old.vehicle.cog_to_front_axle + old.vehicle.cog_to_rear_axle) != (
         new.vehicle.cog_to_front_axle + new.vehicle.cog_to_rear_axle
@@ -114,7 +116,14 @@ def _learners_to_restart(old: FilterSettings, new: FilterSettings) -> tuple[bool
         or old.steering_offset_learning_time != new.steering_offset_learning_time
     )
     driving = standstill or old.yaw_rate_bias_learning_time != new.yaw_rate_bias_learning_time
-    return steering, driving, standstill
+    forces = (
+        standstill
+        or old.lateral_force_offset_learning_time != new.lateral_force_offset_learning_time
+        or old.vehicle.mass != new.vehicle.mass
+        or old.vehicle.cog_to_front_axle != new.vehicle.cog_to_front_axle
+        or old.vehicle.cog_to_rear_axle != new.vehicle.cog_to_rear_axle
+    )
+    return steering, driving, standstill, forces
 
 
 class Estimator:
@@ -323,6 +332,7 @@ class Estimator:
                 "steering_offset": head[O_STEER_OFFSET],
                 "yaw_rate_bias": head[O_YAW_RATE_BIAS],
                 "mass": head[O_MASS],
+                "lateral_force_offsets": tuple(head[O_FY_OFFSET : O_FY_OFFSET + 4]),
             },
         )
         stiffness, stiffness_variance = self._stiffness_dicts(head)

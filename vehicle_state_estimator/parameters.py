@@ -412,6 +412,26 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=3600.0,
     ),
     ParameterSpec(
+        "lateral_force_offset_learning_time",
+        "double",
+        _FILTER["lateral_force_offset_learning_time"],
+        "Learn each wheel's lateral-force zero error (a load-sensing bearing's Fy offset) "
+        "while the car drives straight, and take it off the measured Fy: the mean Fy "
+        "beyond the steady balance of the yaw rate, over straight driving judged from the "
+        "yaw rate and steering alone (abs(low-passed r) Vx below 0.05 g and the front "
+        "wheels steady within 0.06 deg for 0.3 s, above 5 m/s); an exponential mean of "
+        "this time constant once this much time has been seen. Taken off once 2 s of "
+        "straight driving have been learnt from, and only above a knee of 150 N (a "
+        "healthy car's straight-line forces of some tens of N stay). A front-left Fy "
+        "300 N off otherwise takes a road lap's sideslip degrees off. Forgotten at a "
+        "filter reset. 0 = off. A crossfall or crosswind on a long straight counts as an "
+        "offset too, for this time constant. The offsets in use are in the diagnostics "
+        "(fy_offset_fl_n ... fy_offset_rr_n) and REPORT.json (lateral_force_offsets_n).",
+        "s",
+        minimum=0.0,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
         "mass_from_loads_time",
         "double",
         _FILTER["mass_from_loads_time"],

@@ -127,6 +127,8 @@ class PipelineStatistics:
         last_yaw_rate_bias: the yaw-rate bias in use at that step, rad/s (the same way).
         last_mass: the vehicle mass of the latest step's process model, kg (NaN
             before the first step that ran the filter).
+        last_lateral_force_offsets: the Fy zero errors (FL FR RL RR) taken off at
+            that step, N (``FilterHealth.lateral_force_offsets``; NaN before it).
         wheel_force_gains: the front and rear axle's left/right Fy/Fz gain of the wheel
             force check's last judgement (NaN: not judged yet or the check off; the
             check's own list).
@@ -164,6 +166,7 @@ class PipelineStatistics:
     last_steering_offset: float = math.nan
     last_yaw_rate_bias: float = math.nan
     last_mass: float = math.nan
+    last_lateral_force_offsets: tuple[float, ...] = (math.nan,) * 4
     wheel_force_gains: list[float] = field(default_factory=lambda: [math.nan, math.nan])
     sign_correlations: list[float] = field(default_factory=lambda: [math.nan] * 3)
     force_lag: ForceLag | None = None
@@ -229,6 +232,9 @@ class PipelineStatistics:
         mass = health.mass
         if mass == mass:
             self.last_mass = mass
+        offsets = health.lateral_force_offsets
+        if offsets[0] == offsets[0]:
+            self.last_lateral_force_offsets = offsets
 
     def total_rejected(self) -> int:
         """All refused messages of all inputs."""

@@ -193,6 +193,10 @@ class FilterSettings:
             car stands still (held steps: measured |Vx| <= 0.05 m/s for 1 s;
             ``ukf.adaptation.learn_standstill_bias``), s; 0 = off. Kept through
             filter resets (a property of the gyro, not of the filter's state).
+        lateral_force_offset_learning_time: T > 0 learns each wheel's Fy zero error
+            (a bearing's offset) while the car drives straight, judged from the yaw
+            rate alone, and takes it off the measured Fy
+            (``ukf.adaptation.learn_lateral_force_offsets``), s; 0 = off.
         mass_from_loads_time: T > 0 takes the mass of the process model's balances
             from the measured wheel loads, sum Fz / g averaged over T seconds
             (``ukf.adaptation.vehicle_mass``), s; 0 = ``vehicle.mass``.
@@ -250,6 +254,7 @@ class FilterSettings:
     steering_offset_learning_time: float = 0.0
     yaw_rate_bias_learning_time: float = 0.0
     yaw_rate_bias_standstill_time: float = 0.0
+    lateral_force_offset_learning_time: float = 0.0
     mass_from_loads_time: float = 0.0
     yaw_rate_noise_interval_exponent: float = 0.0
     backend: BackendName = "numba"
@@ -351,6 +356,7 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         "steering_offset_learning_time",
         "yaw_rate_bias_learning_time",
         "yaw_rate_bias_standstill_time",
+        "lateral_force_offset_learning_time",
         "mass_from_loads_time",
     ):
         learn = getattr(s, name)

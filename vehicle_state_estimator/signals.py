@@ -90,6 +90,10 @@ class FilterHealth:
         mass: the vehicle mass of this step's process model, kg (``vehicle.mass``, or
             the measured loads' with ``mass_from_loads_time``; NaN on steps that did
             not run the filter).
+        lateral_force_offsets: the zero errors taken off each wheel's measured Fy at
+            this step (FL, FR, RL, RR), N (learnt with
+            ``lateral_force_offset_learning_time``, else 0; NaN on steps that did not
+            run the filter).
     """
 
     held: bool = False
@@ -106,6 +110,12 @@ class FilterHealth:
     steering_offset: float = float("nan")
     yaw_rate_bias: float = float("nan")
     mass: float = float("nan")
+    lateral_force_offsets: tuple[float, float, float, float] = (
+        float("nan"),
+        float("nan"),
+        float("nan"),
+        float("nan"),
+    )
 
 
 @dataclass(frozen=True)

@@ -231,6 +231,9 @@ class CompiledRunner:
             "steering_offset": np.where(held | failed, math.nan, est[:, bk.O_STEER_OFFSET]),
             "yaw_rate_bias": np.where(held | failed, math.nan, est[:, bk.O_YAW_RATE_BIAS]),
             "mass": np.where(held | failed, math.nan, est[:, bk.O_MASS]),
+            "lateral_force_offset": np.where(
+                (held | failed)[:, None], math.nan, est[:, bk.O_FY_OFFSET : bk.O_FY_OFFSET + 4]
+            ),
         }
         for j, key in enumerate(self._keys):
             estimates[f"stiffness/{key}"] = est[:, o_stiff + j].copy()

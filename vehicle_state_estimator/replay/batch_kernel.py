@@ -62,6 +62,7 @@ O_EXCITATION = lay.O_EXCITATION
 O_STEER_OFFSET = lay.O_STEER_OFFSET
 O_YAW_RATE_BIAS = lay.O_YAW_RATE_BIAS
 O_MASS = lay.O_MASS
+O_FY_OFFSET = lay.O_FY_OFFSET
 O_STIFF = lay.OUT_HEAD
 
 # --- bound per model by ``runner``

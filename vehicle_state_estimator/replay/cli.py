@@ -407,6 +407,33 @@ def zero_error_note(report: dict[str, Any], name: str, configured: float) -> str
     )
 
 
+FORCE_OFFSET_NOTE_ABOVE = 100.0
+"""A learnt Fy offset this large, N, is worth a note (a bearing's zero, not physics)."""
+
+
+def force_offset_note(report: dict[str, Any]) -> str:
+    """A hint when the filter took a wheel's Fy zero error off ("" if none worth one).
+
+    REPORT.json ``lateral_force_offsets_n`` holds the offsets in use at the end
+    (``lateral_force_offset_learning_time``); one of ``FORCE_OFFSET_NOTE_ABOVE`` N or
+    more is a load-sensing bearing's zero (or a wheel's toe) to check.
+    """
+    offsets = report.get("lateral_force_offsets_n") or {}
+    large = [
+        f"{wheel} {value:+.0f} N"
+        for wheel, value in offsets.items()
+        if abs(value) >= FORCE_OFFSET_NOTE_ABOVE
+    ]
+    if not large:
+        return ""
+    return (
+        f"{report['bag']}: the lateral wheel forces read off their zero ({', '.join(large)}; "
+        "learnt while driving straight and taken off, REPORT.json lateral_force_offsets_n); "
+        "check those bearings' zero: the start of a log, before 2 s of straight driving, "
+        "runs with the offset"
+    )
+
+
 SLOW_SETUP_S = 5.0
 """A replay whose setup (building the estimator) took longer than this, s, gets a note."""
 
@@ -630,6 +657,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             force_delay_note(entry) or force_lag_note(entry),
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
+            force_offset_note(entry),
             mass_note(entry, vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
             load_split_note(entry, vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),

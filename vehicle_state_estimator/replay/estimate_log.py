@@ -9,6 +9,7 @@ from vehicle_state_estimator.signals import Estimate, FloatArray
 _ndarray = np.ndarray
 _SHAPE_3 = (3,)
 _SHAPE_3X3 = (3, 3)
+_NAN4 = (float("nan"),) * 4
 
 
 class EstimateLog:
@@ -43,6 +44,7 @@ class EstimateLog:
                 getattr(health, "steering_offset", float("nan")),
                 getattr(health, "yaw_rate_bias", float("nan")),
                 getattr(health, "mass", float("nan")),
+                getattr(health, "lateral_force_offsets", _NAN4),
             )
         )
         velocity = estimate.velocity
@@ -79,9 +81,9 @@ class EstimateLog:
 
     def arrays(self) -> dict[str, FloatArray]:
         """Name -> array (``stiffness/<tyre>`` for each tyre)."""
-        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 11
+        columns = list(zip(*self._rows, strict=True)) if self._rows else [()] * 12
         (stamp, sideslip, variance, held, nis, nis_dof, observable, excitation, offset, bias,
-         mass) = columns  # fmt: skip
+         mass, fy_offset) = columns  # fmt: skip
         out: dict[str, FloatArray] = {
             "stamp": np.asarray(stamp),
             "sideslip": np.asarray(sideslip),
@@ -98,6 +100,7 @@ class EstimateLog:
             "steering_offset": np.asarray(offset, dtype=float),
             "yaw_rate_bias": np.asarray(bias, dtype=float),
             "mass": np.asarray(mass, dtype=float),
+            "lateral_force_offset": np.asarray(fy_offset, dtype=float).reshape(-1, 4),
         }
         if self._other_stiffness is not None:
             for tyre, values in self._other_stiffness.items():

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from vehicle_state_estimator.replay.truth import SIDESLIP_TOPIC, STIFFNESS_TOPICS, TruthCollector
-from vehicle_state_estimator.signals import FloatArray
+from vehicle_state_estimator.signals import WHEELS, FloatArray
 
 
 def aligned(
@@ -94,7 +94,7 @@ def estimate_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     }
 
 
-def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
+def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, Any]:
     """Excitation and observability over a replay (REPORT.json fields).
 
     ``excitation_mean``: mean stiffness excitation level in [0, 1] (NaN when the
@@ -105,7 +105,9 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
     ran the filter, deg (the configured one plus what was learnt);
     ``yaw_rate_bias_deg_s``: the yaw-rate bias taken off at that step, deg/s (the
     same); ``mass_kg``: the vehicle mass the process model used at that step, kg
-    (``vehicle.mass``, or the measured loads' with ``mass_from_loads_time``).
+    (``vehicle.mass``, or the measured loads' with ``mass_from_loads_time``);
+    ``lateral_force_offsets_n``: the Fy zero errors taken off at that step, N, per
+    wheel (``front_left`` ...; 0 unless ``lateral_force_offset_learning_time`` > 0).
     """
     exc = estimates.get("excitation", np.zeros(0))
     finite = exc[np.isfinite(exc)] if exc.size else exc
@@ -118,7 +120,17 @@ def adaptation_summary(estimates: dict[str, FloatArray]) -> dict[str, float]:
         "steering_offset_deg": _last_finite_deg(estimates.get("steering_offset", np.zeros(0))),
         "yaw_rate_bias_deg_s": _last_finite_deg(estimates.get("yaw_rate_bias", np.zeros(0))),
         "mass_kg": _last_finite(estimates.get("mass", np.zeros(0))),
+        "lateral_force_offsets_n": _last_offsets(
+            estimates.get("lateral_force_offset", np.zeros((0, 4)))
+        ),
     }
+
+
+def _last_offsets(values: FloatArray) -> dict[str, float]:
+    """Wheel -> the last finite row of ``values`` (N, 4), NaN if none."""
+    finite = values[np.isfinite(values[:, 0])] if values.size else values
+    row = finite[-1] if len(finite) else np.full(4, math.nan)
+    return {wheel: float(v) for wheel, v in zip(WHEELS, row, strict=True)}
 
 
 def _last_finite(values: FloatArray) -> float:

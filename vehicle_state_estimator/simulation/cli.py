@@ -141,9 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(NOISE_PRESETS),
         default="spec",
         help="sensor noise preset: spec (the SPEC R), force10x_bias (force noise x10, "
-        "+300 N on the front-left Fy), derived (no bearings: wheel forces and loads "
-        "computed from the noisy IMU, accelerometer 0.5 m/s^2 + 0.1 m/s^2 offset on y; "
-        "simulation.sensors)",
+        "+300 N on the front-left Fy), fy_bias (the spec noise and that +300 N), derived "
+        "(no bearings: wheel forces and loads computed from the noisy IMU, accelerometer "
+        "0.5 m/s^2 + 0.1 m/s^2 offset on y; simulation.sensors)",
     )
     ap.add_argument(
         "--steer-offset-deg",

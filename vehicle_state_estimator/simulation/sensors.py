@@ -27,12 +27,13 @@ What each sensor measures:
 Presets (``NOISE_PRESETS``, ``vse-simulate --noise``): ``spec`` = the table above;
 ``force10x_bias`` = wheel-force noise 10x the SPEC sigma (796.6 N on Fx, Fy, Fz)
 and a constant +300 N on the front-left Fy (a mis-calibrated bearing), the rest as
-``spec``; ``derived`` = a car without load-sensing bearings whose published wheel
-forces are computed from the noisy IMU (``derived_forces``): accelerometer
-0.5 m/s^2 with a +0.1 m/s^2 offset on y, the rest as ``spec``. Any of them can carry
-the zero errors of a real car's sensors on top (``steer_offset`` on the front
-road-wheel angles, ``yaw_rate_offset`` on the gyro; ``vse-simulate --steer-offset-deg
---yaw-rate-offset-deg-s``); a derived-force logger then works from the offset signals.
+``spec``; ``fy_bias`` = ``spec`` with that +300 N alone; ``derived`` = a car without
+load-sensing bearings whose published wheel forces are computed from the noisy IMU
+(``derived_forces``): accelerometer 0.5 m/s^2 with a +0.1 m/s^2 offset on y, the rest
+as ``spec``. Any of them can carry the zero errors of a real car's sensors on top
+(``steer_offset`` on the front road-wheel angles, ``yaw_rate_offset`` on the gyro;
+``vse-simulate --steer-offset-deg --yaw-rate-offset-deg-s``); a derived-force logger
+then works from the offset signals.
 
 Derived forces (``NoiseModel.forces == "derived"``, ``derived_forces``), what a
 logger without bearings publishes. Inputs are the *published* signals of the same
@@ -131,6 +132,7 @@ class NoiseModel:
 NOISE_PRESETS: dict[str, NoiseModel] = {
     "spec": NoiseModel(),
     "force10x_bias": NoiseModel(force=10.0 * math.sqrt(6.3458e3), fy_bias=(300.0, 0.0, 0.0, 0.0)),
+    "fy_bias": NoiseModel(fy_bias=(300.0, 0.0, 0.0, 0.0)),
     "derived": NoiseModel(
         forces="derived", accelerometer=0.5, accelerometer_offset=(0.0, 0.1, 0.0)
     ),

@@ -131,6 +131,19 @@ forces and yaw rate agree in straight driving: an offset of the forces' (a later
 accelerometer's, for derived forces) or a road's crossfall enters it as -a / Vx, which
 is what the filter's lateral balance m (dVy/dt + r Vx) = sum Fy then needs. The
 steering offset's samples use the yaw rate with b_hat taken off.
+
+Lateral-force offsets (``lateral_force_offset_learning_time`` T > 0, s): each wheel's
+Fy zero error (a load-sensing bearing's, N). While the car drives straight, judged
+from the yaw rate and steering alone (an offset wheel must not decide it:
+``learn_lateral_force_offsets``), each wheel's Fy less its share of the steady
+balance of the low-passed yaw rate is a sample of its offset; the learnt offset is
+the samples' time-weighted mean as above, shrunk by a prior of sd
+``FORCE_OFFSET_PRIOR_SCALE`` given the samples' white-noise density. It is taken off
+once ``FORCE_OFFSET_MIN_TIME`` of straight driving has been learnt from, and only
+above a knee (``FORCE_OFFSET_KNEE``): a healthy car's straight-line forces of some
+tens of N (the plant's camber thrust as the body sways, a wheel's toe) stay, since the
+same wheel's force in a corner is not that. The steering offset's and the yaw-rate
+bias's free-rolling test reads the forces with the offsets taken off.
 """
 
 from __future__ import annotations
@@ -209,7 +222,20 @@ A_MASS_COUNT = 53  # the samples averaged
 A_MASS_END = 54  # one past the mass memory (aux_reset keeps A_STILL ... A_MASS_END)
 A_GYRO_SINCE = 54  # time since the last finite yaw rate, s (gyro_interval)
 A_GYRO_INTERVAL = 55  # the interval between the last two finite yaw rates, s (0: none yet)
-A_RING = 56  # 2 * RING entries
+A_FY_OFFSET = 56  # 4 entries: the learnt lateral-force offsets (FL FR RL RR), N
+A_FY_OFFSET_MEAN = 60  # 4 entries: the means of their samples, N
+A_FY_OFFSET_TIME = 64  # the time they have learnt from, s
+A_FY_NOISE = 65  # 4 entries: each sample's white-noise density, N^2 s
+A_FY_NOISE_TIME = 69  # the time those have been estimated over, s
+A_FY_PREV = 70  # 4 entries: the previous samples, N
+A_FY_HAVE_PREV = 74  # 1 once they hold a sample of this straight run
+A_FY_SINCE = 75  # time since the last step with every wheel's Fy and Fz, s
+A_STRAIGHT_TIME = 76  # time the car has driven straight without a break, s
+A_STRAIGHT_LP = 77  # the low-passed yaw rate of the straight-driving test, rad/s
+A_STRAIGHT_LP_INIT = 78  # 1 once that low-pass holds a sample
+A_STRAIGHT_STEER_LP = 79  # the low-passed front road-wheel angle of that test, rad
+A_STRAIGHT_SINCE = 80  # time since that test's last step with a yaw rate and a speed, s
+A_RING = 81  # 2 * RING entries
 A_RSCALE = A_RING + 2 * RING  # mfull entries, then mfull update counts,
 # then mfull innovation-gate times (s each row has been refused), mfull gate-open flags
 # mfull times since each row's last R adaptation (s) and mfull intervals before it (s),
@@ -277,6 +303,25 @@ STANDSTILL_FORCE_FRACTION = 0.05
 STANDSTILL_MAX_RATE = 0.2
 """Largest |yaw rate| learnt from at standstill, rad/s (11 deg/s: beyond it, the car
 turns or the gyro fails; a white noise of up to ~0.05 rad/s per sample passes whole)."""
+STRAIGHT_FILTER_TIME = 0.3
+"""Time constant of the yaw rate's low-pass in the straight-driving test, s."""
+STRAIGHT_MAX_AY = 0.05 * GRAVITY
+"""Largest |low-passed r| Vx of straight driving, m/s^2 (0.05 g)."""
+STRAIGHT_MAX_STEER_CHANGE = 0.001
+"""Largest |front road-wheel angle - its low-pass| of straight driving, rad (0.06 deg: a
+steering input moves the forces before the yaw rate)."""
+STRAIGHT_DWELL_TIME = 0.3
+"""Straight driving must have lasted this long before the forces are taken for offsets, s."""
+FORCE_OFFSET_PRIOR_SCALE = 200.0
+"""Standard deviation of the prior of zero lateral-force offset, N."""
+FORCE_OFFSET_MIN_TIME = 2.0
+"""Straight driving learnt from before the offsets are taken off the forces, s."""
+FORCE_OFFSET_KNEE = 150.0
+"""Learnt offset o taken off as o (o / K)^8 / (1 + (o / K)^8), K this, N: all of a
+bearing's 300 N zero error (99.6 %), 4 % of the about 100 N of straight-line force the
+tuning car's plant carried on the race lap's first straight (docs/accuracy.md)."""
+FORCE_OFFSET_MAX_FRACTION = 0.3
+"""Largest |offset sample| learnt from, as a fraction of the wheel's load."""
 BIAS_MAX_SAMPLE = 0.035
 """Largest |bias sample| r_lp - ay / Vx learnt from, rad/s (2 deg/s: beyond it, a fault)."""
 
@@ -312,7 +357,11 @@ def aux_reset(aux: FloatArray, mfull: int) -> None:
 
 
 def restart_learnt(
-    aux: FloatArray, steering_offset: bool, yaw_rate_bias: bool, standstill_bias: bool
+    aux: FloatArray,
+    steering_offset: bool,
+    yaw_rate_bias: bool,
+    standstill_bias: bool,
+    lateral_force_offsets: bool = False,
 ) -> None:
     """Forget the chosen learnt zero errors of ``aux``; the rest of the memory is kept.
 
@@ -327,11 +376,20 @@ def restart_learnt(
         yaw_rate_bias: forget the yaw-rate bias learnt while driving (``A_YAW_BIAS`` ...).
         standstill_bias: forget the yaw-rate bias learnt at standstill (``A_STILL_BIAS``,
             its mean and time).
+        lateral_force_offsets: forget the learnt Fy offsets (``A_FY_OFFSET`` ...).
     """
     blocks = (
         (steering_offset, (A_STEER_OFFSET, A_STEER_OFFSET_TIME, A_STEER_OFFSET_MEAN)),
         (yaw_rate_bias, (A_YAW_BIAS, A_YAW_BIAS_TIME, A_YAW_BIAS_MEAN)),
         (standstill_bias, (A_STILL_BIAS, A_STILL_MEAN, A_STILL_TIME)),
+        (
+            lateral_force_offsets,
+            (
+                *range(A_FY_OFFSET, A_FY_OFFSET + 4),
+                *range(A_FY_OFFSET_MEAN, A_FY_OFFSET_MEAN + 4),
+                A_FY_OFFSET_TIME,
+            ),
+        ),
     )
     for forget, entries in blocks:
         if forget:
@@ -605,6 +663,125 @@ def learn_standstill_bias(
     aux[A_STILL_BIAS] = _learn_mean(
         aux, A_STILL_MEAN, A_STILL_TIME, yaw_rate, since, learning_time, prior_time
     )
+
+
+@numba.njit(cache=True)
+def learn_lateral_force_offsets(
+    aux: FloatArray,
+    fy: FloatArray,
+    fz: FloatArray,
+    steer: FloatArray,
+    yaw_rate: float,
+    speed: float,
+    mass: float,
+    lf: float,
+    lr: float,
+    dt: float,
+    learning_time: float,
+    offsets: FloatArray,
+) -> None:
+    """The learnt zero errors of the four wheels' Fy into ``offsets`` (N; module docstring).
+
+    Straight driving is judged from the yaw rate alone (a biased wheel must not decide
+    it): its low-pass (``STRAIGHT_FILTER_TIME``) times Vx below ``STRAIGHT_MAX_AY``
+    above ``OFFSET_MIN_SPEED`` for ``STRAIGHT_DWELL_TIME`` without a break. Each wheel's
+    sample is then what its Fy carries beyond the steady balance of the measured yaw
+    rate, its share (by load) of the axle's m r Vx lr / L (front) or m r Vx lf / L
+    (rear), r the low-passed yaw rate:
+
+        o_i = Fy_i - Fz_i / (Fz_L + Fz_R) m r Vx l_other / L       (N)
+
+    and the learnt offset is the samples' time-weighted mean (as for the steering
+    offset) shrunk towards 0 by a prior of sd ``FORCE_OFFSET_PRIOR_SCALE``:
+    o_hat_i = mean_i t_sum / (t_sum + q_i / s^2), q_i the sample's white-noise density
+    (N^2 s) from consecutive samples. Samples beyond ``FORCE_OFFSET_MAX_FRACTION`` of the
+    wheel's load are not learnt from. ``offsets`` is left at the last values on a step
+    without four finite Fy and positive loads; all 0 when ``learning_time`` <= 0.
+
+    Args:
+        aux: the adaptation memory (``A_FY_OFFSET`` ... ``A_STRAIGHT_LP_INIT``).
+        fy: the measured wheel-frame Fy (4,), N.
+        fz: the (low-passed) wheel loads (4,), N.
+        steer: the measured road-wheel angles FL FR RL RR, rad (the front ones' mean
+            must hold steady).
+        yaw_rate: r with its configured and standstill bias removed, rad/s (NaN: none).
+        speed: Vx, m/s (NaN: none; the straight-driving test then waits).
+        mass: the vehicle mass, kg.
+        lf: CoG to the front axle, m.
+        lr: CoG to the rear axle, m.
+        dt: this step's time, s.
+        learning_time: T, s (``lateral_force_offset_learning_time``).
+        offsets: (4,) out, N.
+    """
+    if learning_time <= 0.0:
+        for i in range(4):
+            offsets[i] = 0.0
+        return
+    for i in range(4):
+        offsets[i] = aux[A_FY_OFFSET + i]
+    aux[A_FY_SINCE] += dt
+    aux[A_STRAIGHT_SINCE] += dt
+    have = math.isfinite(yaw_rate) and math.isfinite(speed)
+    if have:  # judged on steps with a yaw rate and a speed (not a prediction sub-step's)
+        since = min(aux[A_STRAIGHT_SINCE], ADAPT_MAX_DT)
+        aux[A_STRAIGHT_SINCE] = 0.0
+        front_steer = 0.5 * (steer[0] + steer[1])
+        if aux[A_STRAIGHT_LP_INIT] == 0.0:
+            aux[A_STRAIGHT_LP] = yaw_rate
+            aux[A_STRAIGHT_STEER_LP] = front_steer
+            aux[A_STRAIGHT_LP_INIT] = 1.0
+        else:
+            g = min(since / STRAIGHT_FILTER_TIME, 1.0)
+            aux[A_STRAIGHT_LP] += g * (yaw_rate - aux[A_STRAIGHT_LP])
+            aux[A_STRAIGHT_STEER_LP] += g * (front_steer - aux[A_STRAIGHT_STEER_LP])
+        straight = (
+            speed > OFFSET_MIN_SPEED
+            and abs(aux[A_STRAIGHT_LP] * speed) < STRAIGHT_MAX_AY
+            and abs(front_steer - aux[A_STRAIGHT_STEER_LP]) < STRAIGHT_MAX_STEER_CHANGE
+        )
+        if straight:
+            aux[A_STRAIGHT_TIME] += since
+        else:
+            aux[A_STRAIGHT_TIME] = 0.0
+            aux[A_FY_HAVE_PREV] = 0.0
+    for i in range(4):
+        have = have and math.isfinite(fy[i]) and fz[i] > 0.0
+    if not have:
+        return
+    t = min(aux[A_FY_SINCE], ADAPT_MAX_DT)
+    aux[A_FY_SINCE] = 0.0
+    if aux[A_STRAIGHT_TIME] < STRAIGHT_DWELL_TIME:
+        return
+    ay = aux[A_STRAIGHT_LP] * speed
+    wheelbase = lf + lr
+    front = mass * ay * lr / wheelbase
+    rear = mass * ay * lf / wheelbase
+    have_prev = aux[A_FY_HAVE_PREV] != 0.0
+    aux[A_FY_OFFSET_TIME] += t
+    learnt = aux[A_FY_OFFSET_TIME]
+    w = t / min(learnt, learning_time)
+    if have_prev:
+        aux[A_FY_NOISE_TIME] += t
+    for i in range(4):
+        axle = front if i < 2 else rear
+        first = 0 if i < 2 else 2
+        sample = fy[i] - fz[i] / (fz[first] + fz[first + 1]) * axle
+        if have_prev:
+            diff = sample - aux[A_FY_PREV + i]
+            gn = t / min(aux[A_FY_NOISE_TIME], BIAS_NOISE_TIME)
+            aux[A_FY_NOISE + i] += gn * (0.5 * diff * diff * t - aux[A_FY_NOISE + i])
+        aux[A_FY_PREV + i] = sample
+        if abs(sample) <= FORCE_OFFSET_MAX_FRACTION * fz[i]:
+            aux[A_FY_OFFSET_MEAN + i] += w * (sample - aux[A_FY_OFFSET_MEAN + i])
+        if learnt < FORCE_OFFSET_MIN_TIME:
+            continue
+        prior_time = aux[A_FY_NOISE + i] / (FORCE_OFFSET_PRIOR_SCALE * FORCE_OFFSET_PRIOR_SCALE)
+        learnt_offset = aux[A_FY_OFFSET_MEAN + i] * learnt / (learnt + prior_time)
+        # a zero error, not the tens of N a healthy car's straight-line forces carry
+        o8 = learnt_offset**8
+        aux[A_FY_OFFSET + i] = learnt_offset * o8 / (o8 + FORCE_OFFSET_KNEE**8)
+        offsets[i] = aux[A_FY_OFFSET + i]
+    aux[A_FY_HAVE_PREV] = 1.0
 
 
 @numba.njit(cache=True)

@@ -115,7 +115,8 @@ H_YAW_RATE_BIAS_TIME = 20
 H_STANDSTILL_BIAS_TIME = 21
 H_MASS_TIME = 22
 H_YAW_Q_EXPONENT = 23
-HEADER = 24
+H_FY_OFFSET_TIME = 24
+HEADER = 25
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0
@@ -127,7 +128,8 @@ O_GATED = 5  # bits of the rows refused by the innovation gate (bit r = row r), 
 O_STEER_OFFSET = 6  # the steering offset taken off the front road-wheel angles, rad
 O_YAW_RATE_BIAS = 7  # the yaw-rate bias taken off the measured yaw rate, rad/s
 O_MASS = 8  # the vehicle mass the step's balances used, kg (ukf.adaptation.vehicle_mass)
-OUT_HEAD = 9
+O_FY_OFFSET = 9  # 4 entries: the lateral-force offsets taken off Fy (FL FR RL RR), N
+OUT_HEAD = 13
 
 
 @numba.njit(cache=True, inline="always")

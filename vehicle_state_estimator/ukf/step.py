@@ -212,7 +212,6 @@ def step_on_views(
         ad.aux_reset(aux, mfull)
     for i in range(4):
         sig[SIG_FX + i] = fx[i]
-        sig[SIG_FY + i] = fy[i]
     ad.advance_clocks(aux, mfull, dt)
     ad.filter_loads(aux, fz, consts[lay.H_LOAD_FILTER_TIME], sig[SIG_FZ : SIG_FZ + 4])
     # sensor zero errors: the configured ones, plus what was learnt at standstill (in
@@ -223,8 +222,22 @@ def step_on_views(
     steer_offset = consts[lay.H_STEER_OFFSET]
     learn_steer = consts[lay.H_STEER_OFFSET_TIME]
     learn_bias = consts[lay.H_YAW_RATE_BIAS_TIME]
+    # the Fy offsets' samples take the yaw rate with every bias known so far off (the
+    # one learnt while driving as of the last step), so that a gyro bias is not
+    # mistaken for force offsets
+    driving_bias = aux[ad.A_YAW_BIAS] if learn_bias > 0.0 else 0.0
+    fy_offset = out[lay.O_FY_OFFSET : lay.O_FY_OFFSET + 4]
+    ad.learn_lateral_force_offsets(
+        aux, fy, sig[SIG_FZ : SIG_FZ + 4], steer, yaw_rate - yaw_bias - driving_bias, speed,
+        params[pv.MASS], params[pv.LF], params[pv.LR], dt, consts[lay.H_FY_OFFSET_TIME],
+        fy_offset,
+    )  # fmt: skip
+    for i in range(4):
+        sig[SIG_FY + i] = fy[i] - fy_offset[i]
     if learn_steer > 0.0 or learn_bias > 0.0:
-        t_free, dwell, ay = ad.free_rolling_time(aux, fy, sig[SIG_FZ : SIG_FZ + 4], speed, dt)
+        t_free, dwell, ay = ad.free_rolling_time(
+            aux, sig[SIG_FY : SIG_FY + 4], sig[SIG_FZ : SIG_FZ + 4], speed, dt
+        )
         yaw_bias += ad.learn_yaw_rate_bias(
             aux, t_free, dwell, ay, yaw_rate - yaw_bias, speed, dt, learn_bias
         )
