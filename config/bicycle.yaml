@@ -200,6 +200,15 @@
     # changed live.
     lateral_force_offset_learning_time: 30.0
 
+    # Each wheel's lateral-force zero error, FL FR RL RR (measured Fy = true + offset),
+    # taken off the measured Fy in the filter step (the input checks read the forces as
+    # measured); with lateral_force_offset_learning_time the learner learns what remains. A
+    # bearing's zero read at a standstill on a level floor, or what vse-replay's note
+    # reports was learnt on a log (the start of every log is then corrected too). [] =
+    # none, as the zeros. Units: N. Range: [-3000.0, 3000.0]. Default: [0.0, 0.0, 0.0,
+    # 0.0]. Can be changed live.
+    lateral_force_offsets: [0.0, 0.0, 0.0, 0.0]
+
     # Take the vehicle mass of the process model's lateral and longitudinal balances from
     # the measured wheel loads, sum Fz / g, averaged over this time (a running mean at
     # first), instead of vehicle.mass: a car 3 % heavier than vehicle.mass (a passenger,

@@ -11,6 +11,16 @@ offsets learnt by the end of the run (four-wheel, N, FL FR RL RR).
 
     PYTHONPATH=.:scripts .venv/bin/python scripts/force_offset_table.py \
         --cars ford_escort bmw_320i vw_vanagon
+
+``--plan`` instead: the short runs of the accuracy plan (``SCENARIOS``) with
+``fy_bias`` at 1 kHz, too short to learn the offset in (at most a second of straight
+driving), replayed as shipped with ``lateral_force_offsets`` unset, set to the bags'
+own +300 N, and set to what a lap learnt (``--lap-offset``, the front-left value of
+the lap table: what ``vse-replay``'s note on a team's longer log would tell it to set).
+Sideslip RMS deg four-wheel / bicycle per column, the clean bag's last.
+
+    PYTHONPATH=.:scripts .venv/bin/python scripts/force_offset_table.py --plan \
+        --cars ford_escort --lap-offset 325
 """
 
 from __future__ import annotations
@@ -19,12 +29,12 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from accuracy_table import config_values
+from accuracy_table import bag_for, config_values
 from high_friction_table import MODELS, run_bag
 
 from vehicle_state_estimator.parameters import build_configuration
 from vehicle_state_estimator.replay.run import replay_bag
-from vehicle_state_estimator.simulation.accuracy_suite import LAPS
+from vehicle_state_estimator.simulation.accuracy_suite import LAPS, SCENARIOS
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS
 
@@ -60,10 +70,43 @@ def cell(bag: Path, name: str, car: str, noise: str, learning_time: float | None
     return rms, offsets
 
 
+def plan_cell(bag: Path, name: str, car: str, offsets: list[float] | None) -> list[float]:
+    """(four-wheel, bicycle) sideslip RMS deg of one plan run, ``lateral_force_offsets`` set."""
+    rms = []
+    for model in MODELS:
+        values = config_values(model, car, "after")
+        if offsets is not None:
+            values["lateral_force_offsets"] = offsets
+        rms.append(score(replay_bag(bag, build_configuration(values)), SCENARIOS[name]).rms_deg)
+    return rms
+
+
+def plan_table(work: Path, cars: list[str], lap_offset: float) -> None:
+    """Print the ``--plan`` table (module docstring)."""
+    known = [float(v) for v in NOISE_PRESETS["fy_bias"].fy_bias]
+    learnt = [lap_offset, 0.0, 0.0, 0.0]
+    print(
+        "| car | run | fy_bias, none set | set: the bag's own [N] | set: a lap's "
+        f"{lap_offset:.0f} N | clean |"
+    )
+    print("|---|---|---|---|---|---|")
+    for car in cars:
+        for name in SCENARIOS:
+            bag = bag_for(work, name, car, "fy_bias")
+            cells = [
+                plan_cell(bag, name, car, None),
+                plan_cell(bag, name, car, known),
+                plan_cell(bag, name, car, learnt),
+                plan_cell(bag_for(work, name, car, "spec"), name, car, None),
+            ]
+            row = " | ".join(f"{a:.3f} / {b:.3f}" for a, b in cells)
+            print(f"| {car} | {name} | {row} |", flush=True)
+
+
 def main() -> None:
     """Entry point (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--work", type=Path, default=Path("out/laps"))
+    ap.add_argument("--work", type=Path, help="where the bags go (out/laps; --plan: out/plan)")
     ap.add_argument("--cars", nargs="+", default=["ford_escort", "bmw_320i", "vw_vanagon"])
     ap.add_argument("--runs", nargs="+", default=list(LAPS), choices=LAPS)
     ap.add_argument(
@@ -72,8 +115,16 @@ def main() -> None:
     ap.add_argument(
         "--noises", nargs="+", default=sorted({n for n, _ in SENSORS}), help="bags of these presets"
     )
+    ap.add_argument("--plan", action="store_true", help="the plan's short runs instead")
+    ap.add_argument(
+        "--lap-offset", type=float, default=325.0, help="--plan: the front-left Fy offset set, N"
+    )
     args = ap.parse_args()
+    args.work = args.work or Path("out/plan" if args.plan else "out/laps")
     args.work.mkdir(parents=True, exist_ok=True)
+    if args.plan:
+        plan_table(args.work, args.cars, args.lap_offset)
+        return
     print(
         "| car | run | forces | off: 4w / bicycle | learnt: 4w / bicycle | offsets taken off [N] |"
     )

@@ -18,8 +18,12 @@ A load-sensing bearing whose Fy reads 300 N off (``simulation.sensors`` preset
   0.055), where without the learner it is over 3x the clean one (0.297); on the clean
   run no offset above 40 N is taken off and the sideslip is within 0.01 deg of the
   learner off (0.055 both);
-- REPORT.json carries the offsets in use and ``vse-replay`` notes a large one;
-- the setting is range-checked.
+- REPORT.json carries the offsets in use and ``vse-replay`` notes a large one, with
+  the ``lateral_force_offsets`` setting that corrects a log's start;
+- the configured ``lateral_force_offsets`` (the bag's known +300 N) give the clean
+  run's estimates back with the learner off (to rounding), and with it on the learner
+  finds nothing more to take off and the note stays silent;
+- the settings are range-checked.
 """
 
 from __future__ import annotations
@@ -143,6 +147,15 @@ def test_the_setting_is_range_checked() -> None:
             build_configuration({**load_yaml(CONFIG), "lateral_force_offset_learning_time": bad})
 
 
+@pytest.mark.parametrize("bad", [[300.0, 0.0, 0.0], [4000.0, 0.0, 0.0, 0.0],
+                                 [math.nan, 0.0, 0.0, 0.0], "300"])  # fmt: skip
+def test_the_configured_offsets_are_checked(bad: object) -> None:
+    with pytest.raises(ValueError, match="lateral_force_offsets"):
+        build_configuration({**load_yaml(CONFIG), "lateral_force_offsets": bad})
+    settings = build_configuration({**load_yaml(CONFIG), "lateral_force_offsets": []}).filter
+    assert settings.lateral_force_offsets == (0.0, 0.0, 0.0, 0.0)
+
+
 @pytest.fixture(scope="module")
 def lap_bags(tmp_path_factory) -> dict[str, Path]:
     """The same 40 s lap of a test car, clean and with the front-left Fy 300 N off."""
@@ -156,15 +169,19 @@ def lap_bags(tmp_path_factory) -> dict[str, Path]:
     return bags
 
 
-def _values(learning_time: float | None) -> dict[str, object]:
+def _values(learning_time: float | None, offsets: list[float] | None = None) -> dict[str, object]:
     values = {**load_yaml(CONFIG), **estimator_parameters(CAR).parameter_values()}
     if learning_time is not None:
         values["lateral_force_offset_learning_time"] = learning_time
+    if offsets is not None:
+        values["lateral_force_offsets"] = offsets
     return values
 
 
-def _lap_run(bag: Path, learning_time: float | None) -> tuple[float, np.ndarray, ReplayResult]:
-    result = replay_bag(bag, build_configuration(_values(learning_time)))
+def _lap_run(
+    bag: Path, learning_time: float | None, offsets: list[float] | None = None
+) -> tuple[float, np.ndarray, ReplayResult]:
+    result = replay_bag(bag, build_configuration(_values(learning_time, offsets)))
     offsets = result.estimates["lateral_force_offset"]
     last = offsets[np.isfinite(offsets[:, 0])][-1]
     return score(result, LAPS["road_lap"]).rms_deg, last, result
@@ -183,7 +200,9 @@ def test_a_biased_bearing_on_a_road_lap(lap_bags: dict[str, Path]) -> None:
     assert abs(clean - clean_off) < 0.01
     report = result.report()
     assert report["lateral_force_offsets_n"]["front_left"] == pytest.approx(offsets[0])
-    assert "front_left" in force_offset_note(report)
+    note = force_offset_note(report)
+    assert "front_left" in note
+    assert f"set lateral_force_offsets: [{offsets[0]:.0f}, " in note
     assert force_offset_note(clean_result.report()) == ""
     # the node's path: the pipeline's statistics and the filter diagnostics
     assert result.statistics.last_lateral_force_offsets == pytest.approx(tuple(offsets))
@@ -191,3 +210,22 @@ def test_a_biased_bearing_on_a_road_lap(lap_bags: dict[str, Path]) -> None:
     ticks = diagnostic_ticks("four_wheel", bag_items(config, lap_bags["fy_bias"]), config=config)
     last = next(v for _, n, _, _, v in ticks[-1] if n.endswith(": filter"))
     assert float(last["fy_offset_fl_n"]) == pytest.approx(offsets[0], abs=1.0)
+
+
+def test_a_configured_offset_gives_the_clean_run_back(lap_bags: dict[str, Path]) -> None:
+    known = [float(v) for v in NOISE_PRESETS["fy_bias"].fy_bias]  # the bag's own error
+    _, _, clean = _lap_run(lap_bags["spec"], 0.0)
+    _, _, raw = _lap_run(lap_bags["fy_bias"], 0.0)
+    _, used, fixed = _lap_run(lap_bags["fy_bias"], 0.0, known)
+    beta = clean.estimates["sideslip"]
+    # rounding of (Fy + o) - o, grown over 40 s of adaptation
+    assert np.max(np.abs(fixed.estimates["sideslip"] - beta)) < 1e-6
+    assert np.max(np.abs(raw.estimates["sideslip"] - beta)) > 1e-3  # the error matters
+    np.testing.assert_array_equal(used, known)
+    # with the learner on as shipped: nothing more taken off, no note
+    rms, used, result = _lap_run(lap_bags["fy_bias"], None, known)
+    clean_rms, _, _ = _lap_run(lap_bags["spec"], None)
+    assert np.max(np.abs(used - np.array(known))) < 40.0
+    assert abs(rms - clean_rms) < 0.01
+    assert force_offset_note(result.report(), tuple(known)) == ""
+    assert "front_left" in force_offset_note(result.report())  # against none configured

@@ -371,6 +371,8 @@ def test_descriptors_come_from_the_table(harness: Harness) -> None:
         ("steering.joint_names", ["a", "b"], ""),
         ("model", "bicycle", ""),
         ("trigger", "nonsense", "trigger must be one of"),
+        ("lateral_force_offsets", [300.0, 0.0, 0.0], "lateral_force_offsets has 3 values"),
+        ("lateral_force_offsets", [4000.0, 0.0, 0.0, 0.0], "above its maximum"),
     ],
 )
 def test_invalid_change_is_refused_and_old_value_stays(
@@ -439,6 +441,14 @@ def test_live_change_takes_effect_at_the_next_step(harness: Harness) -> None:
     )
     assert result.successful, result.reason
     assert harness.node.pipeline.estimator.settings.process_noise[7, 7] == 1e5
+    (result,) = harness.node.set_parameters(
+        [Parameter("lateral_force_offsets", value=[300.0, 0.0, -20.0, 0.0])]
+    )
+    assert result.successful, result.reason
+    assert harness.node.pipeline.estimator.settings.lateral_force_offsets == (300, 0, -20, 0)
+    harness.send(20)
+    health = harness.node.pipeline.statistics.last_lateral_force_offsets
+    assert health[0] == pytest.approx(300.0) and health[2] == pytest.approx(-20.0)
 
 
 def test_params_file(context, tmp_path) -> None:

@@ -136,7 +136,10 @@ def test_settings_defaults_agree_with_the_table():
                 else prefix + f.name
             )
             if name in SPECS and f.default is not MISSING:
-                assert SPECS[name].default == f.default, name
+                default = f.default
+                if SPECS[name].kind == "double_array":  # a ROS list, a tuple field
+                    default = list(default)
+                assert SPECS[name].default == default, name
                 checked += 1
     assert checked >= 25
     # and build_configuration of the defaults gives exactly those defaults

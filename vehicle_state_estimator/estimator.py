@@ -119,6 +119,7 @@ def _learners_to_restart(old: FilterSettings, new: FilterSettings) -> tuple[bool
     forces = (
         standstill
         or old.lateral_force_offset_learning_time != new.lateral_force_offset_learning_time
+        or old.lateral_force_offsets != new.lateral_force_offsets
         or old.vehicle.mass != new.vehicle.mass
         or old.vehicle.cog_to_front_axle != new.vehicle.cog_to_front_axle
         or old.vehicle.cog_to_rear_axle != new.vehicle.cog_to_rear_axle

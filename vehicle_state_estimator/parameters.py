@@ -432,6 +432,20 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         maximum=3600.0,
     ),
     ParameterSpec(
+        "lateral_force_offsets",
+        "double_array",
+        list(_FILTER["lateral_force_offsets"]),
+        "Each wheel's lateral-force zero error, FL FR RL RR (measured Fy = true + "
+        "offset), taken off the measured Fy in the filter step (the input checks read the "
+        "forces as measured); with lateral_force_offset_learning_time the learner learns "
+        "what remains. A bearing's zero read at a standstill on a level floor, or what "
+        "vse-replay's note reports was learnt on a log (the start of every log is then "
+        "corrected too). [] = none, as the zeros.",
+        "N",
+        minimum=-core.MAX_LATERAL_FORCE_OFFSET,
+        maximum=core.MAX_LATERAL_FORCE_OFFSET,
+    ),
+    ParameterSpec(
         "mass_from_loads_time",
         "double",
         _FILTER["mass_from_loads_time"],
@@ -1105,6 +1119,16 @@ def _check_number(name: str, value: float, spec: ParameterSpec) -> None:
         raise ValueError(f"{name} = {value:g} is above its maximum {spec.maximum:g}")
 
 
+def _wheel_values(name: str, values: Sequence[float]) -> tuple[float, float, float, float]:
+    """One value per wheel (FL, FR, RL, RR); [] -> zeros (ValueError naming ``name``)."""
+    if len(values) == 0:
+        return (0.0, 0.0, 0.0, 0.0)
+    if len(values) != 4:
+        raise ValueError(f"{name} has {len(values)} values; needs 4 (FL, FR, RL, RR) or []")
+    fl, fr, rl, rr = (float(value) for value in values)
+    return fl, fr, rl, rr
+
+
 def _matrix(name: str, values: Sequence[float], size: int) -> np.ndarray | None:
     """Diagonal (size) or row-major full (size*size) list -> matrix; [] -> None."""
     if len(values) == 0:
@@ -1212,6 +1236,7 @@ def build_configuration(values: Mapping[str, Any]) -> Configuration:
         measurement_noise=r,
         initial_state=initial_state,
         initial_covariance=base.initial_covariance if p0 is None else p0,
+        lateral_force_offsets=_wheel_values("lateral_force_offsets", v["lateral_force_offsets"]),
         backend=v["ukf_backend"],
     )
     timing = _group(TimingSettings, "", v)

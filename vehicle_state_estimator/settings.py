@@ -197,6 +197,10 @@ class FilterSettings:
             (a bearing's offset) while the car drives straight, judged from the yaw
             rate alone, and takes it off the measured Fy
             (``ukf.adaptation.learn_lateral_force_offsets``), s; 0 = off.
+        lateral_force_offsets: each wheel's configured Fy zero error (FL FR RL RR,
+            measured = true + offset), N; the step takes it off the measured Fy
+            before its learner and the filter read them (the learner learns what
+            remains).
         mass_from_loads_time: T > 0 takes the mass of the process model's balances
             from the measured wheel loads, sum Fz / g averaged over T seconds
             (``ukf.adaptation.vehicle_mass``), s; 0 = ``vehicle.mass``.
@@ -255,6 +259,7 @@ class FilterSettings:
     yaw_rate_bias_learning_time: float = 0.0
     yaw_rate_bias_standstill_time: float = 0.0
     lateral_force_offset_learning_time: float = 0.0
+    lateral_force_offsets: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     mass_from_loads_time: float = 0.0
     yaw_rate_noise_interval_exponent: float = 0.0
     backend: BackendName = "numba"
@@ -302,6 +307,13 @@ class FilterSettings:
         thr = self.observability_slip_threshold
         if not (isinstance(thr, int | float) and np.isfinite(thr) and 0.0 <= thr < np.pi / 2):
             raise ValueError(f"observability_slip_threshold must be in [0, pi/2) rad, got {thr!r}")
+        try:
+            offsets = tuple(float(o) for o in self.lateral_force_offsets)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"lateral_force_offsets must be 4 numbers, got {self.lateral_force_offsets!r}"
+            ) from None
+        object.__setattr__(self, "lateral_force_offsets", offsets)
         _check_accuracy_options(self)
         q = _matrix("process_noise", self.process_noise, n, definite=False)
         r = _matrix("measurement_noise", self.measurement_noise, m, definite=False)
@@ -337,6 +349,10 @@ class FilterSettings:
         )
 
 
+MAX_LATERAL_FORCE_OFFSET = 3000.0
+"""Largest configured Fy zero error, N (a bearing further off is broken, not offset)."""
+
+
 def _check_accuracy_options(s: FilterSettings) -> None:
     """Ranges of the excitation, adaptive-R and load-filter settings (ValueError)."""
     sat = s.friction_adapt_saturation
@@ -352,6 +368,14 @@ def _check_accuracy_options(s: FilterSettings) -> None:
         value = getattr(s, name)
         if not (np.isfinite(value) and abs(value) <= bound):
             raise ValueError(f"{name} must be in [-{bound}, {bound}], got {value!r}")
+    offsets = s.lateral_force_offsets
+    if len(offsets) != 4 or not all(
+        np.isfinite(o) and abs(o) <= MAX_LATERAL_FORCE_OFFSET for o in offsets
+    ):
+        raise ValueError(
+            "lateral_force_offsets must be 4 values (FL, FR, RL, RR) within "
+            f"+-{MAX_LATERAL_FORCE_OFFSET:g} N, got {offsets!r}"
+        )
     for name in (
         "steering_offset_learning_time",
         "yaw_rate_bias_learning_time",

@@ -60,6 +60,7 @@ from vehicle_state_estimator.replay.health_notes import (
 )
 from vehicle_state_estimator.robustness import check_configuration, robustness_settings
 from vehicle_state_estimator.settings import BACKEND_NAMES
+from vehicle_state_estimator.signals import WHEELS
 
 EXIT_DIVERGED, EXIT_ERROR = 1, 2
 
@@ -411,26 +412,34 @@ FORCE_OFFSET_NOTE_ABOVE = 100.0
 """A learnt Fy offset this large, N, is worth a note (a bearing's zero, not physics)."""
 
 
-def force_offset_note(report: dict[str, Any]) -> str:
+def force_offset_note(
+    report: dict[str, Any], configured: Sequence[float] = (0.0, 0.0, 0.0, 0.0)
+) -> str:
     """A hint when the filter took a wheel's Fy zero error off ("" if none worth one).
 
-    REPORT.json ``lateral_force_offsets_n`` holds the offsets in use at the end
-    (``lateral_force_offset_learning_time``); one of ``FORCE_OFFSET_NOTE_ABOVE`` N or
-    more is a load-sensing bearing's zero (or a wheel's toe) to check.
+    REPORT.json ``lateral_force_offsets_n`` holds the offsets in use at the end, N
+    (``configured``, the run's ``lateral_force_offsets`` FL FR RL RR, plus what
+    ``lateral_force_offset_learning_time`` learnt); a learnt part of
+    ``FORCE_OFFSET_NOTE_ABOVE`` N or more is a load-sensing bearing's zero (or a
+    wheel's toe) to check. The note gives the setting that corrects a log's start too.
     """
     offsets = report.get("lateral_force_offsets_n") or {}
+    used = [float(offsets.get(wheel, math.nan)) for wheel in WHEELS]
+    learnt = [u - c for u, c in zip(used, configured, strict=True)]
     large = [
         f"{wheel} {value:+.0f} N"
-        for wheel, value in offsets.items()
+        for wheel, value in zip(WHEELS, learnt, strict=True)
         if abs(value) >= FORCE_OFFSET_NOTE_ABOVE
     ]
     if not large:
         return ""
+    setting = ", ".join(f"{u:.0f}" if math.isfinite(u) else "0" for u in used)
     return (
         f"{report['bag']}: the lateral wheel forces read off their zero ({', '.join(large)}; "
         "learnt while driving straight and taken off, REPORT.json lateral_force_offsets_n); "
-        "check those bearings' zero: the start of a log, before 2 s of straight driving, "
-        "runs with the offset"
+        "check those bearings' zero, or set lateral_force_offsets: "
+        f"[{setting}] so that the start of every log (before 2 s of straight driving) is "
+        "corrected too"
     )
 
 
@@ -657,7 +666,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             force_delay_note(entry) or force_lag_note(entry),
             zero_error_note(entry, "steering_offset", config.filter.steering_offset),
             zero_error_note(entry, "yaw_rate_bias", config.filter.yaw_rate_bias),
-            force_offset_note(entry),
+            force_offset_note(entry, config.filter.lateral_force_offsets),
             mass_note(entry, vehicle.mass, config.filter.mass_from_loads_time),
             balance_note(entry),
             load_split_note(entry, vehicle.cog_to_front_axle, vehicle.cog_to_rear_axle),

@@ -206,6 +206,7 @@ class StepBuffers:
         header[lay.H_STANDSTILL_BIAS_TIME] = settings.yaw_rate_bias_standstill_time
         header[lay.H_MASS_TIME] = settings.mass_from_loads_time
         header[lay.H_FY_OFFSET_TIME] = settings.lateral_force_offset_learning_time
+        header[lay.H_FY_OFFSET : lay.H_FY_OFFSET + 4] = settings.lateral_force_offsets
         header[lay.H_YAW_Q_EXPONENT] = settings.yaw_rate_noise_interval_exponent
         header[lay.H_GAMMA] = pb.weights.gamma
         header[lay.H_NOMINAL_SAMPLE_TIME] = settings.nominal_sample_time

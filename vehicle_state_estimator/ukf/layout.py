@@ -116,7 +116,8 @@ H_STANDSTILL_BIAS_TIME = 21
 H_MASS_TIME = 22
 H_YAW_Q_EXPONENT = 23
 H_FY_OFFSET_TIME = 24
-HEADER = 25
+H_FY_OFFSET = 25  # 4 entries: the configured Fy zero errors (FL FR RL RR), N
+HEADER = 29
 
 # out: head entries, then the parts of ``out_offsets``
 O_SIDESLIP = 0

@@ -10,9 +10,10 @@ a UKF core (``ukf_core_ws``: the compiled one of ``ukf.core`` for the numba
 backend, an adapter around the numpy / filterpy backend otherwise) and either
 compiles it (numba) or runs it as Python (the slow reference backends).
 
-One step: check steer/Fx, take the sensor zero errors off the steer and yaw rate
-(the configured ``steering_offset`` and ``yaw_rate_bias``, plus the steering offset
-learnt by ``adaptation.learn_steering_offset``), build u, z and the row mask (NaN rows dropped),
+One step: check steer/Fx, take the sensor zero errors off the steer, yaw rate and
+wheel Fy (the configured ``steering_offset``, ``yaw_rate_bias`` and
+``lateral_force_offsets``, plus what ``adaptation`` learnt of each where its learning
+time is > 0), build u, z and the row mask (NaN rows dropped),
 initialise x/P in place when ``start`` is ``START_FRESH`` (x0, P0, then the model's
 ``init_point``; the adaptation memory reset) or, after a long hold, ``START_RESUME``
 (the motion states from x0, P0 and ``init_point``; the tyre states kept), set the
@@ -226,14 +227,18 @@ def step_on_views(
     # one learnt while driving as of the last step), so that a gyro bias is not
     # mistaken for force offsets
     driving_bias = aux[ad.A_YAW_BIAS] if learn_bias > 0.0 else 0.0
+    # the Fy zero errors: the configured ones, then what the learner finds beyond them
     fy_offset = out[lay.O_FY_OFFSET : lay.O_FY_OFFSET + 4]
+    for i in range(4):
+        sig[SIG_FY + i] = fy[i] - consts[lay.H_FY_OFFSET + i]
     ad.learn_lateral_force_offsets(
-        aux, fy, sig[SIG_FZ : SIG_FZ + 4], steer, yaw_rate - yaw_bias - driving_bias, speed,
-        params[pv.MASS], params[pv.LF], params[pv.LR], dt, consts[lay.H_FY_OFFSET_TIME],
-        fy_offset,
+        aux, sig[SIG_FY : SIG_FY + 4], sig[SIG_FZ : SIG_FZ + 4], steer,
+        yaw_rate - yaw_bias - driving_bias, speed, params[pv.MASS], params[pv.LF],
+        params[pv.LR], dt, consts[lay.H_FY_OFFSET_TIME], fy_offset,
     )  # fmt: skip
     for i in range(4):
-        sig[SIG_FY + i] = fy[i] - fy_offset[i]
+        sig[SIG_FY + i] -= fy_offset[i]
+        fy_offset[i] += consts[lay.H_FY_OFFSET + i]
     if learn_steer > 0.0 or learn_bias > 0.0:
         t_free, dwell, ay = ad.free_rolling_time(
             aux, sig[SIG_FY : SIG_FY + 4], sig[SIG_FZ : SIG_FZ + 4], speed, dt
