@@ -25,7 +25,7 @@ from test_accuracy_targets import GENERIC
 from vehicle_state_estimator.parameters import build_configuration, load_yaml
 from vehicle_state_estimator.replay.run import replay_bag
 from vehicle_state_estimator.simulation.accuracy_suite import LAPS, TEST_SEED
-from vehicle_state_estimator.simulation.runner import SimulationConfig
+from vehicle_state_estimator.simulation.runner import SimulationConfig, build_maneuver
 from vehicle_state_estimator.simulation.scoring import score
 from vehicle_state_estimator.simulation.sensors import NOISE_PRESETS
 from vehicle_state_estimator.simulation.track import (
@@ -74,6 +74,24 @@ def test_lap_grip_is_range_checked():
     for bad in (0.0, 1.5):
         with pytest.raises(ValueError, match="lap_grip"):
             SimulationConfig(maneuver="lap", lap_grip=bad).validate()
+
+
+def test_laps_drive_the_course_again_and_are_range_checked():
+    config = replace(LAPS["race_lap"].config, laps=3)
+    path = build_maneuver(config, 2.5).path
+    one = centreline()
+    period = int(round((sum(s.length for s in COURSE) + TRANSITION * len(COURSE)) / SPACING))
+    # each lap's curvature is the first one's, one lap's length later; the first lap is
+    # the one-lap course itself
+    np.testing.assert_array_equal(path.curvature[:period], one.curvature[:period])
+    for lap in (1, 2):
+        np.testing.assert_allclose(
+            path.curvature[lap * period : (lap + 1) * period], one.curvature[:period], atol=1e-15
+        )
+    assert path.curvature[3 * period :].max() == 0.0  # then the run-out straight
+    for bad in (0, 51, 1.5, True):
+        with pytest.raises(ValueError, match="laps"):
+            replace(config, laps=bad).validate()
 
 
 def road_lap(car: str) -> SimulationConfig:

@@ -196,6 +196,7 @@ _LATER_FIELDS = (
     "cog_height",
     "lap_grip",
     "force_rate_hz",
+    "laps",
 )
 """Configuration fields stored only when they differ from the default (so that the
 bags written before they existed regenerate bit for bit)."""

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="sine: sine steer; dlc: ISO 3888-1 double lane change (path-following driver); "
         "circle: steady circle of --radius; step: steer step; brake_turn: the circle, then "
         "from --ramp-start the steer held and --ramp-rate (< 0) braking to --ramp-final-kmh; "
-        "lap: a closed track at --lap-grip of mu g",
+        "lap: a road course of corners and straights (--laps times) at --lap-grip of mu g",
     )
     ap.add_argument("--speed-kmh", type=float, default=d.speed_kmh, help="target speed, km/h")
     ap.add_argument("--mu", type=float, default=d.mu, help="tyre friction scale (1 = dry)")
@@ -131,6 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(speed-kmh is the top speed on the straights)",
     )
     ap.add_argument(
+        "--laps",
+        type=int,
+        default=d.laps,
+        help="lap: drive the course this many times in a row (a lap takes 60-80 s: set "
+        "--duration to match, e.g. --laps 4 --duration 240 for a four-minute log)",
+    )
+    ap.add_argument(
         "--no-camber-thrust",
         dest="camber_thrust",
         action="store_false",
@@ -187,6 +194,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         cog_height=args.cog_height,
         lap_grip=args.lap_grip,
         force_rate_hz=args.force_rate_hz,
+        laps=args.laps,
     )
 
 

@@ -31,7 +31,7 @@ from vehicle_state_estimator.simulation.maneuvers import (
     StepSteer,
 )
 from vehicle_state_estimator.simulation.plant import GRAVITY, MultibodyPlant, sae_steer_rate
-from vehicle_state_estimator.simulation.track import LapDriver
+from vehicle_state_estimator.simulation.track import COURSE, LapDriver, centreline
 from vehicle_state_estimator.simulation.tyres import smoothed_tyre_model
 from vehicle_state_estimator.simulation.vehicles import plant_parameters
 
@@ -76,6 +76,9 @@ class SimulationConfig:
             one with ``mu`` > 1 stands in for a car on racing tyres).
         lap_grip: ``lap``: the lateral acceleration the driver plans in the corners,
             as a share of mu g (``track.LapDriver``).
+        laps: ``lap``: how many times the course is driven, one after the other (its
+            end joined to its start by the course's own transition: a log of several
+            minutes needs ``duration`` to match).
         force_rate_hz: rate of the wheel-force topics in the bag, Hz (0 = ``rate_hz``;
             must divide it): load-sensing bearings that log at 100 Hz beside a 1 kHz
             IMU. Only the bag is thinned; the run is the same.
@@ -84,7 +87,7 @@ class SimulationConfig:
     held and the speed ramped at ``ramp_rate`` (< 0) down to ``ramp_final_kmh``.
     A speed sweep on a circle towards the friction limit is ``circle`` with
     ``ramp_rate`` > 0. ``lap`` drives ``track.COURSE`` (1.4 km of corners and
-    straights) with ``speed_kmh`` the top speed, braking before each corner and
+    straights; ``laps`` times) with ``speed_kmh`` the top speed, braking before each corner and
     accelerating out of it.
     """
 
@@ -113,6 +116,7 @@ class SimulationConfig:
     cog_height: float = 0.0
     lap_grip: float = 0.5
     force_rate_hz: float = 0.0
+    laps: int = 1
 
     def validate(self) -> None:
         """Raise ``ValueError`` on an inconsistent configuration."""
@@ -152,6 +156,12 @@ class SimulationConfig:
             raise ValueError("cog_height must be 0 (the parameter set's) or in [0.1, 2] m")
         if not 0.1 <= self.lap_grip <= 1.0:
             raise ValueError("lap_grip must be in [0.1, 1] (a share of mu g)")
+        if (
+            isinstance(self.laps, bool)
+            or not isinstance(self.laps, int)
+            or not 1 <= self.laps <= 50
+        ):
+            raise ValueError(f"laps must be an integer in [1, 50], got {self.laps!r}")
         if self.force_rate_hz != 0.0:
             forces = self.rate_hz / self.force_rate_hz if self.force_rate_hz > 0.0 else 0.0
             if not (math.isfinite(forces) and forces >= 1.0 and abs(forces - round(forces)) < 1e-9):
@@ -210,7 +220,8 @@ def build_maneuver(config: SimulationConfig, wheelbase: float) -> Maneuver:
         return SteerHold(SteadyCircle(config.radius, wheelbase), config.ramp_start)
     if config.maneuver == "lap":
         lateral = config.lap_grip * config.mu * GRAVITY
-        return LapDriver(wheelbase, config.speed_kmh / 3.6, lateral, config.preview_time)
+        path = centreline(COURSE * config.laps)
+        return LapDriver(wheelbase, config.speed_kmh / 3.6, lateral, config.preview_time, path)
     return SteadyCircle(config.radius, wheelbase)
 
 
